@@ -1,0 +1,1 @@
+"""Ground truth writers: HybrIK's 3DPW json (and, later, COCO keypoints)."""

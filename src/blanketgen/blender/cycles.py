@@ -1,0 +1,143 @@
+"""Cycles as a Renderer (seed 4.5): blanket over holdout bodies and bed, film transparent."""
+
+from __future__ import annotations
+
+import logging
+import tempfile
+from pathlib import Path
+from typing import Iterable, Iterator
+
+import numpy as np
+from PIL import Image
+
+import bpy
+from blanketgen.blender import scene as bs
+from blanketgen.camera import blender_camera_matrix, blender_lens
+from blanketgen.render.base import RenderFrame, RenderJob
+
+log = logging.getLogger(__name__)
+
+
+def _principled(name: str, color: tuple[float, float, float], roughness: float, sheen: float = 0.0, specular: float = 0.5) -> bpy.types.Material:
+    mat = bpy.data.materials.new(name)
+    mat.use_nodes = True
+    bsdf = mat.node_tree.nodes.get("Principled BSDF")
+    bsdf.inputs["Base Color"].default_value = (*color, 1.0)
+    bsdf.inputs["Roughness"].default_value = roughness
+    bsdf.inputs["Sheen Weight"].default_value = sheen
+    bsdf.inputs["Specular IOR Level"].default_value = specular
+    return mat
+
+
+class CyclesRenderer:
+    """Renders each frame to a temporary PNG and reads it back as straight-alpha RGBA."""
+
+    def render(self, job: RenderJob, frames: Iterable[RenderFrame]) -> Iterator[np.ndarray]:
+        rc = job.render
+        scene = bs.reset()
+        K = job.intrinsics
+        r = scene.render
+        r.engine = "CYCLES"
+        r.resolution_x, r.resolution_y, r.resolution_percentage = K.width, K.height, 100
+        r.film_transparent = job.mode == "blanket"
+        r.image_settings.file_format = "PNG"
+        r.image_settings.color_mode = "RGBA"
+        r.image_settings.color_depth = "8"
+        if rc.threads:
+            r.threads_mode, r.threads = "FIXED", rc.threads
+        scene.view_settings.view_transform = "Standard"  # photos are display-referred
+        cy = scene.cycles
+        cy.device = "CPU"
+        cy.samples = rc.samples
+        cy.use_adaptive_sampling = True
+        cy.time_limit = rc.time_limit_s
+        cy.use_denoising = rc.denoise
+        cy.max_bounces = 4
+        cy.seed = 0
+
+        world = bpy.data.worlds.new("world")
+        scene.world = world
+        world.use_nodes = True
+        bg = world.node_tree.nodes["Background"]
+        bg.inputs["Color"].default_value = (0.35, 0.38, 0.42, 1.0)
+        bg.inputs["Strength"].default_value = 0.6
+
+        cam_data = bpy.data.cameras.new("camera")
+        lens = blender_lens(K)
+        cam_data.sensor_fit = "HORIZONTAL"
+        cam_data.sensor_width = lens.sensor_width_mm
+        cam_data.lens = lens.lens_mm
+        cam_data.shift_x, cam_data.shift_y = lens.shift_x, lens.shift_y
+        cam_data.clip_start, cam_data.clip_end = 0.01, 1000.0
+        r.pixel_aspect_x, r.pixel_aspect_y = lens.pixel_aspect_x, lens.pixel_aspect_y
+        cam = bpy.data.objects.new("camera", cam_data)
+        scene.collection.objects.link(cam)
+        scene.camera = cam
+
+        sun_data = bpy.data.lights.new("sun", "SUN")
+        sun_data.energy = rc.sun_strength
+        sun_data.angle = np.deg2rad(10.0)
+        sun = bpy.data.objects.new("sun", sun_data)
+        scene.collection.objects.link(sun)
+
+        skin = _principled("skin", (0.8, 0.6, 0.5), 0.6)
+        sheet = _principled("sheet", (0.85, 0.85, 0.82), 0.9)
+        bodies = []
+        for k, faces in enumerate(job.body_faces):
+            o = bs.mesh_object(f"body_{k}", np.zeros((int(faces.max()) + 1, 3)), faces)
+            o.is_holdout = job.mode == "blanket"
+            o.data.materials.append(skin)
+            for p in o.data.polygons:
+                p.use_smooth = True
+            bodies.append(o)
+        bed_v, bed_q = job.plan.bed_box()
+        bed = bs.mesh_object("bed", bed_v, bed_q)
+        bed.is_holdout = job.mode == "blanket"
+        bed.data.materials.append(sheet)
+
+        blankets = []
+        if job.mode == "blanket":
+            for k, color in enumerate(job.blanket_colors):
+                o = bs.mesh_object(f"blanket_{k}", job.plan.blanket_vertices, job.blanket_quads)
+                sub = o.modifiers.new("Subdivision", "SUBSURF")
+                sub.levels = 0
+                sub.render_levels = job.cloth.subdivision_levels
+                o.modifiers.new("Solidify", "SOLIDIFY").thickness = 0.004
+                o.data.materials.append(_principled(f"blanket_{k}", color, rc.roughness, rc.sheen_weight, rc.specular_ior_level))
+                for p in o.data.polygons:
+                    p.use_smooth = True
+                blankets.append(o)
+
+        with tempfile.TemporaryDirectory(prefix="blanketgen_render_") as tmp:
+            path = Path(tmp) / "frame.png"
+            r.filepath = str(path)
+            for frame in frames:
+                cam.matrix_world = _matrix(blender_camera_matrix(frame.extrinsic))
+                # Sun from over the camera's shoulder, so the blanket's folds show.
+                sun.matrix_world = _matrix(_sun_matrix(frame.extrinsic))
+                for o, v in zip(bodies, frame.bodies):
+                    bs.set_vertices(o, v)
+                for o, v in zip(blankets, frame.blankets):
+                    bs.set_vertices(o, v)
+                with bs.quiet_stdout():
+                    bpy.ops.render.render(write_still=True)
+                with Image.open(path) as im:
+                    rgba = np.asarray(im.convert("RGBA"), dtype=np.float32) / 255.0
+                yield rgba
+
+
+def _matrix(m: np.ndarray):
+    from mathutils import Matrix
+
+    return Matrix([list(map(float, row)) for row in m])
+
+
+def _sun_matrix(extrinsic: np.ndarray) -> np.ndarray:
+    """A sun whose light travels along the view direction, tilted 30 degrees off it."""
+    from scipy.spatial.transform import Rotation
+
+    M = blender_camera_matrix(extrinsic)
+    tilt = Rotation.from_euler("xy", [-30, 20], degrees=True).as_matrix()
+    out = np.eye(4)
+    out[:3, :3] = M[:3, :3] @ tilt
+    return out

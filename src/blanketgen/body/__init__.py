@@ -1,0 +1,1 @@
+"""Body models behind one interface: anny (default) and SMPL (user-supplied files)."""

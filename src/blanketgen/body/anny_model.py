@@ -1,0 +1,96 @@
+"""The default body: anny (Apache-2.0), driven by SMPL pose parameters through retargeting.
+
+anny builds offline; its first build takes about a minute and caches ~0.8 GB in
+ANNY_CACHE_DIR (default ~/.cache/anny). Shape: anny's default phenotype, with its height
+phenotype fitted to the subject's skeleton when joint positions are known; SMPL betas do
+not map onto anny's phenotypes, so body shape is approximate (pose and joints are not).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+
+import numpy as np
+
+from blanketgen.body.base import SMPL_NEUTRAL_J0, PosedBodies
+from blanketgen.body.retarget import A_SMPL_TO_ANNY, SMPL_JOINT_BONES, anny_world_orientations, rest_offsets
+
+log = logging.getLogger(__name__)
+
+
+class AnnyBody:
+    name = "anny"
+
+    def __init__(self, batch: int = 32) -> None:
+        import torch
+
+        os.environ.setdefault("WARP_LOG_LEVEL", "error")
+        try:
+            import warp
+
+            warp.config.quiet = True
+        except Exception:  # warp is anny's optional fast skinning; quiet it if present
+            pass
+        import anny
+
+        torch.set_num_threads(1)  # measured faster here than the default
+        log.info("building the anny body model (first build ~1 min, then cached)")
+        self._torch = torch
+        self.model = anny.Anny(pose_parameterization="world-orient")
+        self.batch = batch
+        self.labels = list(self.model.bone_labels)
+        self.faces = np.asarray(self.model.get_triangular_faces().cpu().numpy(), dtype=np.int32)
+        self._rest_cache: dict[float, tuple] = {}
+        self._joint_index = [self.labels.index(b) for b in SMPL_JOINT_BONES]
+
+    def _rest(self, height: float):
+        if height not in self._rest_cache:
+            torch = self._torch
+            coeffs = self.model._get_phenotype_blendshape_coefficients(
+                *self.model.get_tensor_inputs(None, {"height": torch.tensor([height], dtype=torch.float64)}, None, None)[1:]
+            )
+            rest = self.model.get_rest_model(coeffs)
+            R = rest["rest_bone_poses"][0, :, :3, :3].cpu().numpy()
+            heads = rest["rest_bone_heads"][0].cpu().numpy()
+            C = rest_offsets(self.labels, list(self.model.bone_parents), heads)
+            self._rest_cache[height] = (R, heads, C)
+        return self._rest_cache[height]
+
+    def root_rest(self, betas: np.ndarray, gender: str = "neutral") -> np.ndarray:
+        return SMPL_NEUTRAL_J0.copy()
+
+    def fit_height(self, joints_world: np.ndarray) -> float:
+        """The height phenotype whose ankle-to-head length matches the subject's (median)."""
+        target = float(np.median(np.linalg.norm(joints_world[:, 15] - 0.5 * (joints_world[:, 7] + joints_world[:, 8]), axis=-1)))
+        best, best_err = 0.5, np.inf
+        for h in np.linspace(0.0, 1.0, 11):
+            _, heads, _ = self._rest(float(h))
+            i = self._joint_index
+            length = np.linalg.norm(heads[i[15]] - 0.5 * (heads[i[7]] + heads[i[8]]))
+            if abs(length - target) < best_err:
+                best, best_err = float(h), abs(length - target)
+        return best
+
+    def pose(self, poses: np.ndarray, betas: np.ndarray, trans: np.ndarray, gender: str = "neutral",
+             root_world: np.ndarray | None = None, height: float = 0.5) -> PosedBodies:
+        torch = self._torch
+        poses = np.asarray(poses, dtype=np.float64).reshape(-1, 72)
+        n = poses.shape[0]
+        if root_world is None:
+            root_world = np.asarray(trans, dtype=np.float64) + SMPL_NEUTRAL_J0
+        R, heads, C = self._rest(height)
+        D = anny_world_orientations(poses, self.labels, R, C)
+        A = A_SMPL_TO_ANNY
+        verts, joints = [], []
+        for s in range(0, n, self.batch):
+            e = min(n, s + self.batch)
+            H = np.tile(np.eye(4), (e - s, len(self.labels), 1, 1))
+            H[:, :, :3, :3] = D[s:e]
+            H[:, 0, :3, 3] = np.asarray(root_world[s:e]) @ A.T
+            out = self.model(pose_parameters=torch.from_numpy(H), phenotype_kwargs={"height": torch.tensor([height], dtype=torch.float64)})
+            v = out["vertices"].detach().cpu().numpy() @ A  # back to the dataset's axes
+            j = out["bone_poses"][:, self._joint_index, :3, 3].detach().cpu().numpy() @ A
+            verts.append(v.astype(np.float32))
+            joints.append(j)
+        return PosedBodies(np.concatenate(verts), self.faces, np.concatenate(joints))

@@ -1,0 +1,52 @@
+"""The body-model interface: SMPL parameters in, posed meshes and SMPL joints out."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+# SMPL neutral template's pelvis joint J0 in its rest frame (metres, Y up). Used to place a
+# body from 3DPW's `trans` when the sequence has no jointPositions and no SMPL files exist.
+SMPL_NEUTRAL_J0 = np.array([-0.0022, -0.2408, 0.0286])
+
+
+@dataclass
+class PosedBodies:
+    """Per-frame meshes of one subject, in the dataset's world frame.
+
+    vertices (N, V, 3) float32, faces (F, 3) int32, joints (N, 24, 3) float64 in SMPL order.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    joints: np.ndarray
+
+
+class BodyModel(Protocol):
+    name: str
+
+    def pose(self, poses: np.ndarray, betas: np.ndarray, trans: np.ndarray, gender: str = "neutral",
+             root_world: np.ndarray | None = None) -> PosedBodies:
+        """poses (N, 72) axis-angle, betas (10,), trans (N, 3); root_world (N, 3) places the
+        pelvis exactly when the dataset gives joint positions."""
+        ...
+
+    def root_rest(self, betas: np.ndarray, gender: str = "neutral") -> np.ndarray:
+        """J0, the rest-pose pelvis (3,): SMPL rotates about it (camera.smpl_to_camera)."""
+        ...
+
+
+def make_body_model(name: str, smpl_dir=None) -> BodyModel:
+    if name == "anny":
+        from blanketgen.body.anny_model import AnnyBody
+
+        return AnnyBody()
+    if name == "smpl":
+        from blanketgen.body.smpl_model import SmplBody
+
+        if smpl_dir is None:
+            raise ValueError("--body-model smpl needs --smpl-dir with your SMPL model files")
+        return SmplBody(smpl_dir)
+    raise ValueError(f"unknown body model '{name}'; allowed: anny, smpl")

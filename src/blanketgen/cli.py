@@ -1,0 +1,159 @@
+"""``blanketgen`` console script: demo, augment (and the evaluation and study tools)."""
+
+from __future__ import annotations
+
+import logging
+import sys
+import time
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+from rich.logging import RichHandler
+from rich.table import Table
+
+from blanketgen.config import ConfigError, load_config
+from blanketgen.datasets.pw3d import SPLITS, DatasetError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, help="Synthetic blanket occlusion for mocap datasets.")
+console = Console(stderr=True)
+log = logging.getLogger("blanketgen")
+
+
+def _setup_logging(out: Path | None, quiet: bool) -> None:
+    handlers: list[logging.Handler] = [RichHandler(console=console, show_path=False, level=logging.WARNING if quiet else logging.INFO)]
+    if out is not None:
+        (out / "logs").mkdir(parents=True, exist_ok=True)
+        fh = logging.FileHandler(out / "logs" / "blanketgen.log")
+        fh.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+        fh.setLevel(logging.DEBUG)
+        handlers.append(fh)
+    logging.basicConfig(level=logging.DEBUG, handlers=handlers, force=True)
+    for noisy in ("PIL", "matplotlib", "anny"):
+        logging.getLogger(noisy).setLevel(logging.WARNING)
+
+
+def _size(value: Optional[str]) -> Optional[tuple[int, int]]:
+    if value is None:
+        return None
+    try:
+        w, h = (int(v) for v in value.lower().split("x"))
+    except ValueError:
+        raise typer.BadParameter(f"--size must be WIDTHxHEIGHT, e.g. 270x480, got {value!r}") from None
+    return w, h
+
+
+def _fail(message: str) -> None:
+    console.print(f"[bold red]error:[/] {message}")
+    raise typer.Exit(2)
+
+
+def _stage_table(times) -> Table:
+    table = Table(title="seconds per frame, by stage")
+    table.add_column("stage")
+    table.add_column("s/frame", justify="right")
+    table.add_column("total s", justify="right")
+    for stage, spf in times.per_frame().items():
+        table.add_row(stage, f"{spf:.2f}", f"{times.seconds[stage]:.1f}")
+    return table
+
+
+@app.command()
+def augment(
+    pw3d_root: Path = typer.Option(..., "--pw3d-root", help="3DPW root with sequenceFiles/ and imageFiles/"),
+    out: Path = typer.Option(..., "--out", help="output folder (a new 3DPW root)"),
+    splits: str = typer.Option(",".join(SPLITS), "--splits", help="comma-separated: train,validation,test"),
+    sequences: Optional[str] = typer.Option(None, "--sequences", help="comma-separated sequence names"),
+    body_model: Optional[str] = typer.Option(None, "--body-model", help="anny (default) or smpl"),
+    smpl_dir: Optional[Path] = typer.Option(None, "--smpl-dir", help="folder with your SMPL model files"),
+    config: Optional[Path] = typer.Option(None, "--config", help="YAML config (see README)"),
+    max_frames: Optional[int] = typer.Option(None, "--max-frames", help="cap on original frames per sequence"),
+    size: Optional[str] = typer.Option(None, "--size", help="output WxH (default: the original size)"),
+    samples: Optional[int] = typer.Option(None, "--samples", help="Cycles samples per pixel"),
+    seed: Optional[int] = typer.Option(None, "--seed", help="seed of the blanket colours"),
+    quiet: bool = typer.Option(False, "--quiet", help="warnings and errors only"),
+) -> None:
+    """Augment a 3DPW-format root with simulated blankets."""
+    from blanketgen.runner.augment import Augmenter
+
+    try:
+        cfg = load_config(config).with_overrides(**{
+            "body_model": body_model, "smpl_dir": str(smpl_dir) if smpl_dir else None, "max_frames": max_frames,
+            "size": _size(size), "render.samples": samples, "seed": seed,
+        })
+    except ConfigError as err:
+        _fail(str(err))
+    _setup_logging(out, quiet)
+    split_list = tuple(s.strip() for s in splits.split(",") if s.strip())
+    names = {s.strip() for s in sequences.split(",")} if sequences else None
+    t = time.perf_counter()
+    try:
+        result = Augmenter(cfg).run(pw3d_root, out, split_list, names)
+    except (DatasetError, ConfigError, FileNotFoundError) as err:
+        _fail(str(err))
+    if not quiet:
+        console.print(_stage_table(result.times))
+    frames = sum(s["frames"] for s in result.segments)
+    console.print(f"{len(result.segments)} videos, {frames} frames in {time.perf_counter() - t:.0f} s")
+    typer.echo(f"augmented dataset: {out.resolve()}")
+
+
+@app.command()
+def demo(
+    out: Path = typer.Option(Path("outputs/demo"), "--out", help="output folder"),
+    frames: int = typer.Option(32, "--frames", min=2, max=600, help="frames of the knee-bend video"),
+    size: str = typer.Option("270x480", "--size", help="WxH of the video"),
+    samples: int = typer.Option(16, "--samples", min=1, max=4096, help="Cycles samples per pixel"),
+    seed: int = typer.Option(0, "--seed", min=0, help="seed of the blanket colour"),
+    quiet: bool = typer.Option(False, "--quiet"),
+) -> None:
+    """Make a small 3DPW-format sequence, augment it, and write a before/after preview."""
+    from blanketgen.body.anny_model import AnnyBody
+    from blanketgen.preview import write_preview
+    from blanketgen.runner.augment import Augmenter
+    from blanketgen.runner.demo import DEMO_SPLIT, make_demo_source
+
+    wh = _size(size)
+    out.mkdir(parents=True, exist_ok=True)
+    _setup_logging(out, quiet)
+    t = time.perf_counter()
+    try:
+        cfg = load_config(None).with_overrides(**{"render.samples": samples, "seed": seed})
+    except ConfigError as err:
+        _fail(str(err))
+    body = AnnyBody()
+    log.info("writing the knee-bend source sequence (%d frames, %dx%d)", frames, *wh)
+    src = make_demo_source(out / "source", frames, wh, samples, body=body)
+    log.info("source written in %.0f s; augmenting", src.seconds)
+    result = Augmenter(cfg, body=body).run(out / "source", out / "augmented", (DEMO_SPLIT,))
+    previews = write_preview(out / "source", out / "augmented", out / "preview", DEMO_SPLIT)
+    wall = time.perf_counter() - t
+    if not quiet:
+        console.print(_stage_table(result.times))
+    console.print(f"demo finished in {wall:.0f} s (source video {src.seconds:.0f} s)")
+    typer.echo(f"source 3DPW root:    {(out / 'source').resolve()}")
+    typer.echo(f"augmented 3DPW root: {(out / 'augmented').resolve()}")
+    for p in previews:
+        typer.echo(f"preview:             {p.resolve()}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        app(args=argv, standalone_mode=False)
+    except typer.Exit as e:
+        return e.exit_code
+    except SystemExit as e:  # click's own usage errors
+        return int(e.code or 0)
+    except Exception as e:  # click exceptions print themselves
+        import click
+
+        if isinstance(e, click.ClickException):
+            e.show()
+            return e.exit_code
+        raise
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

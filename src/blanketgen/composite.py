@@ -1,0 +1,22 @@
+"""Alpha-over of a straight-alpha render onto the original photo (seed 4.5)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def alpha_over(background: np.ndarray, render_rgba: np.ndarray) -> np.ndarray:
+    """(H, W, 3) uint8 photo, (H, W, 4) float straight-alpha render -> (H, W, 3) uint8.
+
+    Where alpha is 0 the photo's pixel is returned bit for bit; elsewhere
+    out = a * rgb + (1 - a) * photo, rounded.
+    """
+    bg = np.asarray(background)
+    if bg.shape[:2] != render_rgba.shape[:2]:
+        raise ValueError(f"render is {render_rgba.shape[1]}x{render_rgba.shape[0]} but the frame is {bg.shape[1]}x{bg.shape[0]}")
+    a = render_rgba[..., 3:4].astype(np.float32)
+    mixed = a * render_rgba[..., :3] * 255.0 + (1.0 - a) * bg.astype(np.float32)
+    out = np.clip(np.rint(mixed), 0, 255).astype(np.uint8)
+    keep = a[..., 0] <= 0.0
+    out[keep] = bg[keep]
+    return out

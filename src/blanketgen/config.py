@@ -1,0 +1,142 @@
+"""One typed configuration for the whole pipeline.
+
+Defaults are the dissertation's values (chapter 4) unless a comment says otherwise, so a
+run with no config file reproduces the seed's settings. Every field is validated with a
+message naming the field and its allowed range; unknown keys are rejected so a misspelt
+option in a YAML file is an error, not a silent default.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+
+
+class SceneConfig(_Strict):
+    """Bed and blanket placement (seed 4.3)."""
+
+    bed_gap_m: float = Field(0.02, ge=0.0, le=0.5, description="gap between the farthest body vertex and the bed top")
+    bed_size_m: tuple[float, float] = Field((2.2, 1.2), description="bed length x width")
+    bed_thickness_m: float = Field(0.3, gt=0.0, le=2.0)
+    blanket_size_m: tuple[float, float] = Field((1.9, 1.5), description="blanket length (along the body) x width")
+    blanket_offset_m: float = Field(0.05, ge=0.0, le=1.0, description="start height above the nearest body vertex, toward the camera")
+    blanket_top_margin_m: float = Field(0.25, ge=-1.0, le=1.0, description="how far below the head joint the blanket's top edge starts")
+
+    @model_validator(mode="after")
+    def _sizes_positive(self) -> "SceneConfig":
+        for name in ("bed_size_m", "blanket_size_m"):
+            value = getattr(self, name)
+            if not all(0.1 <= v <= 10.0 for v in value):
+                raise ValueError(f"scene.{name} must be two lengths in [0.1, 10] m, got {value}")
+        return self
+
+
+class ClothConfig(_Strict):
+    """Blender cloth settings (seed 4.4)."""
+
+    grid_quads: int = Field(75, ge=4, le=400, description="quads per side of the simulated blanket")
+    subdivision_levels: int = Field(2, ge=0, le=4, description="render-only subdivision")
+    quality: int = Field(10, ge=1, le=80, description="cloth solver steps per frame")
+    collision_quality: int = Field(15, ge=1, le=80, description="collision steps per frame")
+    collision_distance_m: float = Field(0.0005, gt=0.0, le=0.1, description="cloth collision distance (distance_min)")
+    collider_thickness_m: float = Field(0.01, ge=0.0, le=0.1, description="outer thickness of body and bed colliders")
+    self_collision: bool = False
+    mass_kg: float = Field(0.3, gt=0.0, le=10.0, description="vertex mass")
+    tension_stiffness: float = Field(15.0, ge=0.0, le=10000.0, description="also used for compression; Blender's default")
+    shear_stiffness: float = Field(5.0, ge=0.0, le=10000.0)
+    bending_stiffness: float = Field(0.5, ge=0.0, le=10000.0)
+    air_damping: float = Field(1.0, ge=0.0, le=10.0)
+    friction: float = Field(5.0, ge=0.0, le=80.0, description="cloth-collider friction")
+    gravity_m_s2: float = Field(9.81, ge=0.0, le=50.0, description="gravity magnitude, pointing from the camera toward the bed")
+    settle_frames: int = Field(24, ge=0, le=500, description="frames simulated before the video starts")
+    falloff_distance_m: float = Field(0.15, gt=0.0, le=5.0, description="nearest blanket-body distance above which the blanket fell off")
+    min_segment_stride: int = Field(48, ge=1, le=10000, description="next segment starts at max(end, start + this)")
+
+
+class RenderConfig(_Strict):
+    """Cycles settings (seed 4.5). The seed used 1000 samples and a 10 s cap on GPUs."""
+
+    engine: Literal["CYCLES"] = "CYCLES"
+    samples: int = Field(64, ge=1, le=4096)
+    time_limit_s: float = Field(10.0, ge=0.0, le=3600.0, description="per-frame cap, 0 = none")
+    denoise: bool = False
+    sheen_weight: float = Field(1.0, ge=0.0, le=1.0)
+    specular_ior_level: float = Field(0.16, ge=0.0, le=1.0)
+    roughness: float = Field(0.8, ge=0.0, le=1.0)
+    sun_strength: float = Field(3.0, ge=0.0, le=100.0)
+    jpeg_quality: int = Field(95, ge=1, le=100)
+    threads: int = Field(0, ge=0, le=1024, description="0 = all cores")
+
+
+class BlanketGenConfig(_Strict):
+    """Everything a run needs besides its input and output paths."""
+
+    scene: SceneConfig = SceneConfig()
+    cloth: ClothConfig = ClothConfig()
+    render: RenderConfig = RenderConfig()
+    body_model: Literal["anny", "smpl"] = "anny"
+    smpl_dir: Path | None = None
+    seed: int = Field(0, ge=0, le=2**31 - 1)
+    max_frames: int | None = Field(None, ge=1, description="cap on original frames per sequence")
+    size: tuple[int, int] | None = Field(None, description="output width x height; None = the original size")
+
+    @model_validator(mode="after")
+    def _check(self) -> "BlanketGenConfig":
+        if self.body_model == "smpl" and self.smpl_dir is None:
+            raise ValueError("body_model 'smpl' needs smpl_dir: a folder with your SMPL model files (SMPL_NEUTRAL.pkl ...)")
+        if self.size is not None and not all(16 <= v <= 8192 for v in self.size):
+            raise ValueError(f"size must be width x height in [16, 8192] px, got {self.size}")
+        return self
+
+    def with_overrides(self, **overrides: object) -> "BlanketGenConfig":
+        """A copy with dotted overrides (``{"render.samples": 8}``), validated again."""
+        data = self.model_dump()
+        for key, value in overrides.items():
+            if value is None:
+                continue
+            node = data
+            *parents, leaf = key.split(".")
+            for p in parents:
+                node = node[p]
+            node[leaf] = value
+        return load_config_dict(data)
+
+
+class ConfigError(ValueError):
+    """A configuration value outside its allowed range, with the field named."""
+
+
+def _format_errors(err: ValidationError, source: str) -> str:
+    lines = [f"invalid configuration ({source}):"]
+    for e in err.errors():
+        field = ".".join(str(p) for p in e["loc"]) or "<root>"
+        lines.append(f"  {field}: {e['msg']} (got {e.get('input')!r})")
+    return "\n".join(lines)
+
+
+def load_config_dict(data: dict, source: str = "overrides") -> BlanketGenConfig:
+    try:
+        return BlanketGenConfig.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(_format_errors(err, source)) from None
+
+
+def load_config(path: Path | None) -> BlanketGenConfig:
+    """Read a YAML config; a missing path gives the seed's defaults."""
+    if path is None:
+        return BlanketGenConfig()
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except (OSError, yaml.YAMLError) as err:
+        raise ConfigError(f"cannot read config {path}: {err}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"config {path} must hold a mapping at the top level")
+    return load_config_dict(data, source=str(path))

@@ -1,0 +1,1 @@
+"""Readers and writers of mocap datasets (3DPW)."""

@@ -1,0 +1,202 @@
+"""3DPW sequence files: read them safely, write files of the same structure.
+
+Layout: ``ROOT/sequenceFiles/<split>/<seq>.pkl`` and ``ROOT/imageFiles/<seq>/image_%05d.jpg``,
+images numbered by the 30 Hz frame index. Pickle keys are the ones the files really have
+(``genders``, ``poses2d``), not the readme's spelling. ``betas`` may hold 300 values; the
+first 10 are SMPL's.
+"""
+
+from __future__ import annotations
+
+import pickle
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from blanketgen.datasets.safe_pickle import UnsafePickleError, safe_load
+
+SPLITS = ("train", "validation", "test")
+IMAGE_NAME = "image_{:05d}.jpg"
+
+
+class DatasetError(ValueError):
+    """A 3DPW file that cannot be used, with the file, field and frame named."""
+
+
+@dataclass
+class Pw3dSequence:
+    """One 3DPW sequence, arrays per subject, frames at 30 Hz.
+
+    Shapes (P subjects, N frames): poses[p] (N, 72) axis-angle SMPL pose with the global
+    orientation in the world frame; trans[p] (N, 3); betas[p] (10,); joints_world[p]
+    (N, 24, 3) or None; cam_poses (N, 4, 4) world -> camera; campose_valid[p] (N,) bool;
+    intrinsics (3, 3).
+    """
+
+    name: str
+    split: str
+    path: Path
+    poses: list[np.ndarray]
+    trans: list[np.ndarray]
+    betas: list[np.ndarray]
+    genders: list[str]
+    cam_poses: np.ndarray
+    campose_valid: list[np.ndarray]
+    intrinsics: np.ndarray
+    joints_world: list[np.ndarray] | None = None
+    poses2d: list[np.ndarray] | None = None
+    img_frame_ids: np.ndarray | None = None
+    poses_60hz: list[np.ndarray] | None = None
+    trans_60hz: list[np.ndarray] | None = None
+    image_dir: Path | None = None
+    image_size: tuple[int, int] | None = None  # width, height
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def num_frames(self) -> int:
+        return int(self.cam_poses.shape[0])
+
+    @property
+    def num_subjects(self) -> int:
+        return len(self.poses)
+
+    def image_path(self, frame: int) -> Path:
+        if self.image_dir is None:
+            raise DatasetError(f"{self.path}: no image folder known for sequence {self.name}")
+        return self.image_dir / IMAGE_NAME.format(frame)
+
+
+def _array(data: dict, key: str, path: Path, shape_tail: tuple[int, ...], n: int | None = None, subject: int | None = None) -> np.ndarray:
+    where = f"{path}: field '{key}'" + (f" (subject {subject})" if subject is not None else "")
+    value = data[key] if subject is None else data[key][subject]
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise DatasetError(f"{where} is not numeric: {err}") from None
+    if arr.ndim != 1 + len(shape_tail) or tuple(arr.shape[1:]) != shape_tail:
+        raise DatasetError(f"{where} must have shape (N, {', '.join(map(str, shape_tail))}), got {arr.shape}")
+    if n is not None and arr.shape[0] != n:
+        raise DatasetError(f"{where} has {arr.shape[0]} frames, cam_poses has {n}")
+    bad = ~np.isfinite(arr).reshape(arr.shape[0], -1).all(axis=1)
+    if bad.any():
+        raise DatasetError(f"{where} holds NaN or infinite values at frame {int(np.argmax(bad))}")
+    return arr
+
+
+def _subject_list(data: dict, key: str, path: Path) -> list:
+    value = data.get(key)
+    if not isinstance(value, (list, tuple)) or len(value) == 0:
+        raise DatasetError(f"{path}: field '{key}' must be a non-empty list with one entry per subject")
+    return list(value)
+
+
+def read_sequence(path: Path | str, split: str | None = None, root: Path | str | None = None) -> Pw3dSequence:
+    """Load and validate one sequence pickle; every problem names the file and field."""
+    path = Path(path)
+    try:
+        data = safe_load(path)
+    except UnsafePickleError as err:
+        raise DatasetError(str(err)) from None
+    except (pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError, IndexError, KeyError, MemoryError, OverflowError, UnicodeDecodeError) as err:
+        raise DatasetError(f"{path}: not a readable sequence pickle ({type(err).__name__}: {err})") from None
+    except OSError as err:
+        raise DatasetError(f"{path}: cannot read ({err})") from None
+    if not isinstance(data, dict):
+        raise DatasetError(f"{path}: expected a dict at the top level, got {type(data).__name__}")
+    for key in ("poses", "trans", "betas", "cam_poses", "cam_intrinsics", "campose_valid"):
+        if key not in data:
+            raise DatasetError(f"{path}: missing field '{key}'")
+
+    cam_poses = _array(data, "cam_poses", path, (4, 4))
+    n = cam_poses.shape[0]
+    if n == 0:
+        raise DatasetError(f"{path}: field 'cam_poses' has no frames")
+    K = np.asarray(data["cam_intrinsics"], dtype=np.float64) if np.size(data["cam_intrinsics"]) == 9 else None
+    if K is None or not np.isfinite(K).all() or K[0, 0] <= 0 or K[1, 1] <= 0:
+        raise DatasetError(f"{path}: field 'cam_intrinsics' must be a finite 3x3 matrix with positive focal lengths")
+    K = K.reshape(3, 3)
+
+    n_subj = len(_subject_list(data, "poses", path))
+    for key in ("trans", "betas", "campose_valid"):
+        if len(_subject_list(data, key, path)) != n_subj:
+            raise DatasetError(f"{path}: field '{key}' has {len(data[key])} subjects, 'poses' has {n_subj}")
+    poses = [_array(data, "poses", path, (72,), n, s) for s in range(n_subj)]
+    trans = [_array(data, "trans", path, (3,), n, s) for s in range(n_subj)]
+    betas = []
+    for s in range(n_subj):
+        b = np.asarray(data["betas"][s], dtype=np.float64).reshape(-1)
+        if b.size < 10 or not np.isfinite(b[:10]).all():
+            raise DatasetError(f"{path}: field 'betas' (subject {s}) needs at least 10 finite values, got {b.size}")
+        betas.append(b[:10].copy())
+    valid = []
+    for s in range(n_subj):
+        v = np.asarray(data["campose_valid"][s]).reshape(-1)
+        if v.shape[0] != n:
+            raise DatasetError(f"{path}: field 'campose_valid' (subject {s}) has {v.shape[0]} frames, cam_poses has {n}")
+        valid.append(v.astype(bool))
+    genders = [str(g) for g in data.get("genders", ["n"] * n_subj)]
+
+    joints = None
+    if data.get("jointPositions") is not None:
+        joints = [_array(data, "jointPositions", path, (72,), n, s).reshape(n, 24, 3) for s in range(n_subj)]
+    poses2d = None
+    if data.get("poses2d") is not None:
+        poses2d = [np.asarray(p, dtype=np.float64) for p in data["poses2d"]]
+    p60 = t60 = None
+    if data.get("poses_60Hz") is not None and data.get("trans_60Hz") is not None:
+        p60 = [_array(data, "poses_60Hz", path, (72,), None, s) for s in range(n_subj)]
+        t60 = [_array(data, "trans_60Hz", path, (3,), None, s) for s in range(n_subj)]
+    frame_ids = np.asarray(data["img_frame_ids"]).astype(int) if data.get("img_frame_ids") is not None else None
+
+    name = str(data.get("sequence", path.stem))
+    seq = Pw3dSequence(
+        name=name, split=split or path.parent.name, path=path, poses=poses, trans=trans, betas=betas,
+        genders=genders, cam_poses=cam_poses, campose_valid=valid, intrinsics=K, joints_world=joints,
+        poses2d=poses2d, img_frame_ids=frame_ids, poses_60hz=p60, trans_60hz=t60,
+    )
+    root = Path(root) if root is not None else path.parent.parent.parent
+    image_dir = root / "imageFiles" / name
+    if image_dir.is_dir():
+        seq.image_dir = image_dir
+        first = image_dir / IMAGE_NAME.format(0)
+        if first.exists():
+            try:
+                with Image.open(first) as im:
+                    seq.image_size = im.size
+            except OSError as err:
+                raise DatasetError(f"{first}: unreadable image ({err})") from None
+    return seq
+
+
+def list_sequences(root: Path | str, splits: tuple[str, ...] = SPLITS, names: set[str] | None = None) -> list[tuple[str, Path]]:
+    """(split, pickle path) pairs under ``ROOT/sequenceFiles``, sorted for reproducibility."""
+    root = Path(root)
+    base = root / "sequenceFiles"
+    if not base.is_dir():
+        raise DatasetError(f"{root}: not a 3DPW root (no sequenceFiles/ folder)")
+    out = []
+    for split in splits:
+        if split not in SPLITS:
+            raise DatasetError(f"unknown split '{split}'; allowed: {', '.join(SPLITS)}")
+        for p in sorted((base / split).glob("*.pkl")):
+            if names is None or p.stem in names:
+                out.append((split, p))
+    if names is not None:
+        missing = names - {p.stem for _, p in out}
+        if missing:
+            raise DatasetError(f"{root}: sequences not found in splits {','.join(splits)}: {', '.join(sorted(missing))}")
+    return out
+
+
+def write_sequence(root: Path | str, split: str, seq: dict) -> Path:
+    """Write a sequence dict in 3DPW's pickle layout (protocol 2, as the originals)."""
+    root = Path(root)
+    out = root / "sequenceFiles" / split / f"{seq['sequence']}.pkl"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_suffix(".pkl.tmp")
+    with open(tmp, "wb") as fh:
+        pickle.dump(seq, fh, protocol=2)
+    tmp.replace(out)
+    return out

@@ -1,0 +1,1 @@
+"""Rendering: the backend-neutral interface (Blender Cycles implements it)."""

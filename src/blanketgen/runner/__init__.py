@@ -1,0 +1,1 @@
+"""Jobs: augmentation of a 3DPW root, and the embedded demo."""

@@ -1,0 +1,250 @@
+"""The augmentation job: every sequence -> generated videos -> a drop-in 3DPW root.
+
+Per subject and per run of frames with a valid camera: pose the body, pin it at the
+origin, place bed and blanket, simulate (stopping when the blanket falls off), render,
+composite onto the original frames, write JPEGs and ground truth. Segments follow the
+seed's restart rule with its overlap bug fixed (simulate.segments).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import time
+import zlib
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from blanketgen.annotate.hybrik import FrameGroundTruth, HybrikJson, write_json_atomic
+from blanketgen.body.base import BodyModel, PosedBodies, make_body_model
+from blanketgen.camera import Intrinsics, pin_extrinsics
+from blanketgen.composite import alpha_over
+from blanketgen.config import BlanketGenConfig
+from blanketgen.datasets.pw3d import IMAGE_NAME, DatasetError, Pw3dSequence, list_sequences, read_sequence
+from blanketgen.render.base import RenderFrame, RenderJob
+from blanketgen.scene.placement import plan_scene
+from blanketgen.simulate.base import ClothJob
+from blanketgen.simulate.segments import Segment, nearest_distance, next_start
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class StageTimes:
+    """Wall seconds per stage, and frames through each, for the run report."""
+
+    seconds: dict[str, float] = field(default_factory=lambda: defaultdict(float))
+    frames: dict[str, int] = field(default_factory=lambda: defaultdict(int))
+
+    def add(self, stage: str, seconds: float, frames: int) -> None:
+        self.seconds[stage] += seconds
+        self.frames[stage] += frames
+
+    def per_frame(self) -> dict[str, float]:
+        return {k: self.seconds[k] / max(1, self.frames[k]) for k in self.seconds}
+
+
+@dataclass
+class RunResult:
+    out: Path
+    segments: list[dict]
+    times: StageTimes
+    json_files: list[Path]
+
+
+def valid_runs(valid: np.ndarray) -> list[tuple[int, int]]:
+    """Half-open [start, end) runs of True in a per-frame validity mask."""
+    v = np.concatenate([[False], np.asarray(valid, dtype=bool), [False]])
+    d = np.diff(v.astype(int))
+    return list(zip(np.where(d == 1)[0].tolist(), np.where(d == -1)[0].tolist()))
+
+
+def video_name(seq: str, subject: int, start: int) -> str:
+    return f"{seq}_p{subject}_f{start:05d}"
+
+
+def segment_rng(seed: int, seq: str, subject: int, start: int) -> np.random.Generator:
+    """Deterministic per-video randomness: the same video gets the same blanket colour."""
+    return np.random.default_rng([seed, zlib.crc32(seq.encode()), subject, start])
+
+
+def _load_frame(seq: Pw3dSequence, frame: int, size: tuple[int, int]) -> np.ndarray:
+    path = seq.image_path(frame)
+    try:
+        with Image.open(path) as im:
+            im = im.convert("RGB")
+            if im.size != size:
+                im = im.resize(size, Image.LANCZOS)
+            return np.asarray(im)
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: missing frame {frame} of sequence {seq.name}") from None
+    except OSError as err:
+        raise DatasetError(f"{path}: unreadable frame {frame} of sequence {seq.name} ({err})") from None
+
+
+class Augmenter:
+    """Runs the pipeline with pluggable simulator and renderer (Blender's by default)."""
+
+    def __init__(self, cfg: BlanketGenConfig, body: BodyModel | None = None, simulator=None, renderer=None, progress=None) -> None:
+        self.cfg = cfg
+        self.body = body or make_body_model(cfg.body_model, cfg.smpl_dir)
+        if simulator is None:
+            from blanketgen.blender.cloth import BlenderCloth
+
+            simulator = BlenderCloth()
+        if renderer is None:
+            from blanketgen.blender.cycles import CyclesRenderer
+
+            renderer = CyclesRenderer()
+        self.simulator, self.renderer = simulator, renderer
+        self.times = StageTimes()
+        self.progress = progress
+
+    # -- public -----------------------------------------------------------------------
+    def run(self, root: Path, out: Path, splits: tuple[str, ...], sequences: set[str] | None = None) -> RunResult:
+        root, out = Path(root), Path(out)
+        _check_output_folder(out, root)
+        items = list_sequences(root, splits, sequences)
+        if not items:
+            raise DatasetError(f"{root}: no sequence files under sequenceFiles/{{{','.join(splits)}}}")
+        jsons: dict[str, HybrikJson] = {s: HybrikJson() for s in splits}
+        segments: list[dict] = []
+        for split, pkl in items:
+            seq = read_sequence(pkl, split, root)
+            segments += self.augment_sequence(seq, out, jsons[split])
+        files = []
+        for split, js in jsons.items():
+            if js.images or any(s == split for s, _ in items):
+                files.append(js.write(out / "json" / f"3DPW_{split}.json"))
+        write_json_atomic(out / "segments.json", {"segments": segments, "config": self.cfg.model_dump(mode="json"),
+                                                  "stage_seconds_per_frame": self.times.per_frame()})
+        return RunResult(out, segments, self.times, files)
+
+    def augment_sequence(self, seq: Pw3dSequence, out: Path, js: HybrikJson) -> list[dict]:
+        cfg = self.cfg
+        if seq.image_size is None:
+            raise DatasetError(f"{seq.path}: no images found at imageFiles/{seq.name}/image_00000.jpg")
+        size = tuple(cfg.size) if cfg.size else seq.image_size
+        K = Intrinsics.from_matrix(seq.intrinsics, *seq.image_size).scaled(*size)
+        n = seq.num_frames if cfg.max_frames is None else min(seq.num_frames, cfg.max_frames)
+
+        t = time.perf_counter()
+        bodies = [self._pose(seq, p, n) for p in range(seq.num_subjects)]
+        self.times.add("body", time.perf_counter() - t, n * seq.num_subjects)
+
+        records = []
+        for p in range(seq.num_subjects):
+            for run_start, run_end in valid_runs(seq.campose_valid[p][:n]):
+                start = run_start
+                while start < run_end:
+                    seg = self._segment(seq, p, bodies, start, run_end, K, out, js)
+                    records.append({"split": seq.split, "sequence": seq.name, "person_id": p, "video": video_name(seq.name, p, start),
+                                    "start": seg.start, "end": seg.end, "frames": seg.num_frames, "reason": seg.reason})
+                    start = next_start(seg.start, seg.end, cfg.cloth.min_segment_stride)
+            skipped = int((~seq.campose_valid[p][:n]).sum())
+            if skipped:
+                log.info("%s subject %d: %d frames without a valid camera pose are not generated", seq.name, p, skipped)
+        return records
+
+    # -- stages ---------------------------------------------------------------------------
+    def _pose(self, seq: Pw3dSequence, p: int, n: int) -> PosedBodies:
+        root = seq.joints_world[p][:n, 0] if seq.joints_world is not None else None
+        body = self.body.pose(seq.poses[p][:n], seq.betas[p], seq.trans[p][:n], seq.genders[p], root_world=root)
+        if seq.joints_world is not None and self.body.name != "smpl":
+            body.joints = seq.joints_world[p][:n]  # the dataset's own joints are the ground truth
+        return body
+
+    def _segment(self, seq, p, bodies, start, run_end, K, out, js) -> Segment:
+        cfg = self.cfg
+        body = bodies[p]
+        frames = np.arange(start, run_end)
+        root = body.joints[frames, 0]
+        verts = body.vertices[frames] - root[:, None].astype(np.float32)
+        joints = body.joints[frames] - root[:, None]
+        E = pin_extrinsics(seq.cam_poses[frames], root)
+        others = [(bodies[q].vertices[frames] - root[:, None].astype(np.float32), bodies[q].faces)
+                  for q in range(len(bodies)) if q != p]
+        plan = plan_scene(verts, joints, E, cfg.scene, cfg.cloth.grid_quads)
+
+        reason = ["end_of_valid_frames"]
+
+        def on_frame(i: int, blanket: np.ndarray) -> bool:
+            if not np.isfinite(blanket).all():
+                reason[0] = "cloth_nan"
+                return False
+            if nearest_distance(blanket, verts[i]) > cfg.cloth.falloff_distance_m:
+                reason[0] = "blanket_fell_off"
+                return False
+            return True
+
+        t = time.perf_counter()
+        blanket = self.simulator.simulate(ClothJob(verts, body.faces, plan, cfg.cloth, others), on_frame)
+        m = len(blanket)
+        self.times.add("simulate", time.perf_counter() - t, m + cfg.cloth.settle_frames)
+        seg = Segment(start, start + m, reason[0] if m < len(frames) else "end_of_valid_frames")
+        if m == 0:
+            log.warning("%s subject %d: blanket fell off while settling at frame %d", seq.name, p, start)
+            return seg
+
+        name = video_name(seq.name, p, start)
+        rng = segment_rng(cfg.seed, seq.name, p, start)
+        color = tuple(float(c) for c in rng.uniform(0.0, 1.0, 3))
+        job = RenderJob(K, [body.faces] + [f for _, f in others], plan, plan.blanket_quads, [color], cfg.render, cfg.cloth, "blanket")
+        render_frames = [RenderFrame(E[i], [verts[i]] + [o[i] for o, _ in others], [blanket[i]]) for i in range(m)]
+
+        video_dir = out / "imageFiles" / seq.split / seq.name / name
+        tmp_dir = video_dir.with_name(name + ".partial")
+        shutil.rmtree(tmp_dir, ignore_errors=True)
+        tmp_dir.mkdir(parents=True)
+        t = time.perf_counter()
+        renders = []
+        for i, rgba in enumerate(self.renderer.render(job, render_frames)):
+            renders.append(rgba)
+            if self.progress:
+                self.progress(1)
+        self.times.add("render", time.perf_counter() - t, m)
+
+        t = time.perf_counter()
+        for i, rgba in enumerate(renders):
+            f = int(frames[i])
+            photo = _load_frame(seq, f, (K.width, K.height))
+            Image.fromarray(alpha_over(photo, rgba)).save(tmp_dir / IMAGE_NAME.format(f), quality=cfg.render.jpeg_quality)
+        if video_dir.exists():
+            shutil.rmtree(video_dir)
+        os.replace(tmp_dir, video_dir)
+        self.times.add("composite", time.perf_counter() - t, m)
+
+        for i in range(m):
+            f = int(frames[i])
+            gts = []
+            for q in range(len(bodies)):
+                if not seq.campose_valid[q][f]:
+                    continue
+                gts.append(FrameGroundTruth(
+                    person_id=q, pose=seq.poses[q][f], betas=seq.betas[q], trans=seq.trans[q][f], gender=seq.genders[q],
+                    joints_world=bodies[q].joints[f], root_rest=self.body.root_rest(seq.betas[q], seq.genders[q]),
+                    vertices_world=bodies[q].vertices[f],
+                ))
+            js.add_frame(f"{name}/{IMAGE_NAME.format(f)}", f"{seq.split}/{seq.name}", K, seq.cam_poses[f], gts,
+                         source_sequence=seq.name, source_frame=f, video=name)
+        log.info("%s: frames %d-%d (%s)", name, seg.start, seg.end - 1, seg.reason)
+        return seg
+
+
+_MARKER = ".blanketgen"
+
+
+def _check_output_folder(out: Path, root: Path) -> None:
+    """Refuse to write into a folder that is not ours (or into the input)."""
+    out = out.resolve()
+    if out == root.resolve():
+        raise DatasetError(f"--out {out} would write inside the input root {root}")
+    if out.exists() and any(out.iterdir()) and not (out / _MARKER).exists():
+        raise DatasetError(f"--out {out} exists, is not empty and was not made by BlanketGen; choose another folder")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / _MARKER).write_text("BlanketGen output folder\n")

@@ -1,0 +1,130 @@
+"""The embedded default: a self-made 3DPW sequence, augmented, with a before/after preview.
+
+No licensed data is needed. The sequence is the "knee bend" of the seed's section 5.3.2:
+a body lying on its back on a bed, the right knee bent with the foot beside the left knee,
+then the legs swap. Poses are written in SMPL's convention (72 axis-angle values, world
+frame Y up) with camera track, intrinsics, joint positions and 2D joints, exactly as a
+3DPW sequence file; the "original video" is that body rendered on a visible bed.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from blanketgen.body.base import SMPL_NEUTRAL_J0
+from blanketgen.body.joints import OPENPOSE18_FROM_SMPL
+from blanketgen.camera import Intrinsics, project, world_to_camera
+from blanketgen.config import BlanketGenConfig
+from blanketgen.datasets.pw3d import IMAGE_NAME, write_sequence
+from blanketgen.render.base import RenderFrame, RenderJob
+from blanketgen.scene.placement import Frame3, ScenePlan
+
+log = logging.getLogger(__name__)
+
+DEMO_SEQUENCE = "knee_bend"
+DEMO_SPLIT = "test"
+
+
+def knee_bend_poses(n_frames: int, amplitude: float = np.deg2rad(55.0)) -> np.ndarray:
+    """(n, 72) SMPL poses: lying on the back, the bent knee swapping from right to left.
+
+    Hip flexion is a negative rotation about SMPL's X axis, knee flexion a positive one;
+    with thigh and shin of about equal length, a knee angle twice the hip angle keeps the
+    foot on the bed.
+    """
+    phase = np.linspace(0.0, np.pi, n_frames)
+    right = amplitude * 0.5 * (1 + np.cos(phase))
+    left = amplitude * 0.5 * (1 - np.cos(phase))
+    p = np.zeros((n_frames, 24, 3))
+    p[:, 0, 0] = -np.pi / 2  # face up: SMPL's front (+Z) turned to world +Y
+    p[:, 16, 2], p[:, 17, 2] = -1.25, 1.25  # arms down along the sides
+    p[:, 18, 1], p[:, 19, 1] = -0.15, 0.15
+    for hip, knee, ankle, a in ((1, 4, 7, left), (2, 5, 8, right)):
+        p[:, hip, 0] = -a
+        p[:, knee, 0] = 2 * a
+        p[:, ankle, 0] = -0.6 * a
+    return p.reshape(n_frames, 72)
+
+
+def look_at(center: np.ndarray, target: np.ndarray, down: np.ndarray) -> np.ndarray:
+    """World -> OpenCV camera extrinsic looking from ``center`` at ``target``, image-down ~ ``down``."""
+    z = target - center
+    z /= np.linalg.norm(z)
+    x = np.cross(down, z)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    E = np.eye(4)
+    E[:3, :3] = np.stack([x, y, z])
+    E[:3, 3] = -E[:3, :3] @ center
+    return E
+
+
+@dataclass
+class DemoSource:
+    root: Path
+    pickle: Path
+    frames: int
+    seconds: float
+
+
+def make_demo_source(root: Path, frames: int, size: tuple[int, int], samples: int, body=None, renderer=None) -> DemoSource:
+    """Write the knee-bend sequence as a 3DPW root under ``root`` (pickle + rendered frames)."""
+    from blanketgen.body.anny_model import AnnyBody
+
+    t0 = time.perf_counter()
+    body = body or AnnyBody()
+    W, H = size
+    poses = knee_bend_poses(frames)
+    # Place the pelvis so the body's back rests on the mattress (y = 0) in the first frame.
+    first = body.pose(poses[:1], np.zeros(10), np.zeros((1, 3)), root_world=np.zeros((1, 3)))
+    lift = 0.005 - float(first.vertices[0, :, 1].min())
+    root_world = np.tile([0.0, lift, 0.0], (frames, 1))
+    posed = body.pose(poses, np.zeros(10), root_world - SMPL_NEUTRAL_J0, root_world=root_world)
+    trans = root_world - SMPL_NEUTRAL_J0
+
+    # A fixed camera above the bed, a little toward the feet, image-up toward the head.
+    f = 1.05 * H
+    K = Intrinsics(f, f, (W - 1) / 2.0, (H - 1) / 2.0, W, H)
+    E = look_at(np.array([0.0, 2.3, 0.45]), np.array([0.0, 0.1, 0.05]), np.array([0.0, 0.0, 1.0]))
+    cams = np.tile(E, (frames, 1, 1))
+
+    j_cam = world_to_camera(posed.joints, E)
+    uv = project(j_cam, K)
+    poses2d = np.zeros((frames, 3, 18))
+    for k, s in enumerate(OPENPOSE18_FROM_SMPL):
+        if s >= 0:
+            poses2d[:, 0, k], poses2d[:, 1, k], poses2d[:, 2, k] = uv[:, s, 0], uv[:, s, 1], 1.0
+
+    seq = {
+        "sequence": DEMO_SEQUENCE, "betas": [np.zeros(10)], "poses": [poses], "trans": [trans],
+        "poses_60Hz": [np.repeat(poses, 2, axis=0)], "trans_60Hz": [np.repeat(trans, 2, axis=0)],
+        "betas_clothed": [np.zeros(10)], "v_template_clothed": [None], "genders": ["n"], "texture_maps": [None],
+        "poses2d": [poses2d], "jointPositions": [posed.joints.reshape(frames, 72)],
+        "img_frame_ids": np.arange(frames), "cam_poses": cams, "campose_valid": [np.ones(frames, dtype=bool)],
+        "cam_intrinsics": K.matrix,
+    }
+    pkl = write_sequence(root, DEMO_SPLIT, seq)
+
+    # The "original video": the same body, skin-coloured, on a visible bed.
+    n = np.array([0.0, -1.0, 0.0])
+    u = np.array([0.0, 0.0, -1.0])
+    mid_z = float(posed.joints[0, [15, 7, 8], 2].mean())
+    bed = Frame3(np.array([0.0, 0.0, mid_z]), np.stack([u, np.cross(n, u), n]))
+    plan = ScenePlan(n, bed, (2.1, 1.0), 0.5, np.zeros((0, 3)), np.zeros((0, 4), dtype=int))
+    cfg = BlanketGenConfig().with_overrides(**{"render.samples": samples})
+    job = RenderJob(K, [posed.faces], plan, None, [], cfg.render, cfg.cloth, "source")
+    if renderer is None:
+        from blanketgen.blender.cycles import CyclesRenderer
+
+        renderer = CyclesRenderer()
+    img_dir = Path(root) / "imageFiles" / DEMO_SEQUENCE
+    img_dir.mkdir(parents=True, exist_ok=True)
+    for i, rgba in enumerate(renderer.render(job, (RenderFrame(E, [posed.vertices[i]]) for i in range(frames)))):
+        Image.fromarray((np.clip(rgba[..., :3], 0, 1) * 255).round().astype(np.uint8)).save(img_dir / IMAGE_NAME.format(i), quality=95)
+    return DemoSource(Path(root), pkl, frames, time.perf_counter() - t0)

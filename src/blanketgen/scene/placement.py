@@ -1,0 +1,116 @@
+"""Bed and blanket placement for one generated segment (seed 4.3).
+
+The subject is pinned at the origin every frame (the camera is re-posed instead, see
+camera.pin_extrinsics). The bed is a cuboid whose top face lies a fixed gap behind the
+body vertex farthest from the camera, its normal pointing away from the camera; gravity
+points the same way. The blanket starts flat, a short distance in front of the nearest
+body vertex, oriented like the bed, its long side along the body's head-feet axis.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from blanketgen.camera import camera_center
+from blanketgen.config import SceneConfig
+
+
+@dataclass(frozen=True)
+class Frame3:
+    """An orthonormal frame: axes rows (length u, width w, normal n) and an origin."""
+
+    origin: np.ndarray
+    axes: np.ndarray  # (3, 3)
+
+    def to_world(self, local: np.ndarray) -> np.ndarray:
+        return self.origin + np.asarray(local) @ self.axes
+
+
+@dataclass(frozen=True)
+class ScenePlan:
+    """Everything a simulator or renderer needs to build the static part of a segment.
+
+    ``normal`` points from the camera toward the bed (gravity's direction). The bed's top
+    face is centred on ``bed.origin``; the blanket's rest grid is ``blanket_vertices``
+    ((G+1)^2, 3) with quads ``blanket_quads`` (G^2, 4).
+    """
+
+    normal: np.ndarray
+    bed: Frame3
+    bed_size: tuple[float, float]
+    bed_thickness: float
+    blanket_vertices: np.ndarray
+    blanket_quads: np.ndarray
+
+    @property
+    def bed_top_offset(self) -> float:
+        """The bed top's signed position along ``normal``."""
+        return float(self.bed.origin @ self.normal)
+
+    def bed_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """The bed cuboid as 8 vertices and 6 quads (top face first, facing the camera)."""
+        L, W = self.bed_size
+        T = self.bed_thickness
+        corners = np.array([[su * L / 2, sw * W / 2, sn] for sn in (0.0, T) for su, sw in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+        quads = np.array([[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]])
+        return self.bed.to_world(corners), quads
+
+
+def grid(size: tuple[float, float], quads: int) -> tuple[np.ndarray, np.ndarray]:
+    """A (quads+1)^2 vertex grid in local (u, w) coordinates, centred, and its quads."""
+    L, W = size
+    u = np.linspace(-L / 2, L / 2, quads + 1)
+    w = np.linspace(-W / 2, W / 2, quads + 1)
+    uu, ww = np.meshgrid(u, w, indexing="ij")
+    verts = np.stack([uu.ravel(), ww.ravel(), np.zeros(uu.size)], axis=1)
+    idx = np.arange((quads + 1) ** 2).reshape(quads + 1, quads + 1)
+    q = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], axis=-1).reshape(-1, 4)
+    return verts, q
+
+
+def quads_to_triangles(quads: np.ndarray) -> np.ndarray:
+    q = np.asarray(quads)
+    return np.concatenate([q[:, [0, 1, 2]], q[:, [0, 2, 3]]])
+
+
+def plan_scene(vertices: np.ndarray, joints: np.ndarray, extrinsics: np.ndarray, cfg: SceneConfig, grid_quads: int) -> ScenePlan:
+    """Place bed and blanket for a segment.
+
+    vertices (T, V, 3) and joints (T, 24, 3) of the pinned subject over the segment's
+    frames, extrinsics (T, 4, 4) the re-posed cameras. The bed clears every frame's
+    farthest vertex, so the body never starts inside it.
+    """
+    vertices = np.asarray(vertices, dtype=np.float64)
+    joints = np.asarray(joints, dtype=np.float64)
+    cam = camera_center(extrinsics[0])
+    root = joints[0, 0]
+    n = root - cam
+    n /= np.linalg.norm(n)
+
+    depth = vertices @ n
+    far = float(depth.max()) + cfg.bed_gap_m
+    near = float(depth[0].min())
+
+    head = joints[0, 15]
+    feet = 0.5 * (joints[0, 7] + joints[0, 8])
+    u = head - feet
+    u -= (u @ n) * n
+    if np.linalg.norm(u) < 1e-6:  # body axis along the view: any in-plane axis will do
+        u = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    w = np.cross(n, u)
+    axes = np.stack([u, w, n])
+
+    mid = 0.5 * (head + feet)
+    bed_origin = mid - (mid @ n) * n + far * n
+    bed = Frame3(bed_origin, axes)
+
+    # Blanket: top edge a margin below the head, centred across the body at the pelvis.
+    L, W = cfg.blanket_size_m
+    top_u = (head - root) @ u - cfg.blanket_top_margin_m
+    centre = root + (top_u - L / 2) * u - (root @ n) * n + (near - cfg.blanket_offset_m) * n
+    local, quads = grid((L, W), grid_quads)
+    blanket = Frame3(centre, axes).to_world(local)
+    return ScenePlan(n, bed, cfg.bed_size_m, cfg.bed_thickness_m, blanket, quads)

@@ -1,0 +1,1 @@
+"""Cloth simulation: the backend-neutral interface, segment scheduling and quality checks."""

@@ -1,0 +1,120 @@
+"""Fixtures the tests build themselves: 3DPW-format sequences and a small SMPL-format model."""
+
+from __future__ import annotations
+
+import pickle
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from blanketgen.body.joints import SMPL_PARENTS
+
+# A T-pose skeleton in SMPL's rest frame (Y up, facing +Z), metres.
+TPOSE = np.array([
+    [0.0, -0.24, 0.03], [0.07, -0.33, 0.02], [-0.07, -0.33, 0.02], [0.0, -0.13, 0.0], [0.11, -0.71, 0.02],
+    [-0.11, -0.71, 0.02], [0.0, 0.0, 0.03], [0.07, -1.11, -0.02], [-0.07, -1.11, -0.02], [0.0, 0.05, 0.03],
+    [0.12, -1.17, 0.1], [-0.12, -1.17, 0.1], [0.0, 0.27, 0.0], [0.08, 0.18, 0.0], [-0.08, 0.18, 0.0],
+    [0.0, 0.34, 0.05], [0.18, 0.21, -0.01], [-0.18, 0.21, -0.01], [0.44, 0.19, -0.03], [-0.44, 0.19, -0.03],
+    [0.7, 0.2, -0.01], [-0.7, 0.2, -0.01], [0.78, 0.19, -0.01], [-0.78, 0.19, -0.01],
+])
+
+
+def write_toy_smpl(folder: Path, name: str = "SMPL_NEUTRAL.pkl") -> Path:
+    """A real SMPL-format model file (the layout smplx reads): an octahedron per joint.
+
+    Each joint's 6 vertices are skinned to it alone and the joint regressor averages them,
+    so posed joints follow SMPL's kinematics exactly; shape blend shapes scale the body.
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    offs = 0.03 * np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float)
+    tri = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]])
+    v = (TPOSE[:, None] + offs[None]).reshape(-1, 3)
+    # smplx reads face keypoints at SMPL's vertex ids, so the file has SMPL's 6890 vertices;
+    # those past the octahedra sit at the pelvis, skinned to it, in no face.
+    v = np.concatenate([v, np.repeat(TPOSE[:1], 6890 - len(v), axis=0)])
+    V = len(v)
+    faces = np.concatenate([tri + 6 * j for j in range(24)])
+    weights = np.zeros((V, 24))
+    weights[np.arange(144), np.arange(144) // 6] = 1.0
+    weights[144:, 0] = 1.0
+    J_reg = weights.T.copy()
+    J_reg[:, 144:] = 0.0
+    J_reg /= 6.0
+    shapedirs = np.zeros((V, 3, 10))
+    shapedirs[:, :, 0] = 0.05 * (v - v.mean(0))  # beta 0 makes the body bigger
+    kintree = np.array([[4294967295] + list(SMPL_PARENTS[1:]), list(range(24))], dtype=np.int64)
+    model = {"v_template": v, "shapedirs": shapedirs, "posedirs": np.zeros((V, 3, 207)), "J_regressor": J_reg,
+             "weights": weights, "kintree_table": kintree, "f": faces.astype(np.int64)}
+    path = folder / name
+    with open(path, "wb") as fh:
+        pickle.dump(model, fh)
+    return path
+
+
+def opencv_project(points_world: np.ndarray, K: np.ndarray, E: np.ndarray) -> np.ndarray:
+    """Independent of blanketgen.camera: homogeneous K [R|t] X."""
+    X = np.concatenate([points_world, np.ones(points_world.shape[:-1] + (1,))], axis=-1)
+    x = X @ (K @ E[:3]).T
+    return x[..., :2] / x[..., 2:3]
+
+
+def write_fixture(root: Path, n_frames: int = 6, size=(64, 96), subjects: int = 1, valid=None, name: str = "fixture_seq",
+                  split: str = "train") -> Path:
+    """A 3DPW-format sequence: walking-camera extrinsics, joints in front of it, gray frames."""
+    rng = np.random.default_rng(0)
+    W, H = size
+    K = np.array([[80.0, 0, W / 2 - 0.3], [0, 80.0, H / 2 + 0.7], [0, 0, 1]])
+    cams = []
+    for i in range(n_frames):
+        from scipy.spatial.transform import Rotation
+
+        R = Rotation.from_euler("y", 5 * i, degrees=True).as_matrix() @ np.diag([1, -1, -1])
+        E = np.eye(4)
+        E[:3, :3] = R
+        E[:3, 3] = [0.1 * i, 0.9, 3.0]
+        cams.append(E)
+    cams = np.stack(cams)
+    poses, trans, joints, p2d = [], [], [], []
+    for s in range(subjects):
+        t = np.stack([[0.3 * s + 0.02 * i, 0.0, 0.01 * i] for i in range(n_frames)])
+        jp = TPOSE[None] + t[:, None] + [0.0, 0.24, 0.0]
+        uv = np.stack([opencv_project(jp[i], K, cams[i]) for i in range(n_frames)])
+        op = np.zeros((n_frames, 3, 18))
+        from blanketgen.body.joints import OPENPOSE18_FROM_SMPL
+
+        for k, j in enumerate(OPENPOSE18_FROM_SMPL):
+            if j >= 0:
+                op[:, 0, k], op[:, 1, k], op[:, 2, k] = uv[:, j, 0], uv[:, j, 1], 1.0
+        poses.append(rng.normal(0, 0.05, (n_frames, 72)))
+        trans.append(t)
+        joints.append(jp.reshape(n_frames, 72))
+        p2d.append(op)
+    seq = {"sequence": name, "betas": [np.zeros(300) for _ in range(subjects)], "poses": poses, "trans": trans,
+           "genders": ["m"] * subjects, "jointPositions": joints, "poses2d": p2d, "cam_poses": cams,
+           "campose_valid": [np.ones(n_frames, bool) if valid is None else np.asarray(valid, bool) for _ in range(subjects)],
+           "cam_intrinsics": K, "img_frame_ids": np.arange(n_frames)}
+    (root / "sequenceFiles" / split).mkdir(parents=True, exist_ok=True)
+    path = root / "sequenceFiles" / split / f"{name}.pkl"
+    with open(path, "wb") as fh:
+        pickle.dump(seq, fh, protocol=2)
+    img_dir = root / "imageFiles" / name
+    img_dir.mkdir(parents=True, exist_ok=True)
+    for i in range(n_frames):
+        Image.fromarray(np.full((H, W, 3), 100 + i, np.uint8)).save(img_dir / f"image_{i:05d}.jpg")
+    return path
+
+
+@pytest.fixture
+def fixture_root(tmp_path: Path) -> Path:
+    root = tmp_path / "pw3d"
+    write_fixture(root)
+    return root
+
+
+@pytest.fixture(scope="session")
+def anny_body():
+    from blanketgen.body.anny_model import AnnyBody
+
+    return AnnyBody()

@@ -1,0 +1,52 @@
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from blanketgen.camera import (Intrinsics, blender_camera_matrix, camera_center, pin_extrinsics, project,
+                               smpl_to_camera, world_to_camera)
+from blanketgen.datasets.pw3d import list_sequences, read_sequence
+
+
+def test_joints_project_onto_the_fixtures_2d_ground_truth(fixture_root):
+    (split, path), = list_sequences(fixture_root)
+    seq = read_sequence(path, split, fixture_root)
+    K = Intrinsics.from_matrix(seq.intrinsics, *seq.image_size)
+    j = seq.joints_world[0]
+    # Through the pinned scene the dissertation builds: subject at the origin, camera moved.
+    root = j[:, 0]
+    E = pin_extrinsics(seq.cam_poses, root)
+    uv = project(np.stack([world_to_camera(j[i] - root[i], E[i]) for i in range(len(E))]), K)
+    gt = seq.poses2d[0]  # (N, 3, 18) OpenPose layout; index 12 = left knee = SMPL 4
+    assert np.abs(uv[:, 4] - gt[:, :2, 12]).max() < 1.0
+    assert np.abs(uv[:, 15] - gt[:, :2, 0]).max() < 1.0
+
+
+def test_blender_matrix_is_the_inverse_extrinsic_with_flipped_axes():
+    E = np.eye(4)
+    E[:3, :3] = Rotation.from_euler("xyz", [10, 20, 30], degrees=True).as_matrix()
+    E[:3, 3] = [0.3, -0.2, 2.0]
+    M = blender_camera_matrix(E)
+    assert np.allclose(M[:3, 3], camera_center(E))
+    # Blender's camera looks down its local -Z: that is OpenCV's +Z (the optical axis).
+    assert np.allclose(M[:3, :3] @ [0, 0, -1], E[2, :3])
+    assert np.allclose(M[:3, :3] @ [0, 1, 0], -E[1, :3])  # Blender up = OpenCV -y
+
+
+def test_smpl_translation_to_camera_rotates_about_the_root_joint():
+    rng = np.random.default_rng(1)
+    E = np.eye(4)
+    E[:3, :3] = Rotation.from_rotvec(rng.normal(size=3)).as_matrix()
+    E[:3, 3] = rng.normal(size=3)
+    orient, trans, J0 = rng.normal(size=3) * 0.5, rng.normal(size=3), np.array([0.0, -0.24, 0.03])
+    o_cam, t_cam = smpl_to_camera(orient, trans, J0, E)
+    # A body point x (relative to J0 in the rest frame) lands at R_g x + J0 + trans in the world.
+    x = rng.normal(size=3)
+    world = Rotation.from_rotvec(orient).apply(x) + J0 + trans
+    cam = Rotation.from_rotvec(o_cam).apply(x) + J0 + t_cam
+    assert np.allclose(world_to_camera(world, E), cam)
+
+
+def test_resized_intrinsics_keep_the_same_rays():
+    K = Intrinsics(1000.0, 1000.0, 539.5, 959.5, 1080, 1920)
+    S = K.scaled(270, 480)
+    p = np.array([0.1, -0.2, 3.0])
+    assert np.allclose((project(p, K) + 0.5) / 4.0 - 0.5, project(p, S))

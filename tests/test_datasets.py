@@ -1,0 +1,72 @@
+import os
+import pickle
+
+import numpy as np
+import pytest
+
+from blanketgen.datasets.pw3d import DatasetError, list_sequences, read_sequence
+from blanketgen.datasets.safe_pickle import UnsafePickleError, safe_load
+
+
+class _Evil:
+    def __reduce__(self):
+        return (os.system, ("echo pwned > /tmp/blanketgen_pwned",))
+
+
+def test_malicious_pickle_is_refused_with_the_global_named(tmp_path):
+    path = tmp_path / "evil.pkl"
+    path.write_bytes(pickle.dumps({"poses": [_Evil()]}))
+    with pytest.raises(UnsafePickleError, match=r"evil.pkl.*(posix|os)\.system"):
+        safe_load(path)
+
+
+def test_reader_refuses_a_pickle_with_a_class(tmp_path):
+    root = tmp_path / "r"
+    (root / "sequenceFiles" / "train").mkdir(parents=True)
+    p = root / "sequenceFiles" / "train" / "x.pkl"
+    p.write_bytes(pickle.dumps({"poses": [_Evil()]}))
+    with pytest.raises(DatasetError, match="refused to load global"):
+        read_sequence(p)
+
+
+def test_fixture_roundtrip(fixture_root):
+    (split, path), = list_sequences(fixture_root)
+    seq = read_sequence(path, split, fixture_root)
+    assert split == "train" and seq.num_frames == 6 and seq.num_subjects == 1
+    assert seq.betas[0].shape == (10,)  # first 10 of 300
+    assert seq.image_size == (64, 96)
+    assert seq.joints_world[0].shape == (6, 24, 3)
+
+
+def _rewrite(path, **changes):
+    with open(path, "rb") as fh:
+        data = pickle.load(fh, encoding="latin1")
+    data.update(changes)
+    with open(path, "wb") as fh:
+        pickle.dump(data, fh, protocol=2)
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda d: {"poses": [np.full((6, 72), np.nan)]}, r"'poses' \(subject 0\) holds NaN .* frame 0"),
+    (lambda d: {"poses": [np.zeros((6, 70))]}, r"'poses' .* shape \(N, 72\)"),
+    (lambda d: {"trans": [np.zeros((5, 3))]}, r"'trans' .* 5 frames, cam_poses has 6"),
+    (lambda d: {"cam_intrinsics": np.zeros((3, 3))}, r"cam_intrinsics"),
+])
+def test_bad_fields_are_named(fixture_root, change, message):
+    (_, path), = list_sequences(fixture_root)
+    _rewrite(path, **change(None))
+    with pytest.raises(DatasetError, match=message):
+        read_sequence(path)
+
+
+def test_truncated_pickle_gives_a_clear_error(fixture_root):
+    (_, path), = list_sequences(fixture_root)
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    with pytest.raises(DatasetError, match="not a readable sequence pickle"):
+        read_sequence(path)
+
+
+def test_unknown_sequence_is_named(fixture_root):
+    with pytest.raises(DatasetError, match="nope"):
+        list_sequences(fixture_root, names={"nope"})
