@@ -1,0 +1,85 @@
+"""Real Blender: camera round trip through Cycles, cloth over the body, composite of a render."""
+
+import numpy as np
+import pytest
+
+from blanketgen.camera import Intrinsics, project, world_to_camera
+from blanketgen.composite import alpha_over
+from blanketgen.config import BlanketGenConfig
+from blanketgen.render.base import RenderFrame, RenderJob
+from blanketgen.runner.demo import knee_bend_poses, look_at
+from blanketgen.scene.placement import Frame3, ScenePlan, grid, plan_scene
+from blanketgen.simulate.base import ClothJob
+from blanketgen.simulate.quality import signed_distance
+
+pytestmark = pytest.mark.slow
+
+
+def _far_bed(n):
+    return ScenePlan(n, Frame3(50 * n, np.stack([np.cross(n, [1.0, 0, 0]), [1.0, 0, 0], n])), (0.2, 0.2), 0.1, np.zeros((0, 3)), np.zeros((0, 4), int))
+
+
+def test_a_point_rendered_by_cycles_lands_where_our_camera_projects_it():
+    from blanketgen.blender.cycles import CyclesRenderer
+
+    K = Intrinsics(70.0, 70.0, 37.3, 21.8, 64, 48)  # principal point off centre
+    E = look_at(np.array([0.3, 0.2, -2.0]), np.zeros(3), np.array([0.0, 1.0, 0.0]))
+    centre = np.array([0.12, -0.05, 0.1])
+    local, quads = grid((0.06, 0.06), 2)
+    n = E[2, :3]
+    axes = np.stack([E[0, :3], E[1, :3], n])
+    patch = Frame3(centre, axes).to_world(local)
+    cfg = BlanketGenConfig().with_overrides(**{"render.samples": 4, "cloth.subdivision_levels": 0})
+    job = RenderJob(K, [], _far_bed(n), quads, [(1.0, 1.0, 1.0)], cfg.render, cfg.cloth, "blanket")
+    rgba, = CyclesRenderer().render(job, [RenderFrame(E, [], [patch])])
+    a = rgba[..., 3]
+    assert a.max() > 0.9 and (a > 0).sum() < 40
+    ys, xs = np.mgrid[: a.shape[0], : a.shape[1]]
+    uv = np.array([(a * xs).sum() / a.sum(), (a * ys).sum() / a.sum()])
+    expected = project(world_to_camera(centre, E), K)
+    assert np.abs(uv - expected).max() < 0.5, (uv, expected)
+
+
+@pytest.fixture(scope="module")
+def draped(anny_body):
+    from blanketgen.blender.cloth import BlenderCloth
+
+    n = 5
+    poses = knee_bend_poses(32)[10:10 + n]
+    body = anny_body.pose(poses, np.zeros(10), None, root_world=np.zeros((n, 3)))
+    E = np.tile(look_at(np.array([0.0, 2.0, 0.45]), np.zeros(3), np.array([0.0, 0.0, 1.0])), (n, 1, 1))
+    cfg = BlanketGenConfig().with_overrides(**{"cloth.settle_frames": 16, "cloth.grid_quads": 45})
+    plan = plan_scene(body.vertices, body.joints, E, cfg.scene, cfg.cloth.grid_quads)
+    blanket = BlenderCloth().simulate(ClothJob(body.vertices, body.faces, plan, cfg.cloth))
+    return body, plan, blanket, E, cfg
+
+
+def test_blanket_lies_on_the_body_and_never_inside_body_or_bed(draped):
+    body, plan, blanket, _, _ = draped
+    assert blanket.shape == (len(body.vertices), 46 * 46, 3) and np.isfinite(blanket).all()
+    for i in range(len(blanket)):
+        sd = signed_distance(blanket[i], body.vertices[i], body.faces)
+        assert sd.min() > -0.003, f"frame {i}: a blanket vertex {-sd.min() * 1000:.1f} mm inside the body"
+        assert (np.abs(sd) < 0.03).mean() > 0.15, "the blanket should rest on the body, not float above it"
+        # Inside the bed cuboid: past its top face and within its footprint.
+        local = (blanket[i] - plan.bed.origin) @ plan.bed.axes.T
+        L, W = plan.bed_size
+        inside = (np.abs(local[:, 0]) < L / 2 - 0.01) & (np.abs(local[:, 1]) < W / 2 - 0.01) & (local[:, 2] > 0.003)
+        assert not inside.any(), f"frame {i}: {inside.sum()} blanket vertices inside the bed"
+
+
+def test_render_composites_only_where_the_blanket_is(draped):
+    from blanketgen.blender.cycles import CyclesRenderer
+
+    body, plan, blanket, E, cfg = draped
+    K = Intrinsics(60.0, 60.0, 31.5, 55.5, 64, 112)
+    cfg = cfg.with_overrides(**{"render.samples": 2, "cloth.subdivision_levels": 1})
+    job = RenderJob(K, [body.faces], plan, plan.blanket_quads, [(0.9, 0.1, 0.1)], cfg.render, cfg.cloth, "blanket")
+    rgba, = CyclesRenderer().render(job, [RenderFrame(E[0], [body.vertices[0]], [blanket[0]])])
+    a = rgba[..., 3]
+    assert 0.05 < (a > 0).mean() < 0.9  # the blanket covers part of the frame
+    photo = np.random.default_rng(0).integers(0, 256, (112, 64, 3), dtype=np.uint8)
+    out = alpha_over(photo, rgba)
+    changed = np.any(out != photo, axis=-1)
+    assert not changed[a == 0].any()
+    assert changed[a > 0.5].mean() > 0.95
