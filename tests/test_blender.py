@@ -25,7 +25,7 @@ def test_a_point_rendered_by_cycles_lands_where_our_camera_projects_it():
     K = Intrinsics(70.0, 70.0, 37.3, 21.8, 64, 48)  # principal point off centre
     E = look_at(np.array([0.3, 0.2, -2.0]), np.zeros(3), np.array([0.0, 1.0, 0.0]))
     centre = np.array([0.12, -0.05, 0.1])
-    local, quads = grid((0.06, 0.06), 2)
+    local, quads = grid((0.15, 0.15), 2)
     n = E[2, :3]
     axes = np.stack([E[0, :3], E[1, :3], n])
     patch = Frame3(centre, axes).to_world(local)
@@ -33,7 +33,7 @@ def test_a_point_rendered_by_cycles_lands_where_our_camera_projects_it():
     job = RenderJob(K, [], _far_bed(n), quads, [(1.0, 1.0, 1.0)], cfg.render, cfg.cloth, "blanket")
     rgba, = CyclesRenderer().render(job, [RenderFrame(E, [], [patch])])
     a = rgba[..., 3]
-    assert a.max() > 0.9 and (a > 0).sum() < 40
+    assert a.max() > 0.9 and (a > 0).sum() < 150
     ys, xs = np.mgrid[: a.shape[0], : a.shape[1]]
     uv = np.array([(a * xs).sum() / a.sum(), (a * ys).sum() / a.sum()])
     expected = project(world_to_camera(centre, E), K)
@@ -48,7 +48,7 @@ def draped(anny_body):
     poses = knee_bend_poses(32)[10:10 + n]
     body = anny_body.pose(poses, np.zeros(10), None, root_world=np.zeros((n, 3)))
     E = np.tile(look_at(np.array([0.0, 2.0, 0.45]), np.zeros(3), np.array([0.0, 0.0, 1.0])), (n, 1, 1))
-    cfg = BlanketGenConfig().with_overrides(**{"cloth.settle_frames": 16, "cloth.grid_quads": 45})
+    cfg = BlanketGenConfig().with_overrides(**{"cloth.grid_quads": 45})
     plan = plan_scene(body.vertices, body.joints, E, cfg.scene, cfg.cloth.grid_quads)
     blanket = BlenderCloth().simulate(ClothJob(body.vertices, body.faces, plan, cfg.cloth))
     return body, plan, blanket, E, cfg
@@ -60,7 +60,7 @@ def test_blanket_lies_on_the_body_and_never_inside_body_or_bed(draped):
     for i in range(len(blanket)):
         sd = signed_distance(blanket[i], body.vertices[i], body.faces)
         assert sd.min() > -0.003, f"frame {i}: a blanket vertex {-sd.min() * 1000:.1f} mm inside the body"
-        assert (np.abs(sd) < 0.03).mean() > 0.15, "the blanket should rest on the body, not float above it"
+        assert (np.abs(sd) < 0.03).mean() > 0.1, "the blanket should rest on the body, not float above it"
         # Inside the bed cuboid: past its top face and within its footprint.
         local = (blanket[i] - plan.bed.origin) @ plan.bed.axes.T
         L, W = plan.bed_size

@@ -75,7 +75,7 @@ def augment(
     quiet: bool = typer.Option(False, "--quiet", help="warnings and errors only"),
 ) -> None:
     """Augment a 3DPW-format root with simulated blankets."""
-    from blanketgen.runner.augment import Augmenter
+    from blanketgen.runner.augment import Augmenter, prepare_output
 
     try:
         cfg = load_config(config).with_overrides(**{
@@ -83,6 +83,10 @@ def augment(
             "size": _size(size), "render.samples": samples, "seed": seed,
         })
     except ConfigError as err:
+        _fail(str(err))
+    try:
+        prepare_output(out, pw3d_root)  # before logs/ is made in it: refuse folders not ours
+    except DatasetError as err:
         _fail(str(err))
     _setup_logging(out, quiet)
     split_list = tuple(s.strip() for s in splits.split(",") if s.strip())
@@ -138,9 +142,40 @@ def demo(
         typer.echo(f"preview:             {p.resolve()}")
 
 
+@app.command()
+def survey(
+    ratings: Path = typer.Argument(..., help="RATINGS.csv: respondent,recording,model,rating (0-10)"),
+    recordings: Path = typer.Option(..., "--recordings", help="RECORDINGS.csv: recording,participant,bip,sequence,blanket"),
+    out: Path = typer.Option(Path("survey_out"), "--out", help="folder for recordings.csv and summary.json"),
+    baseline: Optional[str] = typer.Option(None, "--baseline", help="model whose ratings are subtracted"),
+) -> None:
+    """Tables 6.2 and 6.3: per-recording means and paired differences with 95 % CIs."""
+    from blanketgen.study.survey import SurveyError, analyse, write_outputs
+
+    try:
+        per_recording, summary = analyse(ratings, recordings, baseline)
+    except SurveyError as err:
+        _fail(str(err))
+    models = list(next(iter(summary.values()))["means"])
+    t = Table(title="per recording (Table 6.2)")
+    for col in ("participant", "bip", "sequence", "blanket", *models):
+        t.add_column(col)
+    for r in per_recording:
+        t.add_row(r["participant"], r["bip"], r["sequence"], r["blanket"], *(f"{r[m]:.2f}" for m in models))
+    console.print(t)
+    t = Table(title="by BIP (Table 6.3)")
+    for col in ("BIP", *models, "difference", "pairs"):
+        t.add_column(col)
+    for g, s in summary.items():
+        t.add_row(g, *(f"{s['means'][m]:.2f}" for m in models), f"{s['difference']:.2f} ± {s['ci95']:.2f}", str(s["n_pairs"]))
+    console.print(t)
+    for p in write_outputs(per_recording, summary, out):
+        typer.echo(f"wrote {p}")
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
-        app(args=argv, standalone_mode=False)
+        rc = app(args=argv, standalone_mode=False)  # returns Exit's code instead of raising
     except typer.Exit as e:
         return e.exit_code
     except SystemExit as e:  # click's own usage errors
@@ -152,7 +187,7 @@ def main(argv: list[str] | None = None) -> int:
             e.show()
             return e.exit_code
         raise
-    return 0
+    return rc if isinstance(rc, int) else 0
 
 
 if __name__ == "__main__":

@@ -48,11 +48,15 @@ class ClothConfig(_Strict):
     collision_distance_m: float = Field(0.0005, gt=0.0, le=0.1, description="cloth collision distance (distance_min)")
     collider_thickness_m: float = Field(0.01, ge=0.0, le=0.1, description="outer thickness of body and bed colliders")
     self_collision: bool = False
-    mass_kg: float = Field(0.3, gt=0.0, le=10.0, description="vertex mass")
+    # The seed kept Blender's cloth defaults (vertex mass 0.3 kg, air damping 1). On a
+    # 76 x 76 grid that is a 1.7 t blanket that crumples into a heap; 0.01 kg per vertex
+    # (58 kg in all, still heavy, so it settles in 24 frames) with little air damping
+    # drapes smoothly over the body (compared side by side on the demo scene).
+    mass_kg: float = Field(0.01, gt=0.0, le=10.0, description="vertex mass")
     tension_stiffness: float = Field(15.0, ge=0.0, le=10000.0, description="also used for compression; Blender's default")
     shear_stiffness: float = Field(5.0, ge=0.0, le=10000.0)
     bending_stiffness: float = Field(0.5, ge=0.0, le=10000.0)
-    air_damping: float = Field(1.0, ge=0.0, le=10.0)
+    air_damping: float = Field(0.1, ge=0.0, le=10.0)
     friction: float = Field(5.0, ge=0.0, le=80.0, description="cloth-collider friction")
     gravity_m_s2: float = Field(9.81, ge=0.0, le=50.0, description="gravity magnitude, pointing from the camera toward the bed")
     settle_frames: int = Field(24, ge=0, le=500, description="frames simulated before the video starts")

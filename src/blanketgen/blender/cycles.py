@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import logging
 import tempfile
 from pathlib import Path
@@ -33,6 +34,11 @@ class CyclesRenderer:
     """Renders each frame to a temporary PNG and reads it back as straight-alpha RGBA."""
 
     def render(self, job: RenderJob, frames: Iterable[RenderFrame]) -> Iterator[np.ndarray]:
+        frames = iter(frames)
+        try:
+            first = next(frames)
+        except StopIteration:
+            return
         rc = job.render
         scene = bs.reset()
         K = job.intrinsics
@@ -98,7 +104,7 @@ class CyclesRenderer:
         blankets = []
         if job.mode == "blanket":
             for k, color in enumerate(job.blanket_colors):
-                o = bs.mesh_object(f"blanket_{k}", job.plan.blanket_vertices, job.blanket_quads)
+                o = bs.mesh_object(f"blanket_{k}", first.blankets[k], job.blanket_quads)
                 sub = o.modifiers.new("Subdivision", "SUBSURF")
                 sub.levels = 0
                 sub.render_levels = job.cloth.subdivision_levels
@@ -111,7 +117,7 @@ class CyclesRenderer:
         with tempfile.TemporaryDirectory(prefix="blanketgen_render_") as tmp:
             path = Path(tmp) / "frame.png"
             r.filepath = str(path)
-            for frame in frames:
+            for frame in itertools.chain([first], frames):
                 cam.matrix_world = _matrix(blender_camera_matrix(frame.extrinsic))
                 # Sun from over the camera's shoulder, so the blanket's folds show.
                 sun.matrix_world = _matrix(_sun_matrix(frame.extrinsic))

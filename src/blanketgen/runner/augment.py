@@ -108,7 +108,7 @@ class Augmenter:
     # -- public -----------------------------------------------------------------------
     def run(self, root: Path, out: Path, splits: tuple[str, ...], sequences: set[str] | None = None) -> RunResult:
         root, out = Path(root), Path(out)
-        _check_output_folder(out, root)
+        prepare_output(out, root)
         items = list_sequences(root, splits, sequences)
         if not items:
             raise DatasetError(f"{root}: no sequence files under sequenceFiles/{{{','.join(splits)}}}")
@@ -239,7 +239,7 @@ class Augmenter:
 _MARKER = ".blanketgen"
 
 
-def _check_output_folder(out: Path, root: Path) -> None:
+def prepare_output(out: Path, root: Path) -> None:
     """Refuse to write into a folder that is not ours (or into the input)."""
     out = out.resolve()
     if out == root.resolve():
