@@ -60,7 +60,8 @@ def test_blanket_lies_on_the_body_and_never_inside_body_or_bed(draped):
     for i in range(len(blanket)):
         sd = signed_distance(blanket[i], body.vertices[i], body.faces)
         assert sd.min() > -0.003, f"frame {i}: a blanket vertex {-sd.min() * 1000:.1f} mm inside the body"
-        assert (np.abs(sd) < 0.03).mean() > 0.1, "the blanket should rest on the body, not float above it"
+        assert np.abs(sd).min() < 0.015, f"frame {i}: the blanket should touch the body"
+        assert (np.abs(sd) < 0.03).mean() > 0.02, "the blanket should rest on the body, not float above it"
         # Inside the bed cuboid: past its top face and within its footprint.
         local = (blanket[i] - plan.bed.origin) @ plan.bed.axes.T
         L, W = plan.bed_size

@@ -29,7 +29,7 @@ def _setup_logging(out: Path | None, quiet: bool) -> None:
         fh.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
         fh.setLevel(logging.DEBUG)
         handlers.append(fh)
-    logging.basicConfig(level=logging.DEBUG, handlers=handlers, force=True)
+    logging.basicConfig(level=logging.DEBUG, handlers=handlers, force=True, format="%(message)s")
     for noisy in ("PIL", "matplotlib", "anny"):
         logging.getLogger(noisy).setLevel(logging.WARNING)
 
@@ -171,6 +171,36 @@ def survey(
     console.print(t)
     for p in write_outputs(per_recording, summary, out):
         typer.echo(f"wrote {p}")
+
+
+protocol_app = typer.Typer(help="BlanketSet acquisition tools (chapter 5).", no_args_is_help=True)
+app.add_typer(protocol_app, name="protocol")
+
+
+@protocol_app.command("plan")
+def protocol_plan(
+    participants: int = typer.Option(..., "--participants", help="number of participants"),
+    first_code: str = typer.Option("IT01", "--first-code", help="code of the first participant"),
+    seed: int = typer.Option(0, "--seed", min=0),
+    out: Path = typer.Option(..., "--out", help="plan file; .csv and .xlsx are written"),
+    click_track: bool = typer.Option(False, "--click-track", help="a metronome WAV per recording"),
+) -> None:
+    """The recording plan: 27 recordings per participant, with k4arecorder commands."""
+    from blanketgen.study import protocol
+
+    try:
+        recs = protocol.plan(participants, first_code, seed)
+    except ValueError as err:
+        _fail(str(err))
+    for p in protocol.write_plan(recs, out):
+        typer.echo(f"wrote {p}")
+    if click_track:
+        folder = Path(out).with_suffix("")
+        folder = folder.with_name(folder.name + "_clicks")
+        folder.mkdir(parents=True, exist_ok=True)
+        for r in recs:
+            protocol.click_track(r.bpm, folder / f"{r.name}.wav")
+        typer.echo(f"wrote {len(recs)} click tracks to {folder}")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -88,10 +88,10 @@ def make_demo_source(root: Path, frames: int, size: tuple[int, int], samples: in
     posed = body.pose(poses, np.zeros(10), root_world - SMPL_NEUTRAL_J0, root_world=root_world)
     trans = root_world - SMPL_NEUTRAL_J0
 
-    # A fixed camera above the bed, a little toward the feet, image-up toward the head.
+    # A fixed camera straight above the bed (its optical axis sets gravity, seed 4.3), image-up toward the head.
     f = 1.05 * H
     K = Intrinsics(f, f, (W - 1) / 2.0, (H - 1) / 2.0, W, H)
-    E = look_at(np.array([0.0, 2.3, 0.45]), np.array([0.0, 0.1, 0.05]), np.array([0.0, 0.0, 1.0]))
+    E = look_at(np.array([0.0, 2.3, 0.1]), np.array([0.0, 0.1, 0.05]), np.array([0.0, 0.0, 1.0]))
     cams = np.tile(E, (frames, 1, 1))
 
     j_cam = world_to_camera(posed.joints, E)
