@@ -46,7 +46,7 @@ class ClothConfig(_Strict):
     quality: int = Field(10, ge=1, le=80, description="cloth solver steps per frame")
     collision_quality: int = Field(15, ge=1, le=80, description="collision steps per frame")
     collision_distance_m: float = Field(0.0005, gt=0.0, le=0.1, description="cloth collision distance (distance_min)")
-    collider_thickness_m: float = Field(0.01, ge=0.0, le=0.1, description="outer thickness of body and bed colliders")
+    collider_thickness_m: float = Field(0.015, ge=0.0, le=0.1, description="outer thickness of body and bed colliders (keeps the blanket off the skin)")
     self_collision: bool = False
     # The seed kept Blender's cloth defaults (vertex mass 0.3 kg, air damping 1). On a
     # 76 x 76 grid that is a 1.7 t blanket that crumples into a heap; 0.01 kg per vertex
