@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
+from scipy.spatial.transform import Rotation
 
-from blanketgen.body.joints import SMPL_PARENTS
+from blanketgen.body.joints import OPENPOSE18_FROM_SMPL, SMPL_PARENTS
 
 # A T-pose skeleton in SMPL's rest frame (Y up, facing +Z), metres.
 TPOSE = np.array([
@@ -68,8 +69,6 @@ def write_fixture(root: Path, n_frames: int = 6, size=(64, 96), subjects: int = 
     K = np.array([[80.0, 0, W / 2 - 0.3], [0, 80.0, H / 2 + 0.7], [0, 0, 1]])
     cams = []
     for i in range(n_frames):
-        from scipy.spatial.transform import Rotation
-
         R = Rotation.from_euler("y", 5 * i, degrees=True).as_matrix() @ np.diag([1, -1, -1])
         E = np.eye(4)
         E[:3, :3] = R
@@ -82,8 +81,6 @@ def write_fixture(root: Path, n_frames: int = 6, size=(64, 96), subjects: int = 
         jp = TPOSE[None] + t[:, None] + [0.0, 0.24, 0.0]
         uv = np.stack([opencv_project(jp[i], K, cams[i]) for i in range(n_frames)])
         op = np.zeros((n_frames, 3, 18))
-        from blanketgen.body.joints import OPENPOSE18_FROM_SMPL
-
         for k, j in enumerate(OPENPOSE18_FROM_SMPL):
             if j >= 0:
                 op[:, 0, k], op[:, 1, k], op[:, 2, k] = uv[:, j, 0], uv[:, j, 1], 1.0

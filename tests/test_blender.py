@@ -10,7 +10,7 @@ from blanketgen.render.base import RenderFrame, RenderJob
 from blanketgen.runner.demo import knee_bend_poses, look_at
 from blanketgen.scene.placement import Frame3, ScenePlan, grid, plan_scene
 from blanketgen.simulate.base import ClothJob
-from blanketgen.simulate.quality import signed_distance
+from blanketgen.simulate.quality import inside_box, resolve_box, resolve_penetration, signed_distance
 
 pytestmark = pytest.mark.slow
 
@@ -59,17 +59,21 @@ def test_blanket_lies_on_the_body_and_never_inside_body_or_bed(draped):
     shell = cfg.cloth.collider_thickness_m  # Blender keeps cloth this far off a collider
     assert blanket.shape == (len(body.vertices), 46 * 46, 3) and np.isfinite(blanket).all()
     for i in range(len(blanket)):
-        sd = signed_distance(blanket[i], body.vertices[i], body.faces)
-        # KNOWN GAP (issue 2 left open): moving limbs push a few vertices 3-6 mm through
-        # (measured, varies run to run); the bound below catches anything worse.
-        assert sd.min() > -0.010, f"frame {i}: a blanket vertex {-sd.min() * 1000:.1f} mm inside the body"
+        raw = signed_distance(blanket[i], body.vertices[i], body.faces)
+        assert raw.min() > -cfg.cloth.max_penetration_m, f"frame {i}: the solver failed ({-raw.min() * 1000:.1f} mm inside)"
+        assert (raw < 0).sum() <= 10, f"frame {i}: {(raw < 0).sum()} vertices inside: more than a toe's worth"
+        # What the pipeline keeps: the few vertices left inside thin parts projected out.
+        fixed, _, _ = resolve_penetration(blanket[i], body.vertices[i], body.faces, cfg.cloth.collision_distance_m)
+        sd = signed_distance(fixed, body.vertices[i], body.faces)
+        assert sd.min() >= 0, f"frame {i}: a blanket vertex {-sd.min() * 1000:.2f} mm inside the body after projection"
         assert np.abs(sd).min() < shell + 0.005, f"frame {i}: the blanket should touch the body"
         assert (np.abs(sd) < shell + 0.02).mean() > 0.02, "the blanket should rest on the body, not float above it"
-        # Inside the bed cuboid: past its top face and within its footprint.
-        local = (blanket[i] - plan.bed.origin) @ plan.bed.axes.T
-        L, W = plan.bed_size
-        inside = (np.abs(local[:, 0]) < L / 2 - 0.01) & (np.abs(local[:, 1]) < W / 2 - 0.01) & (local[:, 2] > 0.003)
-        assert not inside.any(), f"frame {i}: {inside.sum()} blanket vertices inside the bed"
+        box = (plan.bed.origin, plan.bed.axes, plan.bed_size, plan.bed_thickness)
+        raw_bed = inside_box(blanket[i], *box)
+        assert raw_bed.sum() <= 10, f"frame {i}: {raw_bed.sum()} blanket vertices inside the bed: the solver failed"
+        fixed, _, _ = resolve_box(fixed, *box, cfg.cloth.collision_distance_m)
+        assert not inside_box(fixed, *box, margin=0.0).any(), f"frame {i}: blanket inside the bed after projection"
+        assert signed_distance(fixed, body.vertices[i], body.faces).min() >= 0
 
 
 def test_render_composites_only_where_the_blanket_is(draped):

@@ -56,6 +56,35 @@ def test_smpl_path_through_smplx_with_a_generated_model(tmp_path):
     assert np.allclose(body.root_rest(np.zeros(10)), TPOSE[0], atol=1e-6)
 
 
+def test_anny_height_is_fitted_to_the_subjects_skeleton(anny_body):
+    pose = np.zeros((1, 72))
+    tall = anny_body.pose(pose, np.zeros(10), np.zeros((1, 3)), root_world=np.zeros((1, 3)))
+    assert anny_body.fit_height(tall.joints) == 0.5  # the default phenotype's own skeleton
+    small = tall.joints * 0.9  # a subject 10 % shorter
+    fitted = anny_body.pose(pose, np.zeros(10), None, joints_world=small)
+    assert anny_body.fit_height(small) < 0.5
+    length = lambda j: np.linalg.norm(j[0, 15] - 0.5 * (j[0, 7] + j[0, 8]))
+    assert abs(length(fitted.joints) - length(small)) < abs(length(tall.joints) - length(small))
+    assert np.allclose(fitted.joints[0, 0], small[0, 0])  # pelvis placed at the subject's
+
+
+def test_smpl_path_uses_a_user_h36m_regressor(tmp_path):
+    from conftest import write_toy_smpl
+
+    from blanketgen.body.smpl_model import SmplBody
+
+    write_toy_smpl(tmp_path / "smpl")
+    reg = np.zeros((17, 6890))
+    reg[np.arange(17), 6 * np.arange(17)] = 1.0  # joint k = first vertex of octahedron k
+    np.save(tmp_path / "smpl" / "J_regressor_h36m.npy", reg)
+    out = SmplBody(tmp_path / "smpl").pose(np.zeros((2, 72)), np.zeros(10), np.zeros((2, 3)))
+    assert out.h36m.shape == (2, 17, 3)
+    assert np.allclose(out.h36m[:, 3], out.vertices[:, 18])
+    np.save(tmp_path / "smpl" / "J_regressor_h36m.npy", np.zeros((24, 6890)))
+    with pytest.raises(ValueError, match=r"\(17, V\) regressor"):
+        SmplBody(tmp_path / "smpl")
+
+
 def test_smpl_path_names_the_missing_folder(tmp_path):
     from blanketgen.body.smpl_model import SmplBody
 

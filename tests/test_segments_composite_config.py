@@ -63,3 +63,66 @@ def test_config_errors_name_the_field(tmp_path):
     assert load_config(p).render.samples == 8
     with pytest.raises(ConfigError, match="smpl_dir"):
         load_config_dict({"body_model": "smpl"})
+
+
+def test_quality_checks_on_constructed_geometry():
+    from blanketgen.scene.placement import grid
+    from blanketgen.simulate.quality import inside_box, resolve_penetration, signed_distance, stretch_ratio
+
+    # A unit cube, outward faces; points 0.1 inside and 0.2 outside.
+    v = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+    f = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                  [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    sd = signed_distance(np.array([[0.5, 0.5, 0.9], [0.5, 0.5, 1.2]]), v, f, k=8)
+    assert np.allclose(sd, [-0.1, 0.2])
+    fixed, depth, moved = resolve_penetration(np.array([[0.5, 0.5, 0.9], [0.5, 0.5, 1.2]]), v, f, offset=0.01)
+    assert depth == pytest.approx(0.1) and moved == 1
+    assert np.allclose(fixed, [[0.5, 0.5, 1.01], [0.5, 0.5, 1.2]], atol=1e-6)  # onto the face, 1 cm out
+    rest, quads = grid((1.0, 1.0), 2)
+    assert stretch_ratio(rest * [1.5, 1.0, 1.0], rest, quads) == pytest.approx(1.5)
+    axes = np.eye(3)
+    inside = inside_box(np.array([[0, 0, 0.1], [0.6, 0, 0.1], [0, 0, -0.1]]), np.zeros(3), axes, (1.0, 1.0), 0.3)
+    assert inside.tolist() == [True, False, False]  # hanging past the edge, or in front, is not inside
+
+
+def _winding_number(points, v, f):
+    """Generalised winding number (Van Oosterom-Strackee), slow and exact: 1 inside, 0 outside."""
+    a, b, c = (v[f[:, k]][None] - points[:, None] for k in range(3))
+    la, lb, lc = (np.linalg.norm(x, axis=-1) for x in (a, b, c))
+    num = np.einsum("pfi,pfi->pf", a, np.cross(b, c))
+    den = la * lb * lc + (a * b).sum(-1) * lc + (b * c).sum(-1) * la + (c * a).sum(-1) * lb
+    return np.arctan2(num, den).sum(1) / (2 * np.pi)
+
+
+def test_signed_distance_sign_matches_the_winding_number_near_the_body(anny_body):
+    from blanketgen.simulate.quality import signed_distance
+
+    out = anny_body.pose(np.zeros((1, 72)), np.zeros(10), np.zeros((1, 3)), root_world=np.zeros((1, 3)))
+    v, f = out.vertices[0].astype(np.float64), out.faces
+    # The skin only: anny's eyeballs are separate closed shells inside the head, where
+    # "inside" means inside the union, which a nearest-surface sign cannot tell.
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]]])
+    _, label = connected_components(coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(len(v),) * 2), directed=False)
+    skin = np.argmax(np.bincount(label))
+    f = f[label[f[:, 0]] == skin]
+    used = np.unique(f)
+    rng = np.random.default_rng(0)
+    # Points within 1 cm of the surface, hands and feet included (thin, concave places).
+    pts = v[rng.choice(used, 400, replace=False)] + rng.normal(0, 0.006, (400, 3))
+    sd = signed_distance(pts, v, f)
+    inside = _winding_number(pts, v, f) > 0.5
+    assert np.array_equal(sd < 0, inside)
+    assert np.abs(sd).max() < 0.05
+
+
+def test_resolve_box_pushes_through_the_nearest_face():
+    from blanketgen.simulate.quality import inside_box, resolve_box
+
+    pts = np.array([[0.0, 0.0, 0.004], [0.49, 0.0, 0.1], [0.0, 0.0, -0.1]])
+    fixed, depth, moved = resolve_box(pts, np.zeros(3), np.eye(3), (1.0, 1.0), 0.3, offset=0.001)
+    assert moved == 2 and depth == pytest.approx(0.01)
+    assert np.allclose(fixed, [[0, 0, -0.001], [0.501, 0, 0.1], [0, 0, -0.1]], atol=1e-6)
+    assert not inside_box(fixed, np.zeros(3), np.eye(3), (1.0, 1.0), 0.3, margin=0.0).any()

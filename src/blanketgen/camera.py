@@ -2,10 +2,10 @@
 
 3DPW / OpenCV: x right, y down, z forward; extrinsics map world -> camera,
 ``x_cam = R x_world + t``. Blender: the camera looks down its local -Z with +Y up, and
-its pose is a camera -> world matrix. Pixel centres: OpenCV's u = fx x / z + cx counts
-the first pixel's centre as 0; Blender renders the same convention for pixel centres at
-(i + 0.5) when the principal point is given as cx - 0.5, which we do here so a joint lands
-on the same pixel in both.
+its pose is a camera -> world matrix. Pixel centres: OpenCV's u = fx x / z + cx puts the
+first pixel's centre at 0, Blender's raster at 0.5; ``blender_lens`` adds that half pixel
+to the shifts so a joint lands on the same pixel in both (tests/test_blender.py renders
+one and checks).
 """
 
 from __future__ import annotations
@@ -123,14 +123,6 @@ def blender_lens(K: Intrinsics, sensor_width_mm: float = 36.0) -> BlenderLens:
     if aspect_y >= 1.0:
         return BlenderLens(sensor_width_mm, lens, shift_x, shift_y, 1.0, aspect_y)
     return BlenderLens(sensor_width_mm, lens, shift_x, shift_y, 1.0 / aspect_y, 1.0)
-
-
-# ----- rotations ---------------------------------------------------------------------
-
-def axis_angle_to_quaternion(v: np.ndarray) -> np.ndarray:
-    """(..., 3) axis-angle -> (..., 4) quaternion (w, x, y, z), the seed's formula 4.3."""
-    q = Rotation.from_rotvec(np.asarray(v, dtype=np.float64).reshape(-1, 3)).as_quat()  # x y z w
-    return np.roll(q, 1, axis=-1).reshape(np.shape(v)[:-1] + (4,))
 
 
 def smpl_to_camera(global_orient: np.ndarray, trans: np.ndarray, root_rest: np.ndarray, extrinsic: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -16,7 +16,5 @@ def alpha_over(background: np.ndarray, render_rgba: np.ndarray) -> np.ndarray:
         raise ValueError(f"render is {render_rgba.shape[1]}x{render_rgba.shape[0]} but the frame is {bg.shape[1]}x{bg.shape[0]}")
     a = render_rgba[..., 3:4].astype(np.float32)
     mixed = a * render_rgba[..., :3] * 255.0 + (1.0 - a) * bg.astype(np.float32)
-    out = np.clip(np.rint(mixed), 0, 255).astype(np.uint8)
-    keep = a[..., 0] <= 0.0
-    out[keep] = bg[keep]
-    return out
+    # With a = 0 this is exactly the photo's value (0 * x + 1 * bg in float32).
+    return np.clip(np.rint(mixed), 0, 255).astype(np.uint8)

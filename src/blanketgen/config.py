@@ -61,13 +61,14 @@ class ClothConfig(_Strict):
     gravity_m_s2: float = Field(9.81, ge=0.0, le=50.0, description="gravity magnitude, pointing from the camera toward the bed")
     settle_frames: int = Field(24, ge=0, le=500, description="frames simulated before the video starts")
     falloff_distance_m: float = Field(0.15, gt=0.0, le=5.0, description="nearest blanket-body distance above which the blanket fell off")
+    max_penetration_m: float = Field(0.03, gt=0.0, le=1.0, description="deepest blanket vertex inside the body before the segment is cut; shallower ones are projected out")
+    max_stretch: float = Field(1.5, gt=1.0, le=100.0, description="99.9th-percentile grid edge over its rest length before the segment is cut")
     min_segment_stride: int = Field(48, ge=1, le=10000, description="next segment starts at max(end, start + this)")
 
 
 class RenderConfig(_Strict):
     """Cycles settings (seed 4.5). The seed used 1000 samples and a 10 s cap on GPUs."""
 
-    engine: Literal["CYCLES"] = "CYCLES"
     samples: int = Field(64, ge=1, le=4096)
     time_limit_s: float = Field(10.0, ge=0.0, le=3600.0, description="per-frame cap, 0 = none")
     denoise: bool = False

@@ -2,8 +2,9 @@
 
 anny builds offline; its first build takes about a minute and caches ~0.8 GB in
 ANNY_CACHE_DIR (default ~/.cache/anny). Shape: anny's default phenotype, with its height
-phenotype fitted to the subject's skeleton when joint positions are known; SMPL betas do
-not map onto anny's phenotypes, so body shape is approximate (pose and joints are not).
+phenotype fitted to the subject's skeleton when joint positions are given (pose's
+joints_world); SMPL betas do not map onto anny's phenotypes, so body shape is
+approximate (pose and joints are not).
 """
 
 from __future__ import annotations
@@ -61,7 +62,8 @@ class AnnyBody:
         return SMPL_NEUTRAL_J0.copy()
 
     def fit_height(self, joints_world: np.ndarray) -> float:
-        """The height phenotype whose ankle-to-head length matches the subject's (median)."""
+        """The height phenotype (0..1, steps of 0.1) whose ankle-to-head length best matches
+        the subject's median one, so the mesh fills the subject's skeleton."""
         target = float(np.median(np.linalg.norm(joints_world[:, 15] - 0.5 * (joints_world[:, 7] + joints_world[:, 8]), axis=-1)))
         best, best_err = 0.5, np.inf
         for h in np.linspace(0.0, 1.0, 11):
@@ -73,10 +75,13 @@ class AnnyBody:
         return best
 
     def pose(self, poses: np.ndarray, betas: np.ndarray, trans: np.ndarray, gender: str = "neutral",
-             root_world: np.ndarray | None = None, height: float = 0.5) -> PosedBodies:
+             root_world: np.ndarray | None = None, joints_world: np.ndarray | None = None) -> PosedBodies:
         torch = self._torch
         poses = np.asarray(poses, dtype=np.float64).reshape(-1, 72)
         n = poses.shape[0]
+        height = 0.5 if joints_world is None else self.fit_height(np.asarray(joints_world).reshape(-1, 24, 3))
+        if root_world is None and joints_world is not None:
+            root_world = np.asarray(joints_world).reshape(-1, 24, 3)[:, 0]
         if root_world is None:
             root_world = np.asarray(trans, dtype=np.float64) + SMPL_NEUTRAL_J0
         R, heads, C = self._rest(height)

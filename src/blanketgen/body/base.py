@@ -22,15 +22,17 @@ class PosedBodies:
     vertices: np.ndarray
     faces: np.ndarray
     joints: np.ndarray
+    h36m: np.ndarray | None = None  # (N, 17, 3) from a vertex regressor, when the model has one
 
 
 class BodyModel(Protocol):
     name: str
 
     def pose(self, poses: np.ndarray, betas: np.ndarray, trans: np.ndarray, gender: str = "neutral",
-             root_world: np.ndarray | None = None) -> PosedBodies:
-        """poses (N, 72) axis-angle, betas (10,), trans (N, 3); root_world (N, 3) places the
-        pelvis exactly when the dataset gives joint positions."""
+             root_world: np.ndarray | None = None, joints_world: np.ndarray | None = None) -> PosedBodies:
+        """poses (N, 72) axis-angle, betas (10,), trans (N, 3). A model that cannot read
+        betas (anny) uses the dataset's joint positions instead: root_world (N, 3) places
+        the pelvis, joints_world (N, 24, 3) sizes the body. SMPL ignores both."""
         ...
 
     def root_rest(self, betas: np.ndarray, gender: str = "neutral") -> np.ndarray:

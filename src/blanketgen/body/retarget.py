@@ -46,7 +46,7 @@ def driver_joint(bone: str) -> int:
         return spine[base]
     if base.startswith("neck"):
         return 12
-    if base in ("head", "eye") or base.startswith(("jaw", "tongue", "special", "levator", "oris", "orbicularis", "temporalis", "risorius", "eyebrows")):
+    if base in ("head", "eye"):
         return 15
     if base in ("clavicle", "shoulder01"):
         return _side(bone, 13, 14)

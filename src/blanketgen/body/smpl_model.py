@@ -27,6 +27,8 @@ class SmplBody:
         reg = self.dir / "J_regressor_h36m.npy"
         if reg.exists():
             self.h36m_regressor = np.load(reg, allow_pickle=False)
+            if self.h36m_regressor.ndim != 2 or self.h36m_regressor.shape[0] != 17:
+                raise ValueError(f"{reg}: expected a (17, V) regressor, got shape {self.h36m_regressor.shape}")
 
     def _model(self, gender: str):
         import smplx
@@ -52,7 +54,7 @@ class SmplBody:
         return out.joints[0, 0].detach().numpy().astype(np.float64)
 
     def pose(self, poses: np.ndarray, betas: np.ndarray, trans: np.ndarray, gender: str = "neutral",
-             root_world: np.ndarray | None = None) -> PosedBodies:
+             root_world: np.ndarray | None = None, joints_world: np.ndarray | None = None) -> PosedBodies:
         import torch
 
         m = self._model(gender)
@@ -64,4 +66,8 @@ class SmplBody:
             transl=torch.as_tensor(np.asarray(trans, dtype=np.float32).reshape(-1, 3)),
         )
         faces = np.asarray(m.faces, dtype=np.int32)
-        return PosedBodies(out.vertices.detach().numpy(), faces, out.joints[:, :24].detach().numpy().astype(np.float64))
+        verts = out.vertices.detach().numpy()
+        h36m = None
+        if self.h36m_regressor is not None:  # HybrIK's J_regressor_h36m.npy, (17, 6890)
+            h36m = np.einsum("jv,nvc->njc", self.h36m_regressor, verts.astype(np.float64))
+        return PosedBodies(verts, faces, out.joints[:, :24].detach().numpy().astype(np.float64), h36m)

@@ -29,6 +29,7 @@ from blanketgen.datasets.pw3d import IMAGE_NAME, DatasetError, Pw3dSequence, lis
 from blanketgen.render.base import RenderFrame, RenderJob
 from blanketgen.scene.placement import plan_scene
 from blanketgen.simulate.base import ClothJob
+from blanketgen.simulate.quality import resolve_box, resolve_penetration, stretch_ratio
 from blanketgen.simulate.segments import Segment, nearest_distance, next_start
 
 log = logging.getLogger(__name__)
@@ -112,15 +113,13 @@ class Augmenter:
         items = list_sequences(root, splits, sequences)
         if not items:
             raise DatasetError(f"{root}: no sequence files under sequenceFiles/{{{','.join(splits)}}}")
-        jsons: dict[str, HybrikJson] = {s: HybrikJson() for s in splits}
+        # One json per split that has sequences, even if none of its frames was kept.
+        jsons = {split: HybrikJson() for split, _ in items}
         segments: list[dict] = []
         for split, pkl in items:
             seq = read_sequence(pkl, split, root)
             segments += self.augment_sequence(seq, out, jsons[split])
-        files = []
-        for split, js in jsons.items():
-            if js.images or any(s == split for s, _ in items):
-                files.append(js.write(out / "json" / f"3DPW_{split}.json"))
+        files = [js.write(out / "json" / f"3DPW_{split}.json") for split, js in jsons.items()]
         write_json_atomic(out / "segments.json", {"segments": segments, "config": self.cfg.model_dump(mode="json"),
                                                   "stage_seconds_per_frame": self.times.per_frame()})
         return RunResult(out, segments, self.times, files)
@@ -144,7 +143,9 @@ class Augmenter:
                 while start < run_end:
                     seg = self._segment(seq, p, bodies, start, run_end, K, out, js)
                     records.append({"split": seq.split, "sequence": seq.name, "person_id": p, "video": video_name(seq.name, p, start),
-                                    "start": seg.start, "end": seg.end, "frames": seg.num_frames, "reason": seg.reason})
+                                    "start": seg.start, "end": seg.end, "frames": seg.num_frames, "reason": seg.reason,
+                                    "projected_vertices": seg.projected_vertices,
+                                    "max_penetration_mm": round(1000 * seg.max_penetration_m, 2)})
                     start = next_start(seg.start, seg.end, cfg.cloth.min_segment_stride)
             skipped = int((~seq.campose_valid[p][:n]).sum())
             if skipped:
@@ -153,8 +154,8 @@ class Augmenter:
 
     # -- stages ---------------------------------------------------------------------------
     def _pose(self, seq: Pw3dSequence, p: int, n: int) -> PosedBodies:
-        root = seq.joints_world[p][:n, 0] if seq.joints_world is not None else None
-        body = self.body.pose(seq.poses[p][:n], seq.betas[p], seq.trans[p][:n], seq.genders[p], root_world=root)
+        joints = seq.joints_world[p][:n] if seq.joints_world is not None else None
+        body = self.body.pose(seq.poses[p][:n], seq.betas[p], seq.trans[p][:n], seq.genders[p], joints_world=joints)
         if seq.joints_world is not None and self.body.name != "smpl":
             body.joints = seq.joints_world[p][:n]  # the dataset's own joints are the ground truth
         return body
@@ -172,21 +173,41 @@ class Augmenter:
         plan = plan_scene(verts, joints, E, cfg.scene, cfg.cloth.grid_quads)
 
         reason = ["end_of_valid_frames"]
+        resolved: list[np.ndarray] = []  # blanket per kept frame, pushed out of the body where needed
+        moved = [0, 0.0]  # vertices projected out, deepest penetration (m)
 
         def on_frame(i: int, blanket: np.ndarray) -> bool:
+            """Quality control per simulated frame: the first failing check ends the segment
+            before this frame, and names itself as the segment's end reason."""
             if not np.isfinite(blanket).all():
                 reason[0] = "cloth_nan"
-                return False
-            if nearest_distance(blanket, verts[i]) > cfg.cloth.falloff_distance_m:
+            elif nearest_distance(blanket, verts[i]) > cfg.cloth.falloff_distance_m:
                 reason[0] = "blanket_fell_off"
-                return False
-            return True
+            elif stretch_ratio(blanket, plan.blanket_vertices, plan.blanket_quads) > cfg.cloth.max_stretch:
+                reason[0] = "cloth_overstretched"
+            else:
+                gap = cfg.cloth.collision_distance_m
+                fixed, depth, count = resolve_penetration(blanket, verts[i], body.faces, gap)
+                fixed, bed_depth, bed_count = resolve_box(fixed, plan.bed.origin, plan.bed.axes, plan.bed_size, plan.bed_thickness, gap)
+                depth, count = max(depth, bed_depth), count + bed_count
+                if depth > cfg.cloth.max_penetration_m:
+                    reason[0] = "blanket_inside_body_or_bed"
+                    return False
+                resolved.append(fixed)
+                moved[0] += count
+                moved[1] = max(moved[1], depth)
+                return True
+            return False
 
         t = time.perf_counter()
-        blanket = self.simulator.simulate(ClothJob(verts, body.faces, plan, cfg.cloth, others), on_frame)
+        self.simulator.simulate(ClothJob(verts, body.faces, plan, cfg.cloth, others), on_frame)
+        blanket = resolved
         m = len(blanket)
+        if moved[0]:
+            log.debug("%s subject %d from frame %d: %d blanket vertices projected out of the body (deepest %.1f mm)",
+                      seq.name, p, start, moved[0], 1000 * moved[1])
         self.times.add("simulate", time.perf_counter() - t, m + cfg.cloth.settle_frames)
-        seg = Segment(start, start + m, reason[0] if m < len(frames) else "end_of_valid_frames")
+        seg = Segment(start, start + m, reason[0] if m < len(frames) else "end_of_valid_frames", moved[0], moved[1])
         if m == 0:
             log.warning("%s subject %d: blanket fell off while settling at frame %d", seq.name, p, start)
             return seg
@@ -203,7 +224,7 @@ class Augmenter:
         tmp_dir.mkdir(parents=True)
         t = time.perf_counter()
         renders = []
-        for i, rgba in enumerate(self.renderer.render(job, render_frames)):
+        for rgba in self.renderer.render(job, render_frames):
             renders.append(rgba)
             if self.progress:
                 self.progress(1)
@@ -229,6 +250,7 @@ class Augmenter:
                     person_id=q, pose=seq.poses[q][f], betas=seq.betas[q], trans=seq.trans[q][f], gender=seq.genders[q],
                     joints_world=bodies[q].joints[f], root_rest=self.body.root_rest(seq.betas[q], seq.genders[q]),
                     vertices_world=bodies[q].vertices[f],
+                    h36m_world=bodies[q].h36m[f] if bodies[q].h36m is not None else None,
                 ))
             js.add_frame(f"{name}/{IMAGE_NAME.format(f)}", f"{seq.split}/{seq.name}", K, seq.cam_poses[f], gts,
                          source_sequence=seq.name, source_frame=f, video=name)

@@ -31,14 +31,16 @@ DEMO_SEQUENCE = "knee_bend"
 DEMO_SPLIT = "test"
 
 
-def knee_bend_poses(n_frames: int, amplitude: float = np.deg2rad(55.0)) -> np.ndarray:
-    """(n, 72) SMPL poses: lying on the back, the bent knee swapping from right to left.
+def knee_bend_poses(n_frames: int, amplitude: float = np.deg2rad(55.0), timing_s: float = 1.0, fps: float = 30.0) -> np.ndarray:
+    """(n, 72) SMPL poses: lying on the back, the bent knee swapping sides every ``timing_s``.
 
+    The speed is the protocol's (one position change per timing, 0.5-2 s in BlanketSet),
+    whatever the number of frames: a short demo shows part of a swap, a long one several.
     Hip flexion is a negative rotation about SMPL's X axis, knee flexion a positive one;
     with thigh and shin of about equal length, a knee angle twice the hip angle keeps the
     foot on the bed.
     """
-    phase = np.linspace(0.0, np.pi, n_frames)
+    phase = np.pi * np.arange(n_frames) / (fps * timing_s)
     right = amplitude * 0.5 * (1 + np.cos(phase))
     left = amplitude * 0.5 * (1 - np.cos(phase))
     p = np.zeros((n_frames, 24, 3))

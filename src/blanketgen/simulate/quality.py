@@ -6,98 +6,187 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted vertex normals (V, 3) of a triangle mesh."""
-    v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces)
-    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    n = np.zeros_like(v)
+def _unit(x: np.ndarray) -> np.ndarray:
+    return x / np.maximum(np.linalg.norm(x, axis=-1, keepdims=True), 1e-18)
+
+
+def _pseudonormals(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Face normals (F, 3), edge pseudonormals per triangle edge (F, 3, 3) for edges
+    (0-1, 1-2, 2-0), and angle-weighted vertex pseudonormals (V, 3).
+
+    Bærentzen and Aanæs: on a closed manifold mesh, the sign of (p - c) . n, with c the
+    closest point and n the pseudonormal of the feature c lies on (face, edge or vertex),
+    is exactly inside/outside. A face normal alone gets it wrong when c is on an edge
+    or a vertex, as happens between fingers and toes.
+    """
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    fn = _unit(np.cross(b - a, c - a))
+    edges = np.stack([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]], axis=1)  # (F, 3, 2)
+    key = np.sort(edges, axis=-1).reshape(-1, 2)
+    _, inverse = np.unique(key, axis=0, return_inverse=True)
+    esum = np.zeros((inverse.max() + 1, 3))
+    np.add.at(esum, inverse.ravel(), np.repeat(fn, 3, axis=0))
+    en = _unit(esum)[inverse.ravel()].reshape(len(f), 3, 3)
+    vn = np.zeros_like(v)
+    corners = (a, b, c)
     for k in range(3):
-        np.add.at(n, f[:, k], fn)
-    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+        p0, p1, p2 = corners[k], corners[(k + 1) % 3], corners[(k + 2) % 3]
+        cos = (_unit(p1 - p0) * _unit(p2 - p0)).sum(1)
+        np.add.at(vn, f[:, k], fn * np.arccos(np.clip(cos, -1.0, 1.0))[:, None])
+    return fn, en, _unit(vn)
 
 
-def signed_distance(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, k: int = 8) -> np.ndarray:
-    """Approximate signed distance of points to a closed mesh (negative inside).
+def _incident_triangles(f: np.ndarray, n_vertices: int) -> np.ndarray:
+    """(V, max degree) triangle indices around each vertex, padded with -1."""
+    order = np.argsort(f.ravel(), kind="stable")
+    vert_of = f.ravel()[order]
+    tri_of = order // 3
+    starts = np.searchsorted(vert_of, np.arange(n_vertices))
+    ends = np.searchsorted(vert_of, np.arange(n_vertices), side="right")
+    inc = np.full((n_vertices, int((ends - starts).max())), -1)
+    for d in range(inc.shape[1]):
+        has = starts + d < ends
+        inc[has, d] = tri_of[starts[has] + d]
+    return inc
 
-    Magnitude: distance to the nearest of the mesh's triangles among those around the k
-    nearest vertices; sign: which side of that triangle's plane the point lies on. Exact
-    for points near a smooth surface, which is where the blanket is.
+
+def closest_points(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, k: int = 8) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Signed distance (P,), closest surface point (P, 3) and its pseudonormal (P, 3).
+
+    The closest point is searched among the triangles around the k nearest vertices
+    (exact for points closer to the surface than the local feature size, which is where
+    a draped blanket is); the sign comes from that feature's pseudonormal, exact on a
+    closed manifold mesh such as anny's skin or SMPL's.
     """
     p = np.asarray(points, dtype=np.float64)
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces)
-    # Triangles incident to each vertex, padded.
-    order = np.argsort(f.ravel(), kind="stable")
-    vert_of = f.ravel()[order]
-    tri_of = order // 3
-    starts = np.searchsorted(vert_of, np.arange(len(v)))
-    ends = np.searchsorted(vert_of, np.arange(len(v)), side="right")
-    max_deg = int((ends - starts).max())
-    inc = np.full((len(v), max_deg), -1)
-    for d in range(max_deg):
-        has = starts + d < ends
-        inc[has, d] = tri_of[starts[has] + d]
-
-    _, nearest = cKDTree(v).query(p, k=k)
-    cand = inc[nearest].reshape(len(p), -1)  # (P, k*deg)
+    fn, en, vn = _pseudonormals(v, f)
+    inc = _incident_triangles(f, len(v))
+    _, nearest = cKDTree(v).query(p, k=min(k, len(v)))
+    cand = inc[nearest.reshape(len(p), -1)].reshape(len(p), -1)
     best = np.full(len(p), np.inf)
-    sign = np.ones(len(p))
-    for c in range(cand.shape[1]):
-        t = cand[:, c]
-        ok = t >= 0
-        if not ok.any():
+    best_point = np.zeros_like(p)
+    best_normal = np.zeros_like(p)
+    for col in range(cand.shape[1]):
+        t = cand[:, col]
+        idx = np.where(t >= 0)[0]
+        if not len(idx):
             continue
-        idx = np.where(ok)[0]
         tri = f[t[idx]]
-        d, s = _point_triangle(p[idx], v[tri[:, 0]], v[tri[:, 1]], v[tri[:, 2]])
+        closest, normal = _closest_on_triangle(p[idx], v[tri[:, 0]], v[tri[:, 1]], v[tri[:, 2]],
+                                               fn[t[idx]], en[t[idx]], vn[tri])
+        d = np.linalg.norm(p[idx] - closest, axis=1)
         better = d < best[idx] - 1e-12
-        best[idx[better]] = d[better]
-        sign[idx[better]] = s[better]
-    return best * sign
+        sel = idx[better]
+        best[sel], best_point[sel], best_normal[sel] = d[better], closest[better], normal[better]
+    sign = np.where(((p - best_point) * best_normal).sum(1) >= 0, 1.0, -1.0)
+    return best * sign, best_point, best_normal
 
 
-def _point_triangle(p, a, b, c):
-    """Distance from points to triangles (row-wise) and the side of the triangle plane."""
+def signed_distance(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, k: int = 8) -> np.ndarray:
+    """Signed distance of points to a closed triangle mesh, metres, negative inside."""
+    return closest_points(points, vertices, faces, k)[0]
+
+
+def resolve_penetration(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, offset: float) -> tuple[np.ndarray, float, int]:
+    """Move points that are inside the mesh onto its surface, ``offset`` outside.
+
+    Blender's cloth leaves a few vertices inside thin, moving parts (toes and fingers,
+    thinner than a blanket quad): measured 1-4 vertices of 5776, up to ~12 mm deep, on
+    the demo's knee bend whatever the collision settings. Projecting them out keeps the
+    rendered blanket and the occlusion it implies outside the body. Returns the fixed
+    points, the deepest penetration before the fix (m) and how many points moved.
+    """
+    sd, closest, normal = closest_points(points, vertices, faces)
+    inside = sd < 0
+    out = np.array(points, dtype=np.float32, copy=True)
+    out[inside] = (closest[inside] + offset * normal[inside]).astype(np.float32)
+    return out, float(max(0.0, -sd.min())), int(inside.sum())
+
+
+def _closest_on_triangle(p, a, b, c, face_n, edge_n, vert_n):
+    """Closest point on each triangle (row-wise) and the pseudonormal of its feature.
+
+    edge_n (P, 3, 3) for edges ab, bc, ca; vert_n (P, 3, 3) for a, b, c.
+    """
     ab, ac, ap = b - a, c - a, p - a
-    n = np.cross(ab, ac)
-    nn = np.linalg.norm(n, axis=1)
-    n_unit = n / np.maximum(nn, 1e-18)[:, None]
-    # Barycentric projection, clamped by falling back to the edges.
     d00 = (ab * ab).sum(1); d01 = (ab * ac).sum(1); d11 = (ac * ac).sum(1)
     d20 = (ap * ab).sum(1); d21 = (ap * ac).sum(1)
-    den = np.maximum(d00 * d11 - d01 * d01, 1e-18)
+    den = np.maximum(d00 * d11 - d01 * d01, 1e-30)
     vb = (d11 * d20 - d01 * d21) / den
     wb = (d00 * d21 - d01 * d20) / den
     inside = (vb >= 0) & (wb >= 0) & (vb + wb <= 1)
-    plane = np.abs((ap * n_unit).sum(1))
-    edge = np.minimum.reduce([_seg(p, a, b), _seg(p, b, c), _seg(p, c, a)])
-    dist = np.where(inside, plane, edge)
-    side = np.where((ap * n_unit).sum(1) >= 0, 1.0, -1.0)
-    return dist, side
+    closest = a + vb[:, None] * ab + wb[:, None] * ac
+    normal = face_n.copy()
+    # Outside the face: the nearest of the three edges (segments), or one of their ends.
+    seg_best = np.full(len(p), np.inf)
+    seg_point = np.zeros_like(p)
+    seg_normal = np.zeros_like(p)
+    ends = ((a, b, 0, 1), (b, c, 1, 2), (c, a, 2, 0))
+    for e, (s0, s1, i0, i1) in enumerate(ends):
+        d = s1 - s0
+        t = np.clip(((p - s0) * d).sum(1) / np.maximum((d * d).sum(1), 1e-30), 0.0, 1.0)
+        q = s0 + t[:, None] * d
+        dist = np.linalg.norm(p - q, axis=1)
+        n = np.where((t <= 0)[:, None], vert_n[:, i0], np.where((t >= 1)[:, None], vert_n[:, i1], edge_n[:, e]))
+        better = dist < seg_best
+        seg_best[better], seg_point[better], seg_normal[better] = dist[better], q[better], n[better]
+    closest[~inside] = seg_point[~inside]
+    normal[~inside] = seg_normal[~inside]
+    return closest, normal
 
 
-def _seg(p, a, b):
-    ab = b - a
-    t = np.clip(((p - a) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-18), 0.0, 1.0)
-    return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
+def _box_local(points, frame_origin, axes, size, depth):
+    local = (np.asarray(points, dtype=np.float64) - frame_origin) @ np.asarray(axes).T
+    L, W = size
+    # Distance to each face, positive inside: -u, +u, -w, +w, top (toward the camera), bottom.
+    faces = np.stack([local[:, 0] + L / 2, L / 2 - local[:, 0], local[:, 1] + W / 2, W / 2 - local[:, 1],
+                      local[:, 2], depth - local[:, 2]], axis=1)
+    return local, faces
 
 
-def penetration_depth(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> float:
-    """How far the deepest point sits inside the mesh (0 when none is inside), metres."""
-    sd = signed_distance(points, vertices, faces)
-    return float(max(0.0, -sd.min()))
+def inside_box(points: np.ndarray, frame_origin: np.ndarray, axes: np.ndarray, size: tuple[float, float], depth: float,
+               margin: float = 0.003) -> np.ndarray:
+    """Which points lie inside a cuboid (the bed): within its footprint and past its top face.
+
+    The box spans ``size`` along axes[0], axes[1] around ``frame_origin`` and ``depth``
+    along axes[2]; ``margin`` tolerates points resting on its faces. A blanket hanging
+    over the bed's edge is past the top plane but outside the box, and is fine.
+    """
+    _, faces = _box_local(points, frame_origin, axes, size, depth)
+    return (faces > margin).all(axis=1)
 
 
-def bed_penetration(points: np.ndarray, normal: np.ndarray, bed_top: float) -> float:
-    """How far the deepest point sits past the bed's top face (0 when none does)."""
-    return float(max(0.0, (np.asarray(points) @ normal - bed_top).max()))
+def resolve_box(points: np.ndarray, frame_origin: np.ndarray, axes: np.ndarray, size: tuple[float, float], depth: float,
+                offset: float) -> tuple[np.ndarray, float, int]:
+    """Move points inside the cuboid out through its nearest face, ``offset`` beyond it.
+
+    The blanket squeezed between a sliding foot and the bed ends up a few millimetres in
+    the mattress; this is the bed's counterpart of ``resolve_penetration``.
+    """
+    local, faces = _box_local(points, frame_origin, axes, size, depth)
+    inside = (faces > 0).all(axis=1)
+    if not inside.any():
+        return np.asarray(points, dtype=np.float32), 0.0, 0
+    nearest = faces[inside].argmin(axis=1)
+    push = faces[inside, nearest] + offset
+    direction = np.array([[-1, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0], [0, 0, -1], [0, 0, 1]], float)[nearest]
+    local[inside] += push[:, None] * direction
+    out = (frame_origin + local @ np.asarray(axes)).astype(np.float32)
+    return out, float(faces[inside, nearest].max()), int(inside.sum())
 
 
-def stretch_ratio(vertices: np.ndarray, rest: np.ndarray, quads: np.ndarray) -> float:
-    """Largest edge length over its rest length, over the blanket's grid edges."""
+def stretch_ratio(vertices: np.ndarray, rest: np.ndarray, quads: np.ndarray, quantile: float = 0.999) -> float:
+    """Edge length over rest length of the blanket's grid edges, at a high quantile.
+
+    A quantile, not the maximum: a single vertex snagged by a collider stretches its few
+    edges past 2x in otherwise sound frames (measured on the demo scene: maximum 2.7 where
+    the 99.9th percentile was 1.33; settled frames sit at 1.06-1.10), whereas a solver
+    failure stretches many edges.
+    """
     q = np.asarray(quads)
     e = np.concatenate([q[:, [0, 1]], q[:, [1, 2]]])
     cur = np.linalg.norm(vertices[e[:, 0]] - vertices[e[:, 1]], axis=1)
     ref = np.linalg.norm(rest[e[:, 0]] - rest[e[:, 1]], axis=1)
-    return float((cur / np.maximum(ref, 1e-12)).max())
+    return float(np.quantile(cur / np.maximum(ref, 1e-12), quantile))

@@ -21,6 +21,8 @@ class Segment:
     start: int
     end: int
     reason: str
+    projected_vertices: int = 0  # blanket vertices pushed out of the body over the segment
+    max_penetration_m: float = 0.0  # the deepest of them before the push
 
     @property
     def num_frames(self) -> int:
