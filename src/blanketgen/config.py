@@ -57,12 +57,12 @@ class ClothConfig(_Strict):
     shear_stiffness: float = Field(5.0, ge=0.0, le=10000.0)
     bending_stiffness: float = Field(0.5, ge=0.0, le=10000.0)
     air_damping: float = Field(0.1, ge=0.0, le=10.0)
-    friction: float = Field(5.0, ge=0.0, le=80.0, description="cloth-collider friction")
+    friction: float = Field(5.0, ge=0.0, le=80.0, description="friction of body and bed colliders on the cloth (their cloth_friction)")
     gravity_m_s2: float = Field(9.81, ge=0.0, le=50.0, description="gravity magnitude, pointing from the camera toward the bed")
     settle_frames: int = Field(24, ge=0, le=500, description="frames simulated before the video starts")
     falloff_distance_m: float = Field(0.15, gt=0.0, le=5.0, description="nearest blanket-body distance above which the blanket fell off")
     max_penetration_m: float = Field(0.03, gt=0.0, le=1.0, description="deepest blanket vertex inside the body before the segment is cut; shallower ones are projected out")
-    max_stretch: float = Field(1.5, gt=1.0, le=100.0, description="99.9th-percentile grid edge over its rest length before the segment is cut")
+    max_stretch: float = Field(1.5, gt=1.0, le=100.0, description="99th-percentile grid edge over its rest length before the segment is cut")
     min_segment_stride: int = Field(48, ge=1, le=10000, description="next segment starts at max(end, start + this)")
 
 

@@ -32,15 +32,15 @@ class BlenderCloth:
         scene.gravity = tuple(float(g) for g in cfg.gravity_m_s2 * job.plan.normal)
 
         body = bs.mesh_object("body", job.body_vertices[0], job.body_faces)
-        bs.collider(body, cfg.collider_thickness_m)
+        bs.collider(body, cfg.collider_thickness_m, cfg.friction)
         others = []
         for k, (verts, faces) in enumerate(job.extra_colliders or []):
             o = bs.mesh_object(f"body_{k + 1}", verts[0], faces)
-            bs.collider(o, cfg.collider_thickness_m)
+            bs.collider(o, cfg.collider_thickness_m, cfg.friction)
             others.append((o, verts))
         bed_v, bed_q = job.plan.bed_box()
         bed = bs.mesh_object("bed", bed_v, bed_q)
-        bs.collider(bed, cfg.collider_thickness_m)
+        bs.collider(bed, cfg.collider_thickness_m, cfg.friction)
 
         blanket = bs.mesh_object("blanket", job.plan.blanket_vertices, job.plan.blanket_quads)
         mod = blanket.modifiers.new("Cloth", "CLOTH")
@@ -56,7 +56,6 @@ class BlenderCloth:
         c.collision_quality = cfg.collision_quality
         c.distance_min = cfg.collision_distance_m
         c.use_self_collision = cfg.self_collision
-        c.friction = cfg.friction
         mod.point_cache.frame_start = 1
         mod.point_cache.frame_end = total
 

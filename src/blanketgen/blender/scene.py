@@ -58,9 +58,9 @@ def evaluated_vertices(obj: bpy.types.Object) -> np.ndarray:
     return out.reshape(-1, 3) @ np.asarray(obj.matrix_world)[:3, :3].T + np.asarray(obj.matrix_world)[:3, 3]
 
 
-def collider(obj: bpy.types.Object, thickness: float) -> None:
+def collider(obj: bpy.types.Object, thickness: float, friction: float) -> None:
     obj.modifiers.new("Collision", "COLLISION")
     obj.collision.thickness_outer = thickness
     obj.collision.thickness_inner = 0.0
-    obj.collision.cloth_friction = 5.0
+    obj.collision.cloth_friction = friction
     obj.collision.damping = 0.1

@@ -177,13 +177,13 @@ def resolve_box(points: np.ndarray, frame_origin: np.ndarray, axes: np.ndarray, 
     return out, float(faces[inside, nearest].max()), int(inside.sum())
 
 
-def stretch_ratio(vertices: np.ndarray, rest: np.ndarray, quads: np.ndarray, quantile: float = 0.999) -> float:
+def stretch_ratio(vertices: np.ndarray, rest: np.ndarray, quads: np.ndarray, quantile: float = 0.99) -> float:
     """Edge length over rest length of the blanket's grid edges, at a high quantile.
 
-    A quantile, not the maximum: a single vertex snagged by a collider stretches its few
-    edges past 2x in otherwise sound frames (measured on the demo scene: maximum 2.7 where
-    the 99.9th percentile was 1.33; settled frames sit at 1.06-1.10), whereas a solver
-    failure stretches many edges.
+    A quantile, not the maximum: where the blanket catches on a moving foot a few dozen
+    edges stretch past 2x in otherwise sound frames (measured on the demo's knee bend:
+    99.9th percentile 2.1-2.9 from frame 6 on, all at the right foot's toes, while the
+    99th stayed at 1.01), whereas a solver failure stretches a large part of the grid.
     """
     q = np.asarray(quads)
     e = np.concatenate([q[:, [0, 1]], q[:, [1, 2]]])
