@@ -50,3 +50,23 @@ def test_resized_intrinsics_keep_the_same_rays():
     S = K.scaled(270, 480)
     p = np.array([0.1, -0.2, 3.0])
     assert np.allclose((project(p, K) + 0.5) / 4.0 - 0.5, project(p, S))
+
+
+def test_short_camera_gaps_are_interpolated_and_long_ones_cut():
+    from blanketgen.camera import interpolate_gaps
+
+    n = 12
+    E = np.tile(np.eye(4), (n, 1, 1))
+    for i in range(n):
+        E[i, :3, :3] = Rotation.from_euler("y", 10 * i, degrees=True).as_matrix()
+        E[i, :3, 3] = -E[i, :3, :3] @ np.array([0.1 * i, 1.0, 0.0])  # centre moves along x
+    valid = np.ones(n, bool)
+    valid[[3, 4]] = False  # short gap
+    valid[7:11] = False  # long gap
+    broken = E.copy()
+    broken[~valid] = np.eye(4) * 7  # garbage where invalid
+    track, usable, interp = interpolate_gaps(broken, valid, max_gap=3)
+    assert usable.tolist() == [True] * 7 + [False] * 4 + [True]
+    assert interp.tolist() == [False] * 3 + [True, True] + [False] * 7
+    assert np.allclose(track[3:5], E[3:5], atol=1e-9)  # constant-rate motion is recovered exactly
+    assert np.allclose(track[valid], E[valid])

@@ -79,18 +79,43 @@ def test_augment_rejects_bad_config_naming_the_field(tmp_path, fixture_root, cap
     assert rc == 2 and "cloth.quality" in capsys.readouterr().err
 
 
-def test_augment_skips_frames_without_a_valid_camera(tmp_path):
+def test_augment_interpolates_short_camera_gaps_and_cuts_long_ones(tmp_path):
     from conftest import write_fixture
 
     root = tmp_path / "pw3d"
-    write_fixture(root, n_frames=5, size=(48, 64), valid=[1, 1, 0, 1, 1])
+    write_fixture(root, n_frames=10, size=(48, 64), valid=[1, 1, 0, 1, 1, 0, 0, 0, 1, 1])
     cfg = tmp_path / "c.yaml"
-    cfg.write_text("cloth:\n  settle_frames: 4\n  grid_quads: 20\nrender:\n  samples: 1\n")
+    cfg.write_text("camera:\n  max_gap_frames: 1\ncloth:\n  settle_frames: 4\n  grid_quads: 20\nrender:\n  samples: 1\n")
     out = tmp_path / "out"
     assert main(["augment", "--pw3d-root", str(root), "--out", str(out), "--config", str(cfg), "--quiet"]) == 0
     db = json.loads((out / "json" / "3DPW_train.json").read_text())
-    frames = sorted(im["source_frame"] for im in db["images"])
-    assert 2 not in frames and set(frames) <= {0, 1, 3, 4}
+    by_frame = {im["source_frame"]: im for im in db["images"]}
+    assert not {5, 6, 7} & set(by_frame)  # the long gap is never written
+    assert by_frame[2]["camera_interpolated"] and not by_frame[1]["camera_interpolated"]
+    assert {a["image_id"] for a in db["annotations"]} >= {by_frame[2]["id"]}  # ground truth there too
     seg = json.loads((out / "segments.json").read_text())["segments"]
-    starts = [s["start"] for s in seg]
-    assert 3 in starts  # a new video after the gap, not a frozen camera across it
+    assert [s["start"] for s in seg] == [0, 8]  # a new video after the gap, not a frozen camera across it
+    assert (seg[0]["end"], seg[0]["camera_interpolated"]) == (5, 1)
+
+
+def test_report_counts_what_was_kept_and_why(tmp_path, capsys):
+    from conftest import write_fixture
+
+    root = tmp_path / "pw3d"
+    write_fixture(root, n_frames=8, size=(48, 64), subjects=2, valid=[1, 1, 1, 0, 0, 0, 1, 1])
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("camera:\n  max_gap_frames: 2\ncloth:\n  settle_frames: 3\n  grid_quads: 16\n  min_segment_stride: 2\nrender:\n  samples: 1\n")
+    out = tmp_path / "out"
+    assert main(["augment", "--pw3d-root", str(root), "--out", str(out), "--config", str(cfg), "--quiet"]) == 0
+    rep = json.loads((out / "report.json").read_text())
+    tot = rep["totals"]
+    assert tot["frames_in"] == 16  # two subjects x 8 frames
+    assert tot["dropped"]["no_usable_camera"] == 6  # the 3-frame gap, for each subject
+    assert tot["frames_written"] + sum(tot["dropped"].values()) == tot["frames_in"]  # every frame accounted for
+    assert rep["seed"]["frames_kept"] == 96399
+    db = json.loads((out / "json" / "3DPW_train.json").read_text())
+    assert {a["person_id"] for a in db["annotations"]} == {0, 1}  # both subjects annotated
+    assert {im["video"].split("_p")[1][0] for im in db["images"]} <= {"0", "1"}
+    assert main(["report", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "23691" in printed and "run" in printed  # our totals beside the seed's

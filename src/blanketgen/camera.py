@@ -136,3 +136,35 @@ def smpl_to_camera(global_orient: np.ndarray, trans: np.ndarray, root_rest: np.n
     orient = Rotation.from_matrix(R @ Rotation.from_rotvec(global_orient).as_matrix()).as_rotvec()
     trans_cam = R @ (np.asarray(trans) + root_rest) + t - root_rest
     return orient, trans_cam
+
+
+def interpolate_gaps(extrinsics: np.ndarray, valid: np.ndarray, max_gap: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Fill short runs of invalid camera poses; leave long ones out.
+
+    A run of at most ``max_gap`` invalid frames with valid frames on both sides gets its
+    rotation by slerp and its camera centre linearly between them (the seed froze the
+    last valid pose instead, ruining 172 videos). Longer runs, and runs at either end,
+    stay unusable: segments are cut there. Returns the (N, 4, 4) track, the usable mask
+    and the interpolated mask.
+    """
+    from scipy.spatial.transform import Slerp
+
+    E = np.array(extrinsics, dtype=np.float64, copy=True)
+    valid = np.asarray(valid, dtype=bool)
+    usable = valid.copy()
+    interpolated = np.zeros_like(valid)
+    idx = np.where(valid)[0]
+    for a, b in zip(idx[:-1], idx[1:]):
+        gap = b - a - 1
+        if gap == 0 or gap > max_gap:
+            continue
+        frames = np.arange(a + 1, b)
+        w = (frames - a) / (b - a)
+        rots = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([E[a, :3, :3], E[b, :3, :3]])))(w).as_matrix()
+        centres = (1 - w)[:, None] * camera_center(E[a]) + w[:, None] * camera_center(E[b])
+        E[frames, :3, :3] = rots
+        E[frames, :3, 3] = -np.einsum("nij,nj->ni", rots, centres)
+        E[frames, 3] = [0.0, 0.0, 0.0, 1.0]
+        usable[frames] = True
+        interpolated[frames] = True
+    return E, usable, interpolated

@@ -76,6 +76,7 @@ def augment(
 ) -> None:
     """Augment a 3DPW-format root with simulated blankets."""
     from blanketgen.runner.augment import Augmenter, prepare_output
+    from blanketgen.runner.report import report_tables
 
     try:
         cfg = load_config(config).with_overrides(**{
@@ -98,9 +99,22 @@ def augment(
         _fail(str(err))
     if not quiet:
         console.print(_stage_table(result.times))
+        console.print(report_tables(result.report))
     frames = sum(s["frames"] for s in result.segments)
     console.print(f"{len(result.segments)} videos, {frames} frames in {time.perf_counter() - t:.0f} s")
     typer.echo(f"augmented dataset: {out.resolve()}")
+
+
+@app.command()
+def report(out: Path = typer.Argument(..., help="a BlanketGen output folder (an augmented root)")) -> None:
+    """Print the run report of an augmented dataset (frames kept and dropped, by reason)."""
+    from blanketgen.runner.report import load_report, report_tables
+
+    try:
+        data = load_report(out)
+    except FileNotFoundError as err:
+        _fail(str(err))
+    Console().print(report_tables(data))
 
 
 @app.command()

@@ -80,12 +80,19 @@ class RenderConfig(_Strict):
     threads: int = Field(0, ge=0, le=1024, description="0 = all cores")
 
 
+class CameraConfig(_Strict):
+    """Invalid camera poses (3DPW's campose_valid)."""
+
+    max_gap_frames: int = Field(6, ge=0, le=300, description="longest run of invalid poses filled by interpolation; longer runs cut the video")
+
+
 class BlanketGenConfig(_Strict):
     """Everything a run needs besides its input and output paths."""
 
     scene: SceneConfig = SceneConfig()
     cloth: ClothConfig = ClothConfig()
     render: RenderConfig = RenderConfig()
+    camera: CameraConfig = CameraConfig()
     body_model: Literal["anny", "smpl"] = "anny"
     smpl_dir: Path | None = None
     seed: int = Field(0, ge=0, le=2**31 - 1)

@@ -46,12 +46,12 @@ class HybrikJson:
     annotations: list[dict] = field(default_factory=list)
 
     def add_frame(self, file_name: str, sequence: str, K: Intrinsics, extrinsic: np.ndarray, subjects: list[FrameGroundTruth],
-                  source_sequence: str, source_frame: int, video: str) -> int:
+                  source_sequence: str, source_frame: int, video: str, **extra: object) -> int:
         image_id = len(self.images)
         self.images.append({
             "id": image_id, "file_name": file_name, "sequence": sequence, "width": K.width, "height": K.height,
             "cam_param": {"focal": [K.fx, K.fy], "princpt": [K.cx, K.cy]},
-            "source_sequence": source_sequence, "source_frame": int(source_frame), "video": video,
+            "source_sequence": source_sequence, "source_frame": int(source_frame), "video": video, **extra,
         })
         for s in subjects:
             self.annotations.append(annotation(len(self.annotations), image_id, K, extrinsic, s))

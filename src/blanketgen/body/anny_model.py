@@ -10,7 +10,6 @@ approximate (pose and joints are not).
 from __future__ import annotations
 
 import logging
-import os
 
 import numpy as np
 
@@ -26,12 +25,11 @@ class AnnyBody:
     def __init__(self, batch: int = 32) -> None:
         import torch
 
-        os.environ.setdefault("WARP_LOG_LEVEL", "error")
-        try:
+        try:  # anny skins with warp, which prints a banner and a CUDA note on stdout by default
             import warp
 
-            warp.config.quiet = True
-        except Exception:  # warp is anny's optional fast skinning; quiet it if present
+            warp.config.log_level = warp.LOG_ERROR
+        except (ImportError, AttributeError):
             pass
         import anny
 

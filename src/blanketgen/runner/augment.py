@@ -14,7 +14,7 @@ import shutil
 import time
 import zlib
 from collections import defaultdict
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -22,11 +22,13 @@ from PIL import Image
 
 from blanketgen.annotate.hybrik import FrameGroundTruth, HybrikJson, write_json_atomic
 from blanketgen.body.base import BodyModel, PosedBodies, make_body_model
-from blanketgen.camera import Intrinsics, pin_extrinsics
+from blanketgen.annotate.coverage import blanket_coverage
+from blanketgen.camera import Intrinsics, interpolate_gaps, pin_extrinsics, world_to_camera
 from blanketgen.composite import alpha_over
 from blanketgen.config import BlanketGenConfig
 from blanketgen.datasets.pw3d import IMAGE_NAME, DatasetError, Pw3dSequence, list_sequences, read_sequence
 from blanketgen.render.base import RenderFrame, RenderJob
+from blanketgen.runner.report import build_report
 from blanketgen.scene.placement import plan_scene
 from blanketgen.simulate.base import ClothJob
 from blanketgen.simulate.quality import resolve_box, resolve_penetration, stretch_ratio
@@ -56,6 +58,16 @@ class RunResult:
     segments: list[dict]
     times: StageTimes
     json_files: list[Path]
+    report: dict
+
+
+@dataclass
+class CameraTrack:
+    """One subject's camera: 3DPW's poses with short invalid gaps interpolated."""
+
+    extrinsics: np.ndarray  # (N, 4, 4)
+    usable: np.ndarray  # (N,) valid or interpolated
+    interpolated: np.ndarray  # (N,)
 
 
 def valid_runs(valid: np.ndarray) -> list[tuple[int, int]]:
@@ -105,6 +117,7 @@ class Augmenter:
         self.simulator, self.renderer = simulator, renderer
         self.times = StageTimes()
         self.progress = progress
+        self.sequence_stats: list[dict] = []
 
     # -- public -----------------------------------------------------------------------
     def run(self, root: Path, out: Path, splits: tuple[str, ...], sequences: set[str] | None = None) -> RunResult:
@@ -122,7 +135,9 @@ class Augmenter:
         files = [js.write(out / "json" / f"3DPW_{split}.json") for split, js in jsons.items()]
         write_json_atomic(out / "segments.json", {"segments": segments, "config": self.cfg.model_dump(mode="json"),
                                                   "stage_seconds_per_frame": self.times.per_frame()})
-        return RunResult(out, segments, self.times, files)
+        report = build_report(self.sequence_stats, segments)
+        write_json_atomic(out / "report.json", report)
+        return RunResult(out, segments, self.times, files, report)
 
     def augment_sequence(self, seq: Pw3dSequence, out: Path, js: HybrikJson) -> list[dict]:
         cfg = self.cfg
@@ -136,20 +151,28 @@ class Augmenter:
         bodies = [self._pose(seq, p, n) for p in range(seq.num_subjects)]
         self.times.add("body", time.perf_counter() - t, n * seq.num_subjects)
 
+        tracks = [CameraTrack(*interpolate_gaps(seq.cam_poses[:n], seq.campose_valid[p][:n], cfg.camera.max_gap_frames))
+                  for p in range(seq.num_subjects)]
         records = []
         for p in range(seq.num_subjects):
-            for run_start, run_end in valid_runs(seq.campose_valid[p][:n]):
+            for run_start, run_end in valid_runs(tracks[p].usable):
                 start = run_start
                 while start < run_end:
-                    seg = self._segment(seq, p, bodies, start, run_end, K, out, js)
+                    seg = self._segment(seq, p, bodies, tracks, start, run_end, K, out, js)
+                    after = min(next_start(seg.start, seg.end, cfg.cloth.min_segment_stride), run_end)
                     records.append({"split": seq.split, "sequence": seq.name, "person_id": p, "video": video_name(seq.name, p, start),
                                     "start": seg.start, "end": seg.end, "frames": seg.num_frames, "reason": seg.reason,
+                                    "frames_skipped_after": after - seg.end,
+                                    "camera_interpolated": int(tracks[p].interpolated[seg.start:seg.end].sum()),
                                     "projected_vertices": seg.projected_vertices,
-                                    "max_penetration_mm": round(1000 * seg.max_penetration_m, 2)})
-                    start = next_start(seg.start, seg.end, cfg.cloth.min_segment_stride)
-            skipped = int((~seq.campose_valid[p][:n]).sum())
+                                    "max_penetration_mm": round(1000 * seg.max_penetration_m, 2),
+                                    "coverage": None if seg.coverage is None else dict(zip(("mean", "min", "max"), seg.coverage))})
+                    start = after
+            self.sequence_stats.append({"split": seq.split, "sequence": seq.name, "person_id": p, "frames_in": n,
+                                        "no_usable_camera": int((~tracks[p].usable).sum())})
+            skipped = int((~tracks[p].usable).sum())
             if skipped:
-                log.info("%s subject %d: %d frames without a valid camera pose are not generated", seq.name, p, skipped)
+                log.info("%s subject %d: %d frames without a usable camera pose are not generated", seq.name, p, skipped)
         return records
 
     # -- stages ---------------------------------------------------------------------------
@@ -160,14 +183,15 @@ class Augmenter:
             body.joints = seq.joints_world[p][:n]  # the dataset's own joints are the ground truth
         return body
 
-    def _segment(self, seq, p, bodies, start, run_end, K, out, js) -> Segment:
+    def _segment(self, seq, p, bodies, tracks, start, run_end, K, out, js) -> Segment:
         cfg = self.cfg
         body = bodies[p]
+        cams = tracks[p].extrinsics
         frames = np.arange(start, run_end)
         root = body.joints[frames, 0]
         verts = body.vertices[frames] - root[:, None].astype(np.float32)
         joints = body.joints[frames] - root[:, None]
-        E = pin_extrinsics(seq.cam_poses[frames], root)
+        E = pin_extrinsics(cams[frames], root)
         others = [(bodies[q].vertices[frames] - root[:, None].astype(np.float32), bodies[q].faces)
                   for q in range(len(bodies)) if q != p]
         plan = plan_scene(verts, joints, E, cfg.scene, cfg.cloth.grid_quads)
@@ -240,11 +264,15 @@ class Augmenter:
         os.replace(tmp_dir, video_dir)
         self.times.add("composite", time.perf_counter() - t, m)
 
+        coverage = [blanket_coverage(renders[i][..., 3], world_to_camera(verts[i], E[i]), body.faces, K) for i in range(m)]
+        seen = [c for c in coverage if not np.isnan(c)]
+        if seen:
+            seg = replace(seg, coverage=(float(np.mean(seen)), float(np.min(seen)), float(np.max(seen))))
         for i in range(m):
             f = int(frames[i])
             gts = []
             for q in range(len(bodies)):
-                if not seq.campose_valid[q][f]:
+                if not tracks[q].usable[f]:  # that subject's pose is not registered in this frame
                     continue
                 gts.append(FrameGroundTruth(
                     person_id=q, pose=seq.poses[q][f], betas=seq.betas[q], trans=seq.trans[q][f], gender=seq.genders[q],
@@ -252,8 +280,9 @@ class Augmenter:
                     vertices_world=bodies[q].vertices[f],
                     h36m_world=bodies[q].h36m[f] if bodies[q].h36m is not None else None,
                 ))
-            js.add_frame(f"{name}/{IMAGE_NAME.format(f)}", f"{seq.split}/{seq.name}", K, seq.cam_poses[f], gts,
-                         source_sequence=seq.name, source_frame=f, video=name)
+            js.add_frame(f"{name}/{IMAGE_NAME.format(f)}", f"{seq.split}/{seq.name}", K, cams[f], gts,
+                         source_sequence=seq.name, source_frame=f, video=name,
+                         camera_interpolated=bool(tracks[p].interpolated[f]), blanket_coverage=None if np.isnan(coverage[i]) else round(coverage[i], 4))
         log.info("%s: frames %d-%d (%s)", name, seg.start, seg.end - 1, seg.reason)
         return seg
 

@@ -23,6 +23,7 @@ class Segment:
     reason: str
     projected_vertices: int = 0  # blanket vertices pushed out of the body over the segment
     max_penetration_m: float = 0.0  # the deepest of them before the push
+    coverage: tuple[float, float, float] | None = None  # blanket over the subject: mean, min, max
 
     @property
     def num_frames(self) -> int:
