@@ -62,8 +62,12 @@ def opencv_project(points_world: np.ndarray, K: np.ndarray, E: np.ndarray) -> np
 
 
 def write_fixture(root: Path, n_frames: int = 6, size=(64, 96), subjects: int = 1, valid=None, name: str = "fixture_seq",
-                  split: str = "train") -> Path:
-    """A 3DPW-format sequence: walking-camera extrinsics, joints in front of it, gray frames."""
+                  split: str = "train", fast_limb: bool = False) -> Path:
+    """A 3DPW-format sequence: walking-camera extrinsics, joints in front of it, gray frames.
+
+    With ``fast_limb`` it also has 60 Hz poses in which the left knee flicks to 90 degrees
+    on every in-between sample, a motion the 30 Hz poses do not show at all.
+    """
     rng = np.random.default_rng(0)
     W, H = size
     K = np.array([[80.0, 0, W / 2 - 0.3], [0, 80.0, H / 2 + 0.7], [0, 0, 1]])
@@ -88,10 +92,16 @@ def write_fixture(root: Path, n_frames: int = 6, size=(64, 96), subjects: int = 
         trans.append(t)
         joints.append(jp.reshape(n_frames, 72))
         p2d.append(op)
+    extra = {}
+    if fast_limb:
+        p60 = np.repeat(np.stack(poses), 2, axis=1)  # (S, 2N, 72), samples 2i are the images'
+        p60[:, 1::2, 4 * 3] = np.pi / 2
+        t60 = np.repeat(np.stack(trans), 2, axis=1)
+        extra = {"poses_60Hz": list(p60), "trans_60Hz": list(t60), "img_frame_ids": 2 * np.arange(n_frames)}
     seq = {"sequence": name, "betas": [np.zeros(300) for _ in range(subjects)], "poses": poses, "trans": trans,
            "genders": ["m"] * subjects, "jointPositions": joints, "poses2d": p2d, "cam_poses": cams,
            "campose_valid": [np.ones(n_frames, bool) if valid is None else np.asarray(valid, bool) for _ in range(subjects)],
-           "cam_intrinsics": K, "img_frame_ids": np.arange(n_frames)}
+           "cam_intrinsics": K, "img_frame_ids": np.arange(n_frames), **extra}
     (root / "sequenceFiles" / split).mkdir(parents=True, exist_ok=True)
     path = root / "sequenceFiles" / split / f"{name}.pkl"
     with open(path, "wb") as fh:

@@ -59,6 +59,7 @@ class ClothConfig(_Strict):
     air_damping: float = Field(0.1, ge=0.0, le=10.0)
     friction: float = Field(5.0, ge=0.0, le=80.0, description="friction of body and bed colliders on the cloth (their cloth_friction)")
     gravity_m_s2: float = Field(9.81, ge=0.0, le=50.0, description="gravity magnitude, pointing from the camera toward the bed")
+    use_60hz: bool = Field(True, description="move the collider at 60 Hz from poses_60Hz when the sequence has them")
     settle_frames: int = Field(24, ge=0, le=500, description="frames simulated before the video starts")
     falloff_distance_m: float = Field(0.15, gt=0.0, le=5.0, description="nearest blanket-body distance above which the blanket fell off")
     max_penetration_m: float = Field(0.03, gt=0.0, le=1.0, description="deepest blanket vertex inside the body before the segment is cut; shallower ones are projected out")

@@ -17,17 +17,19 @@ class BlenderCloth:
     """Drapes the blanket over the moving body, stepping Blender frame by frame.
 
     Blender frames 1..S hold the body still at the segment's first pose (settling); frame
-    S+1+i is video frame i. Body motion is written into the collider mesh before each
+    S+1+i is video frame i. With ``job.substeps`` = s body samples per video frame, Blender
+    runs at 30 s fps and every s-th frame is a video frame. Body motion is written into the collider mesh before each
     frame is evaluated; jumping frames would freeze the cloth, so every frame is stepped.
     """
 
     def simulate(self, job: ClothJob, on_frame: FrameCallback | None = None) -> np.ndarray:
         cfg = job.cloth
         scene = bs.reset()
-        settle = cfg.settle_frames
+        sub = job.substeps
+        settle = cfg.settle_frames * sub
         total = settle + len(job.body_vertices)
         scene.frame_start, scene.frame_end = 1, total
-        scene.render.fps = 30
+        scene.render.fps = 30 * sub  # a Blender frame per body sample (60 Hz with 3DPW's poses_60Hz)
         scene.use_gravity = True
         scene.gravity = tuple(float(g) for g in cfg.gravity_m_s2 * job.plan.normal)
 
@@ -67,8 +69,9 @@ class BlenderCloth:
                 for o, verts in others:
                     bs.set_vertices(o, verts[i])
             scene.frame_set(f)
-            if f <= settle:
-                continue
+            if f <= settle or (f - settle) % sub:
+                continue  # settling, or a sub-frame between two video frames
+            i //= sub
             v = bs.evaluated_vertices(blanket)
             if on_frame is not None:
                 if not on_frame(i, v):  # the caller's checks (fall-off, NaN, ...) stop it

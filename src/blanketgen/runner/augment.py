@@ -149,6 +149,7 @@ class Augmenter:
 
         t = time.perf_counter()
         bodies = [self._pose(seq, p, n) for p in range(seq.num_subjects)]
+        between = [self._pose_between(seq, p, n, bodies[p]) for p in range(seq.num_subjects)]
         self.times.add("body", time.perf_counter() - t, n * seq.num_subjects)
 
         tracks = [CameraTrack(*interpolate_gaps(seq.cam_poses[:n], seq.campose_valid[p][:n], cfg.camera.max_gap_frames))
@@ -158,7 +159,7 @@ class Augmenter:
             for run_start, run_end in valid_runs(tracks[p].usable):
                 start = run_start
                 while start < run_end:
-                    seg = self._segment(seq, p, bodies, tracks, start, run_end, K, out, js)
+                    seg = self._segment(seq, p, bodies, between, tracks, start, run_end, K, out, js)
                     after = min(next_start(seg.start, seg.end, cfg.cloth.min_segment_stride), run_end)
                     records.append({"split": seq.split, "sequence": seq.name, "person_id": p, "video": video_name(seq.name, p, start),
                                     "start": seg.start, "end": seg.end, "frames": seg.num_frames, "reason": seg.reason,
@@ -183,7 +184,38 @@ class Augmenter:
             body.joints = seq.joints_world[p][:n]  # the dataset's own joints are the ground truth
         return body
 
-    def _segment(self, seq, p, bodies, tracks, start, run_end, K, out, js) -> Segment:
+    def _pose_between(self, seq: Pw3dSequence, p: int, n: int, body: PosedBodies) -> PosedBodies | None:
+        """The body half a frame before each video frame, from 3DPW's 60 Hz poses.
+
+        ``img_frame_ids`` maps each image to its 60 Hz sample; the sample before it is the
+        in-between pose. Its pelvis is trans_60Hz plus the subject's own trans -> pelvis
+        offset (SMPL's J0, read off the 30 Hz data), and anny is sized by the same joints.
+        """
+        if not self.cfg.cloth.use_60hz or seq.poses_60hz is None or seq.img_frame_ids is None:
+            return None
+        ids = np.asarray(seq.img_frame_ids[:n])
+        m = len(seq.poses_60hz[p])
+        if len(ids) < n or ids.min() < 0 or ids.max() >= m:
+            log.warning("%s: img_frame_ids do not index poses_60Hz (%d samples); simulating at 30 Hz", seq.path, m)
+            return None
+        j = np.maximum(ids - 1, 0)
+        j0 = np.mean(body.joints[:, 0] - seq.trans[p][:n], axis=0)
+        root = seq.trans_60hz[p][j] + j0
+        joints = body.joints - body.joints[:, :1] + root[:, None]
+        mid = self.body.pose(seq.poses_60hz[p][j], seq.betas[p], seq.trans_60hz[p][j], seq.genders[p], joints_world=joints)
+        return mid
+
+    def _samples(self, body: PosedBodies, between: PosedBodies | None, frames: np.ndarray, root: np.ndarray, root_mid: np.ndarray) -> np.ndarray:
+        """(T * s, V, 3) pinned collider samples: [between, at frame] per frame (s = 2), or
+        the frames alone (s = 1). The segment's first frame has no earlier motion to show."""
+        at = body.vertices[frames] - root[:, None].astype(np.float32)
+        if between is None:
+            return at
+        mid = between.vertices[frames] - root_mid[:, None].astype(np.float32)
+        mid[0] = at[0]
+        return np.stack([mid, at], axis=1).reshape(-1, *at.shape[1:])
+
+    def _segment(self, seq, p, bodies, between, tracks, start, run_end, K, out, js) -> Segment:
         cfg = self.cfg
         body = bodies[p]
         cams = tracks[p].extrinsics
@@ -194,6 +226,11 @@ class Augmenter:
         E = pin_extrinsics(cams[frames], root)
         others = [(bodies[q].vertices[frames] - root[:, None].astype(np.float32), bodies[q].faces)
                   for q in range(len(bodies)) if q != p]
+        sub = 2 if between[p] is not None and all(b is not None for b in between) else 1
+        root_mid = between[p].joints[frames, 0] if sub == 2 else root
+        samples = self._samples(body, between[p] if sub == 2 else None, frames, root, root_mid)
+        other_samples = [(self._samples(bodies[q], between[q] if sub == 2 else None, frames, root, root_mid), bodies[q].faces)
+                         for q in range(len(bodies)) if q != p]
         plan = plan_scene(verts, joints, E, cfg.scene, cfg.cloth.grid_quads)
 
         reason = ["end_of_valid_frames"]
@@ -224,7 +261,7 @@ class Augmenter:
             return False
 
         t = time.perf_counter()
-        self.simulator.simulate(ClothJob(verts, body.faces, plan, cfg.cloth, others), on_frame)
+        self.simulator.simulate(ClothJob(samples, body.faces, plan, cfg.cloth, other_samples, substeps=sub), on_frame)
         blanket = resolved
         m = len(blanket)
         if moved[0]:

@@ -82,7 +82,10 @@ def make_demo_source(root: Path, frames: int, size: tuple[int, int], samples: in
     t0 = time.perf_counter()
     body = body or AnnyBody()
     W, H = size
-    poses = knee_bend_poses(frames)
+    # Motion sampled at 60 Hz like 3DPW's IMU poses; images are the even samples.
+    poses_60 = knee_bend_poses(2 * frames, fps=60.0)
+    poses = poses_60[::2]
+    frame_ids = 2 * np.arange(frames)
     # Place the pelvis so the body's back rests on the mattress (y = 0) in the first frame.
     first = body.pose(poses[:1], np.zeros(10), np.zeros((1, 3)), root_world=np.zeros((1, 3)))
     lift = 0.005 - float(first.vertices[0, :, 1].min())
@@ -105,10 +108,10 @@ def make_demo_source(root: Path, frames: int, size: tuple[int, int], samples: in
 
     seq = {
         "sequence": DEMO_SEQUENCE, "betas": [np.zeros(10)], "poses": [poses], "trans": [trans],
-        "poses_60Hz": [np.repeat(poses, 2, axis=0)], "trans_60Hz": [np.repeat(trans, 2, axis=0)],
+        "poses_60Hz": [poses_60], "trans_60Hz": [np.repeat(trans, 2, axis=0)],
         "betas_clothed": [np.zeros(10)], "v_template_clothed": [None], "genders": ["n"], "texture_maps": [None],
         "poses2d": [poses2d], "jointPositions": [posed.joints.reshape(frames, 72)],
-        "img_frame_ids": np.arange(frames), "cam_poses": cams, "campose_valid": [np.ones(frames, dtype=bool)],
+        "img_frame_ids": frame_ids, "cam_poses": cams, "campose_valid": [np.ones(frames, dtype=bool)],
         "cam_intrinsics": K.matrix,
     }
     pkl = write_sequence(root, DEMO_SPLIT, seq)

@@ -18,14 +18,17 @@ from blanketgen.scene.placement import ScenePlan
 
 @dataclass
 class ClothJob:
-    """body_vertices (T, V, 3): the subject over the segment's video frames (the backend
-    holds frame 0 still for ``cloth.settle_frames`` first); body_faces (F, 3)."""
+    """body_vertices (T * substeps, V, 3): the subject over the segment's video frames,
+    ``substeps`` samples per frame, the last of each group at the video frame itself (the
+    backend holds the first sample still for ``cloth.settle_frames`` first); body_faces
+    (F, 3). Blanket positions come back per video frame."""
 
     body_vertices: np.ndarray
     body_faces: np.ndarray
     plan: ScenePlan
     cloth: ClothConfig
-    extra_colliders: list[tuple[np.ndarray, np.ndarray]] | None = None  # other subjects: (T, V, 3), faces
+    extra_colliders: list[tuple[np.ndarray, np.ndarray]] | None = None  # other subjects: (T * substeps, V, 3), faces
+    substeps: int = 1
 
 
 # on_frame(video_frame_index, blanket_vertices) -> keep going?

@@ -68,8 +68,9 @@ def closest_points(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, 
     f = np.asarray(faces)
     fn, en, vn = _pseudonormals(v, f)
     inc = _incident_triangles(f, len(v))
-    _, nearest = cKDTree(v).query(p, k=min(k, len(v)))
-    cand = inc[nearest.reshape(len(p), -1)].reshape(len(p), -1)
+    used = np.unique(f)  # vertices in no face have no triangle to offer
+    _, nearest = cKDTree(v[used]).query(p, k=min(k, len(used)))
+    cand = inc[used[nearest.reshape(len(p), -1)]].reshape(len(p), -1)
     best = np.full(len(p), np.inf)
     best_point = np.zeros_like(p)
     best_normal = np.zeros_like(p)

@@ -1,0 +1,90 @@
+"""The augment job with stand-in simulator and renderer: what the runner decides, fast."""
+
+import json
+
+import numpy as np
+import pytest
+
+from blanketgen.config import BlanketGenConfig
+from blanketgen.runner.augment import Augmenter
+
+
+class Recorder:
+    """A simulator that keeps the blanket at rest, or pushes it into the body from a frame on."""
+
+    def __init__(self, sink_from=None):
+        self.jobs, self.sink_from = [], sink_from
+
+    def simulate(self, job, on_frame=None):
+        self.jobs.append(job)
+        out = []
+        for i in range(len(job.body_vertices) // job.substeps):
+            v = job.plan.blanket_vertices.astype(np.float32)
+            if self.sink_from is not None and i >= self.sink_from:
+                body = job.body_vertices[(i + 1) * job.substeps - 1]
+                v = np.repeat(body.mean(0, keepdims=True), len(v), axis=0)  # deep inside the body
+            v = v.copy()
+            if on_frame is not None and not on_frame(i, v):
+                break
+            out.append(v)
+        return np.stack(out) if out else np.zeros((0,) + job.plan.blanket_vertices.shape, np.float32)
+
+
+class Blank:
+    def render(self, job, frames):
+        for _ in frames:
+            yield np.zeros((job.intrinsics.height, job.intrinsics.width, 4), np.float32)
+
+
+@pytest.fixture
+def smpl_body(tmp_path):
+    from conftest import write_toy_smpl
+
+    from blanketgen.body.smpl_model import SmplBody
+
+    write_toy_smpl(tmp_path / "smpl")
+    return SmplBody(tmp_path / "smpl")
+
+
+def _run(tmp_path, smpl_body, sim, overrides=None, **fixture):
+    from conftest import write_fixture
+
+    root = tmp_path / "pw3d"
+    write_fixture(root, size=(48, 64), **fixture)
+    cfg = BlanketGenConfig().with_overrides(**{"body_model": "smpl", "smpl_dir": str(tmp_path / "smpl"),
+                                               "cloth.falloff_distance_m": 5.0, "cloth.min_segment_stride": 2,
+                                               **(overrides or {})})
+    result = Augmenter(cfg, body=smpl_body, simulator=sim, renderer=Blank()).run(root, tmp_path / "out", ("train",))
+    return result
+
+
+def test_60hz_poses_move_the_collider_between_frames(tmp_path, smpl_body):
+    sim = Recorder()
+    _run(tmp_path, smpl_body, sim, n_frames=4, fast_limb=True)
+    job = sim.jobs[0]
+    assert job.substeps == 2 and len(job.body_vertices) == 8
+    ankle = slice(6 * 7, 6 * 8)  # the toy model's left-ankle octahedron
+    at_frame_1, before_frame_1 = job.body_vertices[3][ankle], job.body_vertices[2][ankle]
+    # In the 60 Hz sample the knee is bent 90 degrees: the ankle is far from where 30 Hz puts it.
+    assert np.linalg.norm(before_frame_1 - at_frame_1, axis=1).min() > 0.3
+    assert np.allclose(job.body_vertices[0], job.body_vertices[1])  # first frame: nothing before it
+
+
+def test_30hz_when_the_sequence_has_no_60hz_poses(tmp_path, smpl_body):
+    sim = Recorder()
+    _run(tmp_path, smpl_body, sim, n_frames=3)
+    assert sim.jobs[0].substeps == 1 and len(sim.jobs[0].body_vertices) == 3
+
+
+def test_a_forced_penetration_cuts_the_segment_with_its_reason(tmp_path, smpl_body):
+    # The toy body's parts are 3 cm octahedra, so "deep" here is past 1 cm.
+    result = _run(tmp_path, smpl_body, Recorder(sink_from=2), {"cloth.max_penetration_m": 0.01}, n_frames=6)
+    first = result.segments[0]
+    assert (first["start"], first["end"], first["reason"]) == (0, 2, "blanket_inside_body_or_bed")
+    rep = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert rep["totals"]["ended_by"]["blanket_inside_body_or_bed"] >= 1
+    db = json.loads((tmp_path / "out" / "json" / "3DPW_train.json").read_text())
+    assert 2 not in {im["source_frame"] for im in db["images"] if im["video"] == first["video"]}
+    # No two videos share an original frame.
+    frames = [f for s in result.segments for f in range(s["start"], s["end"])]
+    assert len(frames) == len(set(frames))
