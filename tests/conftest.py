@@ -62,11 +62,11 @@ def opencv_project(points_world: np.ndarray, K: np.ndarray, E: np.ndarray) -> np
 
 
 def write_fixture(root: Path, n_frames: int = 6, size=(64, 96), subjects: int = 1, valid=None, name: str = "fixture_seq",
-                  split: str = "train", fast_limb: bool = False) -> Path:
+                  split: str = "train", limb_flick: float = 0.0) -> Path:
     """A 3DPW-format sequence: walking-camera extrinsics, joints in front of it, gray frames.
 
-    With ``fast_limb`` it also has 60 Hz poses in which the left knee flicks to 90 degrees
-    on every in-between sample, a motion the 30 Hz poses do not show at all.
+    With ``limb_flick`` (radians) it also has 60 Hz poses in which the left knee flicks by
+    that angle on every in-between sample, a motion the 30 Hz poses do not show at all.
     """
     rng = np.random.default_rng(0)
     W, H = size
@@ -88,14 +88,15 @@ def write_fixture(root: Path, n_frames: int = 6, size=(64, 96), subjects: int = 
         for k, j in enumerate(OPENPOSE18_FROM_SMPL):
             if j >= 0:
                 op[:, 0, k], op[:, 1, k], op[:, 2, k] = uv[:, j, 0], uv[:, j, 1], 1.0
-        poses.append(rng.normal(0, 0.05, (n_frames, 72)))
+        # A slow, smooth motion (a limb moving well under a metre per second).
+        poses.append(rng.normal(0, 0.05, 72) + 0.01 * np.arange(n_frames)[:, None])
         trans.append(t)
         joints.append(jp.reshape(n_frames, 72))
         p2d.append(op)
     extra = {}
-    if fast_limb:
+    if limb_flick:
         p60 = np.repeat(np.stack(poses), 2, axis=1)  # (S, 2N, 72), samples 2i are the images'
-        p60[:, 1::2, 4 * 3] = np.pi / 2
+        p60[:, 1::2, 4 * 3] = limb_flick
         t60 = np.repeat(np.stack(trans), 2, axis=1)
         extra = {"poses_60Hz": list(p60), "trans_60Hz": list(t60), "img_frame_ids": 2 * np.arange(n_frames)}
     seq = {"sequence": name, "betas": [np.zeros(300) for _ in range(subjects)], "poses": poses, "trans": trans,

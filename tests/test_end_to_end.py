@@ -115,7 +115,7 @@ def test_report_counts_what_was_kept_and_why(tmp_path, capsys):
     assert rep["seed"]["frames_kept"] == 96399
     db = json.loads((out / "json" / "3DPW_train.json").read_text())
     assert {a["person_id"] for a in db["annotations"]} == {0, 1}  # both subjects annotated
-    assert {im["video"].split("_p")[1][0] for im in db["images"]} <= {"0", "1"}
+    assert {im["video"].split("_p")[1][0] for im in db["images"]} == {"0", "1"}  # each subject its own videos
     assert main(["report", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "23691" in printed and "run" in printed  # our totals beside the seed's

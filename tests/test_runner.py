@@ -60,13 +60,13 @@ def _run(tmp_path, smpl_body, sim, overrides=None, **fixture):
 
 def test_60hz_poses_move_the_collider_between_frames(tmp_path, smpl_body):
     sim = Recorder()
-    _run(tmp_path, smpl_body, sim, n_frames=4, fast_limb=True)
+    _run(tmp_path, smpl_body, sim, n_frames=4, limb_flick=0.3)
     job = sim.jobs[0]
     assert job.substeps == 2 and len(job.body_vertices) == 8
     ankle = slice(6 * 7, 6 * 8)  # the toy model's left-ankle octahedron
     at_frame_1, before_frame_1 = job.body_vertices[3][ankle], job.body_vertices[2][ankle]
-    # In the 60 Hz sample the knee is bent 90 degrees: the ankle is far from where 30 Hz puts it.
-    assert np.linalg.norm(before_frame_1 - at_frame_1, axis=1).min() > 0.3
+    # In the 60 Hz sample the knee is bent 0.3 rad: the ankle is away from where 30 Hz puts it.
+    assert np.linalg.norm(before_frame_1 - at_frame_1, axis=1).min() > 0.1
     assert np.allclose(job.body_vertices[0], job.body_vertices[1])  # first frame: nothing before it
 
 
@@ -88,3 +88,11 @@ def test_a_forced_penetration_cuts_the_segment_with_its_reason(tmp_path, smpl_bo
     # No two videos share an original frame.
     frames = [f for s in result.segments for f in range(s["start"], s["end"])]
     assert len(frames) == len(set(frames))
+
+
+def test_a_limb_too_fast_for_the_solver_cuts_the_video(tmp_path, smpl_body):
+    # A 90-degree knee flick within 1/60 s moves the ankle at ~30 m/s, past the 13.5 m/s
+    # the collider shell can follow at 60 Hz: every frame after the first is cut.
+    result = _run(tmp_path, smpl_body, Recorder(), n_frames=4, limb_flick=np.pi / 2)
+    assert [(s["start"], s["end"]) for s in result.segments] == [(0, 1)]
+    assert result.report["totals"]["dropped"]["body_too_fast"] == 3

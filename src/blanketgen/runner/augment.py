@@ -31,7 +31,7 @@ from blanketgen.render.base import RenderFrame, RenderJob
 from blanketgen.runner.report import build_report
 from blanketgen.scene.placement import plan_scene
 from blanketgen.simulate.base import ClothJob
-from blanketgen.simulate.quality import resolve_box, resolve_penetration, stretch_ratio
+from blanketgen.simulate.quality import collider_speed_limit, max_body_speed, resolve_box, resolve_penetration, stretch_ratio
 from blanketgen.simulate.segments import Segment, nearest_distance, next_start
 
 log = logging.getLogger(__name__)
@@ -156,7 +156,11 @@ class Augmenter:
                   for p in range(seq.num_subjects)]
         records = []
         for p in range(seq.num_subjects):
-            for run_start, run_end in valid_runs(tracks[p].usable):
+            fast = self._too_fast(bodies, between, p)
+            if fast.any():
+                log.info("%s subject %d: %d frames move faster than the cloth solver can follow; cut there",
+                         seq.name, p, int((fast & tracks[p].usable).sum()))
+            for run_start, run_end in valid_runs(tracks[p].usable & ~fast):
                 start = run_start
                 while start < run_end:
                     seg = self._segment(seq, p, bodies, between, tracks, start, run_end, K, out, js)
@@ -170,7 +174,8 @@ class Augmenter:
                                     "coverage": None if seg.coverage is None else dict(zip(("mean", "min", "max"), seg.coverage))})
                     start = after
             self.sequence_stats.append({"split": seq.split, "sequence": seq.name, "person_id": p, "frames_in": n,
-                                        "no_usable_camera": int((~tracks[p].usable).sum())})
+                                        "no_usable_camera": int((~tracks[p].usable).sum()),
+                                        "body_too_fast": int((fast & tracks[p].usable).sum())})
             skipped = int((~tracks[p].usable).sum())
             if skipped:
                 log.info("%s subject %d: %d frames without a usable camera pose are not generated", seq.name, p, skipped)
@@ -204,6 +209,21 @@ class Augmenter:
         joints = body.joints - body.joints[:, :1] + root[:, None]
         mid = self.body.pose(seq.poses_60hz[p][j], seq.betas[p], seq.trans_60hz[p][j], seq.genders[p], joints_world=joints)
         return mid
+
+    def _too_fast(self, bodies: list[PosedBodies], between: list[PosedBodies | None], p: int) -> np.ndarray:
+        """Frames into which subject p (pinned) moves faster than the colliders' shell allows.
+
+        The limit follows from the settings (simulate.quality.collider_speed_limit): 6.75 m/s
+        at 30 Hz with the defaults, twice that with 60 Hz samples.
+        """
+        sub = 2 if all(b is not None for b in between) else 1
+        frames = np.arange(len(bodies[p].vertices))
+        root = bodies[p].joints[:, 0]
+        root_mid = between[p].joints[:, 0] if sub == 2 else root
+        samples = self._samples(bodies[p], between[p] if sub == 2 else None, frames, root, root_mid)
+        speed = max_body_speed(samples, 1.0 / (30.0 * sub)).reshape(-1, sub).max(axis=1)
+        c = self.cfg.cloth
+        return speed > collider_speed_limit(c.collider_thickness_m, c.collision_quality, 30.0 * sub)
 
     def _samples(self, body: PosedBodies, between: PosedBodies | None, frames: np.ndarray, root: np.ndarray, root_mid: np.ndarray) -> np.ndarray:
         """(T * s, V, 3) pinned collider samples: [between, at frame] per frame (s = 2), or

@@ -21,6 +21,7 @@ SEED = {"frames_generated": 134422, "frames_kept": 96399, "videos": 1037, "exclu
 def _summary(stats: list[dict], segments: list[dict]) -> dict:
     dropped: Counter = Counter()
     dropped["no_usable_camera"] = sum(s["no_usable_camera"] for s in stats)
+    dropped["body_too_fast"] = sum(s.get("body_too_fast", 0) for s in stats)
     for seg in segments:
         if seg["frames_skipped_after"]:
             dropped[seg["reason"]] += seg["frames_skipped_after"]

@@ -196,3 +196,15 @@ def stretch_ratio(vertices: np.ndarray, rest: np.ndarray, quads: np.ndarray, qua
     cur = np.linalg.norm(vertices[e[:, 0]] - vertices[e[:, 1]], axis=1)
     ref = np.linalg.norm(rest[e[:, 0]] - rest[e[:, 1]], axis=1)
     return float(np.quantile(cur / np.maximum(ref, 1e-12), quantile))
+
+
+def max_body_speed(samples: np.ndarray, dt: float) -> np.ndarray:
+    """(K, V, 3) pinned body samples dt apart -> (K,) fastest vertex speed into each, m/s."""
+    step = np.linalg.norm(np.diff(np.asarray(samples, dtype=np.float64), axis=0), axis=-1).max(axis=-1)
+    return np.concatenate([[0.0], step / dt])
+
+
+def collider_speed_limit(thickness_m: float, collision_steps: int, fps: float) -> float:
+    """The speed past which a collider can cross its own shell within one collision step
+    and tunnel through the cloth: shell / (1 / (steps x fps))."""
+    return thickness_m * collision_steps * fps
