@@ -81,15 +81,19 @@ def write_fixture(root: Path, n_frames: int = 6, size=(64, 96), subjects: int = 
     cams = np.stack(cams)
     poses, trans, joints, p2d = [], [], [], []
     for s in range(subjects):
-        t = np.stack([[0.3 * s + 0.02 * i, 0.0, 0.01 * i] for i in range(n_frames)])
+        t = np.stack([[1.8 * s + 0.02 * i, 0.0, 0.01 * i] for i in range(n_frames)])  # side by side, arms apart
         jp = TPOSE[None] + t[:, None] + [0.0, 0.24, 0.0]
         uv = np.stack([opencv_project(jp[i], K, cams[i]) for i in range(n_frames)])
         op = np.zeros((n_frames, 3, 18))
         for k, j in enumerate(OPENPOSE18_FROM_SMPL):
             if j >= 0:
                 op[:, 0, k], op[:, 1, k], op[:, 2, k] = uv[:, j, 0], uv[:, j, 1], 1.0
-        # A slow, smooth motion (a limb moving well under a metre per second).
-        poses.append(rng.normal(0, 0.05, 72) + 0.01 * np.arange(n_frames)[:, None])
+        # A still pose (small random joint angles, upright) with a slow left knee and elbow.
+        pose = np.tile(rng.normal(0, 0.05, 72), (n_frames, 1))
+        pose[:, :3] = 0.0
+        pose[:, 4 * 3] += 0.02 * np.arange(n_frames)
+        pose[:, 18 * 3 + 1] -= 0.02 * np.arange(n_frames)
+        poses.append(pose)
         trans.append(t)
         joints.append(jp.reshape(n_frames, 72))
         p2d.append(op)

@@ -17,7 +17,8 @@ from blanketgen.config import ConfigError, load_config
 from blanketgen.datasets.pw3d import SPLITS, DatasetError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="Synthetic blanket occlusion for mocap datasets.")
-console = Console(stderr=True)
+# Tables stay readable when stderr is a file or a pipe (rich assumes 80 columns then).
+console = Console(stderr=True, width=max(Console(stderr=True).width, 130))
 log = logging.getLogger("blanketgen")
 
 
@@ -45,7 +46,7 @@ def _size(value: Optional[str]) -> Optional[tuple[int, int]]:
 
 
 def _fail(message: str) -> None:
-    console.print(f"[bold red]error:[/] {message}")
+    console.print(f"[bold red]error:[/] {message}", soft_wrap=True)  # one line, greppable
     raise typer.Exit(2)
 
 
@@ -114,7 +115,7 @@ def report(out: Path = typer.Argument(..., help="a BlanketGen output folder (an 
         data = load_report(out)
     except FileNotFoundError as err:
         _fail(str(err))
-    Console().print(report_tables(data))
+    Console(width=max(Console().width, 130)).print(report_tables(data))
 
 
 @app.command()

@@ -50,19 +50,22 @@ class ClothConfig(_Strict):
     self_collision: bool = False
     # The seed kept Blender's cloth defaults (vertex mass 0.3 kg, air damping 1). On a
     # 76 x 76 grid that is a 1.7 t blanket that crumples into a heap; 0.01 kg per vertex
-    # (58 kg in all, still heavy, so it settles in 24 frames) with little air damping
-    # drapes smoothly over the body (compared side by side on the demo scene).
+    # (58 kg in all) drapes smoothly over the body (compared side by side on the demo
+    # scene). Air damping 0.5 caps the falling speed: at 0.1 the edges of a blanket
+    # dropped half a metre onto the bed behind a standing subject sank 3-4 cm into it
+    # (220 of 5776 vertices), and on the demo it caught on the moving toes.
     mass_kg: float = Field(0.01, gt=0.0, le=10.0, description="vertex mass")
     tension_stiffness: float = Field(15.0, ge=0.0, le=10000.0, description="also used for compression; Blender's default")
     shear_stiffness: float = Field(5.0, ge=0.0, le=10000.0)
     bending_stiffness: float = Field(0.5, ge=0.0, le=10000.0)
-    air_damping: float = Field(0.1, ge=0.0, le=10.0)
+    air_damping: float = Field(0.5, ge=0.0, le=10.0)
     friction: float = Field(5.0, ge=0.0, le=80.0, description="friction of body and bed colliders on the cloth (their cloth_friction)")
     gravity_m_s2: float = Field(9.81, ge=0.0, le=50.0, description="gravity magnitude, pointing from the camera toward the bed")
     use_60hz: bool = Field(True, description="move the collider at 60 Hz from poses_60Hz when the sequence has them")
     settle_frames: int = Field(24, ge=0, le=500, description="frames simulated before the video starts")
     falloff_distance_m: float = Field(0.15, gt=0.0, le=5.0, description="nearest blanket-body distance above which the blanket fell off")
     max_penetration_m: float = Field(0.03, gt=0.0, le=1.0, description="deepest blanket vertex inside the body before the segment is cut; shallower ones are projected out")
+    max_projected_vertices: int = Field(50, ge=0, le=100000, description="blanket vertices per frame that may be projected out of body or bed; more is a solver failure")
     max_stretch: float = Field(1.5, gt=1.0, le=100.0, description="99th-percentile grid edge over its rest length before the segment is cut")
     min_segment_stride: int = Field(48, ge=1, le=10000, description="next segment starts at max(end, start + this)")
 

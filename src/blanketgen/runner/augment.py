@@ -271,7 +271,7 @@ class Augmenter:
                 fixed, depth, count = resolve_penetration(blanket, verts[i], body.faces, gap)
                 fixed, bed_depth, bed_count = resolve_box(fixed, plan.bed.origin, plan.bed.axes, plan.bed_size, plan.bed_thickness, gap)
                 depth, count = max(depth, bed_depth), count + bed_count
-                if depth > cfg.cloth.max_penetration_m:
+                if depth > cfg.cloth.max_penetration_m or count > cfg.cloth.max_projected_vertices:
                     reason[0] = "blanket_inside_body_or_bed"
                     return False
                 resolved.append(fixed)
