@@ -31,3 +31,28 @@ def test_coverage_reads_the_blanket_alpha_over_the_visible_half():
     visible_share = blanket_coverage(alpha, v, f, K)
     assert visible_share > 0.3
     assert np.isnan(blanket_coverage(alpha, v - [0, 0, 5], f, K))  # behind the camera
+
+
+def test_a_joint_under_the_blanket_is_hidden_and_one_beside_it_is_not():
+    from blanketgen.annotate.visibility import first_hit, hidden_by_blanket
+    from blanketgen.scene.placement import grid, quads_to_triangles
+
+    K = Intrinsics(100.0, 100.0, 49.5, 49.5, 100, 100)
+    local, quads = grid((0.4, 0.4), 4)
+    blanket = local + [0.0, 0.0, 1.5]  # a 40 cm square facing the camera, 1.5 m away
+    tri = quads_to_triangles(quads)
+    joints = np.array([[0.0, 0.0, 2.0],   # behind the blanket
+                       [0.6, 0.0, 2.0],   # beside it
+                       [0.0, 0.0, 1.2],   # in front of it
+                       [0.0, 0.0, 2.0]])  # behind, but something held out covers the blanket there
+    alpha = np.zeros((100, 100))
+    alpha[35:65, 35:65] = 1.0
+    alpha_occluded = alpha.copy()
+    hidden, in_image = hidden_by_blanket(joints[:3], blanket, tri, alpha, K)
+    assert hidden.tolist() == [True, False, False] and in_image.all()
+    alpha_occluded[49:51, 49:51] = 0.0  # a person in front: holdout, alpha 0
+    hidden, _ = hidden_by_blanket(joints[3:], blanket, tri, alpha_occluded, K)
+    assert not hidden[0]
+    assert np.isclose(first_hit(np.array([[0.0, 0.0, 1.0]]), blanket[tri])[0], 1.5)
+    _, in_image = hidden_by_blanket(np.array([[5.0, 0.0, 1.0]]), blanket, tri, alpha, K)
+    assert not in_image[0]

@@ -60,6 +60,9 @@ def test_anny_height_is_fitted_to_the_subjects_skeleton(anny_body):
     pose = np.zeros((1, 72))
     tall = anny_body.pose(pose, np.zeros(10), np.zeros((1, 3)), root_world=np.zeros((1, 3)))
     assert anny_body.fit_height(tall.joints) == 0.5  # the default phenotype's own skeleton
+    bent = np.zeros((1, 72))
+    bent[0, 4 * 3] = bent[0, 5 * 3] = 1.5  # knees bent: the same body, whatever the pose
+    assert anny_body.fit_height(anny_body.pose(bent, np.zeros(10), np.zeros((1, 3)), root_world=np.zeros((1, 3))).joints) == 0.5
     small = tall.joints * 0.9  # a subject 10 % shorter
     fitted = anny_body.pose(pose, np.zeros(10), None, joints_world=small)
     assert anny_body.fit_height(small) < 0.5

@@ -44,6 +44,10 @@ def test_demo_writes_a_drop_in_3dpw_root(demo_out):
     f, c = img["cam_param"]["focal"], img["cam_param"]["princpt"]
     assert np.allclose(ji[:, 0], f[0] * jc[:, 0] / jc[:, 2] + c[0]) and np.allclose(ji[:, 2], jc[:, 2])
     assert not (demo_out / "augmented" / "json" / "3DPW_test.json.pt").exists()
+    # Blanket visibility per SMPL joint: the knees and ankles lie under the blanket, the head not.
+    hidden = np.array([a["smpl_joint_hidden_by_blanket"] for a in db.anns.values()])
+    assert hidden.shape == (3, 24)
+    assert hidden[:, [4, 5, 7, 8]].all() and not hidden[:, 15].any()
 
 
 def test_demo_blanket_changes_the_frames(demo_out):

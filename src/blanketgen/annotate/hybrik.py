@@ -36,6 +36,7 @@ class FrameGroundTruth:
     root_rest: np.ndarray  # (3,) J0 for the trans convention
     vertices_world: np.ndarray | None = None  # for the bbox
     h36m_world: np.ndarray | None = None  # exact H36M joints when a regressor exists
+    extra: dict = field(default_factory=dict)  # more keys for the annotation (HybrIK ignores them)
 
 
 @dataclass
@@ -85,6 +86,7 @@ def annotation(ann_id: int, image_id: int, K: Intrinsics, extrinsic: np.ndarray,
         "bbox": bbox, "area": bbox[2] * bbox[3], "person_id": int(s.person_id),
         "smpl_param": {"shape": [float(b) for b in s.betas[:10]], "pose": pose_cam.tolist(), "trans": trans_cam.tolist(), "gender": s.gender},
         "h36m_joints": h36m.tolist(), "smpl_joint_cam": j_cam.tolist(), "smpl_joint_img": j_img.tolist(),
+        **s.extra,
     }
 
 

@@ -60,14 +60,18 @@ class AnnyBody:
         return SMPL_NEUTRAL_J0.copy()
 
     def fit_height(self, joints_world: np.ndarray) -> float:
-        """The height phenotype (0..1, steps of 0.1) whose ankle-to-head length best matches
-        the subject's median one, so the mesh fills the subject's skeleton."""
-        target = float(np.median(np.linalg.norm(joints_world[:, 15] - 0.5 * (joints_world[:, 7] + joints_world[:, 8]), axis=-1)))
+        """The height phenotype (0..1, steps of 0.1) whose skeleton length best matches the
+        subject's, so the mesh fills the subject's joints.
+
+        Skeleton length = legs (hip-knee-ankle, mean of both sides) plus spine (pelvis to
+        head through SMPL's spine joints): bone lengths, so any pose gives the same value
+        (an ankle-to-head distance would shrink whenever a knee bends).
+        """
+        target = float(np.median(_skeleton_length(np.asarray(joints_world).reshape(-1, 24, 3))))
         best, best_err = 0.5, np.inf
         for h in np.linspace(0.0, 1.0, 11):
             _, heads, _ = self._rest(float(h))
-            i = self._joint_index
-            length = np.linalg.norm(heads[i[15]] - 0.5 * (heads[i[7]] + heads[i[8]]))
+            length = float(_skeleton_length(heads[self._joint_index][None])[0])
             if abs(length - target) < best_err:
                 best, best_err = float(h), abs(length - target)
         return best
@@ -97,3 +101,13 @@ class AnnyBody:
             verts.append(v.astype(np.float32))
             joints.append(j)
         return PosedBodies(np.concatenate(verts), self.faces, np.concatenate(joints))
+
+
+_LEGS = ((1, 4), (4, 7), (2, 5), (5, 8))
+_SPINE = ((0, 3), (3, 6), (6, 9), (9, 12), (12, 15))
+
+
+def _skeleton_length(j: np.ndarray) -> np.ndarray:
+    """(N, 24, 3) SMPL-order joints -> (N,) mean leg length plus spine length."""
+    bone = lambda a, b: np.linalg.norm(j[:, a] - j[:, b], axis=-1)  # noqa: E731
+    return 0.5 * sum(bone(a, b) for a, b in _LEGS) + sum(bone(a, b) for a, b in _SPINE)

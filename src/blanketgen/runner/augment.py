@@ -23,13 +23,14 @@ from PIL import Image
 from blanketgen.annotate.hybrik import FrameGroundTruth, HybrikJson, write_json_atomic
 from blanketgen.body.base import BodyModel, PosedBodies, make_body_model
 from blanketgen.annotate.coverage import blanket_coverage
+from blanketgen.annotate.visibility import hidden_by_blanket
 from blanketgen.camera import Intrinsics, interpolate_gaps, pin_extrinsics, world_to_camera
 from blanketgen.composite import alpha_over
 from blanketgen.config import BlanketGenConfig
 from blanketgen.datasets.pw3d import IMAGE_NAME, DatasetError, Pw3dSequence, list_sequences, read_sequence
 from blanketgen.render.base import RenderFrame, RenderJob
 from blanketgen.runner.report import build_report
-from blanketgen.scene.placement import plan_scene
+from blanketgen.scene.placement import plan_scene, quads_to_triangles
 from blanketgen.simulate.base import ClothJob
 from blanketgen.simulate.quality import collider_speed_limit, max_body_speed, resolve_box, resolve_penetration, stretch_ratio
 from blanketgen.simulate.segments import Segment, nearest_distance, next_start
@@ -325,17 +326,23 @@ class Augmenter:
         seen = [c for c in coverage if not np.isnan(c)]
         if seen:
             seg = replace(seg, coverage=(float(np.mean(seen)), float(np.min(seen)), float(np.max(seen))))
+        triangles = quads_to_triangles(plan.blanket_quads)
         for i in range(m):
             f = int(frames[i])
+            blanket_cam = world_to_camera(blanket[i], E[i])
             gts = []
             for q in range(len(bodies)):
                 if not tracks[q].usable[f]:  # that subject's pose is not registered in this frame
                     continue
+                hidden, in_image = hidden_by_blanket(world_to_camera(bodies[q].joints[f], cams[f]), blanket_cam, triangles,
+                                                     renders[i][..., 3], K)
                 gts.append(FrameGroundTruth(
                     person_id=q, pose=seq.poses[q][f], betas=seq.betas[q], trans=seq.trans[q][f], gender=seq.genders[q],
                     joints_world=bodies[q].joints[f], root_rest=self.body.root_rest(seq.betas[q], seq.genders[q]),
                     vertices_world=bodies[q].vertices[f],
                     h36m_world=bodies[q].h36m[f] if bodies[q].h36m is not None else None,
+                    extra={"smpl_joint_hidden_by_blanket": hidden.astype(int).tolist(),
+                           "smpl_joint_in_image": in_image.astype(int).tolist()},
                 ))
             js.add_frame(f"{name}/{IMAGE_NAME.format(f)}", f"{seq.split}/{seq.name}", K, cams[f], gts,
                          source_sequence=seq.name, source_frame=f, video=name,

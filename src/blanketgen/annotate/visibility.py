@@ -1,0 +1,45 @@
+"""Which joints the blanket hides, decided from our own scene (issue 4's first half).
+
+A joint is hidden by the blanket when the ray from the camera to it crosses the blanket
+before reaching it, and the render shows blanket at the joint's pixel (alpha > 0.5, so
+nothing held out in front, such as another person, covers that blanket).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from blanketgen.camera import Intrinsics, project
+
+
+def first_hit(directions: np.ndarray, triangles: np.ndarray, eps: float = 1e-12) -> np.ndarray:
+    """Möller-Trumbore from the origin: (R, 3) ray directions, (F, 3, 3) triangles ->
+    (R,) smallest positive t with the hit at t * direction (inf where none)."""
+    d = np.asarray(directions, dtype=np.float64)[:, None, :]
+    a, b, c = (np.asarray(triangles, dtype=np.float64)[None, :, k] for k in range(3))
+    e1, e2 = b - a, c - a
+    p = np.cross(d, e2)
+    det = (e1 * p).sum(-1)
+    ok = np.abs(det) > eps
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = -a
+    u = (s * p).sum(-1) * inv
+    q = np.cross(s, e1)
+    v = (d * q).sum(-1) * inv
+    t = (e2 * q).sum(-1) * inv
+    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > eps)
+    return np.where(hit, t, np.inf).min(axis=1)
+
+
+def hidden_by_blanket(joints_cam: np.ndarray, blanket_cam: np.ndarray, blanket_triangles: np.ndarray, alpha: np.ndarray,
+                      K: Intrinsics, threshold: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """(J, 3) joints and (M, 3) blanket vertices in the camera frame, (F, 3) vertex indices,
+    the blanket render's alpha (H, W) -> (hidden (J,), in_image (J,)) boolean arrays."""
+    j = np.asarray(joints_cam, dtype=np.float64)
+    uv = np.rint(project(j, K)).astype(int)
+    in_image = (j[:, 2] > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < K.width) & (uv[:, 1] >= 0) & (uv[:, 1] < K.height)
+    t = first_hit(j, np.asarray(blanket_cam)[np.asarray(blanket_triangles)])
+    in_front = t < 1.0 - 1e-9  # the ray meets the blanket before the joint
+    shown = np.zeros(len(j), dtype=bool)
+    shown[in_image] = alpha[uv[in_image, 1], uv[in_image, 0]] > threshold
+    return in_front & shown & in_image, in_image
