@@ -61,9 +61,52 @@ def test_demo_blanket_changes_the_frames(demo_out):
 
 def test_demo_preview_is_written(demo_out):
     sheet = demo_out / "preview" / "contact_sheet_test.png"
-    assert Image.open(sheet).size[0] == 2 * 90 + 4
+    assert Image.open(sheet).size[0] == 3 * 90 + 2 * 4  # original | augmented | labels
     mp4s = list((demo_out / "preview").glob("*.mp4"))
     assert mp4s and mp4s[0].stat().st_size > 1000
+
+
+def test_demo_coco_keypoints_label_the_blanket_and_self_evaluate_to_ap_one(demo_out):
+    from pycocotools.cocoeval import COCOeval
+
+    from blanketgen.annotate.coco import decode
+
+    path = demo_out / "augmented" / "json" / "coco_keypoints_test.json"
+    gt = _coco(path)
+    hybrik = json.loads((demo_out / "augmented" / "json" / "3DPW_test.json").read_text())
+    assert sorted(gt.imgs) == sorted(im["id"] for im in hybrik["images"])  # the same image ids
+    for img in gt.imgs.values():
+        assert (demo_out / "augmented" / "imageFiles" / img["file_name"]).exists()
+    anns = list(gt.anns.values())
+    v = np.array([a["keypoints"][2::3] for a in anns])
+    # The subject lies on its back under the blanket from the chest down, seen from above:
+    # knees and ankles (COCO 13-16) hidden by the blanket, the face (0-2) visible.
+    assert (v[:, 13:17] == 1).all() and (v[:, :3] == 2).all()
+    assert all({"left_knee", "right_ankle"} <= set(a["hidden_by_blanket"]) for a in anns)
+    for a in anns:
+        visible, blanket = decode(a["segmentation"]), decode(a["blanket_segmentation"])
+        assert visible.shape == (160, 90) and not (visible & blanket).any()
+        assert visible.sum() + blanket.sum() == a["area"]  # the silhouette, split in two
+        assert a["blanket_coverage"] == pytest.approx(blanket.sum() / a["area"], abs=1e-4)
+        assert 0.3 < a["blanket_coverage"] < 0.95
+    dets = [{"image_id": a["image_id"], "category_id": 1, "keypoints": a["keypoints"], "score": 1.0} for a in anns]
+    ev = COCOeval(gt, gt.loadRes(dets), "keypoints")
+    ev.evaluate(), ev.accumulate(), ev.summarize()
+    assert ev.stats[0] == pytest.approx(1.0)
+    # The same visibility in the HybrIK json, HybrIK's own keys untouched.
+    h = hybrik["annotations"][0]
+    assert np.array(h["smpl_joint_visibility"])[[4, 5, 7, 8]].tolist() == [1, 1, 1, 1]
+    assert len(h["smpl_param"]["pose"]) == 72
+
+
+def test_preview_command_draws_one_video(demo_out, tmp_path, capsys):
+    db = json.loads((demo_out / "augmented" / "json" / "coco_keypoints_test.json").read_text())
+    video = db["images"][0]["video"]
+    mp4 = tmp_path / "one.mp4"
+    assert main(["preview", str(demo_out / "augmented"), "--video", video, "--out", str(mp4)]) == 0
+    assert mp4.stat().st_size > 1000
+    assert main(["preview", str(demo_out / "augmented"), "--split", "train"]) == 2
+    assert "coco_keypoints_train.json" in capsys.readouterr().err
 
 
 def test_augment_refuses_a_foreign_output_folder(tmp_path, fixture_root, capsys):

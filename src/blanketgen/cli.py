@@ -119,6 +119,25 @@ def report(out: Path = typer.Argument(..., help="a BlanketGen output folder (an 
 
 
 @app.command()
+def preview(
+    out: Path = typer.Argument(..., help="a BlanketGen output folder (an augmented root)"),
+    split: str = typer.Option("test", "--split", help="train, validation or test"),
+    video: Optional[str] = typer.Option(None, "--video", help="one generated video, e.g. courtyard_basketball_00_p0_f00000"),
+    file: Optional[Path] = typer.Option(None, "--out", help="folder, contact-sheet .png, or with --video an .mp4 (default DIR/preview)"),
+    rows: int = typer.Option(6, "--rows", min=1, max=100, help="frames on the contact sheet"),
+) -> None:
+    """Draw the labels: masks and keypoints (visible / hidden by blanket / hidden by a body)."""
+    from blanketgen.preview import PreviewError, write_preview
+
+    try:
+        written = write_preview(out, split, file, video, rows=rows)
+    except PreviewError as err:
+        _fail(str(err))
+    for p in written:
+        typer.echo(f"preview: {p.resolve()}")
+
+
+@app.command()
 def demo(
     out: Path = typer.Option(Path("outputs/demo"), "--out", help="output folder"),
     frames: int = typer.Option(32, "--frames", min=2, max=600, help="frames of the knee-bend video"),
@@ -146,7 +165,7 @@ def demo(
     src = make_demo_source(out / "source", frames, wh, samples, body=body)
     log.info("source written in %.0f s; augmenting", src.seconds)
     result = Augmenter(cfg, body=body).run(out / "source", out / "augmented", (DEMO_SPLIT,))
-    previews = write_preview(out / "source", out / "augmented", out / "preview", DEMO_SPLIT)
+    previews = write_preview(out / "augmented", DEMO_SPLIT, out / "preview")
     wall = time.perf_counter() - t
     if not quiet:
         console.print(_stage_table(result.times))

@@ -1,1 +1,1 @@
-"""Ground truth writers: HybrIK's 3DPW json (and, later, COCO keypoints)."""
+"""Ground truth writers (HybrIK 3DPW json, COCO keypoints) and the labels they carry: keypoint visibility, masks, blanket coverage."""

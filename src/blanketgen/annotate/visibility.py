@@ -12,9 +12,9 @@ import numpy as np
 from blanketgen.camera import Intrinsics, project
 
 
-def first_hit(directions: np.ndarray, triangles: np.ndarray, eps: float = 1e-12) -> np.ndarray:
+def ray_hits(directions: np.ndarray, triangles: np.ndarray, eps: float = 1e-12) -> np.ndarray:
     """Möller-Trumbore from the origin: (R, 3) ray directions, (F, 3, 3) triangles ->
-    (R,) smallest positive t with the hit at t * direction (inf where none)."""
+    (R, F) ray parameter t of each hit (the point t * direction), inf where none."""
     d = np.asarray(directions, dtype=np.float64)[:, None, :]
     a, b, c = (np.asarray(triangles, dtype=np.float64)[None, :, k] for k in range(3))
     e1, e2 = b - a, c - a
@@ -28,7 +28,42 @@ def first_hit(directions: np.ndarray, triangles: np.ndarray, eps: float = 1e-12)
     v = (d * q).sum(-1) * inv
     t = (e2 * q).sum(-1) * inv
     hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > eps)
-    return np.where(hit, t, np.inf).min(axis=1)
+    return np.where(hit, t, np.inf)
+
+
+def first_hit(directions: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """(R,) smallest positive t of each ray's hits (inf where none)."""
+    return ray_hits(directions, triangles).min(axis=1)
+
+
+def occluder_thickness(points: np.ndarray, triangles: np.ndarray, margin_m: np.ndarray | float = 0.0,
+                       on_surface: np.ndarray | bool = False, chunk: int = 4096) -> np.ndarray:
+    """(R,) metres of closed surface the segment camera -> point passes through before it.
+
+    The (F, 3, 3) triangles form closed skin; its crossings before the point, taken in
+    pairs from the camera (enter, exit), bound the parts in front. A point inside the mesh
+    has one unpaired last crossing, its own part's near surface, which does not count. A
+    point on the surface (on_surface) has no part of its own around it: an unpaired last
+    crossing is a part in front reaching up to it, and counts. Crossings within margin_m of
+    the point are ignored (a landmark's own skin).
+    """
+    p = np.asarray(points, dtype=np.float64)
+    tri = np.asarray(triangles, dtype=np.float64)
+    dist = np.maximum(np.linalg.norm(p, axis=1), 1e-9)
+    t_max = 1.0 - np.asarray(margin_m, dtype=np.float64) / dist
+    hits = [ray_hits(p, tri[s:s + chunk]) for s in range(0, len(tri), chunk)] or [np.full((len(p), 0), np.inf)]
+    t = np.concatenate(hits, axis=1)
+    out = np.zeros(len(p))
+    surface = np.broadcast_to(np.asarray(on_surface, dtype=bool), (len(p),))
+    for r in range(len(p)):
+        tr = np.sort(t[r][t[r] < t_max[r]])
+        # A ray through an edge or vertex hits every face that shares it: one crossing.
+        tr = tr[np.r_[True, np.diff(tr) * dist[r] > 1e-6]] if len(tr) else tr
+        pairs = tr[: len(tr) // 2 * 2].reshape(-1, 2)
+        out[r] = float((pairs[:, 1] - pairs[:, 0]).sum() * dist[r])
+        if surface[r] and len(tr) % 2:
+            out[r] += float((t_max[r] - tr[-1]) * dist[r])
+    return out
 
 
 def hidden_by_blanket(joints_cam: np.ndarray, blanket_cam: np.ndarray, blanket_triangles: np.ndarray, alpha: np.ndarray,

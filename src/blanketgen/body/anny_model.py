@@ -14,6 +14,7 @@ import logging
 import numpy as np
 
 from blanketgen.body.base import SMPL_NEUTRAL_J0, PosedBodies
+from blanketgen.body.joints import COCO17
 from blanketgen.body.retarget import A_SMPL_TO_ANNY, SMPL_JOINT_BONES, anny_world_orientations, rest_offsets
 
 log = logging.getLogger(__name__)
@@ -42,6 +43,8 @@ class AnnyBody:
         self.faces = np.asarray(self.model.get_triangular_faces().cpu().numpy(), dtype=np.int32)
         self._rest_cache: dict[float, tuple] = {}
         self._joint_index = [self.labels.index(b) for b in SMPL_JOINT_BONES]
+        # anny's own COCO regressor, for the face landmarks the SMPL skeleton does not have.
+        self._face = anny.KeypointsRegressor.coco(self.model, labels=list(COCO17[:5]))
 
     def _rest(self, height: float):
         if height not in self._rest_cache:
@@ -89,7 +92,7 @@ class AnnyBody:
         R, heads, C = self._rest(height)
         D = anny_world_orientations(poses, self.labels, R, C)
         A = A_SMPL_TO_ANNY
-        verts, joints = [], []
+        verts, joints, face = [], [], []
         for s in range(0, n, self.batch):
             e = min(n, s + self.batch)
             H = np.tile(np.eye(4), (e - s, len(self.labels), 1, 1))
@@ -100,7 +103,8 @@ class AnnyBody:
             j = out["bone_poses"][:, self._joint_index, :3, 3].detach().cpu().numpy() @ A
             verts.append(v.astype(np.float32))
             joints.append(j)
-        return PosedBodies(np.concatenate(verts), self.faces, np.concatenate(joints))
+            face.append(self._face(out).detach().cpu().numpy() @ A)
+        return PosedBodies(np.concatenate(verts), self.faces, np.concatenate(joints), face=np.concatenate(face))
 
 
 _LEGS = ((1, 4), (4, 7), (2, 5), (5, 8))

@@ -23,6 +23,7 @@ class PosedBodies:
     faces: np.ndarray
     joints: np.ndarray
     h36m: np.ndarray | None = None  # (N, 17, 3) from a vertex regressor, when the model has one
+    face: np.ndarray | None = None  # (N, 5, 3) COCO nose, eyes, ears on the mesh's skin
 
 
 class BodyModel(Protocol):

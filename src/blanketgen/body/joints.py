@@ -51,8 +51,22 @@ def h36m_from_smpl(j: np.ndarray) -> np.ndarray:
     return out
 
 
+# COCO's body keypoints (shoulders to ankles) as SMPL joints.
+COCO_BODY_FROM_SMPL = (16, 17, 18, 19, 20, 21, 1, 2, 4, 5, 7, 8)
+
+
+def coco_keypoints(j: np.ndarray, face: np.ndarray | None) -> np.ndarray:
+    """(..., 24, 3) SMPL joints and (..., 5, 3) face landmarks on the mesh -> (..., 17, 3)
+    COCO keypoints. Without landmarks the face is extrapolated from the head joint."""
+    if face is None:
+        return coco_from_smpl(j)
+    j = np.asarray(j, dtype=np.float64)
+    return np.concatenate([np.asarray(face, dtype=np.float64), j[..., COCO_BODY_FROM_SMPL, :]], axis=-2)
+
+
 def coco_from_smpl(j: np.ndarray) -> np.ndarray:
-    """(..., 24, 3) SMPL joints -> (..., 17, 3) COCO keypoints (face points from the head)."""
+    """(..., 24, 3) SMPL joints -> (..., 17, 3) COCO keypoints (face points from the head,
+    without knowing which way the face looks: a fallback only)."""
     j = np.asarray(j, dtype=np.float64)
     up = j[..., 15, :] - j[..., 12, :]
     lateral = j[..., 16, :] - j[..., 17, :]
@@ -60,5 +74,5 @@ def coco_from_smpl(j: np.ndarray) -> np.ndarray:
     head = j[..., 15, :] + 0.3 * up
     face = [head, head + 0.035 * lateral + 0.1 * up, head - 0.035 * lateral + 0.1 * up,
             head + 0.075 * lateral, head - 0.075 * lateral]
-    body = [j[..., k, :] for k in (16, 17, 18, 19, 20, 21, 1, 2, 4, 5, 7, 8)]
+    body = [j[..., k, :] for k in COCO_BODY_FROM_SMPL]
     return np.stack(face + body, axis=-2)

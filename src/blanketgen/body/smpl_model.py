@@ -12,6 +12,10 @@ import numpy as np
 
 from blanketgen.body.base import PosedBodies
 
+# SMPL mesh vertices of COCO's face keypoints (nose, left eye, right eye, left ear, right
+# ear), as in smplx's vertex_ids['smplh'].
+COCO_FACE_VERTICES = (332, 2800, 6260, 583, 4071)
+
 _GENDERS = {"m": "male", "male": "male", "f": "female", "female": "female"}
 
 
@@ -70,4 +74,5 @@ class SmplBody:
         h36m = None
         if self.h36m_regressor is not None:  # HybrIK's J_regressor_h36m.npy, (17, 6890)
             h36m = np.einsum("jv,nvc->njc", self.h36m_regressor, verts.astype(np.float64))
-        return PosedBodies(verts, faces, out.joints[:, :24].detach().numpy().astype(np.float64), h36m)
+        face = verts[:, COCO_FACE_VERTICES].astype(np.float64)
+        return PosedBodies(verts, faces, out.joints[:, :24].detach().numpy().astype(np.float64), h36m, face)

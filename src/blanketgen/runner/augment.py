@@ -22,9 +22,10 @@ from PIL import Image
 
 from blanketgen.annotate.hybrik import FrameGroundTruth, HybrikJson, write_json_atomic
 from blanketgen.body.base import BodyModel, PosedBodies, make_body_model
-from blanketgen.annotate.coverage import blanket_coverage
-from blanketgen.annotate.visibility import hidden_by_blanket
-from blanketgen.camera import Intrinsics, interpolate_gaps, pin_extrinsics, world_to_camera
+from blanketgen.annotate.coco import CocoKeypointsJson, coco_view
+from blanketgen.annotate.labels import label_frame
+from blanketgen.body.joints import coco_from_smpl
+from blanketgen.camera import Intrinsics, interpolate_gaps, pin_extrinsics, project, world_to_camera
 from blanketgen.composite import alpha_over
 from blanketgen.config import BlanketGenConfig
 from blanketgen.datasets.pw3d import IMAGE_NAME, DatasetError, Pw3dSequence, list_sequences, read_sequence
@@ -129,18 +130,21 @@ class Augmenter:
             raise DatasetError(f"{root}: no sequence files under sequenceFiles/{{{','.join(splits)}}}")
         # One json per split that has sequences, even if none of its frames was kept.
         jsons = {split: HybrikJson() for split, _ in items}
+        cocos = {split: CocoKeypointsJson() for split, _ in items}
         segments: list[dict] = []
         for split, pkl in items:
             seq = read_sequence(pkl, split, root)
-            segments += self.augment_sequence(seq, out, jsons[split])
+            segments += self.augment_sequence(seq, out, jsons[split], cocos[split])
         files = [js.write(out / "json" / f"3DPW_{split}.json") for split, js in jsons.items()]
-        write_json_atomic(out / "segments.json", {"segments": segments, "config": self.cfg.model_dump(mode="json"),
+        files += [c.write(out / "json" / f"coco_keypoints_{split}.json") for split, c in cocos.items()]
+        write_json_atomic(out / "segments.json", {"segments": segments, "pw3d_root": str(root.resolve()),
+                                                  "config": self.cfg.model_dump(mode="json"),
                                                   "stage_seconds_per_frame": self.times.per_frame()})
         report = build_report(self.sequence_stats, segments)
         write_json_atomic(out / "report.json", report)
         return RunResult(out, segments, self.times, files, report)
 
-    def augment_sequence(self, seq: Pw3dSequence, out: Path, js: HybrikJson) -> list[dict]:
+    def augment_sequence(self, seq: Pw3dSequence, out: Path, js: HybrikJson, coco: CocoKeypointsJson | None = None) -> list[dict]:
         cfg = self.cfg
         if seq.image_size is None:
             raise DatasetError(f"{seq.path}: no images found at imageFiles/{seq.name}/image_00000.jpg")
@@ -164,7 +168,7 @@ class Augmenter:
             for run_start, run_end in valid_runs(tracks[p].usable & ~fast):
                 start = run_start
                 while start < run_end:
-                    seg = self._segment(seq, p, bodies, between, tracks, start, run_end, K, out, js)
+                    seg = self._segment(seq, p, bodies, between, tracks, start, run_end, K, out, js, coco)
                     after = min(next_start(seg.start, seg.end, cfg.cloth.min_segment_stride), run_end)
                     records.append({"split": seq.split, "sequence": seq.name, "person_id": p, "video": video_name(seq.name, p, start),
                                     "start": seg.start, "end": seg.end, "frames": seg.num_frames, "reason": seg.reason,
@@ -236,7 +240,7 @@ class Augmenter:
         mid[0] = at[0]
         return np.stack([mid, at], axis=1).reshape(-1, *at.shape[1:])
 
-    def _segment(self, seq, p, bodies, between, tracks, start, run_end, K, out, js) -> Segment:
+    def _segment(self, seq, p, bodies, between, tracks, start, run_end, K, out, js, coco=None) -> Segment:
         cfg = self.cfg
         body = bodies[p]
         cams = tracks[p].extrinsics
@@ -322,33 +326,58 @@ class Augmenter:
         os.replace(tmp_dir, video_dir)
         self.times.add("composite", time.perf_counter() - t, m)
 
-        coverage = [blanket_coverage(renders[i][..., 3], world_to_camera(verts[i], E[i]), body.faces, K) for i in range(m)]
-        seen = [c for c in coverage if not np.isnan(c)]
-        if seen:
-            seg = replace(seg, coverage=(float(np.mean(seen)), float(np.min(seen)), float(np.max(seen))))
         triangles = quads_to_triangles(plan.blanket_quads)
+        coverage = []
         for i in range(m):
             f = int(frames[i])
-            blanket_cam = world_to_camera(blanket[i], E[i])
-            gts = []
+            cam = cams[f]
+            labels = label_frame(K, [(world_to_camera(b.vertices[f], cam), b.faces) for b in bodies],
+                                 [world_to_camera(b.joints[f], cam) for b in bodies],
+                                 [world_to_camera(_landmarks(b, f), cam) for b in bodies],
+                                 renders[i][..., 3], world_to_camera(blanket[i], E[i]), triangles)
+            coverage.append(labels[p].coverage)
+            gts, people = [], []
             for q in range(len(bodies)):
                 if not tracks[q].usable[f]:  # that subject's pose is not registered in this frame
                     continue
-                hidden, in_image = hidden_by_blanket(world_to_camera(bodies[q].joints[f], cams[f]), blanket_cam, triangles,
-                                                     renders[i][..., 3], K)
+                lab = labels[q]
+                v24 = lab.v[:24]
                 gts.append(FrameGroundTruth(
                     person_id=q, pose=seq.poses[q][f], betas=seq.betas[q], trans=seq.trans[q][f], gender=seq.genders[q],
                     joints_world=bodies[q].joints[f], root_rest=self.body.root_rest(seq.betas[q], seq.genders[q]),
                     vertices_world=bodies[q].vertices[f],
                     h36m_world=bodies[q].h36m[f] if bodies[q].h36m is not None else None,
-                    extra={"smpl_joint_hidden_by_blanket": hidden.astype(int).tolist(),
-                           "smpl_joint_in_image": in_image.astype(int).tolist()},
+                    extra={"smpl_joint_visibility": v24.tolist(),
+                           "smpl_joint_hidden_by_blanket": lab.hidden_by_blanket[:24].astype(int).tolist(),
+                           "smpl_joint_hidden_by_body": lab.hidden_by_body[:24].astype(int).tolist(),
+                           "smpl_joint_in_image": lab.in_image[:24].astype(int).tolist(),
+                           "blanket_coverage": None if np.isnan(lab.coverage) else round(lab.coverage, 4)},
                 ))
-            js.add_frame(f"{name}/{IMAGE_NAME.format(f)}", f"{seq.split}/{seq.name}", K, cams[f], gts,
-                         source_sequence=seq.name, source_frame=f, video=name,
-                         camera_interpolated=bool(tracks[p].interpolated[f]), blanket_coverage=None if np.isnan(coverage[i]) else round(coverage[i], 4))
+                people.append((q, lab))
+            file_name = f"{name}/{IMAGE_NAME.format(f)}"
+            image_id = js.add_frame(file_name, f"{seq.split}/{seq.name}", K, cam, gts,
+                                    source_sequence=seq.name, source_frame=f, video=name,
+                                    camera_interpolated=bool(tracks[p].interpolated[f]),
+                                    blanket_coverage=None if np.isnan(coverage[-1]) else round(coverage[-1], 4))
+            if coco is not None:
+                coco.add_image(image_id, f"{seq.split}/{seq.name}/{file_name}", K.width, K.height,
+                               source_sequence=seq.name, source_frame=f, video=name)
+                for (q, lab), ann in zip(people, js.annotations[-len(people):] if people else []):
+                    keypoints, v17, blanket17, body17 = coco_view(lab, np.asarray(ann["smpl_joint_img"])[:, :2],
+                                                                  project(world_to_camera(_landmarks(bodies[q], f), cam), K))
+                    coco.add_person(image_id, keypoints, v17, ann["bbox"], float(lab.silhouette_px), lab.visible_mask,
+                                    lab.blanket_over_mask, blanket17, body17, lab.coverage, person_id=q, video=name,
+                                    source_frame=f, hybrik_annotation_id=ann["id"])
+        seen = [c for c in coverage if not np.isnan(c)]
+        if seen:
+            seg = replace(seg, coverage=(float(np.mean(seen)), float(np.min(seen)), float(np.max(seen))))
         log.info("%s: frames %d-%d (%s)", name, seg.start, seg.end - 1, seg.reason)
         return seg
+
+
+def _landmarks(body: PosedBodies, f: int) -> np.ndarray:
+    """COCO's five face points of frame f: on the mesh when the model has them."""
+    return body.face[f] if body.face is not None else coco_from_smpl(body.joints[f])[:5]
 
 
 _MARKER = ".blanketgen"

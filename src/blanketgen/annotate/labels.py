@@ -1,0 +1,112 @@
+"""Per frame and per subject: which keypoints are seen, hidden, or out of the image, and
+the masks that say why (issue 4).
+
+A keypoint is
+- out of the image (COCO v = 0) when it projects outside the frame or lies behind the camera;
+- hidden by the blanket when the camera ray crosses the blanket before it and the render
+  shows blanket at its pixel (``visibility.hidden_by_blanket``);
+- hidden by a body when another subject's mesh is nearer at its pixel than the keypoint
+  (read off the rasterised depth), or when its own body is in front of it: a joint lies
+  inside a limb and is seen through that limb's near surface, so the camera ray's last
+  crossing of its own skin is that surface; every crossing pair before it is another part
+  of the body in front (a hand before the hip). Parts thinner than 2 cm along the ray
+  (the chin's edge grazed on the way to the head joint, a fingertip) do not hide. Face
+  landmarks lie on the skin: crossings within 1 cm of them are their own skin, and
+  anything in front hides them (the nose seen from behind).
+Otherwise it is visible (v = 2). Occluders that exist only in the photo (furniture, props)
+are not known to us and not labelled.
+
+Masks: ``visible`` is where the subject is the nearest body and no blanket is drawn;
+``blanket_over`` is where the blanket lies over the subject's silhouette (as seen without
+the blanket: nearest body, other people in front excluded). Coverage is their ratio.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from blanketgen.annotate.raster import owner_map, rasterize_depth
+from blanketgen.annotate.visibility import hidden_by_blanket, occluder_thickness
+from blanketgen.camera import Intrinsics, project
+
+VISIBLE, HIDDEN, OUTSIDE = 2, 1, 0
+_BODY_DEPTH_TOLERANCE_M = 0.01  # another body must be this much nearer than the keypoint
+_SURFACE_MARGIN_M = 0.01  # face landmarks ignore their own skin within this distance
+_MIN_OCCLUDER_M = 0.02  # own-body parts thinner than this along the ray do not hide
+
+
+@dataclass
+class SubjectLabels:
+    """One subject in one frame. Keypoint arrays run over the points given (joints, then
+    surface landmarks); v in {0, 1, 2} as in COCO."""
+
+    v: np.ndarray  # (P,) int
+    hidden_by_blanket: np.ndarray  # (P,) bool
+    hidden_by_body: np.ndarray  # (P,) bool
+    in_image: np.ndarray  # (P,) bool
+    visible_mask: np.ndarray  # (H, W) bool
+    blanket_over_mask: np.ndarray  # (H, W) bool
+    silhouette_px: int  # pixels where the subject is the nearest body
+    coverage: float  # blanket_over / silhouette, NaN when the subject is not in view
+
+
+def label_frame(K: Intrinsics, bodies_cam: list[tuple[np.ndarray, np.ndarray]], joints_cam: list[np.ndarray],
+                landmarks_cam: list[np.ndarray], alpha: np.ndarray, blanket_cam: np.ndarray | None,
+                blanket_triangles: np.ndarray | None, threshold: float = 0.5) -> list[SubjectLabels]:
+    """Labels for every subject of one frame.
+
+    bodies_cam: per subject (vertices (V, 3), faces (F, 3)) in the camera frame;
+    joints_cam: per subject (J, 3) joints inside the body; landmarks_cam: per subject (L, 3)
+    points on the skin (may be empty); alpha (H, W): the blanket render's alpha;
+    blanket_cam/blanket_triangles: the blanket mesh in the camera frame (None: no blanket).
+    """
+    depths = [rasterize_depth(v, f, K) for v, f in bodies_cam]
+    owner, nearest = owner_map(depths)
+    blanket = alpha > threshold
+    out = []
+    for q, ((v, f), joints, marks) in enumerate(zip(bodies_cam, joints_cam, landmarks_cam)):
+        marks = np.asarray(marks, dtype=np.float64).reshape(-1, 3)
+        pts = np.concatenate([np.asarray(joints, dtype=np.float64), marks])
+        nj = len(joints)
+        uv = np.rint(project(pts, K)).astype(int)
+        in_image = (pts[:, 2] > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < K.width) & (uv[:, 1] >= 0) & (uv[:, 1] < K.height)
+        if blanket_cam is not None:
+            by_blanket, _ = hidden_by_blanket(pts, blanket_cam, blanket_triangles, alpha, K, threshold)
+        else:
+            by_blanket = np.zeros(len(pts), dtype=bool)
+        # Other people: the nearest body at the keypoint's pixel is someone else, in front.
+        px = np.where(in_image)[0]
+        other = np.zeros(len(pts), dtype=bool)
+        o = owner[uv[px, 1], uv[px, 0]]
+        other[px] = (o >= 0) & (o != q) & (nearest[uv[px, 1], uv[px, 0]] < pts[px, 2] - _BODY_DEPTH_TOLERANCE_M)
+        # Own body: crossings of its own skin on the way to the keypoint.
+        tri = np.asarray(v, dtype=np.float64)[np.asarray(f)]
+        margin = np.r_[np.zeros(nj), np.full(len(marks), _SURFACE_MARGIN_M)]
+        thick = np.zeros(len(pts))
+        if len(px):
+            thick[px] = occluder_thickness(pts[px], _faces_near_rays(tri, pts[px], K), margin[px], px >= nj)
+        self_hidden = thick >= _MIN_OCCLUDER_M
+        by_body = (other | self_hidden) & in_image
+        by_blanket &= in_image
+        v_ = np.where(~in_image, OUTSIDE, np.where(by_blanket | by_body, HIDDEN, VISIBLE))
+        mine = owner == q
+        silhouette = int(mine.sum())
+        over = mine & blanket
+        out.append(SubjectLabels(v_, by_blanket, by_body, in_image, mine & ~blanket, over, silhouette,
+                                 float(over.sum() / silhouette) if silhouette else float("nan")))
+    return out
+
+
+def _faces_near_rays(tri: np.ndarray, pts: np.ndarray, K: Intrinsics) -> np.ndarray:
+    """The triangles whose image bounding box holds some keypoint's pixel: the only ones a
+    camera ray to a keypoint can cross (a cheap cut of ~95 % of a body's faces)."""
+    z = tri[..., 2]
+    front = (z > 1e-3).all(axis=1)
+    tri = tri[front]
+    uv = project(tri, K)
+    lo, hi = uv.min(axis=1), uv.max(axis=1)
+    p = project(pts, K)
+    near = ((lo[None] <= p[:, None] + 1) & (hi[None] >= p[:, None] - 1)).all(axis=2).any(axis=0)
+    return tri[near]
