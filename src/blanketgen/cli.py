@@ -138,6 +138,50 @@ def preview(
 
 
 @app.command()
+def evaluate(
+    gt: Path = typer.Option(..., "--gt", help="our HybrIK json (3D) or COCO keypoints json (2D)"),
+    pred: Path = typer.Option(..., "--pred", help="predictions: json or npz (formats in the README)"),
+    joints: str = typer.Option("h36m14", "--joints", help="3D joint set: h36m14 or smpl24"),
+    out: Optional[Path] = typer.Option(None, "--out", help="folder for metrics.json, metrics.csv and plots"),
+    pred_units: str = typer.Option("m", "--pred-units", help="3D prediction units: m or mm"),
+    allow_missing: bool = typer.Option(False, "--allow-missing", help="evaluate the people that have a prediction"),
+) -> None:
+    """HPE error against the ground truth: all joints, visible vs hidden, by blanket coverage, per sequence."""
+    from blanketgen.metrics.evaluate import EvaluationError, evaluate as run_eval, load_ground_truth, load_predictions, write_outputs
+
+    if joints not in ("h36m14", "smpl24"):
+        _fail(f"--joints {joints}: allowed h36m14, smpl24")
+    if pred_units not in ("m", "mm"):
+        _fail(f"--pred-units {pred_units}: allowed m, mm")
+    try:
+        truth = load_ground_truth(gt, joints)
+        result = run_eval(truth, load_predictions(pred, truth, pred_units), allow_missing)
+    except EvaluationError as err:
+        _fail(str(err))
+    Console(width=max(Console().width, 130)).print(_metrics_table(result))
+    if out is not None:
+        for p in write_outputs(result, out):
+            typer.echo(f"wrote {p.resolve()}")
+
+
+def _metrics_table(result: dict) -> Table:
+    from blanketgen.metrics.evaluate import flat_rows
+
+    is3d = result["kind"] == "3d"
+    cols = ["mpjpe_mm", "pa_mpjpe_mm", "pck@150mm", "auc"] if is3d else ["pck@0.05", "nme"]
+    table = Table(title=f"{result['people']} people, {'3D' if is3d else '2D'} ({len(result['joints'])} joints)"
+                  + (f", {result['missing']} without prediction" if result["missing"] else ""))
+    for c in ["group", "subset", "people", "joints", *cols]:
+        table.add_column(c, justify="left" if c in ("group", "subset") else "right")
+    for r in flat_rows(result):
+        if r["group"] == "per_joint":
+            continue
+        vals = ["-" if c not in r else f"{r[c]:.1f}" if c.endswith("_mm") else f"{r[c]:.3f}" for c in cols]
+        table.add_row(r["group"], r["subset"], str(r.get("people", "")), str(r.get("joints", 0)), *vals)
+    return table
+
+
+@app.command()
 def demo(
     out: Path = typer.Option(Path("outputs/demo"), "--out", help="output folder"),
     frames: int = typer.Option(32, "--frames", min=2, max=600, help="frames of the knee-bend video"),
