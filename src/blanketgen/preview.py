@@ -48,7 +48,7 @@ def _source_root(augmented: Path) -> Path | None:
     return None
 
 
-def overlay(frame: np.ndarray, anns: list[dict], radius: int = 2) -> Image.Image:
+def overlay(frame: np.ndarray, anns: list[dict], radius: int = 3) -> Image.Image:
     """The frame with every person's masks tinted and keypoints drawn (see module doc)."""
     img = frame.astype(np.float32)
     for a in anns:
@@ -92,7 +92,7 @@ def _panel(augmented: Path, source: Path | None, im: dict, anns: list[dict]) -> 
         x = k * (after.width + 4)
         canvas.paste(tile, (x, 0))
         draw.text((x + 3, 2), title, fill=(255, 255, 0))
-    draw.text((3, after.height - 12), f"{im['video']} f{im['source_frame']}", fill=(255, 255, 0))
+    draw.text((3, 14), f"{im['video']} f{im['source_frame']}", fill=(255, 255, 0))
     return np.asarray(canvas)
 
 

@@ -326,6 +326,7 @@ class Augmenter:
         os.replace(tmp_dir, video_dir)
         self.times.add("composite", time.perf_counter() - t, m)
 
+        t = time.perf_counter()
         triangles = quads_to_triangles(plan.blanket_quads)
         coverage = []
         for i in range(m):
@@ -368,6 +369,7 @@ class Augmenter:
                     coco.add_person(image_id, keypoints, v17, ann["bbox"], float(lab.silhouette_px), lab.visible_mask,
                                     lab.blanket_over_mask, blanket17, body17, lab.coverage, person_id=q, video=name,
                                     source_frame=f, hybrik_annotation_id=ann["id"])
+        self.times.add("labels", time.perf_counter() - t, m)
         seen = [c for c in coverage if not np.isnan(c)]
         if seen:
             seg = replace(seg, coverage=(float(np.mean(seen)), float(np.min(seen)), float(np.max(seen))))
