@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -45,9 +46,11 @@ def _size(value: Optional[str]) -> Optional[tuple[int, int]]:
     return w, h
 
 
-def _fail(message: str) -> None:
-    console.print(f"[bold red]error:[/] {message}", soft_wrap=True)  # one line, greppable
-    raise typer.Exit(2)
+def _fail(message: str, code: int = 2) -> None:
+    from rich.markup import escape
+
+    console.print(f"[bold red]error:[/] {escape(message)}", soft_wrap=True, highlight=False)  # one line, greppable
+    raise typer.Exit(code)
 
 
 def _stage_table(times) -> Table:
@@ -73,10 +76,16 @@ def augment(
     size: Optional[str] = typer.Option(None, "--size", help="output WxH (default: the original size)"),
     samples: Optional[int] = typer.Option(None, "--samples", help="Cycles samples per pixel"),
     seed: Optional[int] = typer.Option(None, "--seed", help="seed of the blanket colours"),
-    quiet: bool = typer.Option(False, "--quiet", help="warnings and errors only"),
+    workers: int = typer.Option(1, "--workers", min=1, max=1024, help="parallel worker processes, one Blender each"),
+    executor: str = typer.Option("local", "--executor", help="local or ray"),
+    ray_address: Optional[str] = typer.Option(None, "--ray-address", help="an existing Ray cluster (default: start a local one)"),
+    render_gpus: float = typer.Option(0.0, "--render-gpus", min=0.0, max=8.0, help="GPUs each Ray render task asks for"),
+    quiet: bool = typer.Option(False, "--quiet", help="no progress bar; warnings and errors only"),
 ) -> None:
-    """Augment a 3DPW-format root with simulated blankets."""
-    from blanketgen.runner.augment import Augmenter, prepare_output
+    """Augment a 3DPW-format root with simulated blankets (re-run the same command to resume)."""
+    from blanketgen.runner.augment import Augmenter, RunInterrupted, prepare_output
+    from blanketgen.runner.manifest import ManifestError
+    from blanketgen.runner.progress import RunProgress
     from blanketgen.runner.report import report_tables
 
     try:
@@ -93,16 +102,24 @@ def augment(
     _setup_logging(out, quiet)
     split_list = tuple(s.strip() for s in splits.split(",") if s.strip())
     names = {s.strip() for s in sequences.split(",")} if sequences else None
+    if executor not in ("local", "ray"):
+        _fail(f"--executor {executor}: allowed local, ray")
     t = time.perf_counter()
     try:
-        result = Augmenter(cfg).run(pw3d_root, out, split_list, names)
-    except (DatasetError, ConfigError, FileNotFoundError) as err:
+        aug = Augmenter(cfg, workers=workers, executor=executor, ray_address=ray_address, render_gpus=render_gpus,
+                        progress=None if quiet else RunProgress(console))
+        result = aug.run(pw3d_root, out, split_list, names)
+    except RunInterrupted as err:
+        _fail(f"{err}; finished videos are kept in {out} and the jsons list them; re-run the same command to resume", code=130
+              if str(err) == "interrupted" else 2)
+    except (DatasetError, ConfigError, FileNotFoundError, ManifestError) as err:
         _fail(str(err))
     if not quiet:
         console.print(_stage_table(result.times))
         console.print(report_tables(result.report))
     frames = sum(s["frames"] for s in result.segments)
-    console.print(f"{len(result.segments)} videos, {frames} frames in {time.perf_counter() - t:.0f} s")
+    resumed = f" ({result.skipped_segments} finished by an earlier run)" if result.skipped_segments else ""
+    console.print(f"{len(result.segments)} videos{resumed}, {frames} frames in {time.perf_counter() - t:.0f} s")
     typer.echo(f"augmented dataset: {out.resolve()}")
 
 
@@ -188,6 +205,7 @@ def demo(
     size: str = typer.Option("270x480", "--size", help="WxH of the video"),
     samples: int = typer.Option(16, "--samples", min=1, max=4096, help="Cycles samples per pixel"),
     seed: int = typer.Option(0, "--seed", min=0, help="seed of the blanket colour"),
+    workers: int = typer.Option(1, "--workers", min=1, max=64, help="parallel worker processes, one Blender each"),
     quiet: bool = typer.Option(False, "--quiet"),
 ) -> None:
     """Make a small 3DPW-format sequence, augment it, and write a before/after preview."""
@@ -208,12 +226,21 @@ def demo(
     log.info("writing the knee-bend source sequence (%d frames, %dx%d)", frames, *wh)
     src = make_demo_source(out / "source", frames, wh, samples, body=body)
     log.info("source written in %.0f s; augmenting", src.seconds)
-    result = Augmenter(cfg, body=body).run(out / "source", out / "augmented", (DEMO_SPLIT,))
+    from blanketgen.runner.progress import RunProgress
+
+    if (out / "augmented" / ".blanketgen").exists():  # the demo's own output: made anew each time
+        shutil.rmtree(out / "augmented")
+    t_aug = time.perf_counter()
+    result = Augmenter(cfg, body=body, workers=workers, progress=None if quiet else RunProgress(console)).run(
+        out / "source", out / "augmented", (DEMO_SPLIT,))
+    t_aug = time.perf_counter() - t_aug
+    frames_out = sum(s["frames"] for s in result.segments)
     previews = write_preview(out / "augmented", DEMO_SPLIT, out / "preview")
     wall = time.perf_counter() - t
     if not quiet:
         console.print(_stage_table(result.times))
-    console.print(f"demo finished in {wall:.0f} s (source video {src.seconds:.0f} s)")
+    console.print(f"demo finished in {wall:.0f} s (source video {src.seconds:.0f} s; augment {t_aug:.0f} s for {frames_out} frames, "
+                  f"{frames_out / max(t_aug, 1e-9):.3f} frames/s with {workers} worker{'s' if workers > 1 else ''})")
     typer.echo(f"source 3DPW root:    {(out / 'source').resolve()}")
     typer.echo(f"augmented 3DPW root: {(out / 'augmented').resolve()}")
     for p in previews:

@@ -82,6 +82,7 @@ class RenderConfig(_Strict):
     sun_strength: float = Field(3.0, ge=0.0, le=100.0)
     jpeg_quality: int = Field(95, ge=1, le=100)
     threads: int = Field(0, ge=0, le=1024, description="0 = all cores")
+    chunk_frames: int = Field(8, ge=1, le=10000, description="frames per render task (scheduling only: the output does not depend on it)")
 
 
 class CameraConfig(_Strict):

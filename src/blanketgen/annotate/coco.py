@@ -47,6 +47,33 @@ def coco_view(labels, smpl_px: np.ndarray, face_px: np.ndarray) -> tuple[np.ndar
     return kp, labels.v[idx], labels.hidden_by_blanket[idx], labels.hidden_by_body[idx]
 
 
+def person_annotation(keypoints_px: np.ndarray, v: np.ndarray, bbox: list[float], area: float, visible_mask: np.ndarray,
+                      blanket_mask: np.ndarray, hidden_by_blanket: np.ndarray, hidden_by_body: np.ndarray, coverage: float,
+                      **extra: object) -> dict:
+    """One person's COCO annotation without its ids (see the module doc for the fields)."""
+    kp = np.asarray(keypoints_px, dtype=np.float64).reshape(17, 2)
+    v = np.asarray(v, dtype=int).reshape(17)
+    flat = np.concatenate([np.where(v[:, None] > 0, np.round(kp, 2), 0.0), v[:, None]], axis=1)
+    return {
+        "category_id": 1, "iscrowd": 0,
+        "keypoints": [float(x) if k % 3 < 2 else int(x) for k, x in enumerate(flat.reshape(-1))],
+        "num_keypoints": int((v > 0).sum()),
+        "bbox": [round(float(b), 2) for b in bbox], "area": float(area),
+        "segmentation": rle(visible_mask), "blanket_segmentation": rle(blanket_mask),
+        "blanket_coverage": None if not np.isfinite(coverage) else round(float(coverage), 4),
+        "hidden_by_blanket": [COCO17[k] for k in np.where(np.asarray(hidden_by_blanket) & (v > 0))[0]],
+        "hidden_by_body": [COCO17[k] for k in np.where(np.asarray(hidden_by_body) & (v > 0))[0]],
+        **extra,
+    }
+
+
+def coco_person(labels, smpl_px: np.ndarray, face_px: np.ndarray, bbox: list[float], **extra: object) -> dict:
+    """annotate.labels.SubjectLabels (24 SMPL joints + 5 face landmarks) -> COCO annotation."""
+    kp, v, blanket, body = coco_view(labels, smpl_px, face_px)
+    return person_annotation(kp, v, bbox, float(labels.silhouette_px), labels.visible_mask, labels.blanket_over_mask,
+                             blanket, body, labels.coverage, **extra)
+
+
 @dataclass
 class CocoKeypointsJson:
     images: list[dict] = field(default_factory=list)
@@ -58,21 +85,12 @@ class CocoKeypointsJson:
     def add_person(self, image_id: int, keypoints_px: np.ndarray, v: np.ndarray, bbox: list[float], area: float,
                    visible_mask: np.ndarray, blanket_mask: np.ndarray, hidden_by_blanket: np.ndarray,
                    hidden_by_body: np.ndarray, coverage: float, **extra: object) -> dict:
-        kp = np.asarray(keypoints_px, dtype=np.float64).reshape(17, 2)
-        v = np.asarray(v, dtype=int).reshape(17)
-        flat = np.concatenate([np.where(v[:, None] > 0, np.round(kp, 2), 0.0), v[:, None]], axis=1)
-        ann = {
-            "id": len(self.annotations) + 1,  # COCOeval treats id 0 as "unmatched"
-            "image_id": int(image_id), "category_id": 1, "iscrowd": 0,
-            "keypoints": [float(x) if k % 3 < 2 else int(x) for k, x in enumerate(flat.reshape(-1))],
-            "num_keypoints": int((v > 0).sum()),
-            "bbox": [round(float(b), 2) for b in bbox], "area": float(area),
-            "segmentation": rle(visible_mask), "blanket_segmentation": rle(blanket_mask),
-            "blanket_coverage": None if not np.isfinite(coverage) else round(float(coverage), 4),
-            "hidden_by_blanket": [COCO17[k] for k in np.where(hidden_by_blanket & (v > 0))[0]],
-            "hidden_by_body": [COCO17[k] for k in np.where(hidden_by_body & (v > 0))[0]],
-            **extra,
-        }
+        ann = person_annotation(keypoints_px, v, bbox, area, visible_mask, blanket_mask, hidden_by_blanket, hidden_by_body,
+                                coverage, **extra)
+        return self.add_annotation(image_id, ann)
+
+    def add_annotation(self, image_id: int, ann: dict) -> dict:
+        ann = {"id": len(self.annotations) + 1, "image_id": int(image_id), **ann}  # COCOeval reads id 0 as "unmatched"
         self.annotations.append(ann)
         return ann
 

@@ -58,6 +58,15 @@ class HybrikJson:
             self.annotations.append(annotation(len(self.annotations), image_id, K, extrinsic, s))
         return image_id
 
+    def add_record(self, image: dict, annotations: list[dict]) -> int:
+        """A frame whose image entry and annotations were built elsewhere (by a worker):
+        ids are given here, in the order frames are added."""
+        image_id = len(self.images)
+        self.images.append({"id": image_id, **{k: v for k, v in image.items() if k != "id"}})
+        for a in annotations:
+            self.annotations.append({**a, "id": len(self.annotations), "image_id": image_id})
+        return image_id
+
     def to_dict(self) -> dict:
         return {"images": self.images, "annotations": self.annotations, "categories": [{"id": 1, "name": "person"}]}
 

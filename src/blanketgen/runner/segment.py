@@ -1,0 +1,190 @@
+"""The two kinds of work in one generated video (a segment):
+
+- ``simulate_segment``: pin the subject at the origin, place bed and blanket, run the cloth
+  with quality control on every frame (the first failing check ends the segment there);
+- ``render_chunk``: render some of its frames, composite them onto the original photos,
+  write the JPEGs and label every subject in them.
+
+Both are pure functions of (sequence context, config, segment start, run end): the scene
+plan is recomputed identically by whichever worker runs them.
+"""
+
+from __future__ import annotations
+
+import time
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from blanketgen.annotate.coco import coco_person
+from blanketgen.annotate.hybrik import FrameGroundTruth, annotation
+from blanketgen.annotate.labels import label_frame
+from blanketgen.body.base import PosedBodies
+from blanketgen.body.joints import coco_from_smpl
+from blanketgen.camera import pin_extrinsics, project, world_to_camera
+from blanketgen.composite import alpha_over
+from blanketgen.config import BlanketGenConfig
+from blanketgen.datasets.pw3d import IMAGE_NAME
+from blanketgen.render.base import RenderFrame, RenderJob
+from blanketgen.runner.context import SequenceContext, collider_samples, load_frame
+from blanketgen.scene.placement import ScenePlan, plan_scene, quads_to_triangles
+from blanketgen.simulate.base import ClothJob
+from blanketgen.simulate.quality import resolve_box, resolve_penetration, stretch_ratio
+from blanketgen.simulate.segments import nearest_distance
+
+
+def video_name(seq: str, subject: int, start: int) -> str:
+    return f"{seq}_p{subject}_f{start:05d}"
+
+
+def segment_rng(seed: int, seq: str, subject: int, start: int, config_hash: str = "") -> np.random.Generator:
+    """Deterministic per-video randomness from (seed, sequence, subject, start, config)."""
+    return np.random.default_rng([seed, zlib.crc32(seq.encode()), subject, start, int(config_hash[:8] or "0", 16)])
+
+
+@dataclass
+class SegmentScene:
+    """The pinned scene of one segment over its candidate frames [start, run_end)."""
+
+    frames: np.ndarray
+    verts: np.ndarray  # (T, V, 3) subject p, pinned
+    E: np.ndarray  # (T, 4, 4) pinned cameras
+    others: list[tuple[np.ndarray, np.ndarray]]  # other subjects, pinned, with faces
+    plan: ScenePlan
+
+
+def segment_scene(ctx: SequenceContext, cfg: BlanketGenConfig, p: int, start: int, run_end: int) -> SegmentScene:
+    body = ctx.bodies[p]
+    frames = np.arange(start, run_end)
+    root = body.joints[frames, 0]
+    verts = body.vertices[frames] - root[:, None].astype(np.float32)
+    joints = body.joints[frames] - root[:, None]
+    E = pin_extrinsics(ctx.tracks[p].extrinsics[frames], root)
+    others = [(ctx.bodies[q].vertices[frames] - root[:, None].astype(np.float32), ctx.bodies[q].faces)
+              for q in range(len(ctx.bodies)) if q != p]
+    return SegmentScene(frames, verts, E, others, plan_scene(verts, joints, E, cfg.scene, cfg.cloth.grid_quads))
+
+
+@dataclass
+class SimOutcome:
+    end: int
+    reason: str
+    projected_vertices: int
+    max_penetration_m: float
+    blanket: np.ndarray  # (end - start, M, 3) float32, pinned frame
+    seconds: float
+
+
+def simulate_segment(ctx: SequenceContext, cfg: BlanketGenConfig, simulator, p: int, start: int, run_end: int) -> SimOutcome:
+    sc = segment_scene(ctx, cfg, p, start, run_end)
+    body = ctx.bodies[p]
+    sub = ctx.substeps
+    root = body.joints[sc.frames, 0]
+    root_mid = ctx.between[p].joints[sc.frames, 0] if sub == 2 else root
+    samples = collider_samples(body, ctx.between[p] if sub == 2 else None, sc.frames, root, root_mid)
+    other_samples = [(collider_samples(ctx.bodies[q], ctx.between[q] if sub == 2 else None, sc.frames, root, root_mid), ctx.bodies[q].faces)
+                     for q in range(len(ctx.bodies)) if q != p]
+    plan, verts = sc.plan, sc.verts
+    reason = ["end_of_valid_frames"]
+    resolved: list[np.ndarray] = []  # blanket per kept frame, pushed out of the body where needed
+    moved = [0, 0.0]  # vertices projected out, deepest penetration (m)
+
+    def on_frame(i: int, blanket: np.ndarray) -> bool:
+        """Quality control per simulated frame: the first failing check ends the segment
+        before this frame, and names itself as the segment's end reason."""
+        if not np.isfinite(blanket).all():
+            reason[0] = "cloth_nan"
+        elif nearest_distance(blanket, verts[i]) > cfg.cloth.falloff_distance_m:
+            reason[0] = "blanket_fell_off"
+        elif stretch_ratio(blanket, plan.blanket_vertices, plan.blanket_quads) > cfg.cloth.max_stretch:
+            reason[0] = "cloth_overstretched"
+        else:
+            gap = cfg.cloth.collision_distance_m
+            fixed, depth, count = resolve_penetration(blanket, verts[i], body.faces, gap)
+            fixed, bed_depth, bed_count = resolve_box(fixed, plan.bed.origin, plan.bed.axes, plan.bed_size, plan.bed_thickness, gap)
+            depth, count = max(depth, bed_depth), count + bed_count
+            if depth > cfg.cloth.max_penetration_m or count > cfg.cloth.max_projected_vertices:
+                reason[0] = "blanket_inside_body_or_bed"
+                return False
+            resolved.append(fixed.astype(np.float32))
+            moved[0] += count
+            moved[1] = max(moved[1], depth)
+            return True
+        return False
+
+    t = time.perf_counter()
+    simulator.simulate(ClothJob(samples, body.faces, plan, cfg.cloth, other_samples, substeps=sub), on_frame)
+    m = len(resolved)
+    blanket = np.stack(resolved) if m else np.zeros((0,) + plan.blanket_vertices.shape, np.float32)
+    return SimOutcome(start + m, reason[0] if m < len(sc.frames) else "end_of_valid_frames", moved[0], moved[1], blanket,
+                      time.perf_counter() - t)
+
+
+def _landmarks(body: PosedBodies, f: int) -> np.ndarray:
+    """COCO's five face points of frame f: on the mesh when the model has them."""
+    return body.face[f] if body.face is not None else coco_from_smpl(body.joints[f])[:5]
+
+
+def render_chunk(ctx: SequenceContext, cfg: BlanketGenConfig, renderer, p: int, start: int, run_end: int, blanket: np.ndarray,
+                 chunk: tuple[int, int], video_dir: Path, color: tuple[float, float, float]) -> tuple[list[dict], dict[str, float]]:
+    """Render frames chunk = [a, b) (indices into the segment), composite, write JPEGs into
+    video_dir, and return one record per frame: the image entry and every usable subject's
+    HybrIK and COCO annotations (ids are given when the jsons are assembled)."""
+    seq, K = ctx.seq, ctx.K
+    sc = segment_scene(ctx, cfg, p, start, run_end)
+    a, b = chunk
+    job = RenderJob(K, [ctx.bodies[p].faces] + [f for _, f in sc.others], sc.plan, sc.plan.blanket_quads, [color], cfg.render, cfg.cloth, "blanket")
+    frames = [RenderFrame(sc.E[i], [sc.verts[i]] + [o[i] for o, _ in sc.others], [blanket[i]]) for i in range(a, b)]
+    seconds = {"render": 0.0, "composite": 0.0, "labels": 0.0}
+    t = time.perf_counter()
+    renders = list(renderer.render(job, frames))
+    seconds["render"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    for k, rgba in enumerate(renders):
+        f = start + a + k
+        photo = load_frame(seq, f, (K.width, K.height))
+        Image.fromarray(alpha_over(photo, rgba)).save(video_dir / IMAGE_NAME.format(f), quality=cfg.render.jpeg_quality)
+    seconds["composite"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    triangles = quads_to_triangles(sc.plan.blanket_quads)
+    name = video_name(seq.name, p, start)
+    records = []
+    for k, rgba in enumerate(renders):
+        i, f = a + k, start + a + k
+        cam = ctx.tracks[p].extrinsics[f]
+        labels = label_frame(K, [(world_to_camera(bd.vertices[f], cam), bd.faces) for bd in ctx.bodies],
+                             [world_to_camera(bd.joints[f], cam) for bd in ctx.bodies],
+                             [world_to_camera(_landmarks(bd, f), cam) for bd in ctx.bodies],
+                             rgba[..., 3], world_to_camera(blanket[i], sc.E[i]), triangles)
+        cov = labels[p].coverage
+        hybrik, coco = [], []
+        for q, bd in enumerate(ctx.bodies):
+            if not ctx.tracks[q].usable[f]:  # that subject's pose is not registered in this frame
+                continue
+            lab = labels[q]
+            gt = FrameGroundTruth(
+                person_id=q, pose=seq.poses[q][f], betas=seq.betas[q], trans=seq.trans[q][f], gender=seq.genders[q],
+                joints_world=bd.joints[f], root_rest=ctx.root_rest[q], vertices_world=bd.vertices[f],
+                h36m_world=bd.h36m[f] if bd.h36m is not None else None,
+                extra={"smpl_joint_visibility": lab.v[:24].tolist(),
+                       "smpl_joint_hidden_by_blanket": lab.hidden_by_blanket[:24].astype(int).tolist(),
+                       "smpl_joint_hidden_by_body": lab.hidden_by_body[:24].astype(int).tolist(),
+                       "smpl_joint_in_image": lab.in_image[:24].astype(int).tolist(),
+                       "blanket_coverage": None if np.isnan(lab.coverage) else round(lab.coverage, 4)})
+            ann = annotation(-1, -1, K, cam, gt)
+            hybrik.append(ann)
+            coco.append(coco_person(lab, np.asarray(ann["smpl_joint_img"])[:, :2], project(world_to_camera(_landmarks(bd, f), cam), K),
+                                    ann["bbox"], person_id=q, video=name, source_frame=f))
+        image = {"file_name": f"{name}/{IMAGE_NAME.format(f)}", "sequence": f"{seq.split}/{seq.name}",
+                 "width": K.width, "height": K.height, "cam_param": {"focal": [K.fx, K.fy], "princpt": [K.cx, K.cy]},
+                 "source_sequence": seq.name, "source_frame": int(f), "video": name,
+                 "camera_interpolated": bool(ctx.tracks[p].interpolated[f]),
+                 "blanket_coverage": None if np.isnan(cov) else round(cov, 4)}
+        records.append({"image": image, "hybrik": hybrik, "coco": coco, "coverage": None if np.isnan(cov) else float(cov)})
+    seconds["labels"] = time.perf_counter() - t
+    return records, seconds
