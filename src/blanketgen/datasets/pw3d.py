@@ -70,7 +70,10 @@ class Pw3dSequence:
 
 def _array(data: dict, key: str, path: Path, shape_tail: tuple[int, ...], n: int | None = None, subject: int | None = None) -> np.ndarray:
     where = f"{path}: field '{key}'" + (f" (subject {subject})" if subject is not None else "")
-    value = data[key] if subject is None else data[key][subject]
+    try:
+        value = data[key] if subject is None else data[key][subject]
+    except (TypeError, IndexError, KeyError):
+        raise DatasetError(f"{where}: missing, or not a list with one entry per subject") from None
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as err:
@@ -95,6 +98,16 @@ def _subject_list(data: dict, key: str, path: Path) -> list:
 def read_sequence(path: Path | str, split: str | None = None, root: Path | str | None = None) -> Pw3dSequence:
     """Load and validate one sequence pickle; every problem names the file and field."""
     path = Path(path)
+    try:
+        return _read_sequence(path, split, root)
+    except DatasetError:
+        raise
+    except (TypeError, ValueError, IndexError, KeyError, AttributeError, OverflowError, MemoryError) as err:
+        # A malformation the checks below did not foresee: still the file, not a traceback.
+        raise DatasetError(f"{path}: malformed sequence file ({type(err).__name__}: {err})") from None
+
+
+def _read_sequence(path: Path, split: str | None, root: Path | str | None) -> Pw3dSequence:
     try:
         data = safe_load(path)
     except UnsafePickleError as err:
@@ -136,19 +149,33 @@ def read_sequence(path: Path | str, split: str | None = None, root: Path | str |
         if v.shape[0] != n:
             raise DatasetError(f"{path}: field 'campose_valid' (subject {s}) has {v.shape[0]} frames, cam_poses has {n}")
         valid.append(v.astype(bool))
-    genders = [str(g) for g in data.get("genders", ["n"] * n_subj)]
+    genders = data.get("genders", ["n"] * n_subj)
+    if not isinstance(genders, (list, tuple)) or len(genders) != n_subj or not all(isinstance(g, (str, bytes)) for g in genders):
+        raise DatasetError(f"{path}: field 'genders' must be a list of {n_subj} strings ('m', 'f' or 'n')")
+    genders = [g.decode() if isinstance(g, bytes) else g for g in genders]
 
     joints = None
     if data.get("jointPositions") is not None:
         joints = [_array(data, "jointPositions", path, (72,), n, s).reshape(n, 24, 3) for s in range(n_subj)]
     poses2d = None
     if data.get("poses2d") is not None:
-        poses2d = [np.asarray(p, dtype=np.float64) for p in data["poses2d"]]
+        try:
+            poses2d = [np.asarray(p, dtype=np.float64) for p in data["poses2d"]]
+        except (TypeError, ValueError):
+            raise DatasetError(f"{path}: field 'poses2d' is not one numeric array per subject") from None
     p60 = t60 = None
     if data.get("poses_60Hz") is not None and data.get("trans_60Hz") is not None:
         p60 = [_array(data, "poses_60Hz", path, (72,), None, s) for s in range(n_subj)]
         t60 = [_array(data, "trans_60Hz", path, (3,), None, s) for s in range(n_subj)]
-    frame_ids = np.asarray(data["img_frame_ids"]).astype(int) if data.get("img_frame_ids") is not None else None
+    frame_ids = None
+    if data.get("img_frame_ids") is not None:
+        try:
+            frame_ids = np.asarray(data["img_frame_ids"], dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            raise DatasetError(f"{path}: field 'img_frame_ids' is not a list of frame numbers") from None
+        if not np.isfinite(frame_ids).all() or len(frame_ids) < n:
+            raise DatasetError(f"{path}: field 'img_frame_ids' must hold {n} finite frame numbers, got {len(frame_ids)}")
+        frame_ids = frame_ids.astype(int)
 
     name = str(data.get("sequence", path.stem))
     seq = Pw3dSequence(

@@ -124,9 +124,11 @@ class _Pending:
     sid: str
     chain: _Chain
     start: int
-    sim: dict
+    sim: dict | None  # None while the simulation runs
     chunks_left: set = field(default_factory=set)
     chunk_files: dict = field(default_factory=dict)
+    color: list = field(default_factory=list)
+    enqueued: int = 0  # frames [0, enqueued) of the segment have a render task
 
 
 class Augmenter:
@@ -199,17 +201,25 @@ class Augmenter:
                 "start": start, "run_end": chain.run_end, **extra}
 
     def _execute(self, chains: list[_Chain], root: Path, out: Path, manifest: Manifest) -> int:
-        """Runs every unfinished task; returns how many segments an earlier run had finished."""
+        """Runs every unfinished task; returns how many segments an earlier run had finished.
+
+        Rendering streams behind simulation: a simulation task writes its blanket chunk by
+        chunk (``work/<id>/blanket_<first frame>.npy``, each once its frames passed quality
+        control), and the chunk's render task is handed out while the simulation goes on.
+        """
         total = sum(c.run_end - c.run_start for c in chains)
         if self.progress:
             self.progress.start(total)
-        executor = make_executor(self.executor_kind, self.cfg, self.worker, self.workers, self.ray_address, self.render_gpus)
+        (out / "logs").mkdir(exist_ok=True)
+        executor = make_executor(self.executor_kind, self.cfg, self.worker, self.workers, self.ray_address, self.render_gpus,
+                                 str(out / "logs"))
         if self.progress:
             self.progress.executor(executor.name)
         queue: list[dict] = []  # render tasks first (they free memory), then simulations
         running: dict = {}
         pending: dict[str, _Pending] = {}
         skipped = 0
+        stride = self.cfg.cloth.min_segment_stride
 
         def advance_chain(chain: _Chain, start: int) -> None:
             """Walk a chain from `start`, skipping what is finished, up to the first task to run."""
@@ -219,21 +229,20 @@ class Augmenter:
                 done = manifest.get(sid)
                 if done is not None and (not done["frames"] or (out / "imageFiles" / chain.split / chain.seq / done["video"]).exists()):
                     skipped += 1
-                    after = min(next_start(start, done["end"], self.cfg.cloth.min_segment_stride), chain.run_end)
+                    after = min(next_start(start, done["end"], stride), chain.run_end)
                     self._tick(after - start, None)
                     start = after
                     continue
+                seg = self._open_segment(chain, start, sid, out, pending)
                 sim = manifest.get(sid + ":sim")
                 if sim is not None and (work_dir(out, sid) / "blanket.npy").exists():
-                    self._start_renders(chain, start, sid, sim, root, out, pending, queue, manifest)
-                    start = min(next_start(start, sim["end"], self.cfg.cloth.min_segment_stride), chain.run_end)
+                    self._simulated(seg, sim, root, out, queue, manifest, pending)
+                    start = min(next_start(start, sim["end"], stride), chain.run_end)
                     continue
                 queue.append(self._task("simulate", chain, start, root, out, chain_ref=chain.index))
                 return
 
         clean = False
-        pending_dirs = lambda: [out / "imageFiles" / p.chain.split / p.chain.seq / (video_name(p.chain.seq, p.chain.subject, p.start) + ".partial")  # noqa: E731
-                                for p in pending.values()]
         try:
             for chain in chains:
                 advance_chain(chain, chain.run_start)
@@ -242,31 +251,30 @@ class Augmenter:
                 while queue and len(running) < executor.capacity:
                     task = queue.pop(0)
                     running[executor.submit(task)] = task
-                for handle in executor.wait(list(running)):
+                finished = executor.wait(list(running))
+                for seg in pending.values():  # chunks a running simulation has finished
+                    if seg.sim is None:
+                        self._stream(seg, root, out, queue)
+                for handle in finished:
                     task = running.pop(handle)
-                    try:
-                        res = executor.result(handle)
-                    except DatasetError:
-                        raise
-                    except OSError as err:
-                        raise _disk_error(err, out) from None
+                    res = self._result(executor, handle, task, chains, out)
                     chain = chains[task["chain_ref"]]
                     if task["kind"] == "simulate":
                         self.times.add("simulate", res["seconds"]["simulate"], res["simulated_frames"])
                         manifest.done(task["id"] + ":sim", "simulate", chain.split, chain.seq, chain.subject, task["start"], res,
                                       chain.digest)
-                        self._start_renders(chain, task["start"], task["id"], res, root, out, pending, queue, manifest)
-                        after = min(next_start(task["start"], res["end"], self.cfg.cloth.min_segment_stride), chain.run_end)
+                        self._simulated(pending[task["id"]], res, root, out, queue, manifest, pending)
+                        after = min(next_start(task["start"], res["end"], stride), chain.run_end)
                         self._tick(after - res["end"], None)
                         advance_chain(chain, after)
                     else:
-                        for stage, s in res["seconds"].items():
-                            self.times.add(stage, s, res["frames"])
+                        for stage, sec in res["seconds"].items():
+                            self.times.add(stage, sec, res["frames"])
                         self._tick(res["frames"], res["worker"])
                         seg = pending[task["id"]]
                         seg.chunks_left.discard(task["chunk"][0])
                         seg.chunk_files[task["chunk"][0]] = res["chunk_file"]
-                        if not seg.chunks_left:
+                        if seg.sim is not None and not seg.chunks_left:
                             self._finish(seg, out, manifest)
                             del pending[task["id"]]
             clean = True
@@ -275,33 +283,66 @@ class Augmenter:
         finally:
             executor.shutdown(wait=clean)
             if not clean:  # half-rendered videos are not kept (a resume would redo them anyway)
-                for d in pending_dirs():
-                    shutil.rmtree(d, ignore_errors=True)
+                for seg in pending.values():
+                    shutil.rmtree(self._partial_dir(out, seg.chain, seg.start), ignore_errors=True)
             if self.progress:
                 self.progress.stop()
         return skipped
 
-    def _start_renders(self, chain: _Chain, start: int, sid: str, sim: dict, root: Path, out: Path,
-                       pending: dict, queue: list, manifest: Manifest) -> None:
-        m = sim["end"] - start
-        name = video_name(chain.seq, chain.subject, start)
-        if m == 0:
-            log.warning("%s subject %d: blanket fell off while settling at frame %d", chain.seq, chain.subject, start)
-            self._finish(_Pending(sid, chain, start, sim), out, manifest)
-            return
-        video_dir = out / "imageFiles" / chain.split / chain.seq / name
-        tmp_dir = video_dir.with_name(name + ".partial")
-        shutil.rmtree(tmp_dir, ignore_errors=True)  # partial output of an interrupted run: redone
-        for old in work_dir(out, sid).glob("chunk_*.json"):
+    def _result(self, executor, handle, task: dict, chains: list[_Chain], out: Path) -> dict:
+        try:
+            return executor.result(handle)
+        except (DatasetError, KeyboardInterrupt):
+            raise
+        except OSError as err:
+            raise _disk_error(err, out) from None
+        except Exception as err:  # a worker died or Blender failed: name the task, keep the rest
+            log.exception("task %s failed", task)
+            what = video_name(chains[task["chain_ref"]].seq, task["subject"], task["start"])
+            raise RunInterrupted(f"{task['kind']} task of {what} failed ({type(err).__name__}: {err}); "
+                                 f"details in {out / 'logs' / 'blanketgen.log'}") from err
+
+    @staticmethod
+    def _partial_dir(out: Path, chain: _Chain, start: int) -> Path:
+        return out / "imageFiles" / chain.split / chain.seq / (video_name(chain.seq, chain.subject, start) + ".partial")
+
+    def _open_segment(self, chain: _Chain, start: int, sid: str, out: Path, pending: dict) -> _Pending:
+        """A segment about to be made: whatever an interrupted run left of it is discarded."""
+        shutil.rmtree(self._partial_dir(out, chain, start), ignore_errors=True)
+        wd = work_dir(out, sid)
+        for old in wd.glob("chunk_*.json"):
+            old.unlink()
+        for old in wd.glob("blanket_*.npy"):  # streamed chunks of an unfinished simulation
             old.unlink()
         rng = segment_rng(self.cfg.seed, chain.seq, chain.subject, start, self.chash)
-        color = [float(c) for c in rng.uniform(0.0, 1.0, 3)]
+        seg = _Pending(sid, chain, start, None, set(), {}, [float(c) for c in rng.uniform(0.0, 1.0, 3)])
+        pending[sid] = seg
+        return seg
+
+    def _enqueue(self, seg: _Pending, a: int, b: int, root: Path, out: Path, queue: list) -> None:
+        seg.chunks_left.add(a)
+        seg.enqueued = b
+        queue.append(self._task("render", seg.chain, seg.start, root, out, chunk=[a, b],
+                                video_dir=str(self._partial_dir(out, seg.chain, seg.start)), color=seg.color,
+                                chain_ref=seg.chain.index))
+
+    def _stream(self, seg: _Pending, root: Path, out: Path, queue: list) -> None:
         size = self.cfg.render.chunk_frames
-        chunks = [(a, min(a + size, m)) for a in range(0, m, size)]
-        pending[sid] = _Pending(sid, chain, start, sim, {a for a, _ in chunks})
-        for a, b in chunks:
-            queue.append(self._task("render", chain, start, root, out, chunk=[a, b], video_dir=str(tmp_dir), color=color,
-                                    chain_ref=chain.index))
+        while (work_dir(out, seg.sid) / f"blanket_{seg.enqueued:05d}.npy").exists():
+            self._enqueue(seg, seg.enqueued, seg.enqueued + size, root, out, queue)
+
+    def _simulated(self, seg: _Pending, sim: dict, root: Path, out: Path, queue: list, manifest: Manifest, pending: dict) -> None:
+        """The simulation of seg ended: hand out the chunks not yet streamed."""
+        seg.sim = sim
+        m = sim["end"] - seg.start
+        if m == 0:
+            log.warning("%s subject %d: blanket fell off while settling at frame %d", seg.chain.seq, seg.chain.subject, seg.start)
+        size = self.cfg.render.chunk_frames
+        while seg.enqueued < m:
+            self._enqueue(seg, seg.enqueued, min(seg.enqueued + size, m), root, out, queue)
+        if not seg.chunks_left:
+            self._finish(seg, out, manifest)
+            del pending[seg.sid]
 
     def _finish(self, seg: _Pending, out: Path, manifest: Manifest) -> None:
         chain, start, sim = seg.chain, seg.start, seg.sim

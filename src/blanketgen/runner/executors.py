@@ -32,7 +32,7 @@ class InlineExecutor:
             fut.set_exception(err)
         return fut
 
-    def wait(self, handles: list[Future]) -> list[Future]:
+    def wait(self, handles: list[Future], timeout: float = 0.0) -> list[Future]:
         return [h for h in handles if h.done()][:1]
 
     @staticmethod
@@ -46,18 +46,20 @@ class InlineExecutor:
 class ProcessExecutor:
     """N worker processes (spawned, so each has a clean Blender), one task at a time each."""
 
-    def __init__(self, cfg: BlanketGenConfig, workers: int) -> None:
+    def __init__(self, cfg: BlanketGenConfig, workers: int, log_dir: str | None = None) -> None:
         ctx = multiprocessing.get_context("spawn")
         self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=init_process,
-                                        initargs=(cfg.model_dump_json(),))
+                                        initargs=(cfg.model_dump_json(), log_dir))
         self.capacity = workers
         self.name = f"local, {workers} processes"
 
     def submit(self, task: dict) -> Future:
         return self.pool.submit(run_in_process, task)
 
-    def wait(self, handles: list[Future]) -> list[Future]:
-        done, _ = wait(handles, return_when=FIRST_COMPLETED)
+    def wait(self, handles: list[Future], timeout: float = 0.25) -> list[Future]:
+        """What finished; after `timeout` s possibly nothing (the driver then looks for
+        blanket chunks a running simulation has streamed)."""
+        done, _ = wait(handles, timeout=timeout, return_when=FIRST_COMPLETED)
         return list(done)
 
     @staticmethod
@@ -108,8 +110,8 @@ class RayExecutor:
         fn = self.sim if task["kind"] == "simulate" else self.render
         return fn.remote(self.cfg_json, task)
 
-    def wait(self, handles: list) -> list:
-        done, _ = self.ray.wait(handles, num_returns=1)
+    def wait(self, handles: list, timeout: float = 0.25) -> list:
+        done, _ = self.ray.wait(handles, num_returns=1, timeout=timeout)
         return done
 
     def result(self, handle) -> dict:
@@ -125,14 +127,14 @@ class RayExecutor:
 
 
 def make_executor(kind: str, cfg: BlanketGenConfig, worker: Worker, workers: int, ray_address: str | None = None,
-                  render_gpus: float = 0.0):
+                  render_gpus: float = 0.0, log_dir: str | None = None):
     if kind == "ray":
         return RayExecutor(cfg, ray_address, workers if workers > 1 else None, render_gpus)
     if kind != "local":
         raise ValueError(f"--executor {kind}: allowed local, ray")
     if workers <= 1:
         return InlineExecutor(worker)
-    return ProcessExecutor(cfg, workers)
+    return ProcessExecutor(cfg, workers, log_dir)
 
 
 __all__ = ["InlineExecutor", "ProcessExecutor", "RayExecutor", "make_executor"]

@@ -78,7 +78,10 @@ class SimOutcome:
     seconds: float
 
 
-def simulate_segment(ctx: SequenceContext, cfg: BlanketGenConfig, simulator, p: int, start: int, run_end: int) -> SimOutcome:
+def simulate_segment(ctx: SequenceContext, cfg: BlanketGenConfig, simulator, p: int, start: int, run_end: int,
+                     on_chunk=None) -> SimOutcome:
+    """on_chunk(first, blanket (k, M, 3)) is called each time render.chunk_frames more frames
+    have passed quality control, so their rendering can start while the cloth goes on."""
     sc = segment_scene(ctx, cfg, p, start, run_end)
     body = ctx.bodies[p]
     sub = ctx.substeps
@@ -112,6 +115,9 @@ def simulate_segment(ctx: SequenceContext, cfg: BlanketGenConfig, simulator, p: 
             resolved.append(fixed.astype(np.float32))
             moved[0] += count
             moved[1] = max(moved[1], depth)
+            size = cfg.render.chunk_frames
+            if on_chunk is not None and len(resolved) % size == 0:
+                on_chunk(len(resolved) - size, np.stack(resolved[-size:]))
             return True
         return False
 

@@ -94,8 +94,10 @@ class Worker:
         from blanketgen.runner.segment import simulate_segment
 
         ctx = self.context(task)
-        sim = simulate_segment(ctx, self.cfg, self.simulator, task["subject"], task["start"], task["run_end"])
-        save_npy_atomic(work_dir(task["out"], task["id"]) / "blanket.npy", sim.blanket)
+        wd = work_dir(task["out"], task["id"])
+        sim = simulate_segment(ctx, self.cfg, self.simulator, task["subject"], task["start"], task["run_end"],
+                               on_chunk=lambda a, frames: save_npy_atomic(wd / f"blanket_{a:05d}.npy", frames))
+        save_npy_atomic(wd / "blanket.npy", sim.blanket)
         return {"end": sim.end, "reason": sim.reason, "projected_vertices": sim.projected_vertices,
                 "max_penetration_mm": round(1000 * sim.max_penetration_m, 2), "seconds": {"simulate": sim.seconds},
                 "simulated_frames": (sim.end - task["start"]) + self.cfg.cloth.settle_frames, "worker": self.name}
@@ -105,7 +107,14 @@ class Worker:
         from blanketgen.runner.segment import render_chunk
 
         ctx = self.context(task)
-        blanket = np.load(work_dir(task["out"], task["id"]) / "blanket.npy")
+        wd = work_dir(task["out"], task["id"])
+        a, b = task["chunk"]
+        if (wd / "blanket.npy").exists():  # the simulation has ended
+            blanket = np.load(wd / "blanket.npy")
+        else:  # streamed while it runs: this chunk's frames only, placed at their index
+            part = np.load(wd / f"blanket_{a:05d}.npy")
+            blanket = np.zeros((b,) + part.shape[1:], part.dtype)
+            blanket[a:b] = part
         video_dir = Path(task["video_dir"])
         video_dir.mkdir(parents=True, exist_ok=True)
         records, seconds = render_chunk(ctx, self.cfg, self.renderer, task["subject"], task["start"], task["run_end"], blanket,
@@ -120,8 +129,28 @@ class Worker:
 _WORKER: Worker | None = None
 
 
-def init_process(cfg_json: str) -> None:
+def _drop_blender_script_paths() -> None:
+    """A spawned process inherits the parent's sys.path; once the parent has imported bpy,
+    that holds Blender's own ``bpy/<version>/scripts/modules``, where a second ``bpy``
+    package lives that cannot be imported first. Drop those: bpy adds them again."""
+    import sys
+
+    sys.path[:] = [p for p in sys.path if f"{os.sep}bpy{os.sep}" not in p]
+
+
+def init_process(cfg_json: str, log_dir: str | None = None) -> None:
+    """A local worker process: Ctrl-C is the driver's to handle (it stops the workers and
+    keeps the manifest consistent); log records go to ``OUT/logs/worker-<pid>.log``."""
     global _WORKER
+    import logging
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _drop_blender_script_paths()
+    if log_dir is not None:
+        handler = logging.FileHandler(Path(log_dir) / f"worker-{os.getpid()}.log")
+        handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+        logging.basicConfig(level=logging.INFO, handlers=[handler], force=True)
     _WORKER = Worker(BlanketGenConfig.model_validate(json.loads(cfg_json)))
 
 
@@ -134,6 +163,7 @@ def run_in_process(task: dict) -> dict:
 def run_with_config(cfg_json: str, task: dict) -> dict:
     """For Ray: a task brings its config; the process keeps its Worker between tasks."""
     global _WORKER
+    _drop_blender_script_paths()
     if _WORKER is None or _WORKER.cfg.model_dump_json() != BlanketGenConfig.model_validate(json.loads(cfg_json)).model_dump_json():
         init_process(cfg_json)
     return _WORKER.run(task)
