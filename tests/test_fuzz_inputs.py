@@ -13,6 +13,8 @@ from PIL import Image
 from blanketgen.datasets.pw3d import DatasetError, read_sequence
 from blanketgen.runner.context import load_frame
 
+# Derandomized: CI sees the same examples on every run; widen max_examples (or drop
+# derandomize) locally to hunt for new cases.
 KEYS = ["poses", "trans", "betas", "cam_poses", "cam_intrinsics", "campose_valid", "genders", "jointPositions",
         "poses2d", "poses_60Hz", "trans_60Hz", "img_frame_ids", "sequence"]
 
@@ -44,7 +46,7 @@ def _expect_clean_error(path, root):
     # Reading may also succeed: a mutation can leave the file valid.
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=150, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(key=st.sampled_from(KEYS), value=junk, drop=st.booleans())
 def test_a_field_replaced_by_junk_is_a_clean_error(clean, tmp_path_factory, key, value, drop):
     root, pkl, data = clean
@@ -58,7 +60,7 @@ def test_a_field_replaced_by_junk_is_a_clean_error(clean, tmp_path_factory, key,
     _expect_clean_error(path, root)
 
 
-@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=100, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(cut=st.floats(0.0, 1.0), flips=st.lists(st.tuples(st.floats(0.0, 1.0), st.integers(0, 255)), max_size=6))
 def test_truncated_or_bit_flipped_pickles_are_clean_errors(clean, cut, flips):
     root, pkl, _ = clean
@@ -84,7 +86,7 @@ def test_a_malicious_pickle_is_refused_without_running_it(clean, tmp_path):
         read_sequence(path, "train", root)
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(cut=st.floats(0.0, 1.0), flips=st.lists(st.tuples(st.floats(0.05, 1.0), st.integers(0, 255)), max_size=8))
 def test_corrupted_frames_are_clean_errors(clean, tmp_path_factory, cut, flips):
     root, pkl, _ = clean

@@ -22,7 +22,11 @@ IMAGE_NAME = "image_{:05d}.jpg"
 
 
 class DatasetError(ValueError):
-    """A 3DPW file that cannot be used, with the file, field and frame named."""
+    """A 3DPW file that cannot be used, with the file, field and frame named. Always one
+    line (a library's multi-line message is folded), so logs and terminals stay greppable."""
+
+    def __init__(self, message: object) -> None:
+        super().__init__(" ".join(str(message).split()))
 
 
 @dataclass
@@ -105,6 +109,8 @@ def read_sequence(path: Path | str, split: str | None = None, root: Path | str |
     except (TypeError, ValueError, IndexError, KeyError, AttributeError, OverflowError, MemoryError) as err:
         # A malformation the checks below did not foresee: still the file, not a traceback.
         raise DatasetError(f"{path}: malformed sequence file ({type(err).__name__}: {err})") from None
+    except OSError as err:
+        raise DatasetError(f"{path}: cannot use the sequence ({err.strerror or err})") from None
 
 
 def _read_sequence(path: Path, split: str | None, root: Path | str | None) -> Pw3dSequence:
@@ -112,10 +118,10 @@ def _read_sequence(path: Path, split: str | None, root: Path | str | None) -> Pw
         data = safe_load(path)
     except UnsafePickleError as err:
         raise DatasetError(str(err)) from None
-    except (pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError, IndexError, KeyError, MemoryError, OverflowError, UnicodeDecodeError) as err:
-        raise DatasetError(f"{path}: not a readable sequence pickle ({type(err).__name__}: {err})") from None
     except OSError as err:
         raise DatasetError(f"{path}: cannot read ({err})") from None
+    except Exception as err:  # noqa: BLE001 - damaged bytes can fail inside any reconstructor
+        raise DatasetError(f"{path}: not a readable sequence pickle ({type(err).__name__}: {err})") from None
     if not isinstance(data, dict):
         raise DatasetError(f"{path}: expected a dict at the top level, got {type(data).__name__}")
     for key in ("poses", "trans", "betas", "cam_poses", "cam_intrinsics", "campose_valid"):
@@ -177,7 +183,12 @@ def _read_sequence(path: Path, split: str | None, root: Path | str | None) -> Pw
             raise DatasetError(f"{path}: field 'img_frame_ids' must hold {n} finite frame numbers, got {len(frame_ids)}")
         frame_ids = frame_ids.astype(int)
 
-    name = str(data.get("sequence", path.stem))
+    name = data.get("sequence", path.stem)
+    if isinstance(name, bytes):
+        name = name.decode("utf-8", "replace")
+    if not isinstance(name, str) or not name or len(name) > 200 or "/" in name or "\\" in name or name in (".", ".."):
+        raise DatasetError(f"{path}: field 'sequence' must be the sequence's name (a plain folder name under imageFiles/), "
+                           f"got {str(name)[:40]!r}")
     seq = Pw3dSequence(
         name=name, split=split or path.parent.name, path=path, poses=poses, trans=trans, betas=betas,
         genders=genders, cam_poses=cam_poses, campose_valid=valid, intrinsics=K, joints_world=joints,
