@@ -75,6 +75,17 @@ def test_a_joint_behind_another_person_or_a_thick_part_of_its_own_body_is_hidden
     assert grazed.v.tolist() == [VISIBLE]
 
 
+def test_the_parts_around_a_joint_never_hide_it():
+    torso = box([-0.15, -0.3, 2.0], [0.15, 0.3, 2.2])
+    hand = box([-0.05, -0.05, 1.85], [0.05, 0.05, 1.9])
+    v, f = merge(torso, hand)
+    parts = np.r_[np.full(12, 1), np.full(12, 20)]  # torso faces: the left thigh's part; the box in front: a wrist's
+    joints = np.tile([0.0, 0.0, 2.1], (24, 1))
+    (lab,) = _labels([(v, f, parts)], [joints])
+    assert lab.v[1] == HIDDEN  # the left hip: a hand in front of it
+    assert lab.v[18] == VISIBLE and lab.v[20] == VISIBLE  # elbow and wrist: the hand is their own part
+
+
 def test_a_landmark_on_the_far_side_of_the_head_is_hidden_one_on_the_near_side_is_not():
     head = box([-0.1, -0.1, 2.0], [0.1, 0.1, 2.2])
     landmarks = np.array([[0.0, 0.0, 2.0], [0.0, 0.0, 2.2]])  # front face, back face

@@ -48,6 +48,8 @@ def test_demo_writes_a_drop_in_3dpw_root(demo_out):
     hidden = np.array([a["smpl_joint_hidden_by_blanket"] for a in db.anns.values()])
     assert hidden.shape == (3, 24)
     assert hidden[:, [4, 5, 7, 8]].all() and not hidden[:, 15].any()
+    by_body = np.array([a["smpl_joint_hidden_by_body"] for a in db.anns.values()])
+    assert not by_body[:, 15].any()  # seen from above, the face does not hide the head joint
 
 
 def test_demo_blanket_changes_the_frames(demo_out):

@@ -9,8 +9,10 @@ A keypoint is
   (read off the rasterised depth), or when its own body is in front of it: a joint lies
   inside a limb and is seen through that limb's near surface, so the camera ray's last
   crossing of its own skin is that surface; every crossing pair before it is another part
-  of the body in front (a hand before the hip). Parts thinner than 2 cm along the ray
-  (the chin's edge grazed on the way to the head joint, a fingertip) do not hide. Face
+  of the body in front (a hand before the hip). With the mesh's part labels (from its
+  skinning weights), the parts around the joint itself never count (the nose is not in
+  front of the head joint); parts thinner than 2 cm along the ray (a fingertip, a grazed
+  edge) do not hide. Face
   landmarks lie on the skin: crossings within 1 cm of them are their own skin, and
   anything in front hides them (the nose seen from behind).
 Otherwise it is visible (v = 2). Occluders that exist only in the photo (furniture, props)
@@ -29,6 +31,7 @@ import numpy as np
 
 from blanketgen.annotate.raster import owner_map, rasterize_depth
 from blanketgen.annotate.visibility import hidden_by_blanket, occluder_thickness
+from blanketgen.body.joints import SMPL_PARENTS
 from blanketgen.camera import Intrinsics, project
 
 VISIBLE, HIDDEN, OUTSIDE = 2, 1, 0
@@ -57,16 +60,17 @@ def label_frame(K: Intrinsics, bodies_cam: list[tuple[np.ndarray, np.ndarray]], 
                 blanket_triangles: np.ndarray | None, threshold: float = 0.5) -> list[SubjectLabels]:
     """Labels for every subject of one frame.
 
-    bodies_cam: per subject (vertices (V, 3), faces (F, 3)) in the camera frame;
-    joints_cam: per subject (J, 3) joints inside the body; landmarks_cam: per subject (L, 3)
+    bodies_cam: per subject (vertices (V, 3), faces (F, 3)[, face_parts (F,)]) in the camera
+    frame (with parts, joints must be SMPL's 24); joints_cam: per subject (J, 3) joints inside the body; landmarks_cam: per subject (L, 3)
     points on the skin (may be empty); alpha (H, W): the blanket render's alpha;
     blanket_cam/blanket_triangles: the blanket mesh in the camera frame (None: no blanket).
     """
-    depths = [rasterize_depth(v, f, K) for v, f in bodies_cam]
+    bodies_cam = [tuple(b) + (None,) * (3 - len(b)) for b in bodies_cam]
+    depths = [rasterize_depth(v, f, K) for v, f, _ in bodies_cam]
     owner, nearest = owner_map(depths)
     blanket = alpha > threshold
     out = []
-    for q, ((v, f), joints, marks) in enumerate(zip(bodies_cam, joints_cam, landmarks_cam)):
+    for q, ((v, f, parts), joints, marks) in enumerate(zip(bodies_cam, joints_cam, landmarks_cam)):
         marks = np.asarray(marks, dtype=np.float64).reshape(-1, 3)
         pts = np.concatenate([np.asarray(joints, dtype=np.float64), marks])
         nj = len(joints)
@@ -86,7 +90,10 @@ def label_frame(K: Intrinsics, bodies_cam: list[tuple[np.ndarray, np.ndarray]], 
         margin = np.r_[np.zeros(nj), np.full(len(marks), _SURFACE_MARGIN_M)]
         thick = np.zeros(len(pts))
         if len(px):
-            thick[px] = occluder_thickness(pts[px], _faces_near_rays(tri, pts[px], K), margin[px], px >= nj)
+            near = _faces_near_rays(tri, pts[px], K)
+            own = [_own_parts(int(k)) if (k < nj and parts is not None and nj == 24) else set() for k in px]
+            thick[px] = occluder_thickness(pts[px], tri[near], margin[px], px >= nj,
+                                           triangle_parts=None if parts is None else np.asarray(parts)[near], own_parts=own)
         self_hidden = thick >= _MIN_OCCLUDER_M
         by_body = (other | self_hidden) & in_image
         by_blanket &= in_image
@@ -99,14 +106,18 @@ def label_frame(K: Intrinsics, bodies_cam: list[tuple[np.ndarray, np.ndarray]], 
     return out
 
 
+def _own_parts(j: int) -> set[int]:
+    """The body parts around SMPL joint j (its own, its parent's, its children's): they hold
+    the joint, so they never hide it."""
+    return {j, SMPL_PARENTS[j]} | {c for c, par in enumerate(SMPL_PARENTS) if par == j}
+
+
 def _faces_near_rays(tri: np.ndarray, pts: np.ndarray, K: Intrinsics) -> np.ndarray:
-    """The triangles whose image bounding box holds some keypoint's pixel: the only ones a
-    camera ray to a keypoint can cross (a cheap cut of ~95 % of a body's faces)."""
-    z = tri[..., 2]
-    front = (z > 1e-3).all(axis=1)
-    tri = tri[front]
+    """Indices of the triangles whose image bounding box holds some keypoint's pixel: the
+    only ones a camera ray to a keypoint can cross (a cheap cut of ~95 % of a body's faces)."""
+    front = (tri[..., 2] > 1e-3).all(axis=1)
     uv = project(tri, K)
     lo, hi = uv.min(axis=1), uv.max(axis=1)
     p = project(pts, K)
     near = ((lo[None] <= p[:, None] + 1) & (hi[None] >= p[:, None] - 1)).all(axis=2).any(axis=0)
-    return tri[near]
+    return np.where(front & near)[0]

@@ -37,7 +37,8 @@ def first_hit(directions: np.ndarray, triangles: np.ndarray) -> np.ndarray:
 
 
 def occluder_thickness(points: np.ndarray, triangles: np.ndarray, margin_m: np.ndarray | float = 0.0,
-                       on_surface: np.ndarray | bool = False, chunk: int = 4096) -> np.ndarray:
+                       on_surface: np.ndarray | bool = False, chunk: int = 4096, triangle_parts: np.ndarray | None = None,
+                       own_parts: list | None = None) -> np.ndarray:
     """(R,) metres of closed surface the segment camera -> point passes through before it.
 
     The (F, 3, 3) triangles form closed skin; its crossings before the point, taken in
@@ -45,7 +46,9 @@ def occluder_thickness(points: np.ndarray, triangles: np.ndarray, margin_m: np.n
     has one unpaired last crossing, its own part's near surface, which does not count. A
     point on the surface (on_surface) has no part of its own around it: an unpaired last
     crossing is a part in front reaching up to it, and counts. Crossings within margin_m of
-    the point are ignored (a landmark's own skin).
+    the point are ignored (a landmark's own skin). With triangle_parts (F,) and own_parts
+    (one collection per point), the point's own parts do not count at all: the nose is not
+    in front of the head joint, the hand is in front of the hip.
     """
     p = np.asarray(points, dtype=np.float64)
     tri = np.asarray(triangles, dtype=np.float64)
@@ -53,6 +56,10 @@ def occluder_thickness(points: np.ndarray, triangles: np.ndarray, margin_m: np.n
     t_max = 1.0 - np.asarray(margin_m, dtype=np.float64) / dist
     hits = [ray_hits(p, tri[s:s + chunk]) for s in range(0, len(tri), chunk)] or [np.full((len(p), 0), np.inf)]
     t = np.concatenate(hits, axis=1)
+    if triangle_parts is not None and own_parts is not None:
+        for r, own in enumerate(own_parts):
+            if own:
+                t[r, np.isin(triangle_parts, list(own))] = np.inf
     out = np.zeros(len(p))
     surface = np.broadcast_to(np.asarray(on_surface, dtype=bool), (len(p),))
     for r in range(len(p)):

@@ -13,7 +13,7 @@ import logging
 
 import numpy as np
 
-from blanketgen.body.base import SMPL_NEUTRAL_J0, PosedBodies
+from blanketgen.body.base import SMPL_NEUTRAL_J0, PosedBodies, face_parts_from_weights
 from blanketgen.body.joints import COCO17
 from blanketgen.body.retarget import A_SMPL_TO_ANNY, SMPL_JOINT_BONES, anny_world_orientations, rest_offsets
 
@@ -43,8 +43,26 @@ class AnnyBody:
         self.faces = np.asarray(self.model.get_triangular_faces().cpu().numpy(), dtype=np.int32)
         self._rest_cache: dict[float, tuple] = {}
         self._joint_index = [self.labels.index(b) for b in SMPL_JOINT_BONES]
+        self.face_parts = face_parts_from_weights(self.faces, self._smpl_part_weights())
         # anny's own COCO regressor, for the face landmarks the SMPL skeleton does not have.
         self._face = anny.KeypointsRegressor.coco(self.model, labels=list(COCO17[:5]))
+
+    def _smpl_part_weights(self) -> np.ndarray:
+        """(V, 24) anny's skinning weights summed into SMPL's parts: each bone counts for
+        the nearest SMPL joint bone at or above it (fingers for the hand, toes for the foot)."""
+        parents = list(self.model.bone_parents)
+        smpl_of = {b: k for k, b in enumerate(SMPL_JOINT_BONES)}
+        part = np.zeros(len(self.labels), dtype=int)
+        for i in range(len(self.labels)):
+            j = i
+            while j >= 0 and self.labels[j] not in smpl_of:
+                j = parents[j]
+            part[i] = smpl_of[self.labels[j]] if j >= 0 else 0
+        idx = self.model.vertex_bone_indices.cpu().numpy()
+        w = self.model.vertex_bone_weights.cpu().numpy()
+        out = np.zeros((idx.shape[0], 24))
+        np.add.at(out, (np.repeat(np.arange(idx.shape[0]), idx.shape[1]), part[idx].reshape(-1)), w.reshape(-1))
+        return out
 
     def _rest(self, height: float):
         if height not in self._rest_cache:
@@ -104,7 +122,8 @@ class AnnyBody:
             verts.append(v.astype(np.float32))
             joints.append(j)
             face.append(self._face(out).detach().cpu().numpy() @ A)
-        return PosedBodies(np.concatenate(verts), self.faces, np.concatenate(joints), face=np.concatenate(face))
+        return PosedBodies(np.concatenate(verts), self.faces, np.concatenate(joints), face=np.concatenate(face),
+                           face_parts=self.face_parts)
 
 
 _LEGS = ((1, 4), (4, 7), (2, 5), (5, 8))

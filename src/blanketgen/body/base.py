@@ -24,6 +24,13 @@ class PosedBodies:
     joints: np.ndarray
     h36m: np.ndarray | None = None  # (N, 17, 3) from a vertex regressor, when the model has one
     face: np.ndarray | None = None  # (N, 5, 3) COCO nose, eyes, ears on the mesh's skin
+    face_parts: np.ndarray | None = None  # (F,) the SMPL joint whose part each triangle belongs to
+
+
+def face_parts_from_weights(faces: np.ndarray, vertex_part_weights: np.ndarray) -> np.ndarray:
+    """(F, 3) faces, (V, 24) skinning weights per SMPL part -> (F,) dominant part per face."""
+    w = np.asarray(vertex_part_weights, dtype=np.float64)[np.asarray(faces)].sum(axis=1)
+    return np.argmax(w, axis=1).astype(np.int16)
 
 
 class BodyModel(Protocol):

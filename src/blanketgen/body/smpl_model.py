@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from blanketgen.body.base import PosedBodies
+from blanketgen.body.base import PosedBodies, face_parts_from_weights
 
 # SMPL mesh vertices of COCO's face keypoints (nose, left eye, right eye, left ear, right
 # ear), as in smplx's vertex_ids['smplh'].
@@ -75,4 +75,5 @@ class SmplBody:
         if self.h36m_regressor is not None:  # HybrIK's J_regressor_h36m.npy, (17, 6890)
             h36m = np.einsum("jv,nvc->njc", self.h36m_regressor, verts.astype(np.float64))
         face = verts[:, COCO_FACE_VERTICES].astype(np.float64)
-        return PosedBodies(verts, faces, out.joints[:, :24].detach().numpy().astype(np.float64), h36m, face)
+        parts = face_parts_from_weights(faces, m.lbs_weights.detach().numpy())
+        return PosedBodies(verts, faces, out.joints[:, :24].detach().numpy().astype(np.float64), h36m, face, parts)

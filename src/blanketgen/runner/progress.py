@@ -29,7 +29,7 @@ class RunProgress:
         self.run_task = self.progress.add_task("run", total=total, rate="")
 
     def executor(self, name: str) -> None:
-        self.progress.console.log(f"executor: {name}")
+        self.progress.console.print(f"executor: {name}")
 
     def advance(self, frames: int, worker: str | None) -> None:
         self.done += frames

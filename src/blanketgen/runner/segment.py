@@ -163,7 +163,7 @@ def render_chunk(ctx: SequenceContext, cfg: BlanketGenConfig, renderer, p: int, 
     for k, rgba in enumerate(renders):
         i, f = a + k, start + a + k
         cam = ctx.tracks[p].extrinsics[f]
-        labels = label_frame(K, [(world_to_camera(bd.vertices[f], cam), bd.faces) for bd in ctx.bodies],
+        labels = label_frame(K, [(world_to_camera(bd.vertices[f], cam), bd.faces, bd.face_parts) for bd in ctx.bodies],
                              [world_to_camera(bd.joints[f], cam) for bd in ctx.bodies],
                              [world_to_camera(_landmarks(bd, f), cam) for bd in ctx.bodies],
                              rgba[..., 3], world_to_camera(blanket[i], sc.E[i]), triangles)
