@@ -12,13 +12,12 @@ after re-generating.
 
 from __future__ import annotations
 
-import json
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from blanketgen.atomic import write_json_atomic  # noqa: F401 - re-exported for writers
 from blanketgen.body.joints import h36m_from_smpl
 from blanketgen.camera import Intrinsics, project, smpl_to_camera, world_to_camera
 
@@ -97,15 +96,3 @@ def annotation(ann_id: int, image_id: int, K: Intrinsics, extrinsic: np.ndarray,
         "h36m_joints": h36m.tolist(), "smpl_joint_cam": j_cam.tolist(), "smpl_joint_img": j_img.tolist(),
         **s.extra,
     }
-
-
-def write_json_atomic(path: Path, data: dict) -> None:
-    """Write to a temporary name, fsync, rename: a crash never leaves half a json."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as fh:
-        json.dump(data, fh)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)

@@ -34,7 +34,7 @@ from blanketgen.annotate.hybrik import HybrikJson, write_json_atomic
 from blanketgen.body.base import BodyModel
 from blanketgen.config import BlanketGenConfig
 from blanketgen.datasets.pw3d import DatasetError, list_sequences
-from blanketgen.runner.context import SequenceContext, build_context, valid_runs
+from blanketgen.runner.context import SequenceContext, valid_runs
 from blanketgen.runner.executors import make_executor
 from blanketgen.runner.manifest import Manifest
 from blanketgen.runner.report import build_report

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from blanketgen.atomic import save_npy_atomic
 from blanketgen.config import BlanketGenConfig
 
 _CACHE_SEQUENCES = 2
@@ -26,16 +27,6 @@ _CACHE_SEQUENCES = 2
 
 def work_dir(out: Path, task_id: str) -> Path:
     return Path(out) / "work" / task_id
-
-
-def save_npy_atomic(path: Path, array: np.ndarray) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
-        np.save(fh, array)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
 
 
 class Worker:
@@ -138,14 +129,15 @@ def _drop_blender_script_paths() -> None:
     sys.path[:] = [p for p in sys.path if f"{os.sep}bpy{os.sep}" not in p]
 
 
-def init_process(cfg_json: str, log_dir: str | None = None) -> None:
+def init_process(cfg_json: str, log_dir: str | None = None, ignore_sigint: bool = True) -> None:
     """A local worker process: Ctrl-C is the driver's to handle (it stops the workers and
     keeps the manifest consistent); log records go to ``OUT/logs/worker-<pid>.log``."""
     global _WORKER
     import logging
     import signal
 
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if ignore_sigint:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
     _drop_blender_script_paths()
     if log_dir is not None:
         handler = logging.FileHandler(Path(log_dir) / f"worker-{os.getpid()}.log")
@@ -161,9 +153,9 @@ def run_in_process(task: dict) -> dict:
 
 
 def run_with_config(cfg_json: str, task: dict) -> dict:
-    """For Ray: a task brings its config; the process keeps its Worker between tasks."""
-    global _WORKER
+    """For Ray: a task brings its config; the process keeps its Worker between tasks (Ray
+    handles the worker's signals itself)."""
     _drop_blender_script_paths()
     if _WORKER is None or _WORKER.cfg.model_dump_json() != BlanketGenConfig.model_validate(json.loads(cfg_json)).model_dump_json():
-        init_process(cfg_json)
+        init_process(cfg_json, ignore_sigint=False)
     return _WORKER.run(task)
