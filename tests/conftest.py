@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 import pickle
 from pathlib import Path
 
@@ -130,3 +132,20 @@ def anny_body():
     from blanketgen.body.anny_model import AnnyBody
 
     return AnnyBody()
+
+
+def snapshot(out: Path) -> dict:
+    """Everything a user reads of an augmented root: every image by hash, the jsons,
+    segments.json (less the input path) and report.json."""
+    files = {str(p.relative_to(out)): hashlib.md5(p.read_bytes()).hexdigest()
+             for p in sorted((out / "imageFiles").rglob("*")) if p.is_file()}
+    jsons = {p.name: json.loads(p.read_text()) for p in sorted((out / "json").glob("*.json"))}
+    seg = json.loads((out / "segments.json").read_text())
+    seg.pop("pw3d_root")
+    return {"files": files, "json": jsons, "segments": seg, "report": json.loads((out / "report.json").read_text())}
+
+
+def jsons_point_at_existing_images(out: Path) -> None:
+    for split_json in (out / "json").glob("3DPW_*.json"):
+        for im in json.loads(split_json.read_text())["images"]:
+            assert (out / "imageFiles" / im["sequence"] / im["file_name"]).exists()

@@ -7,7 +7,7 @@ import pytest
 from pycocotools.coco import COCO
 from pycocotools.cocoeval import COCOeval
 
-from blanketgen.annotate.coco import CocoKeypointsJson, decode, rle
+from blanketgen.annotate.coco import CocoKeypointsJson, decode, person_annotation, rle
 from blanketgen.annotate.labels import HIDDEN, OUTSIDE, VISIBLE, label_frame
 from blanketgen.annotate.raster import owner_map, rasterize_depth
 from blanketgen.annotate.visibility import first_hit, hidden_by_blanket
@@ -148,8 +148,8 @@ def test_coco_keypoints_json_self_evaluates_to_ap_one_and_masks_decode(tmp_path)
         js.add_image(image_id, f"train/seq/v/image_{image_id:05d}.jpg", 120, 100)
         for cx in (30.0, 85.0):
             kp, v, visible, blanket = _person(rng, cx, 50.0)
-            js.add_person(image_id, kp, v, [cx - 20, 10, 40, 80], float((visible | blanket).sum()), visible, blanket,
-                          v == 1, np.zeros(17, bool), blanket.sum() / (visible | blanket).sum(), person_id=int(cx > 50))
+            js.add_annotation(image_id, person_annotation(kp, v, [cx - 20, 10, 40, 80], float((visible | blanket).sum()), visible, blanket,
+                          v == 1, np.zeros(17, bool), blanket.sum() / (visible | blanket).sum(), person_id=int(cx > 50)))
     path = js.write(tmp_path / "coco_keypoints_train.json")
     gt = COCO(str(path))
     dets = [{"image_id": a["image_id"], "category_id": 1, "keypoints": a["keypoints"], "score": 1.0}

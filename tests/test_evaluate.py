@@ -113,7 +113,7 @@ def test_cli_writes_table_json_csv_and_plots_and_names_missing_predictions(tmp_p
 
 
 def test_2d_from_the_coco_json_matches_people_without_ids(tmp_path):
-    from blanketgen.annotate.coco import CocoKeypointsJson
+    from blanketgen.annotate.coco import CocoKeypointsJson, person_annotation
 
     js = CocoKeypointsJson()
     js.add_image(0, "x.jpg", 200, 100)
@@ -123,7 +123,7 @@ def test_2d_from_the_coco_json_matches_people_without_ids(tmp_path):
         v = np.full(17, 2)
         v[13:] = 1  # knees, ankles under the blanket
         m = np.zeros((100, 200), bool)
-        js.add_person(0, kp, v, [cx - 25, 0, 50, 100], 100.0, m, m, v == 1, np.zeros(17, bool), 0.3)
+        js.add_annotation(0, person_annotation(kp, v, [cx - 25, 0, 50, 100], 100.0, m, m, v == 1, np.zeros(17, bool), 0.3))
         truth.append(kp)
     js.write(tmp_path / "coco.json")
     gt = load_ground_truth(tmp_path / "coco.json")

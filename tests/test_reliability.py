@@ -1,13 +1,14 @@
 """No lost work: resume after a crash, disk full, bad input (stand-in simulator and renderer)."""
 
 import errno
-import hashlib
 import json
 import pickle
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+from conftest import jsons_point_at_existing_images, snapshot
 
 from blanketgen.config import BlanketGenConfig
 from blanketgen.runner.augment import Augmenter, RunInterrupted
@@ -55,22 +56,6 @@ def setup(tmp_path):
     return root, cfg, SmplBody(tmp_path / "smpl")
 
 
-def _snapshot(out: Path) -> dict:
-    """Everything a user reads: images by hash, the jsons, segments and report."""
-    files = {str(p.relative_to(out)): hashlib.md5(p.read_bytes()).hexdigest() for p in sorted((out / "imageFiles").rglob("*"))
-             if p.is_file()}
-    data = {n: json.loads((out / "json" / n).read_text()) for n in ("3DPW_train.json", "coco_keypoints_train.json")}
-    seg = json.loads((out / "segments.json").read_text())
-    seg.pop("pw3d_root")
-    return {"files": files, "json": data, "segments": seg, "report": json.loads((out / "report.json").read_text())}
-
-
-def _jsons_point_at_existing_images(out: Path) -> None:
-    for split_json in (out / "json").glob("3DPW_*.json"):
-        for im in json.loads(split_json.read_text())["images"]:
-            assert (out / "imageFiles" / im["sequence"] / im["file_name"]).exists()
-
-
 def test_a_crashed_run_resumes_to_the_same_result(tmp_path, setup):
     root, cfg, body = setup
     ref = Augmenter(cfg, body=body, simulator=Still(), renderer=Tinted()).run(root, tmp_path / "ref", ("train",))
@@ -81,12 +66,12 @@ def test_a_crashed_run_resumes_to_the_same_result(tmp_path, setup):
         Augmenter(cfg, body=body, simulator=Still(), renderer=Tinted(fail_after=7, error=RuntimeError("render crashed"))).run(
             root, out, ("train",))
     assert not list((out / "imageFiles").rglob("*.partial"))  # the half-rendered video is not left behind
-    _jsons_point_at_existing_images(out)  # and the jsons list what was finished
+    jsons_point_at_existing_images(out)  # and the jsons list what was finished
     assert json.loads((out / "json" / "3DPW_train.json").read_text())["images"]
     resumed = Augmenter(cfg, body=body, simulator=Still(), renderer=Tinted()).run(root, out, ("train",))
     assert resumed.skipped_segments >= 1  # finished videos were not redone
     assert not list((out / "imageFiles").rglob("*.partial"))
-    assert _snapshot(out) == _snapshot(tmp_path / "ref")
+    assert snapshot(out) == snapshot(tmp_path / "ref")
     images = json.loads((out / "json" / "3DPW_train.json").read_text())["images"]
     assert len({(im["video"], im["source_frame"]) for im in images}) == len(images)  # no duplicates
     again = Augmenter(cfg, body=body, simulator=Still(), renderer=Tinted()).run(root, out, ("train",))
@@ -113,7 +98,7 @@ def test_disk_full_keeps_finished_videos_and_names_the_problem(tmp_path, setup, 
     monkeypatch.setattr(Image.Image, "save", real_save)
     result = Augmenter(cfg, body=body, simulator=Still(), renderer=Tinted()).run(root, out, ("train",))
     assert result.skipped_segments >= 1
-    _jsons_point_at_existing_images(out)
+    jsons_point_at_existing_images(out)
 
 
 def test_another_config_in_the_same_folder_is_refused(tmp_path, setup):
@@ -137,7 +122,7 @@ def test_bad_input_is_one_line_naming_the_file_and_earlier_output_survives(tmp_p
     root, cfg, body = setup
     out = tmp_path / "out"
     Augmenter(cfg, body=body, simulator=Still(), renderer=Tinted()).run(root, out, ("train",))
-    before = _snapshot(out)
+    before = snapshot(out)
     if damage in ("missing_frame", "truncated_jpeg"):  # the finished videos do not need the frames again: a new run
         out = tmp_path / "out2"
     pkl = _pkl(root)
@@ -166,6 +151,6 @@ def test_bad_input_is_one_line_naming_the_file_and_earlier_output_survives(tmp_p
     assert str(pkl) in err or "image_0000" in err
     assert not list(out.rglob("*.partial"))
     if out.name == "out":
-        assert _snapshot(out) == before  # nothing already written is lost
+        assert snapshot(out) == before  # nothing already written is lost
     else:
-        _jsons_point_at_existing_images(out)
+        jsons_point_at_existing_images(out)

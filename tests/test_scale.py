@@ -1,31 +1,22 @@
 """Scale and reliability with the real pipeline (Blender, small frames): SIGKILL mid-run and
 resume, several workers, Ray. Each run must give byte-identical frames and equal jsons."""
 
-import hashlib
 import json
 import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
+
+from conftest import jsons_point_at_existing_images, snapshot
 
 from blanketgen.cli import main
 
 pytestmark = pytest.mark.slow
 
 CONFIG = "cloth:\n  settle_frames: 4\n  grid_quads: 20\n  min_segment_stride: 2\nrender:\n  samples: 2\n  chunk_frames: 2\n"
-
-
-def snapshot(out: Path) -> dict:
-    files = {str(p.relative_to(out)): hashlib.md5(p.read_bytes()).hexdigest()
-             for p in sorted((out / "imageFiles").rglob("*")) if p.is_file()}
-    jsons = {p.name: json.loads(p.read_text()) for p in sorted((out / "json").glob("*.json"))}
-    seg = json.loads((out / "segments.json").read_text())
-    seg.pop("pw3d_root")
-    return {"files": files, "json": jsons, "segments": seg, "report": json.loads((out / "report.json").read_text())}
 
 
 @pytest.fixture(scope="module")
@@ -75,6 +66,7 @@ def test_sigkill_mid_run_then_resume_equals_an_uninterrupted_run(two_people, tmp
 
 
 def test_demo_dataset_through_ray_equals_the_local_executor(tmp_path):
+    """Also with another render chunk size: 1 frame per Ray task against 8 locally."""
     from blanketgen.body.anny_model import AnnyBody
     from blanketgen.runner.demo import make_demo_source
 
@@ -83,7 +75,10 @@ def test_demo_dataset_through_ray_equals_the_local_executor(tmp_path):
     local, ray_out = tmp_path / "local", tmp_path / "ray"
     common = ["--pw3d-root", str(src), "--samples", "2", "--quiet"]
     assert main(["augment", "--out", str(local), *common]) == 0
-    assert main(["augment", "--out", str(ray_out), "--executor", "ray", "--workers", "2", *common]) == 0
+    one_frame_tasks = tmp_path / "chunks.yaml"  # scheduling only: must not change the output
+    one_frame_tasks.write_text("render:\n  chunk_frames: 1\n")
+    assert main(["augment", "--out", str(ray_out), "--executor", "ray", "--workers", "2", "--config", str(one_frame_tasks),
+                 *common]) == 0
     assert snapshot(ray_out) == snapshot(local)
     assert snapshot(local)["json"]["3DPW_test.json"]["images"]
 
@@ -101,7 +96,6 @@ def test_ctrl_c_stops_cleanly_and_the_run_resumes(two_people, tmp_path):
     assert proc.wait(timeout=120) == 130, err[-2000:]
     assert "interrupted" in err and "re-run the same command" in err and "Traceback" not in err
     assert not list(out.rglob("*.partial"))
-    for im in json.loads((out / "json" / "3DPW_train.json").read_text())["images"]:
-        assert (out / "imageFiles" / im["sequence"] / im["file_name"]).exists()
+    jsons_point_at_existing_images(out)
     assert main(["augment", "--pw3d-root", str(root), "--out", str(out), "--config", str(cfg), "--quiet"]) == 0
     assert snapshot(out) == snapshot(ref)

@@ -66,11 +66,6 @@ def camera_center(extrinsic: np.ndarray) -> np.ndarray:
     return -E[:3, :3].T @ E[:3, 3]
 
 
-def camera_forward(extrinsic: np.ndarray) -> np.ndarray:
-    """The optical axis (camera +z) in world coordinates."""
-    return np.asarray(extrinsic, dtype=np.float64)[2, :3].copy()
-
-
 def pin_extrinsics(extrinsics: np.ndarray, root_world: np.ndarray) -> np.ndarray:
     """Re-pose the camera for a subject pinned at the origin (seed 4.3).
 

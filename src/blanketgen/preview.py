@@ -61,15 +61,14 @@ def overlay(frame: np.ndarray, anns: list[dict], radius: int = 3) -> Image.Image
     draw = ImageDraw.Draw(out)
     for a in anns:
         kp = np.asarray(a["keypoints"], dtype=np.float64).reshape(17, 3)
-        blanket, body = set(a.get("hidden_by_blanket", [])), set(a.get("hidden_by_body", []))
+        blanket = set(a.get("hidden_by_blanket", []))
         for i, j in COCO_SKELETON:
             if kp[i - 1, 2] > 0 and kp[j - 1, 2] > 0:
                 draw.line([tuple(kp[i - 1, :2]), tuple(kp[j - 1, :2])], fill=(200, 200, 200), width=1)
         for k, (x, y, v) in enumerate(kp):
             if v <= 0:
                 continue
-            name = COCO17[k]
-            color = VISIBLE_COLOR if v == 2 else BLANKET_COLOR if name in blanket else BODY_COLOR if name in body else BLANKET_COLOR
+            color = VISIBLE_COLOR if v == 2 else BLANKET_COLOR if COCO17[k] in blanket else BODY_COLOR
             draw.ellipse([x - radius, y - radius, x + radius, y + radius], fill=color, outline=(0, 0, 0))
     return out
 

@@ -82,13 +82,6 @@ class CocoKeypointsJson:
     def add_image(self, image_id: int, file_name: str, width: int, height: int, **extra: object) -> None:
         self.images.append({"id": int(image_id), "file_name": file_name, "width": int(width), "height": int(height), **extra})
 
-    def add_person(self, image_id: int, keypoints_px: np.ndarray, v: np.ndarray, bbox: list[float], area: float,
-                   visible_mask: np.ndarray, blanket_mask: np.ndarray, hidden_by_blanket: np.ndarray,
-                   hidden_by_body: np.ndarray, coverage: float, **extra: object) -> dict:
-        ann = person_annotation(keypoints_px, v, bbox, area, visible_mask, blanket_mask, hidden_by_blanket, hidden_by_body,
-                                coverage, **extra)
-        return self.add_annotation(image_id, ann)
-
     def add_annotation(self, image_id: int, ann: dict) -> dict:
         ann = {"id": len(self.annotations) + 1, "image_id": int(image_id), **ann}  # COCOeval reads id 0 as "unmatched"
         self.annotations.append(ann)

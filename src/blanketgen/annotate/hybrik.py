@@ -45,18 +45,6 @@ class HybrikJson:
     images: list[dict] = field(default_factory=list)
     annotations: list[dict] = field(default_factory=list)
 
-    def add_frame(self, file_name: str, sequence: str, K: Intrinsics, extrinsic: np.ndarray, subjects: list[FrameGroundTruth],
-                  source_sequence: str, source_frame: int, video: str, **extra: object) -> int:
-        image_id = len(self.images)
-        self.images.append({
-            "id": image_id, "file_name": file_name, "sequence": sequence, "width": K.width, "height": K.height,
-            "cam_param": {"focal": [K.fx, K.fy], "princpt": [K.cx, K.cy]},
-            "source_sequence": source_sequence, "source_frame": int(source_frame), "video": video, **extra,
-        })
-        for s in subjects:
-            self.annotations.append(annotation(len(self.annotations), image_id, K, extrinsic, s))
-        return image_id
-
     def add_record(self, image: dict, annotations: list[dict]) -> int:
         """A frame whose image entry and annotations were built elsewhere (by a worker):
         ids are given here, in the order frames are added."""
@@ -72,6 +60,12 @@ class HybrikJson:
     def write(self, path: Path) -> Path:
         write_json_atomic(path, self.to_dict())
         return path
+
+
+def image_entry(file_name: str, sequence: str, K: Intrinsics, **extra: object) -> dict:
+    """One image of the json, without its id (given when the json is assembled)."""
+    return {"file_name": file_name, "sequence": sequence, "width": K.width, "height": K.height,
+            "cam_param": {"focal": [K.fx, K.fy], "princpt": [K.cx, K.cy]}, **extra}
 
 
 def bbox_xywh(points_px: np.ndarray, width: int, height: int, pad: float = 0.0) -> list[float]:

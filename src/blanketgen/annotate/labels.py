@@ -114,7 +114,8 @@ def _own_parts(j: int) -> set[int]:
 
 def _faces_near_rays(tri: np.ndarray, pts: np.ndarray, K: Intrinsics) -> np.ndarray:
     """Indices of the triangles whose image bounding box holds some keypoint's pixel: the
-    only ones a camera ray to a keypoint can cross (a cheap cut of ~95 % of a body's faces)."""
+    only ones a camera ray to a keypoint can cross. On the demo (270x480) this keeps 4.7 % of anny's
+    27,420 faces."""
     front = (tri[..., 2] > 1e-3).all(axis=1)
     uv = project(tri, K)
     lo, hi = uv.min(axis=1), uv.max(axis=1)

@@ -16,6 +16,9 @@ H36M17 = (
     "Pelvis", "L_Hip", "L_Knee", "L_Ankle", "R_Hip", "R_Knee", "R_Ankle", "Torso", "Neck",
     "Nose", "Head", "L_Shoulder", "L_Elbow", "L_Wrist", "R_Shoulder", "R_Elbow", "R_Wrist",
 )
+# The SMPL joint each Human3.6M joint is read from (h36m_from_smpl; Torso, Nose and Head
+# are derived from spine and head joints, and take 9 and 15's visibility).
+H36M17_SMPL = (0, 1, 4, 7, 2, 5, 8, 9, 12, 15, 15, 16, 18, 20, 17, 19, 21)
 # HybrIK's 14 evaluation joints, as indices into H36M17.
 H36M_EVAL14 = (6, 5, 4, 1, 2, 3, 16, 15, 14, 11, 12, 13, 8, 10)
 
@@ -42,12 +45,10 @@ def h36m_from_smpl(j: np.ndarray) -> np.ndarray:
     """
     j = np.asarray(j, dtype=np.float64)
     up = j[..., 15, :] - j[..., 12, :]
-    out = np.stack([
-        j[..., 0, :], j[..., 1, :], j[..., 4, :], j[..., 7, :], j[..., 2, :], j[..., 5, :], j[..., 8, :],
-        0.5 * (j[..., 6, :] + j[..., 9, :]), j[..., 12, :],
-        j[..., 15, :] + 0.3 * up, j[..., 15, :] + 0.9 * up,
-        j[..., 16, :], j[..., 18, :], j[..., 20, :], j[..., 17, :], j[..., 19, :], j[..., 21, :],
-    ], axis=-2)
+    out = j[..., list(H36M17_SMPL), :].copy()
+    out[..., 7, :] = 0.5 * (j[..., 6, :] + j[..., 9, :])  # Torso
+    out[..., 9, :] = j[..., 15, :] + 0.3 * up  # Nose
+    out[..., 10, :] = j[..., 15, :] + 0.9 * up  # Head
     return out
 
 

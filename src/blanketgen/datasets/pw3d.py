@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
+from blanketgen.atomic import atomic_file
 from blanketgen.datasets.safe_pickle import UnsafePickleError, safe_load
 
 SPLITS = ("train", "validation", "test")
@@ -233,8 +234,6 @@ def write_sequence(root: Path | str, split: str, seq: dict) -> Path:
     root = Path(root)
     out = root / "sequenceFiles" / split / f"{seq['sequence']}.pkl"
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(".pkl.tmp")
-    with open(tmp, "wb") as fh:
+    with atomic_file(out, "wb") as fh:
         pickle.dump(seq, fh, protocol=2)
-    tmp.replace(out)
     return out

@@ -2,7 +2,9 @@
 
 Numpy in, vectorised over frames: joints (N, J, 3) or (N, J, 2) in one unit, results in
 that unit; rotations (N, J, 3, 3), results in degrees. Every function returns the mean as
-a float, or with ``per_joint=True`` a (J,) array averaged over frames.
+a float, or with ``per_joint=True`` a (J,) array averaged over frames. ``visible`` (N, J),
+where a function takes it, selects the joints the mean runs over (say, those under the
+blanket); alignments (root, Procrustes) still use every joint.
 """
 
 from __future__ import annotations
@@ -28,12 +30,13 @@ def joint_errors(pred: np.ndarray, gt: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.asarray(pred, float) - np.asarray(gt, float), axis=-1)
 
 
-def mpjpe(pred: np.ndarray, gt: np.ndarray, per_joint: bool = False, root: int | None = None):
+def mpjpe(pred: np.ndarray, gt: np.ndarray, per_joint: bool = False, root: int | None = None,
+          visible: np.ndarray | None = None):
     """Mean per-joint position error; ``root`` subtracts that joint from both first."""
     pred, gt = _check(pred, gt, (3,))
     if root is not None:
         pred, gt = pred - pred[:, root : root + 1], gt - gt[:, root : root + 1]
-    return _reduce(joint_errors(pred, gt), per_joint)
+    return _masked_mean(joint_errors(pred, gt), visible, per_joint)
 
 
 def procrustes_align(pred: np.ndarray, gt: np.ndarray) -> np.ndarray:
@@ -55,23 +58,24 @@ def procrustes_align(pred: np.ndarray, gt: np.ndarray) -> np.ndarray:
     return scale[:, None, None] * np.einsum("nik,njk->nji", R, p) + mg
 
 
-def pa_mpjpe(pred: np.ndarray, gt: np.ndarray, per_joint: bool = False):
-    """MPJPE after per-frame similarity Procrustes alignment."""
-    return _reduce(joint_errors(procrustes_align(pred, gt), gt), per_joint)
+def pa_mpjpe(pred: np.ndarray, gt: np.ndarray, per_joint: bool = False, visible: np.ndarray | None = None):
+    """MPJPE after per-frame similarity Procrustes alignment (over all joints)."""
+    return _masked_mean(joint_errors(procrustes_align(pred, gt), gt), visible, per_joint)
 
 
-def pck(pred: np.ndarray, gt: np.ndarray, threshold: float, per_joint: bool = False):
+def pck(pred: np.ndarray, gt: np.ndarray, threshold: float, per_joint: bool = False, visible: np.ndarray | None = None):
     """Fraction of joints closer than ``threshold`` (same unit as the joints)."""
     pred, gt = _check(pred, gt, (3,))
-    return _reduce((joint_errors(pred, gt) < threshold).astype(float), per_joint)
+    return _masked_mean((joint_errors(pred, gt) < threshold).astype(float), visible, per_joint)
 
 
-def auc(pred: np.ndarray, gt: np.ndarray, thresholds: np.ndarray, per_joint: bool = False):
+def auc(pred: np.ndarray, gt: np.ndarray, thresholds: np.ndarray, per_joint: bool = False,
+        visible: np.ndarray | None = None):
     """Area under the PCK curve over ``thresholds``, normalised to [0, 1] (mean PCK)."""
     pred, gt = _check(pred, gt, (3,))
     err = joint_errors(pred, gt)
     curve = np.stack([(err < t).astype(float) for t in np.asarray(thresholds, float)])  # (T, N, J)
-    return _reduce(curve.mean(0), per_joint)
+    return _masked_mean(curve.mean(0), visible, per_joint)
 
 
 def _angles_deg(R: np.ndarray) -> np.ndarray:

@@ -35,11 +35,9 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from blanketgen.body.joints import COCO17, H36M17, H36M_EVAL14, SMPL24
-from blanketgen.metrics import joint_errors, procrustes_align
+from blanketgen.body.joints import COCO17, H36M17, H36M17_SMPL, H36M_EVAL14, SMPL24
+from blanketgen.metrics import auc, mpjpe, nme, pa_mpjpe, pck, pck_2d
 
-# Human3.6M-17 joints as the SMPL joint whose visibility they take (body.joints.h36m_from_smpl).
-H36M17_SMPL = (0, 1, 4, 7, 2, 5, 8, 9, 12, 15, 15, 16, 18, 20, 17, 19, 21)
 HYBRIK_BOX_M = 2.2  # HybrIK's bbox_3d_shape: its xyz_* outputs are in this unit
 PCK_MM = 150.0
 AUC_MM = np.arange(0.0, 151.0, 5.0)
@@ -249,16 +247,16 @@ def _match(entries, gt: GroundTruth, path: Path) -> dict[int, np.ndarray]:
 
 
 # -- evaluation ----------------------------------------------------------------------------
-def _summary(err: np.ndarray, err_pa: np.ndarray | None, mask: np.ndarray, kind: str) -> dict:
-    e = err[mask]
-    if e.size == 0:
+def _summary(P: np.ndarray, G: np.ndarray, mask: np.ndarray, kind: str, scale: np.ndarray | None) -> dict:
+    """The measures of blanketgen.metrics over the (frame, joint) pairs in mask; the
+    alignments (Procrustes) still use every joint of a frame."""
+    n = int(mask.sum())
+    if n == 0:
         return {"joints": 0}
     if kind == "2d":
-        return {"joints": int(e.size), "pck@0.05": float((e < PCK2D).mean()), "nme": float(e.mean())}
-    out = {"joints": int(e.size), "mpjpe_mm": float(e.mean()), "pa_mpjpe_mm": float(err_pa[mask].mean()),
-           f"pck@{PCK_MM:.0f}mm": float((e < PCK_MM).mean()),
-           "auc": float(np.mean([(e < t).mean() for t in AUC_MM]))}
-    return out
+        return {"joints": n, f"pck@{PCK2D}": pck_2d(P, G, PCK2D, scale, mask), "nme": nme(P, G, scale, mask)}
+    return {"joints": n, "mpjpe_mm": mpjpe(P, G, visible=mask), "pa_mpjpe_mm": pa_mpjpe(P, G, visible=mask),
+            f"pck@{PCK_MM:.0f}mm": pck(P, G, PCK_MM, visible=mask), "auc": auc(P, G, AUC_MM, visible=mask)}
 
 
 def evaluate(gt: GroundTruth, preds: dict[int, np.ndarray], allow_missing: bool = False) -> dict:
@@ -279,40 +277,40 @@ def evaluate(gt: GroundTruth, preds: dict[int, np.ndarray], allow_missing: bool 
         P.append(p[:, :gt.joints.shape[2]])
     P = np.array(P)
     G = gt.joints[rows]
-    if gt.kind == "3d":
-        err = joint_errors(P, G) * 1000.0
-        err_pa = joint_errors(procrustes_align(P, G), G) * 1000.0
-        labelled = np.ones_like(err, dtype=bool)
-    else:
-        err = joint_errors(P, G) / gt.scale[rows][:, None]
-        err_pa = None
-        labelled = gt.visibility[rows] > 0  # v = 0: outside the image, no label
     vis, hb, hd = gt.visibility[rows], gt.hidden_blanket[rows], gt.hidden_body[rows]
+    if gt.kind == "3d":
+        P, G, scale = P * 1000.0, G * 1000.0, None  # metres in, mm out
+        labelled = np.ones(vis.shape, dtype=bool)
+    else:
+        scale = gt.scale[rows]
+        labelled = vis > 0  # v = 0: outside the image, no label
+
+    def summary(mask: np.ndarray) -> dict:
+        return _summary(P, G, labelled & mask, gt.kind, scale)
+
+    def people(m: np.ndarray) -> dict:
+        return {**summary(np.broadcast_to(m[:, None], vis.shape)), "people": int(m.sum())}
+
+    column = np.arange(J)[None, :]
     result = {"kind": gt.kind, "joints": list(gt.joint_names), "people": int(len(rows)), "missing": len(missing),
-              "all": _summary(err, err_pa, labelled, gt.kind),
-              "visibility": {"visible": _summary(err, err_pa, labelled & (vis == 2), gt.kind),
-                             "hidden_by_blanket": _summary(err, err_pa, labelled & hb, gt.kind),
-                             "hidden_by_body": _summary(err, err_pa, labelled & hd & ~hb, gt.kind),
-                             "outside_image": _summary(err, err_pa, labelled & (vis == 0), gt.kind)},
+              "all": summary(labelled),
+              "visibility": {"visible": summary(vis == 2), "hidden_by_blanket": summary(hb),
+                             "hidden_by_body": summary(hd & ~hb), "outside_image": summary(vis == 0)},
               "coverage": {}, "sequence": {},
-              "per_joint": {n: _summary(err[:, j:j + 1], None if err_pa is None else err_pa[:, j:j + 1], labelled[:, j:j + 1], gt.kind)
-                            for j, n in enumerate(gt.joint_names)}}
+              "per_joint": {n: summary(np.broadcast_to(column == j, vis.shape)) for j, n in enumerate(gt.joint_names)}}
     cov = gt.coverage[rows]
     for lo, hi in zip(COVERAGE_BINS[:-1], COVERAGE_BINS[1:]):
-        m = (cov >= lo) & (cov < hi)
-        result["coverage"][f"{lo:.1f}-{min(hi, 1.0):.1f}"] = {**_summary(err, err_pa, labelled & m[:, None], gt.kind), "people": int(m.sum())}
-    unknown = np.isnan(cov)
-    if unknown.any():
-        result["coverage"]["unknown"] = {**_summary(err, err_pa, labelled & unknown[:, None], gt.kind), "people": int(unknown.sum())}
+        result["coverage"][f"{lo:.1f}-{min(hi, 1.0):.1f}"] = people((cov >= lo) & (cov < hi))
+    if np.isnan(cov).any():
+        result["coverage"]["unknown"] = people(np.isnan(cov))
     seqs = np.array([gt.sequence[r] for r in rows])
-    for s in sorted(set(seqs)):
-        m = seqs == s
-        result["sequence"][s] = {**_summary(err, err_pa, labelled & m[:, None], gt.kind), "people": int(m.sum())}
+    for name in sorted(set(seqs)):
+        result["sequence"][name] = people(seqs == name)
     if gt.kind == "3d":
-        result["pck_curve_mm"] = {"thresholds": AUC_MM.tolist(), "pck": [float((err[labelled] < t).mean()) for t in AUC_MM]}
+        result["pck_curve_mm"] = {"thresholds": AUC_MM.tolist(), "pck": [pck(P, G, t, visible=labelled) for t in AUC_MM]}
     else:
         ts = np.linspace(0, 0.2, 21)
-        result["pck_curve_bbox"] = {"thresholds": ts.tolist(), "pck": [float((err[labelled] < t).mean()) for t in ts]}
+        result["pck_curve_bbox"] = {"thresholds": ts.tolist(), "pck": [pck_2d(P, G, t, scale, labelled) for t in ts]}
     return result
 
 
@@ -340,19 +338,17 @@ def flat_rows(result: dict) -> list[dict]:
 
 
 def write_outputs(result: dict, out: Path) -> list[Path]:
-    from blanketgen.annotate.hybrik import write_json_atomic
+    from blanketgen.atomic import atomic_file, write_json_atomic
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / "metrics.json", result)
     rows = flat_rows(result)
     cols = ["group", "subset"] + sorted({k for r in rows for k in r} - {"group", "subset"})
-    tmp = out / "metrics.csv.tmp"
-    with open(tmp, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=cols)
+    with atomic_file(out / "metrics.csv") as fh:
+        w = csv.DictWriter(fh, fieldnames=cols, lineterminator="\n")
         w.writeheader()
         w.writerows(rows)
-    tmp.replace(out / "metrics.csv")
     return [out / "metrics.json", out / "metrics.csv", *_plots(result, out)]
 
 

@@ -68,7 +68,6 @@ class RunResult:
     out: Path
     segments: list[dict]
     times: StageTimes
-    json_files: list[Path]
     report: dict
     skipped_segments: int = 0  # finished by an earlier run
 
@@ -77,11 +76,16 @@ class RunInterrupted(RuntimeError):
     """SIGINT or a failed task: finished work is kept, the run can be resumed."""
 
 
-def config_hash(cfg: BlanketGenConfig) -> str:
+def output_config(cfg: BlanketGenConfig) -> dict:
+    """The config fields the output depends on: what segments.json records and the hash covers."""
     data = cfg.model_dump(mode="json")
     for section, key in _NOT_HASHED:
         data.get(section, {}).pop(key, None)
-    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+    return data
+
+
+def config_hash(cfg: BlanketGenConfig) -> str:
+    return hashlib.sha256(json.dumps(output_config(cfg), sort_keys=True).encode()).hexdigest()
 
 
 def task_id(kind: str, split: str, seq: str, subject: int, start: int, chash: str, data: str = "") -> str:
@@ -137,7 +141,7 @@ class Augmenter:
     def __init__(self, cfg: BlanketGenConfig, body: BodyModel | None = None, simulator=None, renderer=None,
                  workers: int = 1, executor: str = "local", ray_address: str | None = None, render_gpus: float = 0.0,
                  progress=None) -> None:
-        self.cfg = self.user_cfg = cfg
+        self.cfg = cfg
         self.workers, self.executor_kind, self.ray_address, self.render_gpus = workers, executor, ray_address, render_gpus
         if workers > 1 and not cfg.render.threads:  # share the cores between the workers' Cycles
             self.cfg = cfg.with_overrides(**{"render.threads": max(1, (os.cpu_count() or 1) // workers)})
@@ -357,7 +361,7 @@ class Augmenter:
         after = min(next_start(start, sim["end"], self.cfg.cloth.min_segment_stride), chain.run_end)
         record = {"split": chain.split, "sequence": chain.seq, "person_id": chain.subject, "video": name,
                   "start": start, "end": sim["end"], "frames": m, "reason": sim["reason"],
-                  "frames_skipped_after": after - sim["end"], "camera_interpolated": sim.get("camera_interpolated", 0),
+                  "frames_skipped_after": after - sim["end"],
                   "projected_vertices": sim["projected_vertices"], "max_penetration_mm": sim["max_penetration_mm"],
                   "chunks": [seg.chunk_files[k] for k in sorted(seg.chunk_files)], "task_id": seg.sid}
         manifest.done(seg.sid, "segment", chain.split, chain.seq, chain.subject, start, record, chain.digest)
@@ -375,11 +379,10 @@ class Augmenter:
         cocos = {s: CocoKeypointsJson() for s in splits}
         segments = []
         for seg in manifest.segments():
-            seg = {k: v for k, v in seg.items() if k != "chunks"} | {"chunks": seg.get("chunks", [])}
             js = jsons.setdefault(seg["split"], HybrikJson())
             coco = cocos.setdefault(seg["split"], CocoKeypointsJson())
             n_interp, cov = 0, []
-            for chunk in seg["chunks"]:
+            for chunk in seg.pop("chunks"):
                 for rec in json.loads((out / chunk).read_text())["records"]:
                     if rec["coverage"] is not None:
                         cov.append(rec["coverage"])
@@ -393,17 +396,18 @@ class Augmenter:
                         coco.add_annotation(image_id, {**ann, "hybrik_annotation_id": first + k})
             seg["camera_interpolated"] = n_interp
             seg["coverage"] = {"mean": float(np.mean(cov)), "min": min(cov), "max": max(cov)} if cov else None
-            segments.append({k: v for k, v in seg.items() if k not in ("chunks",)})
-        files = [js.write(out / "json" / f"3DPW_{split}.json") for split, js in sorted(jsons.items())]
-        files += [c.write(out / "json" / f"coco_keypoints_{split}.json") for split, c in sorted(cocos.items())]
+            segments.append(seg)
+        for split in sorted(jsons):
+            jsons[split].write(out / "json" / f"3DPW_{split}.json")
+            cocos[split].write(out / "json" / f"coco_keypoints_{split}.json")
         write_json_atomic(out / "segments.json", {"segments": segments, "pw3d_root": manifest.get_meta("pw3d_root"),
-                                                  "config": json.loads(self.user_cfg.model_dump_json()), "config_hash": self.chash})
+                                                  "config": output_config(self.cfg), "config_hash": self.chash})
         report = build_report(stats, segments)
         write_json_atomic(out / "report.json", report)
         (out / "logs").mkdir(exist_ok=True)
         write_json_atomic(out / "logs" / "timing.json", {"stage_seconds_per_frame": self.times.per_frame(),
                                                          "stage_seconds": dict(self.times.seconds)})
-        return RunResult(out, segments, self.times, files, report, skipped)
+        return RunResult(out, segments, self.times, report, skipped)
 
 
 def _disk_error(err: OSError, out: Path) -> Exception:

@@ -20,7 +20,7 @@ import numpy as np
 from PIL import Image
 
 from blanketgen.annotate.coco import coco_person
-from blanketgen.annotate.hybrik import FrameGroundTruth, annotation
+from blanketgen.annotate.hybrik import FrameGroundTruth, annotation, image_entry
 from blanketgen.annotate.labels import label_frame
 from blanketgen.body.base import PosedBodies
 from blanketgen.body.joints import coco_from_smpl
@@ -33,7 +33,7 @@ from blanketgen.runner.context import SequenceContext, collider_samples, load_fr
 from blanketgen.scene.placement import ScenePlan, plan_scene, quads_to_triangles
 from blanketgen.simulate.base import ClothJob
 from blanketgen.simulate.quality import resolve_box, resolve_penetration, stretch_ratio
-from blanketgen.simulate.segments import nearest_distance
+from blanketgen.simulate.segments import fell_off
 
 
 def video_name(seq: str, subject: int, start: int) -> str:
@@ -100,7 +100,7 @@ def simulate_segment(ctx: SequenceContext, cfg: BlanketGenConfig, simulator, p: 
         before this frame, and names itself as the segment's end reason."""
         if not np.isfinite(blanket).all():
             reason[0] = "cloth_nan"
-        elif nearest_distance(blanket, verts[i]) > cfg.cloth.falloff_distance_m:
+        elif fell_off(blanket, verts[i], cfg.cloth.falloff_distance_m):
             reason[0] = "blanket_fell_off"
         elif stretch_ratio(blanket, plan.blanket_vertices, plan.blanket_quads) > cfg.cloth.max_stretch:
             reason[0] = "cloth_overstretched"
@@ -186,11 +186,10 @@ def render_chunk(ctx: SequenceContext, cfg: BlanketGenConfig, renderer, p: int, 
             hybrik.append(ann)
             coco.append(coco_person(lab, np.asarray(ann["smpl_joint_img"])[:, :2], project(world_to_camera(_landmarks(bd, f), cam), K),
                                     ann["bbox"], person_id=q, video=name, source_frame=f))
-        image = {"file_name": f"{name}/{IMAGE_NAME.format(f)}", "sequence": f"{seq.split}/{seq.name}",
-                 "width": K.width, "height": K.height, "cam_param": {"focal": [K.fx, K.fy], "princpt": [K.cx, K.cy]},
-                 "source_sequence": seq.name, "source_frame": int(f), "video": name,
-                 "camera_interpolated": bool(ctx.tracks[p].interpolated[f]),
-                 "blanket_coverage": None if np.isnan(cov) else round(cov, 4)}
+        image = image_entry(f"{name}/{IMAGE_NAME.format(f)}", f"{seq.split}/{seq.name}", K,
+                            source_sequence=seq.name, source_frame=int(f), video=name,
+                            camera_interpolated=bool(ctx.tracks[p].interpolated[f]),
+                            blanket_coverage=None if np.isnan(cov) else round(cov, 4))
         records.append({"image": image, "hybrik": hybrik, "coco": coco, "coverage": None if np.isnan(cov) else float(cov)})
     seconds["labels"] = time.perf_counter() - t
     return records, seconds

@@ -21,9 +21,6 @@ class Segment:
     start: int
     end: int
     reason: str
-    projected_vertices: int = 0  # blanket vertices pushed out of the body over the segment
-    max_penetration_m: float = 0.0  # the deepest of them before the push
-    coverage: tuple[float, float, float] | None = None  # blanket over the subject: mean, min, max
 
     @property
     def num_frames(self) -> int:
@@ -42,6 +39,7 @@ def nearest_distance(blanket: np.ndarray, body: np.ndarray) -> float:
 
 
 def fell_off(blanket: np.ndarray, body: np.ndarray, threshold_m: float) -> bool:
+    """The blanket's nearest vertex is farther than threshold_m from the body (seed 4.4)."""
     return nearest_distance(blanket, body) > threshold_m
 
 
