@@ -12,9 +12,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
-from conftest import write_fixture  # noqa: E402
-
-from blanketgen.cli import main  # noqa: E402
+from blanketgen.cli import main
+from conftest import write_fixture
 
 
 def run(base: Path) -> int:

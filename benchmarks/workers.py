@@ -40,14 +40,14 @@ def main() -> None:
     out = Path(args.out)
     shutil.rmtree(out, ignore_errors=True)
     body = AnnyBody()
-    make_demo_source(out / "source", args.frames, (270, 480), 16, body=body)
     cfg = BlanketGenConfig().with_overrides(**{"render.samples": 16})
+    make_demo_source(out / "source", args.frames, (270, 480), cfg, body=body)
     base = None
     for w in [int(x) for x in args.workers.split(",")]:  # each in its own folder, same process
         t = time.perf_counter()
         res = Augmenter(cfg, body=body, workers=w).run(out / "source", out / f"w{w}", (DEMO_SPLIT,))
         wall = time.perf_counter() - t
-        frames = sum(s["frames"] for s in res.segments)
+        frames = res.frames
         fps = frames / wall
         base = base or fps
         print(f"workers {w}: {frames} frames in {wall:.1f} s = {fps:.3f} frames/s, ratio {fps / base:.2f}, "

@@ -7,7 +7,7 @@ import pytest
 from pycocotools.coco import COCO
 from pycocotools.cocoeval import COCOeval
 
-from blanketgen.annotate.coco import CocoKeypointsJson, decode, person_annotation, rle
+from blanketgen.annotate.coco import CocoKeypointsJson, decode, person_annotation, rle, write
 from blanketgen.annotate.labels import HIDDEN, OUTSIDE, VISIBLE, label_frame
 from blanketgen.annotate.raster import owner_map, rasterize_depth
 from blanketgen.annotate.visibility import first_hit, hidden_by_blanket
@@ -52,6 +52,7 @@ def _labels(bodies, joints, landmarks=None, alpha=None, blanket=None):
     alpha = np.zeros((K.height, K.width)) if alpha is None else alpha
     landmarks = landmarks or [np.zeros((0, 3))] * len(bodies)
     tri = None if blanket is None else blanket[1]
+    bodies = [tuple(b) + (None,) * (3 - len(b)) for b in bodies]  # (vertices, faces[, face parts])
     return label_frame(K, bodies, joints, landmarks, alpha, None if blanket is None else blanket[0], tri)
 
 
@@ -150,7 +151,8 @@ def test_coco_keypoints_json_self_evaluates_to_ap_one_and_masks_decode(tmp_path)
             kp, v, visible, blanket = _person(rng, cx, 50.0)
             js.add_annotation(image_id, person_annotation(kp, v, [cx - 20, 10, 40, 80], float((visible | blanket).sum()), visible, blanket,
                           v == 1, np.zeros(17, bool), blanket.sum() / (visible | blanket).sum(), person_id=int(cx > 50)))
-    path = js.write(tmp_path / "coco_keypoints_train.json")
+    path = tmp_path / "coco_keypoints_train.json"
+    write(path, js)
     gt = COCO(str(path))
     dets = [{"image_id": a["image_id"], "category_id": 1, "keypoints": a["keypoints"], "score": 1.0}
             for a in json.loads(path.read_text())["annotations"]]

@@ -6,10 +6,10 @@ import pytest
 from blanketgen.camera import Intrinsics, project, world_to_camera
 from blanketgen.composite import alpha_over
 from blanketgen.config import BlanketGenConfig
-from blanketgen.render.base import RenderFrame, RenderJob
+from blanketgen.render.base import BlanketLook, RenderFrame, RenderJob
 from blanketgen.runner.demo import knee_bend_poses, look_at
 from blanketgen.scene.placement import Frame3, ScenePlan, grid, plan_scene
-from blanketgen.simulate.base import ClothJob
+from blanketgen.simulate.base import BlanketInit, ClothJob, Collider
 from blanketgen.simulate.quality import inside_box, resolve_box, resolve_penetration, signed_distance
 
 pytestmark = pytest.mark.slow
@@ -29,8 +29,8 @@ def test_a_point_rendered_by_cycles_lands_where_our_camera_projects_it():
     n = E[2, :3]
     axes = np.stack([E[0, :3], E[1, :3], n])
     patch = Frame3(centre, axes).to_world(local)
-    cfg = BlanketGenConfig().with_overrides(**{"render.samples": 4, "cloth.subdivision_levels": 0})
-    job = RenderJob(K, [], _far_bed(n), quads, [(1.0, 1.0, 1.0)], cfg.render, cfg.cloth, "blanket")
+    cfg = BlanketGenConfig().with_overrides(**{"render.samples": 4, "render.subdivision_levels": 0})
+    job = RenderJob(K, [], _far_bed(n), (BlanketLook(0, quads, (1.0, 1.0, 1.0)),), cfg.render, "blanket")
     rgba, = CyclesRenderer().render(job, [RenderFrame(E, [], [patch])])
     a = rgba[..., 3]
     assert a.max() > 0.9 and (a > 0).sum() < 150
@@ -50,7 +50,11 @@ def draped(anny_body):
     E = np.tile(look_at(np.array([0.0, 2.0, 0.45]), np.zeros(3), np.array([0.0, 0.0, 1.0])), (n, 1, 1))
     cfg = BlanketGenConfig().with_overrides(**{"cloth.grid_quads": 45})
     plan = plan_scene(body.vertices, body.joints, E, cfg.scene, cfg.cloth.grid_quads)
-    blanket = BlenderCloth().simulate(ClothJob(body.vertices, body.faces, plan, cfg.cloth))
+    job = ClothJob((Collider(0, body.vertices, body.faces),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads),), plan,
+                   cfg.cloth, cfg.schedule.settle_frames, fps=30.0)
+    blanket = BlenderCloth().simulate(job)
+    assert blanket.shape[1] == 1  # one blanket
+    blanket = blanket[:, 0]
     return body, plan, blanket, E, cfg
 
 
@@ -60,7 +64,7 @@ def test_blanket_lies_on_the_body_and_never_inside_body_or_bed(draped):
     assert blanket.shape == (len(body.vertices), 46 * 46, 3) and np.isfinite(blanket).all()
     for i in range(len(blanket)):
         raw = signed_distance(blanket[i], body.vertices[i], body.faces)
-        assert raw.min() > -cfg.cloth.max_penetration_m, f"frame {i}: the solver failed ({-raw.min() * 1000:.1f} mm inside)"
+        assert raw.min() > -cfg.qc.max_penetration_m, f"frame {i}: the solver failed ({-raw.min() * 1000:.1f} mm inside)"
         assert (raw < 0).sum() <= 10, f"frame {i}: {(raw < 0).sum()} vertices inside: more than a toe's worth"
         # What the pipeline keeps: the few vertices left inside thin parts projected out.
         fixed, _, _ = resolve_penetration(blanket[i], body.vertices[i], body.faces, cfg.cloth.collision_distance_m)
@@ -81,8 +85,8 @@ def test_render_composites_only_where_the_blanket_is(draped):
 
     body, plan, blanket, E, cfg = draped
     K = Intrinsics(60.0, 60.0, 31.5, 55.5, 64, 112)
-    cfg = cfg.with_overrides(**{"render.samples": 2, "cloth.subdivision_levels": 1})
-    job = RenderJob(K, [body.faces], plan, plan.blanket_quads, [(0.9, 0.1, 0.1)], cfg.render, cfg.cloth, "blanket")
+    cfg = cfg.with_overrides(**{"render.samples": 2, "render.subdivision_levels": 1})
+    job = RenderJob(K, [body.faces], plan, (BlanketLook(0, plan.blanket_quads, (0.9, 0.1, 0.1)),), cfg.render, "blanket")
     rgba, = CyclesRenderer().render(job, [RenderFrame(E[0], [body.vertices[0]], [blanket[0]])])
     a = rgba[..., 3]
     assert 0.05 < (a > 0).mean() < 0.9  # the blanket covers part of the frame

@@ -1,8 +1,15 @@
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from blanketgen.camera import (Intrinsics, blender_camera_matrix, camera_center, pin_extrinsics, project,
-                               smpl_to_camera, world_to_camera)
+from blanketgen.camera import (
+    Intrinsics,
+    blender_camera_matrix,
+    camera_center,
+    pin_extrinsics,
+    project,
+    smpl_to_camera,
+    world_to_camera,
+)
 from blanketgen.datasets.pw3d import list_sequences, read_sequence
 
 

@@ -36,6 +36,13 @@ def test_fixture_roundtrip(fixture_root):
     assert seq.betas[0].shape == (10,)  # first 10 of 300
     assert seq.image_size == (64, 96)
     assert seq.joints_world[0].shape == (6, 24, 3)
+    assert seq.fps == 30.0  # 3DPW's pickles do not record it
+
+
+def test_a_recorded_frame_rate_travels_with_the_sequence(fixture_root):
+    (_, path), = list_sequences(fixture_root)
+    _rewrite(path, fps=np.int64(25))
+    assert read_sequence(path).fps == 25.0
 
 
 def _rewrite(path, **changes):
@@ -51,6 +58,8 @@ def _rewrite(path, **changes):
     (lambda d: {"poses": [np.zeros((6, 70))]}, r"'poses' .* shape \(N, 72\)"),
     (lambda d: {"trans": [np.zeros((5, 3))]}, r"'trans' .* 5 frames, cam_poses has 6"),
     (lambda d: {"cam_intrinsics": np.zeros((3, 3))}, r"cam_intrinsics"),
+    (lambda d: {"fps": "30"}, r"'fps' must be the video frame rate"),
+    (lambda d: {"fps": 0.0}, r"'fps' must be the video frame rate in \[1, 1000\] Hz"),
 ])
 def test_bad_fields_are_named(fixture_root, change, message):
     (_, path), = list_sequences(fixture_root)

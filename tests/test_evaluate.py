@@ -8,7 +8,8 @@ import pytest
 
 from blanketgen.body.joints import H36M_EVAL14
 from blanketgen.cli import main
-from blanketgen.metrics.evaluate import EvaluationError, evaluate, load_ground_truth, load_predictions
+from blanketgen.metrics.evaluate import EvaluationError, evaluate, load_ground_truth
+from blanketgen.metrics.predictions import load_predictions
 
 RNG = np.random.default_rng(3)
 
@@ -99,7 +100,7 @@ def test_cli_writes_table_json_csv_and_plots_and_names_missing_predictions(tmp_p
     assert "hidden_by_blanket" in printed and "10.0" in printed
     data = json.loads((out / "metrics.json").read_text())
     assert data["people"] == 3
-    rows = list(csv.DictReader(open(out / "metrics.csv")))
+    rows = list(csv.DictReader((out / "metrics.csv").read_text().splitlines()))
     assert {r["group"] for r in rows} == {"all", "visibility", "coverage", "sequence", "per_joint"}
     for png in ("error_by_coverage.png", "pck_curve.png"):
         assert (out / png).read_bytes()[:4] == b"\x89PNG"
@@ -113,7 +114,7 @@ def test_cli_writes_table_json_csv_and_plots_and_names_missing_predictions(tmp_p
 
 
 def test_2d_from_the_coco_json_matches_people_without_ids(tmp_path):
-    from blanketgen.annotate.coco import CocoKeypointsJson, person_annotation
+    from blanketgen.annotate.coco import CocoKeypointsJson, person_annotation, write
 
     js = CocoKeypointsJson()
     js.add_image(0, "x.jpg", 200, 100)
@@ -125,7 +126,7 @@ def test_2d_from_the_coco_json_matches_people_without_ids(tmp_path):
         m = np.zeros((100, 200), bool)
         js.add_annotation(0, person_annotation(kp, v, [cx - 25, 0, 50, 100], 100.0, m, m, v == 1, np.zeros(17, bool), 0.3))
         truth.append(kp)
-    js.write(tmp_path / "coco.json")
+    write(tmp_path / "coco.json", js)
     gt = load_ground_truth(tmp_path / "coco.json")
     assert gt.kind == "2d"
     preds = []

@@ -49,7 +49,7 @@ def _expect_clean_error(path, root):
 @settings(max_examples=150, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(key=st.sampled_from(KEYS), value=junk, drop=st.booleans())
 def test_a_field_replaced_by_junk_is_a_clean_error(clean, tmp_path_factory, key, value, drop):
-    root, pkl, data = clean
+    root, _pkl, data = clean
     bad = dict(data)
     if drop:
         bad.pop(key, None)

@@ -8,18 +8,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import jsons_point_at_existing_images, snapshot
-
 from blanketgen.config import BlanketGenConfig
 from blanketgen.runner.augment import Augmenter, RunInterrupted
+from conftest import jsons_point_at_existing_images, snapshot
 
 
 class Still:
     """The blanket stays at rest: fast and deterministic."""
 
     def simulate(self, job, on_frame=None):
-        for i in range(len(job.body_vertices) // job.substeps):
-            if on_frame is not None and not on_frame(i, job.plan.blanket_vertices.astype(np.float32).copy()):
+        for i in range(job.frames):
+            if on_frame is not None and not on_frame(i, job.blankets[0].rest_vertices.astype(np.float32)[None].copy()):
                 break
 
 
@@ -43,16 +42,15 @@ class Tinted:
 
 @pytest.fixture
 def setup(tmp_path):
-    from conftest import write_fixture, write_toy_smpl
-
     from blanketgen.body.smpl_model import SmplBody
+    from conftest import write_fixture, write_toy_smpl
 
     write_toy_smpl(tmp_path / "smpl")
     root = tmp_path / "pw3d"
     write_fixture(root, n_frames=10, size=(48, 64), subjects=2, valid=[1, 1, 1, 1, 0, 0, 1, 1, 1, 1])
     cfg = BlanketGenConfig().with_overrides(**{"body_model": "smpl", "smpl_dir": str(tmp_path / "smpl"),
-                                               "cloth.falloff_distance_m": 5.0, "cloth.min_segment_stride": 4,
-                                               "render.chunk_frames": 2, "camera.max_gap_frames": 1})
+                                               "qc.falloff_distance_m": 5.0, "schedule.min_segment_stride": 4,
+                                               "schedule.chunk_frames": 2, "camera.max_gap_frames": 1})
     return root, cfg, SmplBody(tmp_path / "smpl")
 
 
@@ -106,7 +104,7 @@ def test_another_config_in_the_same_folder_is_refused(tmp_path, setup):
 
     root, cfg, body = setup
     Augmenter(cfg, body=body, simulator=Still(), renderer=Tinted()).run(root, tmp_path / "out", ("train",))
-    other = cfg.with_overrides(**{"seed": 7})
+    other = cfg.with_overrides(seed=7)
     with pytest.raises(ManifestError, match="another configuration"):
         Augmenter(other, body=body, simulator=Still(), renderer=Tinted()).run(root, tmp_path / "out", ("train",))
 

@@ -18,16 +18,17 @@ class Recorder:
     def simulate(self, job, on_frame=None):
         self.jobs.append(job)
         out = []
-        for i in range(len(job.body_vertices) // job.substeps):
-            v = job.plan.blanket_vertices.astype(np.float32)
+        rest = job.blankets[0].rest_vertices
+        for i in range(job.frames):
+            v = rest.astype(np.float32)
             if self.sink_from is not None and i >= self.sink_from:
-                body = job.body_vertices[(i + 1) * job.substeps - 1]
+                body = job.colliders[0].vertices[(i + 1) * job.substeps - 1]
                 v = np.repeat(body.mean(0, keepdims=True), len(v), axis=0)  # deep inside the body
-            v = v.copy()
+            v = v.copy()[None]
             if on_frame is not None and not on_frame(i, v):
                 break
             out.append(v)
-        return np.stack(out) if out else np.zeros((0,) + job.plan.blanket_vertices.shape, np.float32)
+        return np.stack(out) if out else np.zeros((0, 1) + rest.shape, np.float32)
 
 
 class Blank:
@@ -38,9 +39,8 @@ class Blank:
 
 @pytest.fixture
 def smpl_body(tmp_path):
-    from conftest import write_toy_smpl
-
     from blanketgen.body.smpl_model import SmplBody
+    from conftest import write_toy_smpl
 
     write_toy_smpl(tmp_path / "smpl")
     return SmplBody(tmp_path / "smpl")
@@ -52,7 +52,7 @@ def _run(tmp_path, smpl_body, sim, overrides=None, **fixture):
     root = tmp_path / "pw3d"
     write_fixture(root, size=(48, 64), **fixture)
     cfg = BlanketGenConfig().with_overrides(**{"body_model": "smpl", "smpl_dir": str(tmp_path / "smpl"),
-                                               "cloth.falloff_distance_m": 5.0, "cloth.min_segment_stride": 2,
+                                               "qc.falloff_distance_m": 5.0, "schedule.min_segment_stride": 2,
                                                **(overrides or {})})
     result = Augmenter(cfg, body=smpl_body, simulator=sim, renderer=Blank()).run(root, tmp_path / "out", ("train",))
     return result
@@ -62,31 +62,32 @@ def test_60hz_poses_move_the_collider_between_frames(tmp_path, smpl_body):
     sim = Recorder()
     _run(tmp_path, smpl_body, sim, n_frames=4, limb_flick=0.3)
     job = sim.jobs[0]
-    assert job.substeps == 2 and len(job.body_vertices) == 8
+    body = job.colliders[0].vertices
+    assert job.substeps == 2 and len(body) == 8 and job.frames == 4 and job.fps == 30.0
     ankle = slice(6 * 7, 6 * 8)  # the toy model's left-ankle octahedron
-    at_frame_1, before_frame_1 = job.body_vertices[3][ankle], job.body_vertices[2][ankle]
+    at_frame_1, before_frame_1 = body[3][ankle], body[2][ankle]
     # In the 60 Hz sample the knee is bent 0.3 rad: the ankle is away from where 30 Hz puts it.
     assert np.linalg.norm(before_frame_1 - at_frame_1, axis=1).min() > 0.1
-    assert np.allclose(job.body_vertices[0], job.body_vertices[1])  # first frame: nothing before it
+    assert np.allclose(body[0], body[1])  # first frame: nothing before it
 
 
 def test_30hz_when_the_sequence_has_no_60hz_poses(tmp_path, smpl_body):
     sim = Recorder()
     _run(tmp_path, smpl_body, sim, n_frames=3)
-    assert sim.jobs[0].substeps == 1 and len(sim.jobs[0].body_vertices) == 3
+    assert sim.jobs[0].substeps == 1 and len(sim.jobs[0].colliders[0].vertices) == 3
 
 
 def test_a_forced_penetration_cuts_the_segment_with_its_reason(tmp_path, smpl_body):
     # The toy body's parts are 3 cm octahedra, so "deep" here is past 1 cm.
-    result = _run(tmp_path, smpl_body, Recorder(sink_from=2), {"cloth.max_penetration_m": 0.01}, n_frames=6)
+    result = _run(tmp_path, smpl_body, Recorder(sink_from=2), {"qc.max_penetration_m": 0.01}, n_frames=6)
     first = result.segments[0]
-    assert (first["start"], first["end"], first["reason"]) == (0, 2, "blanket_inside_body_or_bed")
+    assert (first.start, first.end, first.reason) == (0, 2, "blanket_inside_body_or_bed")
     rep = json.loads((tmp_path / "out" / "report.json").read_text())
     assert rep["totals"]["ended_by"]["blanket_inside_body_or_bed"] >= 1
     db = json.loads((tmp_path / "out" / "json" / "3DPW_train.json").read_text())
-    assert 2 not in {im["source_frame"] for im in db["images"] if im["video"] == first["video"]}
+    assert 2 not in {im["source_frame"] for im in db["images"] if im["video"] == first.video}
     # No two videos share an original frame.
-    frames = [f for s in result.segments for f in range(s["start"], s["end"])]
+    frames = [f for s in result.segments for f in range(s.start, s.end)]
     assert len(frames) == len(set(frames))
 
 
@@ -94,5 +95,5 @@ def test_a_limb_too_fast_for_the_solver_cuts_the_video(tmp_path, smpl_body):
     # A 90-degree knee flick within 1/60 s moves the ankle at ~30 m/s, past the 13.5 m/s
     # the collider shell can follow at 60 Hz: every frame after the first is cut.
     result = _run(tmp_path, smpl_body, Recorder(), n_frames=4, limb_flick=np.pi / 2)
-    assert [(s["start"], s["end"]) for s in result.segments] == [(0, 1)]
+    assert [(s.start, s.end) for s in result.segments] == [(0, 1)]
     assert result.report["totals"]["dropped"]["body_too_fast"] == 3

@@ -10,13 +10,12 @@ import time
 
 import pytest
 
-from conftest import jsons_point_at_existing_images, snapshot
-
 from blanketgen.cli import main
+from conftest import jsons_point_at_existing_images, snapshot
 
 pytestmark = pytest.mark.slow
 
-CONFIG = "cloth:\n  settle_frames: 4\n  grid_quads: 20\n  min_segment_stride: 2\nrender:\n  samples: 2\n  chunk_frames: 2\n"
+CONFIG = "cloth:\n  grid_quads: 20\nschedule:\n  settle_frames: 4\n  min_segment_stride: 2\n  chunk_frames: 2\nrender:\n  samples: 2\n"
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +56,7 @@ def test_sigkill_mid_run_then_resume_equals_an_uninterrupted_run(two_people, tmp
     finished = sqlite3.connect(out / "manifest.sqlite").execute("SELECT COUNT(*) FROM tasks WHERE kind = 'segment'").fetchone()[0]
     assert finished < done_before  # killed mid-way, not after the end
 
-    rerun = subprocess.run(_cli(root, out, cfg), capture_output=True, text=True, timeout=600)
+    rerun = subprocess.run(_cli(root, out, cfg), check=False, capture_output=True, text=True, timeout=600)
     assert rerun.returncode == 0, rerun.stderr[-2000:]
     assert snapshot(out) == snapshot(ref)
     assert not list(out.rglob("*.partial"))
@@ -65,18 +64,18 @@ def test_sigkill_mid_run_then_resume_equals_an_uninterrupted_run(two_people, tmp
     assert len({(im["video"], im["source_frame"]) for im in images}) == len(images)  # no duplicates
 
 
-def test_demo_dataset_through_ray_equals_the_local_executor(tmp_path):
+def test_demo_dataset_through_ray_equals_the_local_executor(tmp_path, anny_body):
     """Also with another render chunk size: 1 frame per Ray task against 8 locally."""
-    from blanketgen.body.anny_model import AnnyBody
+    from blanketgen.config import BlanketGenConfig
     from blanketgen.runner.demo import make_demo_source
 
     src = tmp_path / "source"
-    make_demo_source(src, 3, (90, 160), 2, body=AnnyBody())
+    make_demo_source(src, 3, (90, 160), BlanketGenConfig().with_overrides(**{"render.samples": 2}), body=anny_body)
     local, ray_out = tmp_path / "local", tmp_path / "ray"
     common = ["--pw3d-root", str(src), "--samples", "2", "--quiet"]
     assert main(["augment", "--out", str(local), *common]) == 0
     one_frame_tasks = tmp_path / "chunks.yaml"  # scheduling only: must not change the output
-    one_frame_tasks.write_text("render:\n  chunk_frames: 1\n")
+    one_frame_tasks.write_text("schedule:\n  chunk_frames: 1\n")
     assert main(["augment", "--out", str(ray_out), "--executor", "ray", "--workers", "2", "--config", str(one_frame_tasks),
                  *common]) == 0
     assert snapshot(ray_out) == snapshot(local)

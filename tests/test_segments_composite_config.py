@@ -3,8 +3,8 @@ import pytest
 
 from blanketgen.composite import alpha_over
 from blanketgen.config import BlanketGenConfig, ConfigError, load_config, load_config_dict
-from blanketgen.runner.augment import valid_runs
-from blanketgen.simulate.segments import Segment, next_start, segments_overlap
+from blanketgen.runner.context import valid_runs
+from blanketgen.simulate.segments import next_start
 
 
 def test_next_start_is_max_of_end_and_stride():
@@ -18,14 +18,14 @@ def test_schedule_never_overlaps_and_the_seeds_rule_did():
     fixed, seed_bug = [], []
     start = 0
     for length in ends_after:
-        fixed.append(Segment(start, start + length, "x"))
+        fixed += range(start, start + length)  # the original frames this video covers
         start = next_start(start, start + length, 48)
     start = 0
     for length in ends_after:
-        seed_bug.append(Segment(start, start + length, "x"))
+        seed_bug += range(start, start + length)
         start = start + 48  # the seed's implementation
-    assert not segments_overlap(fixed)
-    assert segments_overlap(seed_bug)
+    assert len(fixed) == len(set(fixed))
+    assert len(seed_bug) > len(set(seed_bug))
 
 
 def test_valid_runs_split_at_invalid_frames():
@@ -48,8 +48,8 @@ def test_composite_changes_pixels_only_where_alpha_is_positive():
 
 def test_config_defaults_are_the_seeds():
     c = BlanketGenConfig()
-    assert (c.cloth.grid_quads, c.cloth.subdivision_levels, c.cloth.quality, c.cloth.collision_quality) == (75, 2, 10, 15)
-    assert c.cloth.collision_distance_m == 0.0005 and c.cloth.settle_frames == 24 and c.cloth.min_segment_stride == 48
+    assert (c.cloth.grid_quads, c.render.subdivision_levels, c.cloth.quality, c.cloth.collision_quality) == (75, 2, 10, 15)
+    assert c.cloth.collision_distance_m == 0.0005 and c.schedule.settle_frames == 24 and c.schedule.min_segment_stride == 48
     assert c.render.sheen_weight == 1.0 and c.render.specular_ior_level == 0.16
 
 

@@ -10,6 +10,7 @@ one and checks).
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,7 +32,7 @@ class Intrinsics:
     height: int
 
     @classmethod
-    def from_matrix(cls, K: np.ndarray, width: int, height: int) -> "Intrinsics":
+    def from_matrix(cls, K: np.ndarray, width: int, height: int) -> Intrinsics:
         K = np.asarray(K, dtype=np.float64)
         if K.shape != (3, 3):
             raise ValueError(f"cam_intrinsics must be 3x3, got shape {K.shape}")
@@ -41,7 +42,7 @@ class Intrinsics:
     def matrix(self) -> np.ndarray:
         return np.array([[self.fx, 0, self.cx], [0, self.fy, self.cy], [0, 0, 1.0]])
 
-    def scaled(self, width: int, height: int) -> "Intrinsics":
+    def scaled(self, width: int, height: int) -> Intrinsics:
         """The same camera for a resized image (pixels scale, the field of view does not)."""
         sx, sy = width / self.width, height / self.height
         # Scale about pixel edges, not centres: (c + 0.5) * s - 0.5.
@@ -149,7 +150,7 @@ def interpolate_gaps(extrinsics: np.ndarray, valid: np.ndarray, max_gap: int) ->
     usable = valid.copy()
     interpolated = np.zeros_like(valid)
     idx = np.where(valid)[0]
-    for a, b in zip(idx[:-1], idx[1:]):
+    for a, b in itertools.pairwise(idx):
         gap = b - a - 1
         if gap == 0 or gap > max_gap:
             continue

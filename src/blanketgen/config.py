@@ -1,18 +1,31 @@
-"""One typed configuration for the whole pipeline.
+"""One typed configuration for the whole pipeline, one section per consumer.
 
 Defaults are the dissertation's values (chapter 4) unless a comment says otherwise, so a
 run with no config file reproduces the seed's settings. Every field is validated with a
 message naming the field and its allowed range; unknown keys are rejected so a misspelt
 option in a YAML file is an error, not a silent default.
+
+Sections: ``scene`` (placement), ``cloth`` (the solver's own settings, ``cloth.backend``
+names it), ``qc`` (when a simulated frame is not kept), ``schedule`` (how work is cut:
+settling, segment stride, render chunks, 60 Hz collider), ``render`` (``render.backend``
+names the renderer), ``output`` (image size, JPEG quality), ``camera`` (invalid poses).
+Files written for the first layout (every cloth setting under ``cloth``) still load: see
+``config_layout.LEGACY_KEYS``.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 from pathlib import Path
 from typing import Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from blanketgen.config_layout import canonical_form, move_legacy_keys
+from blanketgen.render.registry import RENDER_BACKENDS
+from blanketgen.simulate.registry import CLOTH_BACKENDS
 
 
 class _Strict(BaseModel):
@@ -30,7 +43,7 @@ class SceneConfig(_Strict):
     blanket_top_margin_m: float = Field(0.25, ge=-1.0, le=1.0, description="how far below the head joint the blanket's top edge starts")
 
     @model_validator(mode="after")
-    def _sizes_positive(self) -> "SceneConfig":
+    def _sizes_positive(self) -> SceneConfig:
         for name in ("bed_size_m", "blanket_size_m"):
             value = getattr(self, name)
             if not all(0.1 <= v <= 10.0 for v in value):
@@ -38,11 +51,17 @@ class SceneConfig(_Strict):
         return self
 
 
-class ClothConfig(_Strict):
-    """Blender cloth settings (seed 4.4)."""
+def _registered(kind: str, value: str, names: dict[str, str]) -> str:
+    if value not in names:
+        raise ValueError(f"{kind} {value!r} is not registered; allowed: {', '.join(sorted(names))}")
+    return value
 
+
+class ClothConfig(_Strict):
+    """The cloth solver's own settings (seed 4.4)."""
+
+    backend: str = Field("blender", description="cloth solver (simulate.registry)")
     grid_quads: int = Field(75, ge=4, le=400, description="quads per side of the simulated blanket")
-    subdivision_levels: int = Field(2, ge=0, le=4, description="render-only subdivision")
     quality: int = Field(10, ge=1, le=80, description="cloth solver steps per frame")
     collision_quality: int = Field(15, ge=1, le=80, description="collision steps per frame")
     collision_distance_m: float = Field(0.0005, gt=0.0, le=0.1, description="cloth collision distance (distance_min)")
@@ -61,28 +80,63 @@ class ClothConfig(_Strict):
     air_damping: float = Field(0.5, ge=0.0, le=10.0)
     friction: float = Field(5.0, ge=0.0, le=80.0, description="friction of body and bed colliders on the cloth (their cloth_friction)")
     gravity_m_s2: float = Field(9.81, ge=0.0, le=50.0, description="gravity magnitude, pointing from the camera toward the bed")
-    use_60hz: bool = Field(True, description="move the collider at 60 Hz from poses_60Hz when the sequence has them")
-    settle_frames: int = Field(24, ge=0, le=500, description="frames simulated before the video starts")
+
+    @field_validator("backend")
+    @classmethod
+    def _backend(cls, value: str) -> str:
+        return _registered("cloth.backend", value, CLOTH_BACKENDS)
+
+
+class QcConfig(_Strict):
+    """Quality control on every simulated frame: the first failing check ends the segment."""
+
     falloff_distance_m: float = Field(0.15, gt=0.0, le=5.0, description="nearest blanket-body distance above which the blanket fell off")
     max_penetration_m: float = Field(0.03, gt=0.0, le=1.0, description="deepest blanket vertex inside the body before the segment is cut; shallower ones are projected out")
     max_projected_vertices: int = Field(50, ge=0, le=100000, description="blanket vertices per frame that may be projected out of body or bed; more is a solver failure")
     max_stretch: float = Field(1.5, gt=1.0, le=100.0, description="99th-percentile grid edge over its rest length before the segment is cut")
+
+
+class ScheduleConfig(_Strict):
+    """How the work is cut into segments and tasks."""
+
+    settle_frames: int = Field(24, ge=0, le=500, description="frames simulated before the video starts")
     min_segment_stride: int = Field(48, ge=1, le=10000, description="next segment starts at max(end, start + this)")
+    use_60hz: bool = Field(True, description="move the collider at 60 Hz from poses_60Hz when the sequence has them")
+    chunk_frames: int = Field(8, ge=1, le=10000, description="frames per render task (scheduling only: the output does not depend on it)")
 
 
 class RenderConfig(_Strict):
-    """Cycles settings (seed 4.5). The seed used 1000 samples and a 10 s cap on GPUs."""
+    """Renderer settings (seed 4.5). The seed used 1000 samples and a 10 s cap on GPUs."""
 
+    backend: str = Field("cycles", description="renderer (render.registry)")
     samples: int = Field(64, ge=1, le=4096)
     time_limit_s: float = Field(10.0, ge=0.0, le=3600.0, description="per-frame cap, 0 = none")
     denoise: bool = False
+    subdivision_levels: int = Field(2, ge=0, le=4, description="render-time subdivision of the blanket")
     sheen_weight: float = Field(1.0, ge=0.0, le=1.0)
     specular_ior_level: float = Field(0.16, ge=0.0, le=1.0)
     roughness: float = Field(0.8, ge=0.0, le=1.0)
     sun_strength: float = Field(3.0, ge=0.0, le=100.0)
-    jpeg_quality: int = Field(95, ge=1, le=100)
     threads: int = Field(0, ge=0, le=1024, description="0 = all cores")
-    chunk_frames: int = Field(8, ge=1, le=10000, description="frames per render task (scheduling only: the output does not depend on it)")
+
+    @field_validator("backend")
+    @classmethod
+    def _backend(cls, value: str) -> str:
+        return _registered("render.backend", value, RENDER_BACKENDS)
+
+
+class OutputConfig(_Strict):
+    """What the written frames look like."""
+
+    size: tuple[int, int] | None = Field(None, description="output width x height; None = the original size")
+    jpeg_quality: int = Field(95, ge=1, le=100)
+
+    @field_validator("size")
+    @classmethod
+    def _size(cls, value: tuple[int, int] | None) -> tuple[int, int] | None:
+        if value is not None and not all(16 <= v <= 8192 for v in value):
+            raise ValueError(f"output.size must be width x height in [16, 8192] px, got {value}")
+        return value
 
 
 class CameraConfig(_Strict):
@@ -96,24 +150,33 @@ class BlanketGenConfig(_Strict):
 
     scene: SceneConfig = SceneConfig()
     cloth: ClothConfig = ClothConfig()
+    qc: QcConfig = QcConfig()
+    schedule: ScheduleConfig = ScheduleConfig()
     render: RenderConfig = RenderConfig()
+    output: OutputConfig = OutputConfig()
     camera: CameraConfig = CameraConfig()
     body_model: Literal["anny", "smpl"] = "anny"
     smpl_dir: Path | None = None
     seed: int = Field(0, ge=0, le=2**31 - 1)
     max_frames: int | None = Field(None, ge=1, description="cap on original frames per sequence")
-    size: tuple[int, int] | None = Field(None, description="output width x height; None = the original size")
 
     @model_validator(mode="after")
-    def _check(self) -> "BlanketGenConfig":
+    def _check(self) -> BlanketGenConfig:
         if self.body_model == "smpl" and self.smpl_dir is None:
             raise ValueError("body_model 'smpl' needs smpl_dir: a folder with your SMPL model files (SMPL_NEUTRAL.pkl ...)")
-        if self.size is not None and not all(16 <= v <= 8192 for v in self.size):
-            raise ValueError(f"size must be width x height in [16, 8192] px, got {self.size}")
         return self
 
-    def with_overrides(self, **overrides: object) -> "BlanketGenConfig":
-        """A copy with dotted overrides (``{"render.samples": 8}``), validated again."""
+    def canonical(self) -> dict:
+        """The form the hash covers and segments.json records (config_layout)."""
+        return canonical_form(self.model_dump(mode="json"), BlanketGenConfig().model_dump(mode="json"))
+
+    def config_hash(self) -> str:
+        """Names the tasks and seeds the blanket colours: equal for equal output."""
+        return hashlib.sha256(json.dumps(self.canonical(), sort_keys=True).encode()).hexdigest()
+
+    def with_overrides(self, **overrides: object) -> BlanketGenConfig:
+        """A copy with dotted overrides (``{"render.samples": 8}``), validated again; None
+        values are left out, so CLI options that were not given change nothing."""
         data = self.model_dump()
         for key, value in overrides.items():
             if value is None:
@@ -121,7 +184,7 @@ class BlanketGenConfig(_Strict):
             node = data
             *parents, leaf = key.split(".")
             for p in parents:
-                node = node[p]
+                node = node.setdefault(p, {})
             node[leaf] = value
         return load_config_dict(data)
 
@@ -139,10 +202,14 @@ def _format_errors(err: ValidationError, source: str) -> str:
 
 
 def load_config_dict(data: dict, source: str = "overrides") -> BlanketGenConfig:
+    """Validate a nested dict; keys of the first layout are moved to their new section
+    (with a deprecation line naming the new key)."""
     try:
-        return BlanketGenConfig.model_validate(data)
+        return BlanketGenConfig.model_validate(move_legacy_keys(data, source))
     except ValidationError as err:
         raise ConfigError(_format_errors(err, source)) from None
+    except (ValueError, TypeError) as err:  # the layout itself (an old and a new key both set)
+        raise ConfigError(str(err)) from None
 
 
 def load_config(path: Path | None) -> BlanketGenConfig:

@@ -9,7 +9,6 @@ body does (v = 1); points outside the image (v = 0) are not drawn.
 
 from __future__ import annotations
 
-import json
 import logging
 from collections import defaultdict
 from pathlib import Path
@@ -18,6 +17,8 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from blanketgen.annotate.coco import decode
+from blanketgen.annotate.formats import FORMATS
+from blanketgen.annotate.people import FormatError
 from blanketgen.body.joints import COCO17, COCO_SKELETON
 
 log = logging.getLogger(__name__)
@@ -32,17 +33,25 @@ class PreviewError(ValueError):
 
 
 def _load_coco(augmented: Path, split: str) -> dict:
-    path = augmented / "json" / f"coco_keypoints_{split}.json"
+    fmt = FORMATS["coco_keypoints"]
+    path = fmt.file(augmented, split)
     if not path.exists():
-        have = sorted(p.name for p in (augmented / "json").glob("coco_keypoints_*.json")) if (augmented / "json").exists() else []
+        have = sorted(p.name for p in path.parent.glob(fmt.file(Path(), "*").name)) if path.parent.exists() else []
         raise PreviewError(f"{path}: no such file (this folder has: {', '.join(have) or 'no COCO jsons'})")
-    return json.loads(path.read_text())
+    try:
+        doc = fmt.read(path)
+    except FormatError as err:
+        raise PreviewError(str(err)) from None
+    return {"images": doc.images, "annotations": doc.annotations}
 
 
 def _source_root(augmented: Path) -> Path | None:
-    seg = augmented / "segments.json"
-    if seg.exists():
-        root = json.loads(seg.read_text()).get("pw3d_root")
+    fmt = FORMATS["segments"]
+    if fmt.file(augmented).exists():
+        try:
+            root = fmt.read(fmt.file(augmented)).pw3d_root
+        except FormatError:
+            return None
         if root and Path(root).exists():
             return Path(root)
     return None
@@ -53,10 +62,10 @@ def overlay(frame: np.ndarray, anns: list[dict], radius: int = 3) -> Image.Image
     img = frame.astype(np.float32)
     for a in anns:
         tint = np.array(PERSON_TINTS[a.get("person_id", 0) % len(PERSON_TINTS)], dtype=np.float32)
-        for key, color in (("segmentation", tint), ("blanket_segmentation", np.array(BLANKET_TINT, np.float32))):
+        for key, tint_color in (("segmentation", tint), ("blanket_segmentation", np.array(BLANKET_TINT, np.float32))):
             if a.get(key):
                 m = decode(a[key])
-                img[m] = 0.55 * img[m] + 0.45 * color
+                img[m] = 0.55 * img[m] + 0.45 * tint_color
     out = Image.fromarray(np.clip(img, 0, 255).astype(np.uint8))
     draw = ImageDraw.Draw(out)
     for a in anns:
@@ -103,7 +112,7 @@ def _write_mp4(path: Path, frames: list[np.ndarray], fps: int) -> None:
     tmp = path.with_name(path.stem + ".partial.mp4")
     with imageio.get_writer(tmp, fps=fps, codec="libx264", quality=8, macro_block_size=1) as wr:
         for fr in frames:
-            wr.append_data(np.pad(fr, pad, mode="edge"))
+            wr.append_data(np.pad(fr, pad, mode="edge"))  # type: ignore[attr-defined]
     tmp.replace(path)
 
 

@@ -21,7 +21,8 @@ from pathlib import Path
 import numpy as np
 from pycocotools import mask as mask_utils
 
-from blanketgen.annotate.hybrik import write_json_atomic
+from blanketgen.annotate.people import FormatError, LabelledPerson, coverage_value, read_coco_like
+from blanketgen.atomic import write_json_atomic
 from blanketgen.body.joints import COCO17, COCO_BODY_FROM_SMPL, COCO_SKELETON
 
 CATEGORY = {"id": 1, "name": "person", "supercategory": "person", "keypoints": list(COCO17), "skeleton": COCO_SKELETON}
@@ -76,6 +77,8 @@ def coco_person(labels, smpl_px: np.ndarray, face_px: np.ndarray, bbox: list[flo
 
 @dataclass
 class CocoKeypointsJson:
+    """One split's images and person annotations."""
+
     images: list[dict] = field(default_factory=list)
     annotations: list[dict] = field(default_factory=list)
 
@@ -87,10 +90,40 @@ class CocoKeypointsJson:
         self.annotations.append(ann)
         return ann
 
-    def to_dict(self) -> dict:
-        return {"info": {"description": "BlanketGen: blanket-occluded frames, keypoint visibility from the simulated blanket"},
-                "images": self.images, "annotations": self.annotations, "categories": [CATEGORY]}
 
-    def write(self, path: Path) -> Path:
-        write_json_atomic(path, self.to_dict())
-        return path
+INFO = {"description": "BlanketGen: blanket-occluded frames, keypoint visibility from the simulated blanket"}
+
+
+def write(path: Path, doc: CocoKeypointsJson) -> None:
+    write_json_atomic(path, {"info": INFO, "images": doc.images, "annotations": doc.annotations, "categories": [CATEGORY]})
+
+
+def read(path: Path) -> CocoKeypointsJson:
+    data = read_coco_like(path, "COCO keypoints")
+    return CocoKeypointsJson(data["images"], data["annotations"])
+
+
+def people(doc: CocoKeypointsJson, path: Path) -> list[LabelledPerson]:
+    """Every person annotation with its 17 keypoints and labels."""
+    images = {im["id"]: im for im in doc.images}
+    names = np.array(COCO17)
+    out: list[LabelledPerson] = []
+    count: dict[int, int] = {}
+    for n, a in enumerate(doc.annotations):
+        im = images.get(a.get("image_id"))
+        if im is None:
+            raise FormatError(f"{path}: annotation {a.get('id', n)} points at image {a.get('image_id')}, which is not listed")
+        k = count[im["id"]] = count.get(im["id"], -1) + 1
+        try:
+            kp = np.asarray(a["keypoints"], dtype=np.float64).reshape(17, 3)
+            x, y, w, h = (float(b) for b in a["bbox"])
+            out.append(LabelledPerson(
+                image_id=im["id"], annotation_id=a.get("id", n), person_id=int(a.get("person_id", k)),
+                sequence=im.get("source_sequence") or im.get("sequence", "?"), file_name=im["file_name"], label_joints=COCO17,
+                visibility=kp[:, 2].astype(int), hidden_by_blanket=np.isin(names, a.get("hidden_by_blanket", [])),
+                hidden_by_body=np.isin(names, a.get("hidden_by_body", [])),
+                coverage=coverage_value(a.get("blanket_coverage", im.get("blanket_coverage"))), bbox=(x, y, w, h),
+                keypoints_px=kp[:, :2]))
+        except (KeyError, ValueError, TypeError) as err:
+            raise FormatError(f"{path}: annotation {a.get('id', n)} lacks or mangles a field ({err})") from None
+    return out

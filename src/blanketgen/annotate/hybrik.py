@@ -4,8 +4,9 @@ Per image: id, file_name, sequence, width, height, cam_param{focal, princpt}; th
 ``ROOT/imageFiles/<sequence>/<file_name>``. Per annotation: id, image_id, bbox [x, y, w, h],
 smpl_param{shape[10], pose[72] (global orientation in the camera frame), trans[3] (camera
 frame, SMPL's root-joint convention), gender}, h36m_joints (17x3), smpl_joint_cam (24x3),
-smpl_joint_img (24x3: u px, v px, camera depth m); all metres, camera frame. Extra keys
-(source_sequence, source_frame, person_id, video) are ignored by HybrIK.
+smpl_joint_img (24x3: u px, v px, camera depth m); all metres, camera frame. Our label
+fields (``label_fields``) and extras (source_sequence, source_frame, person_id, video) are
+ignored by HybrIK.
 NB: HybrIK caches ``json/<name>.json.pt`` and then ignores the json: delete that cache
 after re-generating.
 """
@@ -17,9 +18,16 @@ from pathlib import Path
 
 import numpy as np
 
-from blanketgen.atomic import write_json_atomic  # noqa: F401 - re-exported for writers
-from blanketgen.body.joints import h36m_from_smpl
+from blanketgen.annotate.labels import SubjectLabels
+from blanketgen.annotate.people import FormatError, LabelledPerson, coverage_value, read_coco_like
+from blanketgen.atomic import write_json_atomic
+from blanketgen.body.joints import SMPL24, h36m_from_smpl
 from blanketgen.camera import Intrinsics, project, smpl_to_camera, world_to_camera
+
+# Our per-annotation label fields (24 SMPL joints each), in the order they are written.
+VISIBILITY, HIDDEN_BY_BLANKET, HIDDEN_BY_BODY, IN_IMAGE, COVERAGE = (
+    "smpl_joint_visibility", "smpl_joint_hidden_by_blanket", "smpl_joint_hidden_by_body", "smpl_joint_in_image",
+    "blanket_coverage")
 
 
 @dataclass
@@ -35,37 +43,21 @@ class FrameGroundTruth:
     root_rest: np.ndarray  # (3,) J0 for the trans convention
     vertices_world: np.ndarray | None = None  # for the bbox
     h36m_world: np.ndarray | None = None  # exact H36M joints when a regressor exists
-    extra: dict = field(default_factory=dict)  # more keys for the annotation (HybrIK ignores them)
 
 
-@dataclass
-class HybrikJson:
-    """Accumulates images and annotations of one split, then writes them atomically."""
+@dataclass(frozen=True)
+class CameraGroundTruth:
+    """The same subject in the camera frame: what both jsons are written from."""
 
-    images: list[dict] = field(default_factory=list)
-    annotations: list[dict] = field(default_factory=list)
-
-    def add_record(self, image: dict, annotations: list[dict]) -> int:
-        """A frame whose image entry and annotations were built elsewhere (by a worker):
-        ids are given here, in the order frames are added."""
-        image_id = len(self.images)
-        self.images.append({"id": image_id, **{k: v for k, v in image.items() if k != "id"}})
-        for a in annotations:
-            self.annotations.append({**a, "id": len(self.annotations), "image_id": image_id})
-        return image_id
-
-    def to_dict(self) -> dict:
-        return {"images": self.images, "annotations": self.annotations, "categories": [{"id": 1, "name": "person"}]}
-
-    def write(self, path: Path) -> Path:
-        write_json_atomic(path, self.to_dict())
-        return path
-
-
-def image_entry(file_name: str, sequence: str, K: Intrinsics, **extra: object) -> dict:
-    """One image of the json, without its id (given when the json is assembled)."""
-    return {"file_name": file_name, "sequence": sequence, "width": K.width, "height": K.height,
-            "cam_param": {"focal": [K.fx, K.fy], "princpt": [K.cx, K.cy]}, **extra}
+    person_id: int
+    joints_cam: np.ndarray  # (24, 3) m
+    joints_img: np.ndarray  # (24, 3) u px, v px, depth m
+    h36m_cam: np.ndarray  # (17, 3) m
+    pose_cam: np.ndarray  # (72,)
+    trans_cam: np.ndarray  # (3,)
+    betas: np.ndarray
+    gender: str
+    bbox: list[float]  # x, y, w, h of the whole projected body
 
 
 def bbox_xywh(points_px: np.ndarray, width: int, height: int, pad: float = 0.0) -> list[float]:
@@ -75,18 +67,102 @@ def bbox_xywh(points_px: np.ndarray, width: int, height: int, pad: float = 0.0) 
     return [float(lo[0]), float(lo[1]), float(hi[0] - lo[0]), float(hi[1] - lo[1])]
 
 
-def annotation(ann_id: int, image_id: int, K: Intrinsics, extrinsic: np.ndarray, s: FrameGroundTruth) -> dict:
+def to_camera(K: Intrinsics, extrinsic: np.ndarray, s: FrameGroundTruth) -> CameraGroundTruth:
     j_cam = world_to_camera(s.joints_world, extrinsic)
     j_img = np.concatenate([project(j_cam, K), j_cam[:, 2:3]], axis=1)
     h36m = world_to_camera(s.h36m_world, extrinsic) if s.h36m_world is not None else h36m_from_smpl(j_cam)
     orient, trans_cam = smpl_to_camera(s.pose[:3], s.trans, s.root_rest, extrinsic)
-    pose_cam = np.concatenate([orient, s.pose[3:]])
     pts = project(world_to_camera(s.vertices_world, extrinsic), K) if s.vertices_world is not None else j_img[:, :2]
-    bbox = bbox_xywh(pts, K.width, K.height)
+    return CameraGroundTruth(s.person_id, j_cam, j_img, h36m, np.concatenate([orient, s.pose[3:]]), trans_cam, s.betas,
+                             s.gender, bbox_xywh(pts, K.width, K.height))
+
+
+def label_fields(lab: SubjectLabels) -> dict:
+    """Our label fields of one annotation, from the labels of its 24 SMPL joints."""
+    return {VISIBILITY: lab.v[:24].tolist(),
+            HIDDEN_BY_BLANKET: lab.hidden_by_blanket[:24].astype(int).tolist(),
+            HIDDEN_BY_BODY: lab.hidden_by_body[:24].astype(int).tolist(),
+            IN_IMAGE: lab.in_image[:24].astype(int).tolist(),
+            COVERAGE: None if np.isnan(lab.coverage) else round(lab.coverage, 4)}
+
+
+def annotation(gt: CameraGroundTruth, labels: SubjectLabels | None = None) -> dict:
+    """One annotation without its ids (given when the json is assembled)."""
+    bbox = gt.bbox
     return {
-        "id": ann_id, "image_id": image_id, "category_id": 1, "iscrowd": 0,
-        "bbox": bbox, "area": bbox[2] * bbox[3], "person_id": int(s.person_id),
-        "smpl_param": {"shape": [float(b) for b in s.betas[:10]], "pose": pose_cam.tolist(), "trans": trans_cam.tolist(), "gender": s.gender},
-        "h36m_joints": h36m.tolist(), "smpl_joint_cam": j_cam.tolist(), "smpl_joint_img": j_img.tolist(),
-        **s.extra,
+        "id": -1, "image_id": -1, "category_id": 1, "iscrowd": 0,
+        "bbox": bbox, "area": bbox[2] * bbox[3], "person_id": int(gt.person_id),
+        "smpl_param": {"shape": [float(b) for b in gt.betas[:10]], "pose": gt.pose_cam.tolist(), "trans": gt.trans_cam.tolist(),
+                       "gender": gt.gender},
+        "h36m_joints": gt.h36m_cam.tolist(), "smpl_joint_cam": gt.joints_cam.tolist(), "smpl_joint_img": gt.joints_img.tolist(),
+        **(label_fields(labels) if labels is not None else {}),
     }
+
+
+def image_entry(file_name: str, sequence: str, K: Intrinsics, **extra: object) -> dict:
+    """One image of the json, without its id (given when the json is assembled)."""
+    return {"file_name": file_name, "sequence": sequence, "width": K.width, "height": K.height,
+            "cam_param": {"focal": [K.fx, K.fy], "princpt": [K.cx, K.cy]}, **extra}
+
+
+@dataclass
+class HybrikJson:
+    """One split's images and annotations."""
+
+    images: list[dict] = field(default_factory=list)
+    annotations: list[dict] = field(default_factory=list)
+
+    def add_record(self, image: dict, annotations: list[dict]) -> int:
+        """A frame whose image entry and annotations were built by a worker: ids are
+        given here, in the order frames are added."""
+        image_id = len(self.images)
+        self.images.append({"id": image_id, **{k: v for k, v in image.items() if k != "id"}})
+        for a in annotations:
+            self.annotations.append({**a, "id": len(self.annotations), "image_id": image_id})
+        return image_id
+
+
+def write(path: Path, doc: HybrikJson) -> None:
+    write_json_atomic(path, {"images": doc.images, "annotations": doc.annotations, "categories": [{"id": 1, "name": "person"}]})
+
+
+def read(path: Path) -> HybrikJson:
+    data = read_coco_like(path, "HybrIK 3DPW")
+    return HybrikJson(data["images"], data["annotations"])
+
+
+def people(doc: HybrikJson, path: Path) -> list[LabelledPerson]:
+    """Every annotation with its joints and labels (HybrIK's own json, without our label
+    fields, reads as every joint visible and coverage unknown)."""
+    images = {im["id"]: im for im in doc.images}
+    out: list[LabelledPerson] = []
+    count: dict[int, int] = {}
+    for n, a in enumerate(doc.annotations):
+        im = images.get(a.get("image_id"))
+        if im is None:
+            raise FormatError(f"{path}: annotation {a.get('id', n)} points at image {a.get('image_id')}, which is not listed")
+        k = count[im["id"]] = count.get(im["id"], -1) + 1
+        try:
+            out.append(LabelledPerson(
+                image_id=im["id"], annotation_id=a.get("id", n), person_id=int(a.get("person_id", k)),
+                sequence=im.get("source_sequence") or im.get("sequence", "?"),
+                file_name=f"{im.get('sequence', '')}/{im['file_name']}".lstrip("/"), label_joints=SMPL24,
+                visibility=np.asarray(a.get(VISIBILITY, [2] * 24), dtype=int).reshape(24),
+                hidden_by_blanket=np.asarray(a.get(HIDDEN_BY_BLANKET, [0] * 24), dtype=bool).reshape(24),
+                hidden_by_body=np.asarray(a.get(HIDDEN_BY_BODY, [0] * 24), dtype=bool).reshape(24),
+                coverage=coverage_value(a.get(COVERAGE, im.get(COVERAGE))), bbox=_bbox(a.get("bbox", (0.0, 0.0, 0.0, 0.0))),
+                smpl_joints_cam=np.asarray(a["smpl_joint_cam"], dtype=np.float64).reshape(24, 3),
+                h36m_joints_cam=np.asarray(a["h36m_joints"], dtype=np.float64).reshape(17, 3)))
+        except (KeyError, ValueError, TypeError) as err:
+            raise FormatError(f"{path}: annotation {a.get('id', n)} lacks or mangles a field ({err})") from None
+    return out
+
+
+def _bbox(b: object) -> tuple[float, float, float, float]:
+    x, y, w, h = (float(v) for v in b)  # type: ignore[attr-defined]
+    return x, y, w, h
+
+
+def is_hybrik_annotation(ann: dict) -> bool:
+    """A HybrIK annotation has camera-frame SMPL joints; a COCO one has keypoints only."""
+    return "smpl_joint_cam" in ann or "keypoints" not in ann

@@ -25,6 +25,7 @@ the blanket: nearest body, other people in front excluded). Coverage is their ra
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,28 +56,27 @@ class SubjectLabels:
     coverage: float  # blanket_over / silhouette, NaN when the subject is not in view
 
 
-def label_frame(K: Intrinsics, bodies_cam: list[tuple[np.ndarray, np.ndarray]], joints_cam: list[np.ndarray],
+def label_frame(K: Intrinsics, bodies_cam: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray | None]], joints_cam: list[np.ndarray],
                 landmarks_cam: list[np.ndarray], alpha: np.ndarray, blanket_cam: np.ndarray | None,
                 blanket_triangles: np.ndarray | None, threshold: float = 0.5) -> list[SubjectLabels]:
     """Labels for every subject of one frame.
 
-    bodies_cam: per subject (vertices (V, 3), faces (F, 3)[, face_parts (F,)]) in the camera
+    bodies_cam: per subject (vertices (V, 3), faces (F, 3), face_parts (F,) or None) in the camera
     frame (with parts, joints must be SMPL's 24); joints_cam: per subject (J, 3) joints inside the body; landmarks_cam: per subject (L, 3)
     points on the skin (may be empty); alpha (H, W): the blanket render's alpha;
     blanket_cam/blanket_triangles: the blanket mesh in the camera frame (None: no blanket).
     """
-    bodies_cam = [tuple(b) + (None,) * (3 - len(b)) for b in bodies_cam]
     depths = [rasterize_depth(v, f, K) for v, f, _ in bodies_cam]
     owner, nearest = owner_map(depths)
     blanket = alpha > threshold
     out = []
-    for q, ((v, f, parts), joints, marks) in enumerate(zip(bodies_cam, joints_cam, landmarks_cam)):
+    for q, ((v, f, parts), joints, marks) in enumerate(zip(bodies_cam, joints_cam, landmarks_cam, strict=False)):
         marks = np.asarray(marks, dtype=np.float64).reshape(-1, 3)
         pts = np.concatenate([np.asarray(joints, dtype=np.float64), marks])
         nj = len(joints)
         uv = np.rint(project(pts, K)).astype(int)
         in_image = (pts[:, 2] > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < K.width) & (uv[:, 1] >= 0) & (uv[:, 1] < K.height)
-        if blanket_cam is not None:
+        if blanket_cam is not None and blanket_triangles is not None:
             by_blanket, _ = hidden_by_blanket(pts, blanket_cam, blanket_triangles, alpha, K, threshold)
         else:
             by_blanket = np.zeros(len(pts), dtype=bool)

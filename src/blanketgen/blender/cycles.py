@@ -5,16 +5,17 @@ from __future__ import annotations
 import itertools
 import logging
 import tempfile
+from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Iterable, Iterator
 
+import bpy
 import numpy as np
 from PIL import Image
 
-import bpy
 from blanketgen.blender import scene as bs
 from blanketgen.camera import blender_camera_matrix, blender_lens
 from blanketgen.render.base import RenderFrame, RenderJob
+from blanketgen.render.registry import check_mode
 
 log = logging.getLogger(__name__)
 
@@ -34,12 +35,13 @@ class CyclesRenderer:
     """Renders each frame to a temporary PNG and reads it back as straight-alpha RGBA."""
 
     def render(self, job: RenderJob, frames: Iterable[RenderFrame]) -> Iterator[np.ndarray]:
-        frames = iter(frames)
+        check_mode("cycles", job.mode)
+        frame_iter = iter(frames)
         try:
-            first = next(frames)
+            first = next(frame_iter)
         except StopIteration:
             return
-        rc = job.render
+        rc = job.settings
         scene = bs.reset()
         K = job.intrinsics
         r = scene.render
@@ -103,11 +105,12 @@ class CyclesRenderer:
 
         blankets = []
         if job.mode == "blanket":
-            for k, color in enumerate(job.blanket_colors):
-                o = bs.mesh_object(f"blanket_{k}", first.blankets[k], job.blanket_quads)
+            for k, look in enumerate(job.blankets):
+                color = look.color
+                o = bs.mesh_object(f"blanket_{k}", first.blankets[k], look.quads)
                 sub = o.modifiers.new("Subdivision", "SUBSURF")
                 sub.levels = 0
-                sub.render_levels = job.cloth.subdivision_levels
+                sub.render_levels = rc.subdivision_levels
                 o.modifiers.new("Solidify", "SOLIDIFY").thickness = 0.004
                 o.data.materials.append(_principled(f"blanket_{k}", color, rc.roughness, rc.sheen_weight, rc.specular_ior_level))
                 for p in o.data.polygons:
@@ -117,13 +120,13 @@ class CyclesRenderer:
         with tempfile.TemporaryDirectory(prefix="blanketgen_render_") as tmp:
             path = Path(tmp) / "frame.png"
             r.filepath = str(path)
-            for frame in itertools.chain([first], frames):
+            for frame in itertools.chain([first], frame_iter):
                 cam.matrix_world = _matrix(blender_camera_matrix(frame.extrinsic))
                 # Sun from over the camera's shoulder, so the blanket's folds show.
                 sun.matrix_world = _matrix(_sun_matrix(frame.extrinsic))
-                for o, v in zip(bodies, frame.bodies):
+                for o, v in zip(bodies, frame.bodies, strict=False):
                     bs.set_vertices(o, v)
-                for o, v in zip(blankets, frame.blankets):
+                for o, v in zip(blankets, frame.blankets, strict=False):
                     bs.set_vertices(o, v)
                 with bs.quiet_stdout():
                     bpy.ops.render.render(write_still=True)

@@ -6,9 +6,8 @@ import contextlib
 import os
 import sys
 
-import numpy as np
-
 import bpy
+import numpy as np
 
 
 @contextlib.contextmanager

@@ -107,7 +107,7 @@ class AnnyBody:
             root_world = np.asarray(joints_world).reshape(-1, 24, 3)[:, 0]
         if root_world is None:
             root_world = np.asarray(trans, dtype=np.float64) + SMPL_NEUTRAL_J0
-        R, heads, C = self._rest(height)
+        R, _heads, C = self._rest(height)
         D = anny_world_orientations(poses, self.labels, R, C)
         A = A_SMPL_TO_ANNY
         verts, joints, face = [], [], []
@@ -132,5 +132,5 @@ _SPINE = ((0, 3), (3, 6), (6, 9), (9, 12), (12, 15))
 
 def _skeleton_length(j: np.ndarray) -> np.ndarray:
     """(N, 24, 3) SMPL-order joints -> (N,) mean leg length plus spine length."""
-    bone = lambda a, b: np.linalg.norm(j[:, a] - j[:, b], axis=-1)  # noqa: E731
+    bone = lambda a, b: np.linalg.norm(j[:, a] - j[:, b], axis=-1)
     return 0.5 * sum(bone(a, b) for a, b in _LEGS) + sum(bone(a, b) for a, b in _SPINE)

@@ -46,17 +46,3 @@ class BodyModel(Protocol):
     def root_rest(self, betas: np.ndarray, gender: str = "neutral") -> np.ndarray:
         """J0, the rest-pose pelvis (3,): SMPL rotates about it (camera.smpl_to_camera)."""
         ...
-
-
-def make_body_model(name: str, smpl_dir=None) -> BodyModel:
-    if name == "anny":
-        from blanketgen.body.anny_model import AnnyBody
-
-        return AnnyBody()
-    if name == "smpl":
-        from blanketgen.body.smpl_model import SmplBody
-
-        if smpl_dir is None:
-            raise ValueError("--body-model smpl needs --smpl-dir with your SMPL model files")
-        return SmplBody(smpl_dir)
-    raise ValueError(f"unknown body model '{name}'; allowed: anny, smpl")

@@ -56,15 +56,6 @@ def h36m_from_smpl(j: np.ndarray) -> np.ndarray:
 COCO_BODY_FROM_SMPL = (16, 17, 18, 19, 20, 21, 1, 2, 4, 5, 7, 8)
 
 
-def coco_keypoints(j: np.ndarray, face: np.ndarray | None) -> np.ndarray:
-    """(..., 24, 3) SMPL joints and (..., 5, 3) face landmarks on the mesh -> (..., 17, 3)
-    COCO keypoints. Without landmarks the face is extrapolated from the head joint."""
-    if face is None:
-        return coco_from_smpl(j)
-    j = np.asarray(j, dtype=np.float64)
-    return np.concatenate([np.asarray(face, dtype=np.float64), j[..., COCO_BODY_FROM_SMPL, :]], axis=-2)
-
-
 def coco_from_smpl(j: np.ndarray) -> np.ndarray:
     """(..., 24, 3) SMPL joints -> (..., 17, 3) COCO keypoints (face points from the head,
     without knowing which way the face looks: a fallback only)."""

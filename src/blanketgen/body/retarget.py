@@ -15,6 +15,8 @@ then takes D_b = G_b R_b (R_b the rest bone orientation) as each bone's world or
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -103,7 +105,7 @@ def rest_offsets(bone_labels: list[str], bone_parents: list[int], rest_heads: np
     C = np.tile(np.eye(3), (len(bone_labels), 1, 1))
     for side, lateral in ((".L", np.array([1.0, 0, 0])), (".R", np.array([-1.0, 0, 0]))):
         chain = [f"upperarm01{side}", f"upperarm02{side}", f"lowerarm01{side}", f"lowerarm02{side}", f"wrist{side}"]
-        for a, b in zip(chain[:-1], chain[1:]):
+        for a, b in itertools.pairwise(chain):
             C[index[a]] = minimal_rotation(rest_heads[index[b]] - rest_heads[index[a]], lateral)
         forearm = C[index[f"lowerarm02{side}"]]
         for i, name in enumerate(bone_labels):

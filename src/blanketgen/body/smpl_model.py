@@ -62,11 +62,11 @@ class SmplBody:
         import torch
 
         m = self._model(gender)
-        poses = torch.as_tensor(np.asarray(poses, dtype=np.float32).reshape(-1, 72))
-        n = poses.shape[0]
+        pose_t = torch.as_tensor(np.asarray(poses, dtype=np.float32).reshape(-1, 72))
+        n = pose_t.shape[0]
         out = m(
             betas=torch.as_tensor(np.asarray(betas, dtype=np.float32)[None, :10]).expand(n, -1),
-            global_orient=poses[:, :3], body_pose=poses[:, 3:],
+            global_orient=pose_t[:, :3], body_pose=pose_t[:, 3:],
             transl=torch.as_tensor(np.asarray(trans, dtype=np.float32).reshape(-1, 3)),
         )
         faces = np.asarray(m.faces, dtype=np.int32)

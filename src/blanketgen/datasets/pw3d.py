@@ -8,6 +8,7 @@ first 10 are SMPL's.
 
 from __future__ import annotations
 
+import numbers
 import pickle
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,6 +29,9 @@ class DatasetError(ValueError):
 
     def __init__(self, message: object) -> None:
         super().__init__(" ".join(str(message).split()))
+
+
+FPS = 30.0  # 3DPW's images and poses (its IMU poses are 60 Hz: poses_60Hz)
 
 
 @dataclass
@@ -58,6 +62,7 @@ class Pw3dSequence:
     image_dir: Path | None = None
     image_size: tuple[int, int] | None = None  # width, height
     extra: dict = field(default_factory=dict)
+    fps: float = FPS  # 3DPW's pickles do not record it; sequences written by BlanketGen may ("fps")
 
     @property
     def num_frames(self) -> int:
@@ -183,6 +188,9 @@ def _read_sequence(path: Path, split: str | None, root: Path | str | None) -> Pw
         if not np.isfinite(frame_ids).all() or len(frame_ids) < n:
             raise DatasetError(f"{path}: field 'img_frame_ids' must hold {n} finite frame numbers, got {len(frame_ids)}")
         frame_ids = frame_ids.astype(int)
+    fps = data.get("fps", FPS)
+    if isinstance(fps, bool) or not isinstance(fps, numbers.Real) or not 1.0 <= float(fps) <= 1000.0:
+        raise DatasetError(f"{path}: field 'fps' must be the video frame rate in [1, 1000] Hz, got {str(fps)[:40]!r}")
 
     name = data.get("sequence", path.stem)
     if isinstance(name, bytes):
@@ -193,7 +201,7 @@ def _read_sequence(path: Path, split: str | None, root: Path | str | None) -> Pw
     seq = Pw3dSequence(
         name=name, split=split or path.parent.name, path=path, poses=poses, trans=trans, betas=betas,
         genders=genders, cam_poses=cam_poses, campose_valid=valid, intrinsics=K, joints_world=joints,
-        poses2d=poses2d, img_frame_ids=frame_ids, poses_60hz=p60, trans_60hz=t60,
+        poses2d=poses2d, img_frame_ids=frame_ids, poses_60hz=p60, trans_60hz=t60, fps=float(fps),
     )
     root = Path(root) if root is not None else path.parent.parent.parent
     image_dir = root / "imageFiles" / name

@@ -55,7 +55,3 @@ def safe_load(path: Path | str, encoding: str = "latin1") -> Any:
     path = Path(path)
     with open(path, "rb") as fh:
         return _RestrictedUnpickler(fh, str(path), encoding=encoding).load()
-
-
-def safe_loads(data: bytes, source: str = "<bytes>", encoding: str = "latin1") -> Any:
-    return _RestrictedUnpickler(io.BytesIO(data), source, encoding=encoding).load()

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["mpjpe", "pa_mpjpe", "procrustes_align", "pck", "auc", "mpjae", "pa_mpjae", "pck_2d", "nme"]
+__all__ = ["auc", "mpjae", "mpjpe", "nme", "pa_mpjae", "pa_mpjpe", "pck", "pck_2d", "procrustes_align"]
 
 
 def _reduce(err: np.ndarray, per_joint: bool):

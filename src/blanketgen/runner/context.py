@@ -41,16 +41,22 @@ class SequenceContext:
     fast: list[np.ndarray]  # (n,) frames each subject moves into too fast for the cloth
     root_rest: list[np.ndarray]
 
+    fps: float = 30.0  # the input's video frame rate
+
     @property
     def substeps(self) -> int:
         return 2 if all(b is not None for b in self.between) else 1
+
+    def between_samples(self) -> list[PosedBodies | None]:
+        """The in-between bodies when every subject has them (60 Hz), else none at all."""
+        return list(self.between) if self.substeps == 2 else [None] * len(self.bodies)
 
 
 def valid_runs(valid: np.ndarray) -> list[tuple[int, int]]:
     """Half-open [start, end) runs of True in a per-frame validity mask."""
     v = np.concatenate([[False], np.asarray(valid, dtype=bool), [False]])
     d = np.diff(v.astype(int))
-    return list(zip(np.where(d == 1)[0].tolist(), np.where(d == -1)[0].tolist()))
+    return list(zip(np.where(d == 1)[0].tolist(), np.where(d == -1)[0].tolist(), strict=False))
 
 
 def build_context(cfg: BlanketGenConfig, body: BodyModel, pkl: Path, split: str, root: Path) -> SequenceContext:
@@ -58,14 +64,14 @@ def build_context(cfg: BlanketGenConfig, body: BodyModel, pkl: Path, split: str,
     if seq.image_size is None:
         raise DatasetError(f"{seq.path}: no images found at imageFiles/{seq.name}/image_00000.jpg")
     _check_frames(seq, cfg)
-    size = tuple(cfg.size) if cfg.size else seq.image_size
+    size = tuple(cfg.output.size) if cfg.output.size else seq.image_size
     K = Intrinsics.from_matrix(seq.intrinsics, *seq.image_size).scaled(*size)
     n = seq.num_frames if cfg.max_frames is None else min(seq.num_frames, cfg.max_frames)
     bodies = [_pose(cfg, body, seq, p, n) for p in range(seq.num_subjects)]
     between = [_pose_between(cfg, body, seq, p, n, bodies[p]) for p in range(seq.num_subjects)]
     tracks = [CameraTrack(*interpolate_gaps(seq.cam_poses[:n], seq.campose_valid[p][:n], cfg.camera.max_gap_frames))
               for p in range(seq.num_subjects)]
-    ctx = SequenceContext(seq, K, n, bodies, between, tracks, [], [body.root_rest(seq.betas[p], seq.genders[p]) for p in range(seq.num_subjects)])
+    ctx = SequenceContext(seq, K, n, bodies, between, tracks, [], [body.root_rest(seq.betas[p], seq.genders[p]) for p in range(seq.num_subjects)], seq.fps)
     ctx.fast = [_too_fast(cfg, ctx, p) for p in range(seq.num_subjects)]
     return ctx
 
@@ -82,10 +88,10 @@ def _check_frames(seq: Pw3dSequence, cfg: BlanketGenConfig) -> None:
 def load_frame(seq: Pw3dSequence, frame: int, size: tuple[int, int]) -> np.ndarray:
     path = seq.image_path(frame)
     try:
-        with Image.open(path) as im:
-            im = im.convert("RGB")
+        with Image.open(path) as src:
+            im = src.convert("RGB")
             if im.size != size:
-                im = im.resize(size, Image.LANCZOS)
+                im = im.resize(size, Image.Resampling.LANCZOS)
             return np.asarray(im)
     except FileNotFoundError:
         raise DatasetError(f"{path}: missing frame {frame} of sequence {seq.name}") from None
@@ -108,7 +114,7 @@ def _pose_between(cfg: BlanketGenConfig, body: BodyModel, seq: Pw3dSequence, p: 
     in-between pose. Its pelvis is trans_60Hz plus the subject's own trans -> pelvis
     offset (SMPL's J0, read off the 30 Hz data), and anny is sized by the same joints.
     """
-    if not cfg.cloth.use_60hz or seq.poses_60hz is None or seq.img_frame_ids is None:
+    if not cfg.schedule.use_60hz or seq.poses_60hz is None or seq.trans_60hz is None or seq.img_frame_ids is None:
         return None
     ids = np.asarray(seq.img_frame_ids[:n])
     m = len(seq.poses_60hz[p])
@@ -140,11 +146,12 @@ def _too_fast(cfg: BlanketGenConfig, ctx: SequenceContext, p: int) -> np.ndarray
     at 30 Hz with the defaults, twice that with 60 Hz samples.
     """
     sub = ctx.substeps
-    bodies, between = ctx.bodies, ctx.between
+    bodies, mid = ctx.bodies, ctx.between_samples()[p]
     frames = np.arange(len(bodies[p].vertices))
     root = bodies[p].joints[:, 0]
-    root_mid = between[p].joints[:, 0] if sub == 2 else root
-    samples = collider_samples(bodies[p], between[p] if sub == 2 else None, frames, root, root_mid)
-    speed = max_body_speed(samples, 1.0 / (30.0 * sub)).reshape(-1, sub).max(axis=1)
+    root_mid = mid.joints[:, 0] if mid is not None else root
+    samples = collider_samples(bodies[p], mid, frames, root, root_mid)
+    rate = ctx.fps * sub
+    speed = max_body_speed(samples, 1.0 / rate).reshape(-1, sub).max(axis=1)
     c = cfg.cloth
-    return speed > collider_speed_limit(c.collider_thickness_m, c.collision_quality, 30.0 * sub)
+    return speed > collider_speed_limit(c.collider_thickness_m, c.collision_quality, rate)

@@ -17,12 +17,14 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from blanketgen.body.base import SMPL_NEUTRAL_J0
+from blanketgen.body.base import SMPL_NEUTRAL_J0, BodyModel
+from blanketgen.body.factory import make_body_model
 from blanketgen.body.joints import OPENPOSE18_FROM_SMPL
 from blanketgen.camera import Intrinsics, project, world_to_camera
 from blanketgen.config import BlanketGenConfig
 from blanketgen.datasets.pw3d import IMAGE_NAME, write_sequence
-from blanketgen.render.base import RenderFrame, RenderJob
+from blanketgen.render.base import Renderer, RenderFrame, RenderJob
+from blanketgen.render.registry import make_renderer
 from blanketgen.scene.placement import Frame3, ScenePlan
 
 log = logging.getLogger(__name__)
@@ -75,12 +77,12 @@ class DemoSource:
     seconds: float
 
 
-def make_demo_source(root: Path, frames: int, size: tuple[int, int], samples: int, body=None, renderer=None) -> DemoSource:
-    """Write the knee-bend sequence as a 3DPW root under ``root`` (pickle + rendered frames)."""
-    from blanketgen.body.anny_model import AnnyBody
-
+def make_demo_source(root: Path, frames: int, size: tuple[int, int], cfg: BlanketGenConfig, body: BodyModel | None = None,
+                     renderer: Renderer | None = None) -> DemoSource:
+    """Write the knee-bend sequence as a 3DPW root under ``root`` (pickle + frames rendered
+    by ``cfg.render.backend`` with the run's render settings)."""
     t0 = time.perf_counter()
-    body = body or AnnyBody()
+    body = body or make_body_model("anny")
     W, H = size
     # Motion sampled at 60 Hz like 3DPW's IMU poses; images are the even samples.
     poses_60 = knee_bend_poses(2 * frames, fps=60.0)
@@ -122,12 +124,9 @@ def make_demo_source(root: Path, frames: int, size: tuple[int, int], samples: in
     mid_z = float(posed.joints[0, [15, 7, 8], 2].mean())
     bed = Frame3(np.array([0.0, 0.0, mid_z]), np.stack([u, np.cross(n, u), n]))
     plan = ScenePlan(n, bed, (2.1, 1.0), 0.5, np.zeros((0, 3)), np.zeros((0, 4), dtype=int))
-    cfg = BlanketGenConfig().with_overrides(**{"render.samples": samples})
-    job = RenderJob(K, [posed.faces], plan, None, [], cfg.render, cfg.cloth, "source")
+    job = RenderJob(K, [posed.faces], plan, (), cfg.render, "source")
     if renderer is None:
-        from blanketgen.blender.cycles import CyclesRenderer
-
-        renderer = CyclesRenderer()
+        renderer = make_renderer(cfg.render.backend)
     img_dir = Path(root) / "imageFiles" / DEMO_SEQUENCE
     img_dir.mkdir(parents=True, exist_ok=True)
     for i, rgba in enumerate(renderer.render(job, (RenderFrame(E, [posed.vertices[i]]) for i in range(frames)))):

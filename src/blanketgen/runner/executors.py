@@ -8,13 +8,49 @@ from __future__ import annotations
 import multiprocessing
 import os
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from typing import Any
+from typing import Any, Literal, Protocol
 
 from blanketgen.config import BlanketGenConfig
+from blanketgen.extras import require
+from blanketgen.runner.tasks import Result, Task, from_wire, to_wire
 from blanketgen.runner.worker import Worker, init_process, run_in_process, run_with_config
 
+ExecutorKind = Literal["local", "ray"]
+EXECUTORS: tuple[str, ...] = ("local", "ray")
 
-class InlineExecutor:
+
+class Executor(Protocol):
+    name: str
+    capacity: int  # tasks it runs at once
+
+    def submit(self, task: Task) -> Any:
+        """Start a task; returns a handle for ``wait`` and ``result``."""
+        ...
+
+    def wait(self, handles: list[Any], timeout: float = 0.25) -> list[Any]:
+        """The handles that finished (possibly none after ``timeout`` seconds)."""
+        ...
+
+    def result(self, handle: Any) -> Result:
+        """The finished task's result, or its exception raised here."""
+        ...
+
+    def shutdown(self, wait: bool = True) -> None:
+        ...
+
+
+class _FutureExecutor:
+    """Executors whose handles are concurrent.futures Futures of wire-form results."""
+
+    def wait(self, handles: list[Any], timeout: float = 0.25) -> list[Any]:
+        done, _ = wait(handles, timeout=timeout, return_when=FIRST_COMPLETED)
+        return list(done)
+
+    def result(self, handle: Any) -> Result:
+        return from_wire(handle.result())
+
+
+class InlineExecutor(_FutureExecutor):
     """Runs each task in the calling process, when it is submitted."""
 
     def __init__(self, worker: Worker) -> None:
@@ -22,28 +58,24 @@ class InlineExecutor:
         self.capacity = 1
         self.name = "local, 1 process"
 
-    def submit(self, task: dict) -> Future:
+    def submit(self, task: Task) -> Future:
         fut: Future = Future()
         try:
-            fut.set_result(self.worker.run(task))
-        except BaseException as err:  # noqa: BLE001 - handed to the driver like a remote failure
-            if isinstance(err, KeyboardInterrupt):
-                raise
+            fut.set_result(to_wire(self.worker.run(task)))
+        except KeyboardInterrupt:
+            raise
+        except Exception as err:  # noqa: BLE001 - handed to the driver like a remote failure
             fut.set_exception(err)
         return fut
 
-    def wait(self, handles: list[Future], timeout: float = 0.0) -> list[Future]:
+    def wait(self, handles: list[Any], timeout: float = 0.0) -> list[Any]:
         return [h for h in handles if h.done()][:1]
-
-    @staticmethod
-    def result(handle: Future) -> dict:
-        return handle.result()
 
     def shutdown(self, wait: bool = True) -> None:
         pass
 
 
-class ProcessExecutor:
+class ProcessExecutor(_FutureExecutor):
     """N worker processes (spawned, so each has a clean Blender), one task at a time each."""
 
     def __init__(self, cfg: BlanketGenConfig, workers: int, log_dir: str | None = None) -> None:
@@ -53,18 +85,8 @@ class ProcessExecutor:
         self.capacity = workers
         self.name = f"local, {workers} processes"
 
-    def submit(self, task: dict) -> Future:
-        return self.pool.submit(run_in_process, task)
-
-    def wait(self, handles: list[Future], timeout: float = 0.25) -> list[Future]:
-        """What finished; after `timeout` s possibly nothing (the driver then looks for
-        blanket chunks a running simulation has streamed)."""
-        done, _ = wait(handles, timeout=timeout, return_when=FIRST_COMPLETED)
-        return list(done)
-
-    @staticmethod
-    def result(handle: Future) -> dict:
-        return handle.result()
+    def submit(self, task: Task) -> Future:
+        return self.pool.submit(run_in_process, to_wire(task))
 
     def shutdown(self, wait: bool = True) -> None:
         """After a finished run: let the workers exit. After an interrupt: stop them now
@@ -83,10 +105,9 @@ class RayExecutor:
 
     def __init__(self, cfg: BlanketGenConfig, address: str | None = None, workers: int | None = None,
                  render_gpus: float = 0.0) -> None:
-        try:
-            import ray
-        except ImportError:  # pragma: no cover - ray is a dependency
-            raise RuntimeError("--executor ray needs the 'ray' package") from None
+        require("ray", "--executor ray")
+        import ray
+
         self.ray = ray
         if not ray.is_initialized():
             kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
@@ -106,17 +127,17 @@ class RayExecutor:
         self.capacity = max(1, cpus if workers is None else min(workers, cpus))
         self.name = f"ray ({address or 'local instance'}, {self.capacity} slots)"
 
-    def submit(self, task: dict):
-        fn = self.sim if task["kind"] == "simulate" else self.render
-        return fn.remote(self.cfg_json, task)
+    def submit(self, task: Task) -> Any:
+        fn = self.sim if task.kind == "simulate" else self.render
+        return fn.remote(self.cfg_json, to_wire(task))
 
-    def wait(self, handles: list, timeout: float = 0.25) -> list:
+    def wait(self, handles: list[Any], timeout: float = 0.25) -> list[Any]:
         done, _ = self.ray.wait(handles, num_returns=1, timeout=timeout)
         return done
 
-    def result(self, handle) -> dict:
+    def result(self, handle: Any) -> Result:
         try:
-            return self.ray.get(handle)
+            return from_wire(self.ray.get(handle))
         except self.ray.exceptions.RayTaskError as err:
             cause = getattr(err, "cause", None)
             raise (cause if isinstance(cause, BaseException) else err) from None
@@ -126,15 +147,18 @@ class RayExecutor:
             self.ray.shutdown()
 
 
+def check_executor(kind: str) -> None:
+    """The one check of an executor kind (the runner calls it before planning, so a typo
+    fails before any work)."""
+    if kind not in EXECUTORS:
+        raise ValueError(f"--executor {kind}: allowed {', '.join(EXECUTORS)}")
+
+
 def make_executor(kind: str, cfg: BlanketGenConfig, worker: Worker, workers: int, ray_address: str | None = None,
-                  render_gpus: float = 0.0, log_dir: str | None = None):
+                  render_gpus: float = 0.0, log_dir: str | None = None) -> Executor:
+    check_executor(kind)
     if kind == "ray":
         return RayExecutor(cfg, ray_address, workers if workers > 1 else None, render_gpus)
-    if kind != "local":
-        raise ValueError(f"--executor {kind}: allowed local, ray")
     if workers <= 1:
         return InlineExecutor(worker)
     return ProcessExecutor(cfg, workers, log_dir)
-
-
-__all__ = ["InlineExecutor", "ProcessExecutor", "RayExecutor", "make_executor"]

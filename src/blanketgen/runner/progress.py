@@ -34,6 +34,8 @@ class RunProgress:
     def advance(self, frames: int, worker: str | None) -> None:
         self.done += frames
         rate = self.done / max(1e-9, time.perf_counter() - self.t0)
+        if self.run_task is None:
+            raise RuntimeError("RunProgress.advance before start")
         self.progress.update(self.run_task, advance=frames, rate=f"{rate:.2f} frames/s")
         if worker is None:
             return

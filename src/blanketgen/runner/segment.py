@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import time
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,18 +21,19 @@ import numpy as np
 from PIL import Image
 
 from blanketgen.annotate.coco import coco_person
-from blanketgen.annotate.hybrik import FrameGroundTruth, annotation, image_entry
+from blanketgen.annotate.hybrik import FrameGroundTruth, annotation, image_entry, to_camera
 from blanketgen.annotate.labels import label_frame
+from blanketgen.annotate.records import FrameRecord
 from blanketgen.body.base import PosedBodies
 from blanketgen.body.joints import coco_from_smpl
 from blanketgen.camera import pin_extrinsics, project, world_to_camera
 from blanketgen.composite import alpha_over
 from blanketgen.config import BlanketGenConfig
 from blanketgen.datasets.pw3d import IMAGE_NAME
-from blanketgen.render.base import RenderFrame, RenderJob
+from blanketgen.render.base import BlanketLook, Renderer, RenderFrame, RenderJob
 from blanketgen.runner.context import SequenceContext, collider_samples, load_frame
 from blanketgen.scene.placement import ScenePlan, plan_scene, quads_to_triangles
-from blanketgen.simulate.base import ClothJob
+from blanketgen.simulate.base import BlanketInit, ClothJob, ClothSimulator, Collider
 from blanketgen.simulate.quality import resolve_box, resolve_penetration, stretch_ratio
 from blanketgen.simulate.segments import fell_off
 
@@ -78,54 +80,60 @@ class SimOutcome:
     seconds: float
 
 
-def simulate_segment(ctx: SequenceContext, cfg: BlanketGenConfig, simulator, p: int, start: int, run_end: int,
-                     on_chunk=None) -> SimOutcome:
-    """on_chunk(first, blanket (k, M, 3)) is called each time render.chunk_frames more frames
-    have passed quality control, so their rendering can start while the cloth goes on."""
+def simulate_segment(ctx: SequenceContext, cfg: BlanketGenConfig, simulator: ClothSimulator, p: int, start: int, run_end: int,
+                     on_chunk: Callable[[int, np.ndarray], None] | None = None) -> SimOutcome:
+    """on_chunk(first, blanket (k, M, 3)) is called each time schedule.chunk_frames more
+    frames have passed quality control, so their rendering can start while the cloth goes on."""
     sc = segment_scene(ctx, cfg, p, start, run_end)
     body = ctx.bodies[p]
     sub = ctx.substeps
     root = body.joints[sc.frames, 0]
-    root_mid = ctx.between[p].joints[sc.frames, 0] if sub == 2 else root
-    samples = collider_samples(body, ctx.between[p] if sub == 2 else None, sc.frames, root, root_mid)
-    other_samples = [(collider_samples(ctx.bodies[q], ctx.between[q] if sub == 2 else None, sc.frames, root, root_mid), ctx.bodies[q].faces)
-                     for q in range(len(ctx.bodies)) if q != p]
+    between = ctx.between_samples()
+    mid = between[p]
+    root_mid = mid.joints[sc.frames, 0] if mid is not None else root
+    colliders = [Collider(q, collider_samples(ctx.bodies[q], between[q], sc.frames, root, root_mid), ctx.bodies[q].faces)
+                 for q in [p] + [q for q in range(len(ctx.bodies)) if q != p]]
     plan, verts = sc.plan, sc.verts
     reason = ["end_of_valid_frames"]
     resolved: list[np.ndarray] = []  # blanket per kept frame, pushed out of the body where needed
     moved = [0, 0.0]  # vertices projected out, deepest penetration (m)
 
-    def on_frame(i: int, blanket: np.ndarray) -> bool:
+    qc = cfg.qc
+
+    def on_frame(i: int, blankets: np.ndarray) -> bool:
         """Quality control per simulated frame: the first failing check ends the segment
         before this frame, and names itself as the segment's end reason."""
+        blanket = blankets[0]
         if not np.isfinite(blanket).all():
             reason[0] = "cloth_nan"
-        elif fell_off(blanket, verts[i], cfg.cloth.falloff_distance_m):
+        elif fell_off(blanket, verts[i], qc.falloff_distance_m):
             reason[0] = "blanket_fell_off"
-        elif stretch_ratio(blanket, plan.blanket_vertices, plan.blanket_quads) > cfg.cloth.max_stretch:
+        elif stretch_ratio(blanket, plan.blanket_vertices, plan.blanket_quads) > qc.max_stretch:
             reason[0] = "cloth_overstretched"
         else:
             gap = cfg.cloth.collision_distance_m
             fixed, depth, count = resolve_penetration(blanket, verts[i], body.faces, gap)
             fixed, bed_depth, bed_count = resolve_box(fixed, plan.bed.origin, plan.bed.axes, plan.bed_size, plan.bed_thickness, gap)
             depth, count = max(depth, bed_depth), count + bed_count
-            if depth > cfg.cloth.max_penetration_m or count > cfg.cloth.max_projected_vertices:
+            if depth > qc.max_penetration_m or count > qc.max_projected_vertices:
                 reason[0] = "blanket_inside_body_or_bed"
                 return False
             resolved.append(fixed.astype(np.float32))
             moved[0] += count
             moved[1] = max(moved[1], depth)
-            size = cfg.render.chunk_frames
+            size = cfg.schedule.chunk_frames
             if on_chunk is not None and len(resolved) % size == 0:
                 on_chunk(len(resolved) - size, np.stack(resolved[-size:]))
             return True
         return False
 
     t = time.perf_counter()
-    simulator.simulate(ClothJob(samples, body.faces, plan, cfg.cloth, other_samples, substeps=sub), on_frame)
+    job = ClothJob(tuple(colliders), (BlanketInit(p, plan.blanket_vertices, plan.blanket_quads),), plan, cfg.cloth,
+                   cfg.schedule.settle_frames, ctx.fps, substeps=sub)
+    simulator.simulate(job, on_frame)
     m = len(resolved)
     blanket = np.stack(resolved) if m else np.zeros((0,) + plan.blanket_vertices.shape, np.float32)
-    return SimOutcome(start + m, reason[0] if m < len(sc.frames) else "end_of_valid_frames", moved[0], moved[1], blanket,
+    return SimOutcome(start + m, reason[0] if m < len(sc.frames) else "end_of_valid_frames", int(moved[0]), moved[1], blanket,
                       time.perf_counter() - t)
 
 
@@ -134,15 +142,17 @@ def _landmarks(body: PosedBodies, f: int) -> np.ndarray:
     return body.face[f] if body.face is not None else coco_from_smpl(body.joints[f])[:5]
 
 
-def render_chunk(ctx: SequenceContext, cfg: BlanketGenConfig, renderer, p: int, start: int, run_end: int, blanket: np.ndarray,
-                 chunk: tuple[int, int], video_dir: Path, color: tuple[float, float, float]) -> tuple[list[dict], dict[str, float]]:
+def render_chunk(ctx: SequenceContext, cfg: BlanketGenConfig, renderer: Renderer, p: int, start: int, run_end: int,
+                 blanket: np.ndarray, chunk: tuple[int, int], video_dir: Path,
+                 color: tuple[float, float, float]) -> tuple[list[FrameRecord], dict[str, float]]:
     """Render frames chunk = [a, b) (indices into the segment), composite, write JPEGs into
     video_dir, and return one record per frame: the image entry and every usable subject's
     HybrIK and COCO annotations (ids are given when the jsons are assembled)."""
     seq, K = ctx.seq, ctx.K
     sc = segment_scene(ctx, cfg, p, start, run_end)
     a, b = chunk
-    job = RenderJob(K, [ctx.bodies[p].faces] + [f for _, f in sc.others], sc.plan, sc.plan.blanket_quads, [color], cfg.render, cfg.cloth, "blanket")
+    job = RenderJob(K, [ctx.bodies[p].faces] + [f for _, f in sc.others], sc.plan, (BlanketLook(p, sc.plan.blanket_quads, color),),
+                    cfg.render, "blanket")
     frames = [RenderFrame(sc.E[i], [sc.verts[i]] + [o[i] for o, _ in sc.others], [blanket[i]]) for i in range(a, b)]
     seconds = {"render": 0.0, "composite": 0.0, "labels": 0.0}
     t = time.perf_counter()
@@ -153,13 +163,13 @@ def render_chunk(ctx: SequenceContext, cfg: BlanketGenConfig, renderer, p: int, 
     for k, rgba in enumerate(renders):
         f = start + a + k
         photo = load_frame(seq, f, (K.width, K.height))
-        Image.fromarray(alpha_over(photo, rgba)).save(video_dir / IMAGE_NAME.format(f), quality=cfg.render.jpeg_quality)
+        Image.fromarray(alpha_over(photo, rgba)).save(video_dir / IMAGE_NAME.format(f), quality=cfg.output.jpeg_quality)
     seconds["composite"] = time.perf_counter() - t
 
     t = time.perf_counter()
     triangles = quads_to_triangles(sc.plan.blanket_quads)
     name = video_name(seq.name, p, start)
-    records = []
+    records: list[FrameRecord] = []
     for k, rgba in enumerate(renders):
         i, f = a + k, start + a + k
         cam = ctx.tracks[p].extrinsics[f]
@@ -173,23 +183,17 @@ def render_chunk(ctx: SequenceContext, cfg: BlanketGenConfig, renderer, p: int, 
             if not ctx.tracks[q].usable[f]:  # that subject's pose is not registered in this frame
                 continue
             lab = labels[q]
-            gt = FrameGroundTruth(
+            gt = to_camera(K, cam, FrameGroundTruth(
                 person_id=q, pose=seq.poses[q][f], betas=seq.betas[q], trans=seq.trans[q][f], gender=seq.genders[q],
                 joints_world=bd.joints[f], root_rest=ctx.root_rest[q], vertices_world=bd.vertices[f],
-                h36m_world=bd.h36m[f] if bd.h36m is not None else None,
-                extra={"smpl_joint_visibility": lab.v[:24].tolist(),
-                       "smpl_joint_hidden_by_blanket": lab.hidden_by_blanket[:24].astype(int).tolist(),
-                       "smpl_joint_hidden_by_body": lab.hidden_by_body[:24].astype(int).tolist(),
-                       "smpl_joint_in_image": lab.in_image[:24].astype(int).tolist(),
-                       "blanket_coverage": None if np.isnan(lab.coverage) else round(lab.coverage, 4)})
-            ann = annotation(-1, -1, K, cam, gt)
-            hybrik.append(ann)
-            coco.append(coco_person(lab, np.asarray(ann["smpl_joint_img"])[:, :2], project(world_to_camera(_landmarks(bd, f), cam), K),
-                                    ann["bbox"], person_id=q, video=name, source_frame=f))
+                h36m_world=bd.h36m[f] if bd.h36m is not None else None))
+            hybrik.append(annotation(gt, lab))
+            coco.append(coco_person(lab, gt.joints_img[:, :2], project(world_to_camera(_landmarks(bd, f), cam), K),
+                                    gt.bbox, person_id=q, video=name, source_frame=f))
         image = image_entry(f"{name}/{IMAGE_NAME.format(f)}", f"{seq.split}/{seq.name}", K,
                             source_sequence=seq.name, source_frame=int(f), video=name,
                             camera_interpolated=bool(ctx.tracks[p].interpolated[f]),
                             blanket_coverage=None if np.isnan(cov) else round(cov, 4))
-        records.append({"image": image, "hybrik": hybrik, "coco": coco, "coverage": None if np.isnan(cov) else float(cov)})
+        records.append(FrameRecord(image, hybrik, coco, None if np.isnan(cov) else float(cov)))
     seconds["labels"] = time.perf_counter() - t
     return records, seconds

@@ -1,10 +1,8 @@
 """What runs a task, in whichever process gets it (the driver itself, a local worker
 process with its own Blender, or a Ray worker).
 
-A task is a small dict (json-able, so it travels to any executor):
-``{"kind": "simulate" | "render", "id", "out", "root", "pkl", "split", "subject",
-"start", "run_end", ...}``. Simulation writes ``OUT/work/<id>/blanket.npy``; a render task
-writes its frames into ``<video>.partial/`` and its labels to
+Tasks are runner.tasks records. Simulation writes ``OUT/work/<id>/blanket.npy``; a render
+task writes its frames into ``<video>.partial/`` and its labels to
 ``OUT/work/<id>/chunk_<k>.json``, each file under a temporary name renamed when complete.
 The driver records the result in the manifest.
 """
@@ -19,101 +17,118 @@ from pathlib import Path
 
 import numpy as np
 
+from blanketgen.annotate.records import write_chunk
 from blanketgen.atomic import save_npy_atomic
+from blanketgen.body.base import BodyModel
 from blanketgen.config import BlanketGenConfig
+from blanketgen.render.base import Renderer
+from blanketgen.runner.context import SequenceContext
+from blanketgen.runner.tasks import (
+    RenderResult,
+    RenderTask,
+    Result,
+    SegmentRef,
+    SimResult,
+    SimulateTask,
+    Task,
+    from_wire,
+    to_wire,
+)
+from blanketgen.simulate.base import ClothSimulator
 
 _CACHE_SEQUENCES = 2
 
 
-def work_dir(out: Path, task_id: str) -> Path:
+def work_dir(out: Path | str, task_id: str) -> Path:
     return Path(out) / "work" / task_id
 
 
 class Worker:
-    """Holds what is costly to build once per process: the body model, Blender, and the
-    last sequences' posed bodies."""
+    """Holds what is costly to build once per process: the body model, the backends, and
+    the last sequences' posed bodies."""
 
-    def __init__(self, cfg: BlanketGenConfig, body=None, simulator=None, renderer=None) -> None:
+    def __init__(self, cfg: BlanketGenConfig, body: BodyModel | None = None, simulator: ClothSimulator | None = None,
+                 renderer: Renderer | None = None) -> None:
         self.cfg = cfg
         self._body, self._simulator, self._renderer = body, simulator, renderer
-        self._contexts: OrderedDict[tuple[str, str], object] = OrderedDict()
+        self._contexts: OrderedDict[tuple[str, str], SequenceContext] = OrderedDict()
         self.name = f"{socket.gethostname()}:{os.getpid()}"
 
     @property
-    def body(self):
+    def body(self) -> BodyModel:
         if self._body is None:
-            from blanketgen.body.base import make_body_model
+            from blanketgen.body.factory import make_body_model
 
             self._body = make_body_model(self.cfg.body_model, self.cfg.smpl_dir)
         return self._body
 
     @property
-    def simulator(self):
+    def simulator(self) -> ClothSimulator:
         if self._simulator is None:
-            from blanketgen.blender.cloth import BlenderCloth
+            from blanketgen.simulate.registry import make_cloth
 
-            self._simulator = BlenderCloth()
+            self._simulator = make_cloth(self.cfg.cloth.backend)
         return self._simulator
 
     @property
-    def renderer(self):
+    def renderer(self) -> Renderer:
         if self._renderer is None:
-            from blanketgen.blender.cycles import CyclesRenderer
+            from blanketgen.render.registry import make_renderer
 
-            self._renderer = CyclesRenderer()
+            self._renderer = make_renderer(self.cfg.render.backend)
         return self._renderer
 
-    def context(self, task: dict):
+    def context(self, split: str, pkl: str, root: str) -> SequenceContext:
         from blanketgen.runner.context import build_context
 
-        key = (task["split"], task["pkl"])
+        key = (split, pkl)
         if key not in self._contexts:
-            self._contexts[key] = build_context(self.cfg, self.body, Path(task["pkl"]), task["split"], Path(task["root"]))
+            self._contexts[key] = build_context(self.cfg, self.body, Path(pkl), split, Path(root))
             while len(self._contexts) > _CACHE_SEQUENCES:
                 self._contexts.popitem(last=False)
         self._contexts.move_to_end(key)
         return self._contexts[key]
 
-    def run(self, task: dict) -> dict:
-        if task["kind"] == "simulate":
-            return self._simulate(task)
-        if task["kind"] == "render":
-            return self._render(task)
-        raise ValueError(f"unknown task kind {task['kind']!r}")
+    def _segment_context(self, seg: SegmentRef) -> SequenceContext:
+        return self.context(seg.split, seg.pkl, seg.root)
 
-    def _simulate(self, task: dict) -> dict:
+    def run(self, task: Task) -> Result:
+        if isinstance(task, SimulateTask):
+            return self._simulate(task)
+        return self._render(task)
+
+    def _simulate(self, task: SimulateTask) -> SimResult:
         from blanketgen.runner.segment import simulate_segment
 
-        ctx = self.context(task)
-        wd = work_dir(task["out"], task["id"])
-        sim = simulate_segment(ctx, self.cfg, self.simulator, task["subject"], task["start"], task["run_end"],
+        seg = task.segment
+        ctx = self._segment_context(seg)
+        wd = work_dir(seg.out, seg.id)
+        sim = simulate_segment(ctx, self.cfg, self.simulator, seg.subject, seg.start, seg.run_end,
                                on_chunk=lambda a, frames: save_npy_atomic(wd / f"blanket_{a:05d}.npy", frames))
         save_npy_atomic(wd / "blanket.npy", sim.blanket)
-        return {"end": sim.end, "reason": sim.reason, "projected_vertices": sim.projected_vertices,
-                "max_penetration_mm": round(1000 * sim.max_penetration_m, 2), "seconds": {"simulate": sim.seconds},
-                "simulated_frames": (sim.end - task["start"]) + self.cfg.cloth.settle_frames, "worker": self.name}
+        return SimResult(sim.end, sim.reason, sim.projected_vertices, round(1000 * sim.max_penetration_m, 2),
+                         {"simulate": sim.seconds}, (sim.end - seg.start) + self.cfg.schedule.settle_frames, self.name)
 
-    def _render(self, task: dict) -> dict:
-        from blanketgen.annotate.hybrik import write_json_atomic
+    def _render(self, task: RenderTask) -> RenderResult:
         from blanketgen.runner.segment import render_chunk
 
-        ctx = self.context(task)
-        wd = work_dir(task["out"], task["id"])
-        a, b = task["chunk"]
+        seg = task.segment
+        ctx = self._segment_context(seg)
+        wd = work_dir(seg.out, seg.id)
+        a, b = task.chunk
         if (wd / "blanket.npy").exists():  # the simulation has ended
             blanket = np.load(wd / "blanket.npy")
         else:  # streamed while it runs: this chunk's frames only, placed at their index
             part = np.load(wd / f"blanket_{a:05d}.npy")
             blanket = np.zeros((b,) + part.shape[1:], part.dtype)
             blanket[a:b] = part
-        video_dir = Path(task["video_dir"])
+        video_dir = Path(task.video_dir)
         video_dir.mkdir(parents=True, exist_ok=True)
-        records, seconds = render_chunk(ctx, self.cfg, self.renderer, task["subject"], task["start"], task["run_end"], blanket,
-                                        tuple(task["chunk"]), video_dir, tuple(task["color"]))
-        path = work_dir(task["out"], task["id"]) / f"chunk_{task['chunk'][0]:05d}.json"
-        write_json_atomic(path, {"records": records})
-        return {"frames": len(records), "chunk_file": str(path.relative_to(task["out"])), "seconds": seconds,
-                "coverage": [r["coverage"] for r in records], "worker": self.name}
+        records, seconds = render_chunk(ctx, self.cfg, self.renderer, seg.subject, seg.start, seg.run_end, blanket,
+                                        task.chunk, video_dir, task.color)
+        path = wd / f"chunk_{a:05d}.json"
+        write_chunk(path, records)
+        return RenderResult(len(records), str(path.relative_to(seg.out)), seconds, tuple(r.coverage for r in records), self.name)
 
 
 # -- process-level entry points for executors ------------------------------------------------
@@ -147,15 +162,16 @@ def init_process(cfg_json: str, log_dir: str | None = None, ignore_sigint: bool 
 
 
 def run_in_process(task: dict) -> dict:
+    """A wire-form task in a pool process -> the wire-form result."""
     if _WORKER is None:
         raise RuntimeError("worker process not initialised")
-    return _WORKER.run(task)
+    return to_wire(_WORKER.run(from_wire(task)))
 
 
 def run_with_config(cfg_json: str, task: dict) -> dict:
     """For Ray: a task brings its config; the process keeps its Worker between tasks (Ray
     handles the worker's signals itself)."""
     _drop_blender_script_paths()
-    if _WORKER is None or _WORKER.cfg.model_dump_json() != BlanketGenConfig.model_validate(json.loads(cfg_json)).model_dump_json():
+    if _WORKER is None or _WORKER.cfg != BlanketGenConfig.model_validate(json.loads(cfg_json)):
         init_process(cfg_json, ignore_sigint=False)
-    return _WORKER.run(task)
+    return run_in_process(task)

@@ -44,11 +44,6 @@ class ScenePlan:
     blanket_vertices: np.ndarray
     blanket_quads: np.ndarray
 
-    @property
-    def bed_top_offset(self) -> float:
-        """The bed top's signed position along ``normal``."""
-        return float(self.bed.origin @ self.normal)
-
     def bed_box(self) -> tuple[np.ndarray, np.ndarray]:
         """The bed cuboid as 8 vertices and 6 quads (top face first, facing the camera)."""
         L, W = self.bed_size

@@ -1,14 +1,16 @@
 """What a cloth backend is given and must return.
 
-A backend (Blender's cloth today, a GPU solver later) sees only plain arrays: the body
-meshes frame by frame, the bed box, the blanket's rest grid and gravity. It reports each
-simulated frame to ``on_frame``, which may stop it (the blanket fell off).
+A backend (Blender's cloth today, a GPU solver later; registered in simulate.registry)
+sees only plain arrays: every subject's body mesh frame by frame, the bed box, each
+blanket's rest grid, gravity's direction and the frame rate. It reports each simulated
+video frame to ``on_frame``, which may stop it (quality control failed).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Protocol
+from typing import Protocol
 
 import numpy as np
 
@@ -16,27 +18,55 @@ from blanketgen.config import ClothConfig
 from blanketgen.scene.placement import ScenePlan
 
 
-@dataclass
-class ClothJob:
-    """body_vertices (T * substeps, V, 3): the subject over the segment's video frames,
-    ``substeps`` samples per frame, the last of each group at the video frame itself (the
-    backend holds the first sample still for ``cloth.settle_frames`` first); body_faces
-    (F, 3). Blanket positions come back per video frame."""
+@dataclass(frozen=True)
+class Collider:
+    """One subject's body over the segment: vertices (T * substeps, V, 3), faces (F, 3)."""
 
-    body_vertices: np.ndarray
-    body_faces: np.ndarray
+    subject: int
+    vertices: np.ndarray
+    faces: np.ndarray
+
+
+@dataclass(frozen=True)
+class BlanketInit:
+    """One blanket: its flat rest grid ((G+1)^2, 3), quads (G^2, 4), and the subject it covers."""
+
+    subject: int
+    rest_vertices: np.ndarray
+    quads: np.ndarray
+
+
+@dataclass(frozen=True)
+class ClothJob:
+    """A segment to simulate.
+
+    ``colliders`` are every subject's bodies (the covered subjects first), ``substeps``
+    samples per video frame, the last of each group at the video frame itself; the
+    backend holds the first sample still for ``settle_frames`` video frames first.
+    ``fps`` is the input's video frame rate. Gravity points along ``plan.normal``, from
+    the camera toward the bed; the bed is ``plan.bed_box()``.
+    """
+
+    colliders: tuple[Collider, ...]
+    blankets: tuple[BlanketInit, ...]
     plan: ScenePlan
-    cloth: ClothConfig
-    extra_colliders: list[tuple[np.ndarray, np.ndarray]] | None = None  # other subjects: (T * substeps, V, 3), faces
+    settings: ClothConfig
+    settle_frames: int
+    fps: float
     substeps: int = 1
 
+    @property
+    def frames(self) -> int:
+        """Video frames the job covers."""
+        return len(self.colliders[0].vertices) // self.substeps
 
-# on_frame(video_frame_index, blanket_vertices) -> keep going?
+
+# on_frame(video_frame_index, blankets (B, M, 3)) -> keep going?
 FrameCallback = Callable[[int, np.ndarray], bool]
 
 
 class ClothSimulator(Protocol):
     def simulate(self, job: ClothJob, on_frame: FrameCallback | None = None) -> np.ndarray:
-        """Blanket vertices (T', M, 3) for video frames 0..T'-1, T' <= T (stopped early
+        """Blanket vertices (T', B, M, 3) for video frames 0..T'-1, T' <= T (stopped early
         when on_frame returns False; the frame that stopped it is not included)."""
         ...

@@ -36,11 +36,6 @@ def _pseudonormals(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return fn, en, _unit(vn)
 
 
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Angle-weighted unit vertex normals (V, 3)."""
-    return _pseudonormals(np.asarray(vertices, dtype=np.float64), np.asarray(faces))[2]
-
-
 def _incident_triangles(f: np.ndarray, n_vertices: int) -> np.ndarray:
     """(V, max degree) triangle indices around each vertex, padded with -1."""
     order = np.argsort(f.ravel(), kind="stable")

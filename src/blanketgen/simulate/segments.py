@@ -8,23 +8,8 @@ the half-open range [start, end) of original frames, so segments never share a f
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from scipy.spatial import cKDTree
-
-
-@dataclass(frozen=True)
-class Segment:
-    """Original frames [start, end) of one generated video, and why it ended."""
-
-    start: int
-    end: int
-    reason: str
-
-    @property
-    def num_frames(self) -> int:
-        return self.end - self.start
 
 
 def next_start(start: int, end: int, min_stride: int) -> int:
@@ -42,7 +27,3 @@ def fell_off(blanket: np.ndarray, body: np.ndarray, threshold_m: float) -> bool:
     """The blanket's nearest vertex is farther than threshold_m from the body (seed 4.4)."""
     return nearest_distance(blanket, body) > threshold_m
 
-
-def segments_overlap(segments: list[Segment]) -> bool:
-    frames = np.concatenate([np.arange(s.start, s.end) for s in segments]) if segments else np.array([])
-    return len(frames) != len(np.unique(frames))

@@ -93,7 +93,7 @@ def write_plan(recordings: list[Recording], out: Path) -> list[Path]:
 
 def click_track(bpm: int, path: Path, beats: int = TIMINGS_PER_RECORDING, rate: int = 44100) -> Path:
     """A metronome WAV: a 1 kHz, 30 ms click on every beat, plus one count-in beat."""
-    period = int(round(rate * 60.0 / bpm))
+    period = round(rate * 60.0 / bpm)
     n = period * (beats + 1)
     t = np.arange(int(0.03 * rate)) / rate
     click = (0.6 * np.sin(2 * np.pi * 1000 * t) * np.exp(-t / 0.01) * 32767).astype(np.int16)

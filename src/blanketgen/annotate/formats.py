@@ -1,0 +1,85 @@
+"""Every file the runner assembles, by name: where it goes, how it is built from the
+finished work, and its writer and reader. The runner iterates this registry; a new output
+format (depth maps, webdataset shards, model predictions) registers here.
+
+Per-split formats are built from the split's frame records in frame order. Ids are given
+the same way in both jsons (images numbered from 0, HybrIK annotations from 0 and COCO's
+from 1, as COCOeval reads id 0 as unmatched), so a COCO annotation names the HybrIK
+annotation it was made with (``hybrik_annotation_id``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from blanketgen.annotate import coco, hybrik, report, segments
+from blanketgen.annotate.people import FormatError, LabelledPerson, read_coco_like
+from blanketgen.annotate.records import FrameRecord
+
+
+@dataclass(frozen=True)
+class RunDocs:
+    """What the run-level files are built from."""
+
+    segments: segments.SegmentsFile
+    stats: list[report.SubjectStats]
+
+
+@dataclass(frozen=True)
+class Format:
+    name: str
+    path: str  # relative to OUT; "{split}" is replaced for per-split formats
+    per_split: bool
+    build: Callable[[Any], Any]  # list[FrameRecord] (per split) or RunDocs -> document
+    write: Callable[[Path, Any], None]
+    read: Callable[[Path], Any]
+
+    def file(self, out: Path, split: str = "") -> Path:
+        return Path(out) / self.path.format(split=split)
+
+
+def _hybrik(frames: list[FrameRecord]) -> hybrik.HybrikJson:
+    doc = hybrik.HybrikJson()
+    for rec in frames:
+        doc.add_record(rec.image, rec.hybrik)
+    return doc
+
+
+def _coco(frames: list[FrameRecord]) -> coco.CocoKeypointsJson:
+    doc = coco.CocoKeypointsJson()
+    first = 0  # the HybrIK json's id of the frame's first annotation
+    for image_id, rec in enumerate(frames):
+        im = rec.image
+        doc.add_image(image_id, f"{im['sequence']}/{im['file_name']}", im["width"], im["height"],
+                      source_sequence=im["source_sequence"], source_frame=im["source_frame"], video=im["video"])
+        for k, ann in enumerate(rec.coco):
+            doc.add_annotation(image_id, {**ann, "hybrik_annotation_id": first + k})
+        first += len(rec.hybrik)
+    return doc
+
+
+FORMATS: dict[str, Format] = {
+    "hybrik": Format("hybrik", "json/3DPW_{split}.json", True, _hybrik, hybrik.write, hybrik.read),
+    "coco_keypoints": Format("coco_keypoints", "json/coco_keypoints_{split}.json", True, _coco, coco.write, coco.read),
+    "segments": Format("segments", "segments.json", False, lambda run: run.segments, segments.write, segments.read),
+    "report": Format("report", "report.json", False, lambda run: report.build_report(run.stats, run.segments.segments),
+                     report.write, report.read),
+}
+
+
+def register(fmt: Format) -> None:
+    FORMATS[fmt.name] = fmt
+
+
+def read_people(path: Path) -> tuple[str, list[LabelledPerson]]:
+    """Either json of ours (or HybrIK's own 3DPW json) -> ("3d" | "2d", its people)."""
+    data = read_coco_like(path, "BlanketGen annotation")
+    anns = data["annotations"]
+    if not anns:
+        raise FormatError(f"{path}: no annotations")
+    if hybrik.is_hybrik_annotation(anns[0]):
+        return "3d", hybrik.people(hybrik.HybrikJson(data["images"], anns), path)
+    return "2d", coco.people(coco.CocoKeypointsJson(data["images"], anns), path)

@@ -1,0 +1,54 @@
+"""``OUT/segments.json``: every generated video, its original frames [start, end), why it
+ended, what quality control did, and the configuration it was made with (the canonical
+form, config_layout)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+from blanketgen.annotate.people import FormatError, read_json
+from blanketgen.atomic import write_json_atomic
+
+
+@dataclass(frozen=True)
+class SegmentSummary:
+    """One generated video (``frames`` = 0: the blanket fell off while settling)."""
+
+    split: str
+    sequence: str
+    person_id: int
+    video: str
+    start: int
+    end: int
+    frames: int
+    reason: str
+    frames_skipped_after: int  # frames before the next segment starts (the seed's stride)
+    projected_vertices: int
+    max_penetration_mm: float
+    task_id: str
+    camera_interpolated: int
+    coverage: dict | None  # {"mean", "min", "max"} of the subject's blanket coverage
+
+
+@dataclass(frozen=True)
+class SegmentsFile:
+    segments: list[SegmentSummary]
+    pw3d_root: str | None
+    config: dict
+    config_hash: str
+
+
+def write(path: Path, doc: SegmentsFile) -> None:
+    write_json_atomic(path, {"segments": [asdict(s) for s in doc.segments], "pw3d_root": doc.pw3d_root,
+                             "config": doc.config, "config_hash": doc.config_hash})
+
+
+def read(path: Path) -> SegmentsFile:
+    data = read_json(path)
+    names = {f.name for f in fields(SegmentSummary)}
+    try:
+        segs = [SegmentSummary(**{k: v for k, v in s.items() if k in names}) for s in data["segments"]]  # type: ignore[index]
+        return SegmentsFile(segs, data.get("pw3d_root"), data["config"], data["config_hash"])  # type: ignore[attr-defined,index]
+    except (KeyError, TypeError, AttributeError) as err:
+        raise FormatError(f"{path}: not a BlanketGen segments.json ({err})") from None

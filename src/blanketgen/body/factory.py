@@ -1,0 +1,23 @@
+"""The body model a config names (``body_model``), built on demand so that only the process
+that poses bodies imports torch and anny (or smplx)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from blanketgen.body.base import BodyModel
+from blanketgen.extras import require
+
+
+def make_body_model(name: str, smpl_dir: Path | None = None) -> BodyModel:
+    """``smpl_dir`` is checked by the config (body_model 'smpl' needs it) and by SmplBody
+    (the folder and its files exist)."""
+    if name == "smpl":
+        require("smpl", "--body-model smpl")
+        from blanketgen.body.smpl_model import SmplBody
+
+        return SmplBody(smpl_dir)  # type: ignore[arg-type]
+    require("body", "the anny body model")
+    from blanketgen.body.anny_model import AnnyBody
+
+    return AnnyBody()

@@ -1,0 +1,73 @@
+"""The commands that read an output folder: ``report``, ``preview``, ``evaluate``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from blanketgen.cli.common import app, fail, wide_console
+from blanketgen.cli.tables import metrics_table, report_table
+
+
+@app.command()
+def report(out: Path = typer.Argument(..., help="a BlanketGen output folder (an augmented root)")) -> None:
+    """Print the run report of an augmented dataset (frames kept and dropped, by reason)."""
+    from blanketgen.annotate.formats import FORMATS
+    from blanketgen.annotate.people import FormatError
+
+    fmt = FORMATS["report"]
+    try:
+        data = fmt.read(fmt.file(out))
+    except FormatError as err:
+        fail(str(err))
+    wide_console().print(report_table(data))
+
+
+@app.command()
+def preview(
+    out: Path = typer.Argument(..., help="a BlanketGen output folder (an augmented root)"),
+    split: str = typer.Option("test", "--split", help="train, validation or test"),
+    video: str | None = typer.Option(None, "--video", help="one generated video, e.g. courtyard_basketball_00_p0_f00000"),
+    file: Path | None = typer.Option(None, "--out", help="folder, contact-sheet .png, or with --video an .mp4 (default DIR/preview)"),
+    rows: int = typer.Option(6, "--rows", min=1, max=100, help="frames on the contact sheet"),
+) -> None:
+    """Draw the labels: masks and keypoints (visible / hidden by blanket / hidden by a body)."""
+    from blanketgen.preview import PreviewError, write_preview
+
+    try:
+        written = write_preview(out, split, file, video, rows=rows)
+    except PreviewError as err:
+        fail(str(err))
+    for p in written:
+        typer.echo(f"preview: {p.resolve()}")
+
+
+@app.command()
+def evaluate(
+    gt: Path = typer.Option(..., "--gt", help="our HybrIK json (3D) or COCO keypoints json (2D)"),
+    pred: Path = typer.Option(..., "--pred", help="predictions: json or npz (formats in the README)"),
+    joints: str = typer.Option("h36m14", "--joints", help="3D joint set: h36m14 or smpl24"),
+    out: Path | None = typer.Option(None, "--out", help="folder for metrics.json, metrics.csv and plots"),
+    pred_units: str = typer.Option("m", "--pred-units", help="3D prediction units: m or mm"),
+    allow_missing: bool = typer.Option(False, "--allow-missing", help="evaluate the people that have a prediction"),
+) -> None:
+    """HPE error against the ground truth: all joints, visible vs hidden, by blanket coverage, per sequence."""
+    from blanketgen.metrics.evaluate import EvaluationError, load_ground_truth
+    from blanketgen.metrics.evaluate import evaluate as run_eval
+    from blanketgen.metrics.outputs import write_outputs
+    from blanketgen.metrics.predictions import load_predictions
+
+    if joints not in ("h36m14", "smpl24"):
+        fail(f"--joints {joints}: allowed h36m14, smpl24")
+    if pred_units not in ("m", "mm"):
+        fail(f"--pred-units {pred_units}: allowed m, mm")
+    try:
+        truth = load_ground_truth(gt, joints)
+        result = run_eval(truth, load_predictions(pred, truth, pred_units), allow_missing)
+    except EvaluationError as err:
+        fail(str(err))
+    wide_console().print(metrics_table(result))
+    if out is not None:
+        for p in write_outputs(result, out):
+            typer.echo(f"wrote {p.resolve()}")

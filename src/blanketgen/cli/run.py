@@ -1,0 +1,132 @@
+"""The commands that simulate and render: ``augment`` and ``demo``."""
+
+from __future__ import annotations
+
+import shutil
+import time
+from pathlib import Path
+
+import typer
+from rich.table import Table
+
+from blanketgen.cli.common import app, console, fail, log, parse_size, setup_logging
+from blanketgen.config import ConfigError, load_config
+from blanketgen.datasets.pw3d import SPLITS, DatasetError
+from blanketgen.extras import MissingExtra
+from blanketgen.runner.timing import StageTimes
+
+
+def stage_table(times: StageTimes) -> Table:
+    table = Table(title="seconds per frame, by stage")
+    table.add_column("stage")
+    table.add_column("s/frame", justify="right")
+    table.add_column("total s", justify="right")
+    for stage, spf in times.per_frame().items():
+        table.add_row(stage, f"{spf:.2f}", f"{times.seconds[stage]:.1f}")
+    return table
+
+
+@app.command()
+def augment(
+    pw3d_root: Path = typer.Option(..., "--pw3d-root", help="3DPW root with sequenceFiles/ and imageFiles/"),
+    out: Path = typer.Option(..., "--out", help="output folder (a new 3DPW root)"),
+    splits: str = typer.Option(",".join(SPLITS), "--splits", help="comma-separated: train,validation,test"),
+    sequences: str | None = typer.Option(None, "--sequences", help="comma-separated sequence names"),
+    body_model: str | None = typer.Option(None, "--body-model", help="anny (default) or smpl"),
+    smpl_dir: Path | None = typer.Option(None, "--smpl-dir", help="folder with your SMPL model files"),
+    config: Path | None = typer.Option(None, "--config", help="YAML config (see README)"),
+    max_frames: int | None = typer.Option(None, "--max-frames", help="cap on original frames per sequence"),
+    size: str | None = typer.Option(None, "--size", help="output WxH (default: the original size)"),
+    samples: int | None = typer.Option(None, "--samples", help="render samples per pixel"),
+    seed: int | None = typer.Option(None, "--seed", help="seed of the blanket colours"),
+    workers: int = typer.Option(1, "--workers", min=1, max=1024, help="parallel worker processes, one renderer each"),
+    executor: str = typer.Option("local", "--executor", help="local or ray"),
+    ray_address: str | None = typer.Option(None, "--ray-address", help="an existing Ray cluster (default: start a local one)"),
+    render_gpus: float = typer.Option(0.0, "--render-gpus", min=0.0, max=8.0, help="GPUs each Ray render task asks for"),
+    quiet: bool = typer.Option(False, "--quiet", help="no progress bar; warnings and errors only"),
+) -> None:
+    """Augment a 3DPW-format root with simulated blankets (re-run the same command to resume)."""
+    from blanketgen.cli.tables import report_table
+    from blanketgen.runner.augment import Augmenter, RunInterrupted
+    from blanketgen.runner.manifest import ManifestError
+    from blanketgen.runner.output import prepare_output
+    from blanketgen.runner.progress import RunProgress
+
+    try:
+        cfg = load_config(config).with_overrides(**{
+            "body_model": body_model, "smpl_dir": str(smpl_dir) if smpl_dir else None, "max_frames": max_frames,
+            "output.size": parse_size(size), "render.samples": samples, "seed": seed,
+        })
+    except ConfigError as err:
+        fail(str(err))
+    try:
+        prepare_output(out, pw3d_root)  # before logs/ is made in it: refuse folders not ours
+    except DatasetError as err:
+        fail(str(err))
+    setup_logging(out, quiet)
+    split_list = tuple(s.strip() for s in splits.split(",") if s.strip())
+    names = {s.strip() for s in sequences.split(",")} if sequences else None
+    t = time.perf_counter()
+    try:
+        aug = Augmenter(cfg, workers=workers, executor=executor, ray_address=ray_address, render_gpus=render_gpus,
+                        progress=None if quiet else RunProgress(console))
+        result = aug.run(pw3d_root, out, split_list, names)
+    except RunInterrupted as err:
+        fail(f"{err}; finished videos are kept in {out} and the jsons list them; re-run the same command to resume",
+             code=130 if str(err) == "interrupted" else 2)
+    except (DatasetError, ConfigError, FileNotFoundError, ManifestError, MissingExtra, ValueError) as err:
+        fail(str(err))
+    if not quiet:
+        console.print(stage_table(result.times))
+        console.print(report_table(result.report))
+    resumed = f" ({result.skipped_segments} finished by an earlier run)" if result.skipped_segments else ""
+    console.print(f"{len(result.segments)} videos{resumed}, {result.frames} frames in {time.perf_counter() - t:.0f} s")
+    typer.echo(f"augmented dataset: {out.resolve()}")
+
+
+@app.command()
+def demo(
+    out: Path = typer.Option(Path("outputs/demo"), "--out", help="output folder"),
+    frames: int = typer.Option(32, "--frames", min=2, max=600, help="frames of the knee-bend video"),
+    size: str = typer.Option("270x480", "--size", help="WxH of the video"),
+    samples: int = typer.Option(16, "--samples", min=1, max=4096, help="render samples per pixel"),
+    seed: int = typer.Option(0, "--seed", min=0, help="seed of the blanket colour"),
+    workers: int = typer.Option(1, "--workers", min=1, max=64, help="parallel worker processes, one renderer each"),
+    quiet: bool = typer.Option(False, "--quiet"),
+) -> None:
+    """Make a small 3DPW-format sequence, augment it, and write a before/after preview."""
+    from blanketgen.body.factory import make_body_model
+    from blanketgen.preview import write_preview
+    from blanketgen.runner.augment import Augmenter
+    from blanketgen.runner.demo import DEMO_SPLIT, make_demo_source
+    from blanketgen.runner.progress import RunProgress
+
+    wh = parse_size(size)
+    assert wh is not None
+    out.mkdir(parents=True, exist_ok=True)
+    setup_logging(out, quiet)
+    t = time.perf_counter()
+    try:
+        cfg = load_config(None).with_overrides(**{"render.samples": samples, "seed": seed})
+        body = make_body_model(cfg.body_model, cfg.smpl_dir)
+        log.info("writing the knee-bend source sequence (%d frames, %dx%d)", frames, *wh)
+        src = make_demo_source(out / "source", frames, wh, cfg, body=body)
+    except (ConfigError, MissingExtra) as err:
+        fail(str(err))
+    log.info("source written in %.0f s; augmenting", src.seconds)
+    if (out / "augmented" / ".blanketgen").exists():  # the demo's own output: made anew each time
+        shutil.rmtree(out / "augmented")
+    t_aug = time.perf_counter()
+    result = Augmenter(cfg, body=body, workers=workers, progress=None if quiet else RunProgress(console)).run(
+        out / "source", out / "augmented", (DEMO_SPLIT,))
+    t_aug = time.perf_counter() - t_aug
+    previews = write_preview(out / "augmented", DEMO_SPLIT, out / "preview")
+    wall = time.perf_counter() - t
+    if not quiet:
+        console.print(stage_table(result.times))
+    console.print(f"demo finished in {wall:.0f} s (source video {src.seconds:.0f} s; augment {t_aug:.0f} s for {result.frames} "
+                  f"frames, {result.frames / max(t_aug, 1e-9):.3f} frames/s with {workers} worker{'s' if workers > 1 else ''})")
+    typer.echo(f"source 3DPW root:    {(out / 'source').resolve()}")
+    typer.echo(f"augmented 3DPW root: {(out / 'augmented').resolve()}")
+    for p in previews:
+        typer.echo(f"preview:             {p.resolve()}")

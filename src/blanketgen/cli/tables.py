@@ -1,0 +1,46 @@
+"""Rich tables for the terminal: the run report and the evaluation metrics."""
+
+from __future__ import annotations
+
+from rich.table import Table
+
+
+def report_table(report: dict) -> Table:
+    """Per sequence, then totals beside the seed's."""
+    t = Table(title="BlanketGen run report (subject-frames)")
+    for col in ("split", "sequence", "in", "written", "kept", "videos", "dropped (reason: frames)", "coverage"):
+        t.add_column(col, justify="right" if col in ("in", "written", "kept", "videos", "coverage") else "left")
+
+    def row(split: str, name: str, s: dict) -> None:
+        cov = "-" if s["coverage_mean"] is None else f"{100 * s['coverage_mean']:.0f} %"
+        drop = ", ".join(f"{k}: {v}" for k, v in s["dropped"].items()) or "-"
+        t.add_row(split, name, str(s["frames_in"]), str(s["frames_written"]), f"{100 * s['kept_ratio']:.1f} %", str(s["videos"]),
+                  drop, cov)
+
+    for split, data in report["splits"].items():
+        for name, s in data["sequences"].items():
+            row(split, name, s)
+        row(split, "[b]all[/b]", data["totals"])
+    row("", "[b]run[/b]", report["totals"])
+    seed = report["seed"]
+    t.add_row("", "seed (4.7)", str(seed["frames_generated"]), str(seed["frames_kept"]), f"{100 * seed['kept_ratio']:.1f} %",
+              str(seed["videos"]), f"failed sims: {seed['excluded_failed_simulation']}, frozen camera: {seed['excluded_invalid_camera']}",
+              "-")
+    return t
+
+
+def metrics_table(result: dict) -> Table:
+    from blanketgen.metrics.outputs import flat_rows
+
+    is3d = result["kind"] == "3d"
+    cols = ["mpjpe_mm", "pa_mpjpe_mm", "pck@150mm", "auc"] if is3d else ["pck@0.05", "nme"]
+    table = Table(title=f"{result['people']} people, {'3D' if is3d else '2D'} ({len(result['joints'])} joints)"
+                  + (f", {result['missing']} without prediction" if result["missing"] else ""))
+    for c in ["group", "subset", "people", "joints", *cols]:
+        table.add_column(c, justify="left" if c in ("group", "subset") else "right")
+    for r in flat_rows(result):
+        if r["group"] == "per_joint":
+            continue
+        vals = ["-" if c not in r else f"{r[c]:.1f}" if c.endswith("_mm") else f"{r[c]:.3f}" for c in cols]
+        table.add_row(r["group"], r["subset"], str(r.get("people", "")), str(r.get("joints", 0)), *vals)
+    return table

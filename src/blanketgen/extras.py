@@ -1,0 +1,45 @@
+"""Optional dependency groups (``pip install 'blanketgen[NAME]'``) and the one-line error a
+command gives when it needs a group that is not installed.
+
+``survey``, ``protocol``, ``evaluate``, ``report`` and ``preview`` need only the core;
+simulating and rendering need ``blender``, the default body needs ``body`` (torch, anny,
+smplx), ``--executor ray`` needs ``ray``. ``make demo`` / ``make test`` install ``all``.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+# The top-level module that proves each group is installed.
+EXTRA_MODULES: dict[str, tuple[str, ...]] = {
+    "blender": ("bpy",),
+    "body": ("torch", "anny"),
+    "smpl": ("torch", "smplx"),
+    "ray": ("ray",),
+}
+
+
+class MissingExtra(ImportError):
+    """A command needs an optional dependency group that is not installed."""
+
+
+def missing_message(what: str, extra: str, module: str) -> str:
+    return f"{what} needs the '{extra}' extra (module '{module}' is not installed): pip install 'blanketgen[{extra}]'"
+
+
+def require(extra: str, what: str) -> None:
+    """Raise MissingExtra naming ``extra`` unless its modules import."""
+    for module in EXTRA_MODULES[extra]:
+        try:
+            importlib.import_module(module)
+        except ImportError:
+            raise MissingExtra(missing_message(what, extra, module)) from None
+
+
+def load_object(target: str, extra: str | None, what: str) -> Any:
+    """``"package.module:attr"`` -> the object, with a MissingExtra if its group is absent."""
+    if extra is not None:
+        require(extra, what)
+    module, _, attr = target.partition(":")
+    return getattr(importlib.import_module(module), attr)

@@ -1,0 +1,47 @@
+"""The output files from the manifest's finished segments, through the format registry
+(annotate.formats). Run after every run, also a failed or interrupted one, so the jsons
+list exactly the finished videos."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from blanketgen.annotate.formats import FORMATS, RunDocs
+from blanketgen.annotate.records import FrameRecord, read_chunk
+from blanketgen.annotate.report import SubjectStats
+from blanketgen.annotate.segments import SegmentsFile, SegmentSummary
+from blanketgen.runner.manifest import Manifest
+from blanketgen.runner.tasks import SegmentRecord, from_dict
+
+
+def _summary(rec: SegmentRecord, frames: list[FrameRecord]) -> SegmentSummary:
+    cov = [r.coverage for r in frames if r.coverage is not None]
+    interpolated = sum(int(r.image.get("camera_interpolated", False)) for r in frames)
+    return SegmentSummary(rec.split, rec.sequence, rec.person_id, rec.video, rec.start, rec.end, rec.frames, rec.reason,
+                          rec.frames_skipped_after, rec.projected_vertices, rec.max_penetration_mm, rec.task_id, interpolated,
+                          {"mean": float(np.mean(cov)), "min": min(cov), "max": max(cov)} if cov else None)
+
+
+def assemble(out: Path, manifest: Manifest, stats: list[SubjectStats], splits: list[str], config: dict,
+             config_hash: str) -> dict[str, Any]:
+    """Writes every registered format; returns the run-level documents by format name."""
+    frames: dict[str, list[FrameRecord]] = {s: [] for s in splits}
+    summaries = []
+    for row in manifest.segments():
+        rec = from_dict(SegmentRecord, row)
+        seg_frames = [r for chunk in rec.chunks for r in read_chunk(out / chunk)]
+        frames.setdefault(rec.split, []).extend(seg_frames)
+        summaries.append(_summary(rec, seg_frames))
+    run = RunDocs(SegmentsFile(summaries, manifest.get_meta("pw3d_root"), config, config_hash), stats)
+    docs = {}
+    for fmt in FORMATS.values():
+        if fmt.per_split:
+            for split in sorted(frames):
+                fmt.write(fmt.file(out, split), fmt.build(frames[split]))
+        else:
+            docs[fmt.name] = fmt.build(run)
+            fmt.write(fmt.file(out), docs[fmt.name])
+    return docs

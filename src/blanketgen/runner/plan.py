@@ -1,0 +1,83 @@
+"""Planning a run: every subject's runs of usable frames (chains), and the deterministic
+task ids that let a re-run find what is finished.
+
+A chain's segments are simulated one after another (each starts where the seed's restart
+rule puts it after the previous one ends); different chains are independent.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from blanketgen.annotate.report import SubjectStats
+from blanketgen.runner.context import valid_runs
+from blanketgen.runner.timing import StageTimes
+from blanketgen.runner.worker import Worker
+
+log = logging.getLogger(__name__)
+
+
+def task_id(kind: str, split: str, seq: str, subject: int, start: int, chash: str, data: str = "") -> str:
+    """Deterministic: the same segment of the same data under the same config has the same
+    id in every run. ``data`` fingerprints the sequence file and the run's last frame, so a
+    changed input is redone rather than resumed."""
+    key = f"{kind}|{split}|{seq}|{subject}|{start}|{chash}|{data}"
+    return hashlib.sha256(key.encode()).hexdigest()[:20]
+
+
+def file_digest(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class Chain:
+    """One subject's run of usable frames [run_start, run_end)."""
+
+    split: str
+    seq: str
+    pkl: str
+    subject: int
+    run_start: int
+    run_end: int
+    index: int  # position in the plan: how results find their chain
+    digest: str  # of the sequence file
+
+    def sid(self, start: int, chash: str) -> str:
+        return task_id("segment", self.split, self.seq, self.subject, start, chash, f"{self.digest}|{self.run_end}")
+
+
+@dataclass(frozen=True)
+class Plan:
+    chains: list[Chain]
+    stats: list[SubjectStats]
+
+
+def plan_run(items: list[tuple[str, Path]], root: Path, worker: Worker, times: StageTimes) -> Plan:
+    """Poses every sequence once (the worker caches it for the tasks that follow)."""
+    chains: list[Chain] = []
+    stats: list[SubjectStats] = []
+    for split, pkl in items:
+        t = time.perf_counter()
+        ctx = worker.context(split, str(pkl), str(root))
+        times.add("body", time.perf_counter() - t, ctx.n * ctx.seq.num_subjects)
+        digest = file_digest(Path(pkl))
+        for p in range(ctx.seq.num_subjects):
+            usable, fast = ctx.tracks[p].usable, ctx.fast[p]
+            if fast.any():
+                log.info("%s subject %d: %d frames move faster than the cloth solver can follow; cut there",
+                         ctx.seq.name, p, int((fast & usable).sum()))
+            if (~usable).any():
+                log.info("%s subject %d: %d frames without a usable camera pose are not generated",
+                         ctx.seq.name, p, int((~usable).sum()))
+            for a, b in valid_runs(usable & ~fast):
+                chains.append(Chain(split, ctx.seq.name, str(pkl), p, a, b, len(chains), digest))
+            stats.append(SubjectStats(split, ctx.seq.name, p, ctx.n, int((~usable).sum()), int((fast & usable).sum())))
+    return Plan(chains, stats)

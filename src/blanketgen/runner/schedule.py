@@ -1,0 +1,222 @@
+"""Running the plan: hands tasks to an executor, streams rendering behind simulation, and
+records each finished segment in the manifest.
+
+A simulation task writes its blanket chunk by chunk (``work/<id>/blanket_<first>.npy``,
+each once its frames passed quality control), and the chunk's render task is handed out
+while the simulation goes on. A segment is finished when its frames are renamed from
+``<video>.partial`` to ``<video>`` and the manifest says so; whatever an interrupted run
+left of an unfinished segment is discarded and redone.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from blanketgen.config import BlanketGenConfig
+from blanketgen.datasets.pw3d import DatasetError
+from blanketgen.runner.executors import Executor
+from blanketgen.runner.manifest import Manifest
+from blanketgen.runner.output import RunInterrupted, disk_error, partial_dir, video_dir, video_name
+from blanketgen.runner.plan import Chain
+from blanketgen.runner.progress import RunProgress
+from blanketgen.runner.segment import segment_rng
+from blanketgen.runner.tasks import (
+    RenderResult,
+    RenderTask,
+    Result,
+    SegmentRecord,
+    SegmentRef,
+    SimResult,
+    SimulateTask,
+    Task,
+    as_dict,
+    from_dict,
+)
+from blanketgen.runner.timing import StageTimes
+from blanketgen.runner.worker import work_dir
+from blanketgen.simulate.segments import next_start
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class _Pending:
+    """A segment being made: simulating (``sim`` None) or rendering its chunks."""
+
+    ref: SegmentRef
+    chain: Chain
+    color: tuple[float, float, float]
+    sim: SimResult | None = None
+    chunks_left: set[int] = field(default_factory=set)
+    chunk_files: dict[int, str] = field(default_factory=dict)
+    enqueued: int = 0  # frames [0, enqueued) of the segment have a render task
+
+
+class Scheduler:
+    def __init__(self, cfg: BlanketGenConfig, chash: str, manifest: Manifest, executor: Executor, root: Path, out: Path,
+                 times: StageTimes, progress: RunProgress | None) -> None:
+        self.cfg, self.chash, self.manifest, self.executor = cfg, chash, manifest, executor
+        self.root, self.out, self.times, self.progress = root, out, times, progress
+        self.queue: list[Task] = []  # render tasks first (they free memory), then simulations
+        self.pending: dict[str, _Pending] = {}
+        self.skipped = 0  # segments an earlier run finished
+        self.chains: list[Chain] = []
+
+    def run(self, chains: list[Chain]) -> int:
+        """Runs every unfinished task; returns how many segments an earlier run had finished."""
+        self.chains = chains
+        running: dict[object, Task] = {}
+        clean = False
+        try:
+            for chain in chains:
+                self._advance(chain, chain.run_start)
+            while self.queue or running:
+                self.queue.sort(key=lambda t: t.kind != "render")
+                while self.queue and len(running) < self.executor.capacity:
+                    task = self.queue.pop(0)
+                    running[self.executor.submit(task)] = task
+                finished = self.executor.wait(list(running))
+                for seg in self.pending.values():  # chunks a running simulation has finished
+                    if seg.sim is None:
+                        self._stream(seg)
+                for handle in finished:
+                    task = running.pop(handle)
+                    self._done(task, self._result(handle, task))
+            clean = True
+        except KeyboardInterrupt:
+            raise RunInterrupted("interrupted") from None
+        finally:
+            self.executor.shutdown(wait=clean)
+            if not clean:  # half-rendered videos are not kept (a resume would redo them anyway)
+                for seg in self.pending.values():
+                    shutil.rmtree(self._partial(seg.ref), ignore_errors=True)
+        return self.skipped
+
+    # -- walking the chains -------------------------------------------------------------
+    def _next(self, chain: Chain, start: int, end: int) -> int:
+        return min(next_start(start, end, self.cfg.schedule.min_segment_stride), chain.run_end)
+
+    def _advance(self, chain: Chain, start: int) -> None:
+        """Walk a chain from ``start``, skipping what is finished, up to the first task to run."""
+        while start < chain.run_end:
+            sid = chain.sid(start, self.chash)
+            done = self.manifest.get(sid)
+            if done is not None:
+                rec = from_dict(SegmentRecord, done)
+                if not rec.frames or (self.out / "imageFiles" / chain.split / chain.seq / rec.video).exists():
+                    self.skipped += 1
+                    after = self._next(chain, start, rec.end)
+                    self._tick(after - start, None)
+                    start = after
+                    continue
+            seg = self._open(chain, start, sid)
+            sim = self.manifest.get(sid + ":sim")
+            if sim is not None and (work_dir(self.out, sid) / "blanket.npy").exists():
+                result = from_dict(SimResult, sim)
+                self._simulated(seg, result)
+                start = self._next(chain, start, result.end)
+                continue
+            self.queue.append(SimulateTask(seg.ref))
+            return
+
+    def _open(self, chain: Chain, start: int, sid: str) -> _Pending:
+        """A segment about to be made: whatever an interrupted run left of it is discarded."""
+        ref = SegmentRef(sid, str(self.out), str(self.root), chain.pkl, chain.split, chain.subject, start, chain.run_end,
+                         chain.index)
+        shutil.rmtree(self._partial(ref), ignore_errors=True)
+        wd = work_dir(self.out, sid)
+        for old in [*wd.glob("chunk_*.json"), *wd.glob("blanket_*.npy")]:  # and streamed chunks of an unfinished simulation
+            old.unlink()
+        rng = segment_rng(self.cfg.seed, chain.seq, chain.subject, start, self.chash)
+        r, g, b = (float(c) for c in rng.uniform(0.0, 1.0, 3))
+        seg = self.pending[sid] = _Pending(ref, chain, (r, g, b))
+        return seg
+
+    def _partial(self, ref: SegmentRef) -> Path:
+        return partial_dir(self.out, ref.split, self.chains[ref.chain].seq, ref.subject, ref.start)
+
+    # -- results ------------------------------------------------------------------------
+    def _result(self, handle: object, task: Task) -> Result:
+        try:
+            return self.executor.result(handle)
+        except (DatasetError, KeyboardInterrupt):
+            raise
+        except OSError as err:
+            raise disk_error(err, self.out) from None
+        except Exception as err:  # a worker died or Blender failed: name the task, keep the rest
+            log.exception("task %s failed", task)
+            ref = task.segment
+            what = video_name(self.chains[ref.chain].seq, ref.subject, ref.start)
+            raise RunInterrupted(f"{task.kind} task of {what} failed ({type(err).__name__}: {err}); "
+                                 f"details in {self.out / 'logs' / 'blanketgen.log'}") from err
+
+    def _done(self, task: Task, res: Result) -> None:
+        ref = task.segment
+        chain = self.chains[ref.chain]
+        if isinstance(res, SimResult):
+            self.times.add("simulate", res.seconds["simulate"], res.simulated_frames)
+            self.manifest.done(ref.id + ":sim", "simulate", chain.split, chain.seq, chain.subject, ref.start, as_dict(res),
+                               chain.digest)
+            self._simulated(self.pending[ref.id], res)
+            after = self._next(chain, ref.start, res.end)
+            self._tick(after - res.end, None)
+            self._advance(chain, after)
+            return
+        assert isinstance(res, RenderResult) and isinstance(task, RenderTask)
+        for stage, sec in res.seconds.items():
+            self.times.add(stage, sec, res.frames)
+        self._tick(res.frames, res.worker)
+        seg = self.pending[ref.id]
+        seg.chunks_left.discard(task.chunk[0])
+        seg.chunk_files[task.chunk[0]] = res.chunk_file
+        if seg.sim is not None and not seg.chunks_left:
+            self._finish(seg)
+
+    def _enqueue(self, seg: _Pending, a: int, b: int) -> None:
+        seg.chunks_left.add(a)
+        seg.enqueued = b
+        self.queue.append(RenderTask(seg.ref, (a, b), str(self._partial(seg.ref)), seg.color))
+
+    def _stream(self, seg: _Pending) -> None:
+        size = self.cfg.schedule.chunk_frames
+        while (work_dir(self.out, seg.ref.id) / f"blanket_{seg.enqueued:05d}.npy").exists():
+            self._enqueue(seg, seg.enqueued, seg.enqueued + size)
+
+    def _simulated(self, seg: _Pending, sim: SimResult) -> None:
+        """The simulation of seg ended: hand out the chunks not yet streamed."""
+        seg.sim = sim
+        m = sim.end - seg.ref.start
+        if m == 0:
+            log.warning("%s subject %d: blanket fell off while settling at frame %d", seg.chain.seq, seg.chain.subject, seg.ref.start)
+        size = self.cfg.schedule.chunk_frames
+        while seg.enqueued < m:
+            self._enqueue(seg, seg.enqueued, min(seg.enqueued + size, m))
+        if not seg.chunks_left:
+            self._finish(seg)
+
+    def _finish(self, seg: _Pending) -> None:
+        chain, ref, sim = seg.chain, seg.ref, seg.sim
+        assert sim is not None
+        name = video_name(chain.seq, chain.subject, ref.start)
+        final = video_dir(self.out, chain.split, chain.seq, chain.subject, ref.start)
+        m = sim.end - ref.start
+        if m:
+            if final.exists():
+                shutil.rmtree(final)
+            os.replace(self._partial(ref), final)
+        after = self._next(chain, ref.start, sim.end)
+        record = SegmentRecord(chain.split, chain.seq, chain.subject, name, ref.start, sim.end, m, sim.reason, after - sim.end,
+                               sim.projected_vertices, sim.max_penetration_mm,
+                               tuple(seg.chunk_files[k] for k in sorted(seg.chunk_files)), ref.id)
+        self.manifest.done(ref.id, "segment", chain.split, chain.seq, chain.subject, ref.start, as_dict(record), chain.digest)
+        del self.pending[ref.id]
+        if m:
+            log.info("%s: frames %d-%d (%s)", name, ref.start, sim.end - 1, sim.reason)
+
+    def _tick(self, frames: int, worker: str | None) -> None:
+        if self.progress and frames:
+            self.progress.advance(frames, worker)

@@ -1,0 +1,119 @@
+"""The runner's work as typed records: tasks handed to executors, results handed back,
+and finished segments as the manifest keeps them.
+
+Every record is a frozen dataclass of json-able fields. ``to_wire`` / ``from_wire`` are
+the one serialisation, used for the process pool and Ray (a tagged dict, so a worker of
+the same version rebuilds the same record) and, untagged, for the manifest's rows.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from typing import Any, ClassVar
+
+
+@dataclass(frozen=True)
+class SegmentRef:
+    """Which segment a task belongs to: one subject's video starting at ``start``, whose
+    usable run of frames ends at ``run_end``; ``chain`` is its chain's index in the plan."""
+
+    id: str
+    out: str
+    root: str
+    pkl: str
+    split: str
+    subject: int
+    start: int
+    run_end: int
+    chain: int
+
+
+@dataclass(frozen=True)
+class SimulateTask:
+    """Simulate the segment; stream blanket chunks into ``OUT/work/<id>/``."""
+
+    kind: ClassVar[str] = "simulate"
+    segment: SegmentRef
+
+
+@dataclass(frozen=True)
+class RenderTask:
+    """Render frames [chunk[0], chunk[1]) of the segment into ``video_dir``."""
+
+    kind: ClassVar[str] = "render"
+    segment: SegmentRef
+    chunk: tuple[int, int]
+    video_dir: str
+    color: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """``end``: the first original frame not kept; ``seconds`` by stage."""
+
+    end: int
+    reason: str
+    projected_vertices: int
+    max_penetration_mm: float
+    seconds: dict[str, float]
+    simulated_frames: int
+    worker: str
+
+
+@dataclass(frozen=True)
+class RenderResult:
+    frames: int
+    chunk_file: str  # relative to OUT
+    seconds: dict[str, float]
+    coverage: tuple[float | None, ...]
+    worker: str
+
+
+@dataclass(frozen=True)
+class SegmentRecord:
+    """A finished segment: its video is in place (or it has no frames)."""
+
+    split: str
+    sequence: str
+    person_id: int
+    video: str
+    start: int
+    end: int
+    frames: int
+    reason: str
+    frames_skipped_after: int
+    projected_vertices: int
+    max_penetration_mm: float
+    chunks: tuple[str, ...]
+    task_id: str
+
+
+Task = SimulateTask | RenderTask
+Result = SimResult | RenderResult
+_TYPES: dict[str, type] = {c.__name__: c for c in (SegmentRef, SimulateTask, RenderTask, SimResult, RenderResult, SegmentRecord)}
+
+
+def as_dict(record: Any) -> dict:
+    """A record's fields as a json-able dict (the manifest's form)."""
+    return asdict(record)
+
+
+def from_dict(cls: type, data: dict) -> Any:
+    """The record of type ``cls`` from ``as_dict``'s form; tuples and nested records rebuilt."""
+    kwargs = {}
+    for f in fields(cls):
+        value = data[f.name]
+        if f.name == "segment":
+            value = value if isinstance(value, SegmentRef) else from_dict(SegmentRef, value)
+        elif isinstance(value, list):
+            value = tuple(value)
+        kwargs[f.name] = value
+    return cls(**kwargs)
+
+
+def to_wire(record: Any) -> dict:
+    return {"type": type(record).__name__, "fields": as_dict(record)}
+
+
+def from_wire(data: dict) -> Any:
+    return from_dict(_TYPES[data["type"]], data["fields"])

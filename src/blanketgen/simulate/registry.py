@@ -1,0 +1,31 @@
+"""Cloth solvers by name (``cloth.backend``): a new solver registers here and the runner
+picks it up from the config, without runner edits.
+
+Entries are ``"module:Class"`` strings so that naming a backend imports nothing: Blender
+loads only in the process that simulates.
+"""
+
+from __future__ import annotations
+
+from blanketgen.extras import load_object
+
+CLOTH_BACKENDS: dict[str, str] = {
+    "blender": "blanketgen.blender.cloth:BlenderCloth",
+}
+
+# The optional dependency group each backend needs (a missing one is named in the error).
+CLOTH_EXTRAS: dict[str, str] = {"blender": "blender"}
+
+
+def register_cloth(name: str, target: str, extra: str | None = None) -> None:
+    """Add a solver: ``target`` is ``"package.module:Class"`` whose instances have
+    ``simulate(job, on_frame)`` (simulate.base.ClothSimulator)."""
+    CLOTH_BACKENDS[name] = target
+    if extra:
+        CLOTH_EXTRAS[name] = extra
+
+
+def make_cloth(name: str):  # -> simulate.base.ClothSimulator
+    if name not in CLOTH_BACKENDS:
+        raise ValueError(f"cloth.backend {name!r}: allowed {', '.join(sorted(CLOTH_BACKENDS))}")
+    return load_object(CLOTH_BACKENDS[name], CLOTH_EXTRAS.get(name), f"cloth backend '{name}'")()

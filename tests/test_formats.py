@@ -1,0 +1,112 @@
+"""Every output format through its registered writer and reader (write -> read -> equal),
+and the runner's task records through their one serialisation."""
+
+import json
+
+import numpy as np
+import pytest
+
+from blanketgen.annotate import coco, records
+from blanketgen.annotate.formats import FORMATS, RunDocs, read_people
+from blanketgen.annotate.people import FormatError
+from blanketgen.annotate.report import SubjectStats
+from blanketgen.annotate.segments import SegmentsFile, SegmentSummary
+from blanketgen.runner.tasks import (
+    RenderResult,
+    RenderTask,
+    SegmentRecord,
+    SegmentRef,
+    SimResult,
+    SimulateTask,
+    as_dict,
+    from_dict,
+    from_wire,
+    to_wire,
+)
+
+
+def _frames() -> list[records.FrameRecord]:
+    """Two frames, the second with two people, as a render task writes them."""
+    rng = np.random.default_rng(1)
+    out = []
+    for f, people in ((3, 1), (4, 2)):
+        image = {"file_name": f"v/image_{f:05d}.jpg", "sequence": "test/seq", "width": 64, "height": 48,
+                 "cam_param": {"focal": [50.0, 50.0], "princpt": [31.5, 23.5]}, "source_sequence": "seq", "source_frame": f,
+                 "video": "v", "camera_interpolated": f == 4, "blanket_coverage": 0.25}
+        hyb, cc = [], []
+        for q in range(people):
+            vis = rng.integers(0, 3, 24)
+            hyb.append({"id": -1, "image_id": -1, "bbox": [1.0, 2.0, 30.0, 40.0], "person_id": q,
+                        "smpl_param": {"shape": [0.0] * 10, "pose": [0.1] * 72, "trans": [0.0, 0.1, 3.0], "gender": "n"},
+                        "h36m_joints": rng.normal(size=(17, 3)).tolist(), "smpl_joint_cam": rng.normal(size=(24, 3)).tolist(),
+                        "smpl_joint_img": rng.normal(size=(24, 3)).tolist(), "smpl_joint_visibility": vis.tolist(),
+                        "smpl_joint_hidden_by_blanket": (vis == 1).astype(int).tolist(),
+                        "smpl_joint_hidden_by_body": [0] * 24, "smpl_joint_in_image": (vis > 0).astype(int).tolist(),
+                        "blanket_coverage": 0.25})
+            mask = np.zeros((48, 64), bool)
+            mask[10:20, 5 + q:15] = True
+            v = rng.integers(0, 3, 17)
+            cc.append(coco.person_annotation(rng.uniform(0, 40, (17, 2)), v, [1.0, 2.0, 30.0, 40.0], 100.0, mask, ~mask & (mask.sum() > 0),
+                                             v == 1, np.zeros(17, bool), 0.25, person_id=q, video="v", source_frame=f))
+        out.append(records.FrameRecord(image, hyb, cc, 0.25))
+    return out
+
+
+def _run_docs() -> RunDocs:
+    segs = [SegmentSummary("test", "seq", 0, "seq_p0_f00000", 0, 5, 5, "blanket_fell_off", 43, 2, 1.5, "abc", 1,
+                           {"mean": 0.3, "min": 0.2, "max": 0.4}),
+            SegmentSummary("test", "seq", 1, "seq_p1_f00000", 0, 0, 0, "blanket_fell_off", 48, 0, 0.0, "def", 0, None)]
+    stats = [SubjectStats("test", "seq", 0, 60, 4, 1), SubjectStats("test", "seq", 1, 60, 0, 0)]
+    return RunDocs(SegmentsFile(segs, "/data/3DPW", {"seed": 0}, "0" * 64), stats)
+
+
+@pytest.mark.parametrize("name", sorted(FORMATS))
+def test_every_registered_format_reads_back_what_it_wrote(tmp_path, name):
+    fmt = FORMATS[name]
+    doc = fmt.build(_frames() if fmt.per_split else _run_docs())
+    path = fmt.file(tmp_path, "test")
+    fmt.write(path, doc)
+    assert fmt.read(path) == doc
+    json.loads(path.read_text())  # plain json for every client
+
+
+def test_chunk_records_read_back_what_was_written(tmp_path):
+    frames = _frames()
+    records.write_chunk(tmp_path / "chunk.json", frames)
+    assert records.read_chunk(tmp_path / "chunk.json") == frames
+
+
+def test_both_jsons_give_the_same_people_with_matching_ids(tmp_path):
+    for name in ("hybrik", "coco_keypoints"):
+        fmt = FORMATS[name]
+        fmt.write(fmt.file(tmp_path, "test"), fmt.build(_frames()))
+    kind3, people3 = read_people(FORMATS["hybrik"].file(tmp_path, "test"))
+    kind2, people2 = read_people(FORMATS["coco_keypoints"].file(tmp_path, "test"))
+    assert (kind3, kind2) == ("3d", "2d") and len(people3) == len(people2) == 3
+    hyb = json.loads(FORMATS["hybrik"].file(tmp_path, "test").read_text())
+    cc = json.loads(FORMATS["coco_keypoints"].file(tmp_path, "test").read_text())
+    for a in cc["annotations"]:  # each COCO person names the HybrIK annotation of the same image and person
+        h = hyb["annotations"][a["hybrik_annotation_id"]]
+        assert (h["image_id"], h["person_id"]) == (a["image_id"], a["person_id"])
+    assert [p.person_id for p in people3] == [0, 0, 1]
+    assert np.array_equal(people3[2].visibility, _frames()[1].hybrik[1]["smpl_joint_visibility"])
+    assert people2[1].keypoints_px.shape == (17, 2) and people2[0].file_name == "test/seq/v/image_00003.jpg"
+
+
+def test_a_file_of_another_kind_is_refused_naming_it(tmp_path):
+    bad = tmp_path / "x.json"
+    bad.write_text(json.dumps({"images": []}))
+    with pytest.raises(FormatError, match=r"x\.json.*'annotations'"):
+        read_people(bad)
+    with pytest.raises(FormatError, match=r"no run report"):
+        FORMATS["report"].read(tmp_path / "report.json")
+
+
+def test_task_records_survive_the_wire_and_the_manifest():
+    ref = SegmentRef("id1", "/out", "/root", "/root/a.pkl", "train", 1, 10, 40, 3)
+    for rec in (SimulateTask(ref), RenderTask(ref, (0, 8), "/out/v.partial", (0.1, 0.2, 0.3)),
+                SimResult(30, "end_of_valid_frames", 2, 1.25, {"simulate": 3.5}, 44, "host:1"),
+                RenderResult(8, "work/id1/chunk_00000.json", {"render": 1.0}, (0.5, None), "host:2"),
+                SegmentRecord("train", "a", 1, "a_p1_f00010", 10, 30, 20, "x", 28, 0, 0.0, ("work/id1/chunk_00000.json",), "id1")):
+        assert from_wire(json.loads(json.dumps(to_wire(rec)))) == rec
+        assert from_dict(type(rec), json.loads(json.dumps(as_dict(rec)))) == rec
