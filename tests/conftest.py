@@ -24,11 +24,14 @@ TPOSE = np.array([
 ])
 
 
-def write_toy_smpl(folder: Path, name: str = "SMPL_NEUTRAL.pkl") -> Path:
-    """A real SMPL-format model file (the layout smplx reads): an octahedron per joint.
+def write_toy_smpl(folder: Path, name: str = "SMPL_NEUTRAL.pkl", official: bool = False) -> Path:
+    """A real SMPL-format model file: an octahedron per joint.
 
     Each joint's 6 vertices are skinned to it alone and the joint regressor averages them,
     so posed joints follow SMPL's kinematics exactly; shape blend shapes scale the body.
+    ``official``: in the layout of the downloaded files (a Python 2 pickle, arrays as
+    chumpy objects, the regressors scipy sparse, the extra keys those files carry);
+    otherwise plain numpy arrays in a Python 3 pickle.
     """
     folder.mkdir(parents=True, exist_ok=True)
     offs = 0.03 * np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float)
@@ -51,9 +54,57 @@ def write_toy_smpl(folder: Path, name: str = "SMPL_NEUTRAL.pkl") -> Path:
     model = {"v_template": v, "shapedirs": shapedirs, "posedirs": np.zeros((V, 3, 207)), "J_regressor": J_reg,
              "weights": weights, "kintree_table": kintree, "f": faces.astype(np.int64)}
     path = folder / name
+    if official:
+        from py2pickle import Ch, CscMatrix, dumps_py2
+
+        model = {"J_regressor_prior": CscMatrix(J_reg), "f": model["f"].astype(np.uint32), "J_regressor": CscMatrix(J_reg),
+                 "kintree_table": kintree, "J": Ch(TPOSE.copy()), "weights_prior": Ch(weights), "weights": Ch(weights),
+                 "vert_sym_idxs": np.arange(V), "posedirs": Ch(model["posedirs"]), "pose_training_info": {"numhidden": 0},
+                 "bs_style": "lbs", "v_template": Ch(v), "shapedirs": Ch(shapedirs), "bs_type": "lrotmin"}
+        path.write_bytes(dumps_py2(model))
+        return path
     with open(path, "wb") as fh:
         pickle.dump(model, fh)
     return path
+
+
+# OpenPose's scatter around the SMPL joints in the fixtures, in pixels of a 1920 px image.
+DETECTION_NOISE_PX_AT_1920 = 8.0
+
+
+def smpl_fk(poses: np.ndarray, trans: np.ndarray, rest: np.ndarray = TPOSE) -> np.ndarray:
+    """(N, 72) axis-angle poses, (N, 3) trans -> (N, 24, 3) joints: SMPL's forward kinematics
+    on the rest skeleton ``rest`` (the root rotates about its own rest position, then
+    ``trans`` is added), written here independently of blanketgen's body code."""
+    n = len(poses)
+    R = Rotation.from_rotvec(np.asarray(poses, dtype=np.float64).reshape(-1, 3)).as_matrix().reshape(n, 24, 3, 3)
+    G = np.zeros((n, 24, 3, 3))
+    out = np.zeros((n, 24, 3))
+    for j in range(24):
+        p = SMPL_PARENTS[j]
+        if p < 0:
+            G[:, j], out[:, j] = R[:, j], rest[j]
+        else:
+            G[:, j] = G[:, p] @ R[:, j]
+            out[:, j] = out[:, p] + np.einsum("nij,j->ni", G[:, p], rest[j] - rest[p])
+    return out + np.asarray(trans)[:, None]
+
+
+def realistic_poses2d(uv: np.ndarray, rng: np.random.Generator, noise_px: float, miss: float = 0.1) -> np.ndarray:
+    """(N, 24, 2) projected SMPL joints -> (N, 3, 18) as 3DPW stores OpenPose detections:
+    COCO-18 order (x, y, confidence), a few pixels of noise, some joints missed (all zero)
+    and some detected with low confidence."""
+    n = len(uv)
+    op = np.zeros((n, 3, 18))
+    for k, j in enumerate(OPENPOSE18_FROM_SMPL):
+        if j >= 0:
+            op[:, :2, k] = uv[:, j] + rng.normal(0, noise_px, (n, 2))
+            op[:, 2, k] = rng.uniform(0.4, 0.95, n)
+    missed = rng.uniform(size=(n, 18)) < miss
+    op[:, :, :][np.repeat(missed[:, None], 3, axis=1)] = 0.0
+    low = (rng.uniform(size=(n, 18)) < miss) & ~missed
+    op[:, 2][low] = 0.05
+    return op
 
 
 def opencv_project(points_world: np.ndarray, K: np.ndarray, E: np.ndarray) -> np.ndarray:
@@ -83,18 +134,15 @@ def write_fixture(root: Path, n_frames: int = 6, size=(64, 96), subjects: int = 
     cams = np.stack(cams)
     poses, trans, joints, p2d = [], [], [], []
     for s in range(subjects):
-        t = np.stack([[1.8 * s + 0.02 * i, 0.0, 0.01 * i] for i in range(n_frames)])  # side by side, arms apart
-        jp = TPOSE[None] + t[:, None] + [0.0, 0.24, 0.0]
-        uv = np.stack([opencv_project(jp[i], K, cams[i]) for i in range(n_frames)])
-        op = np.zeros((n_frames, 3, 18))
-        for k, j in enumerate(OPENPOSE18_FROM_SMPL):
-            if j >= 0:
-                op[:, 0, k], op[:, 1, k], op[:, 2, k] = uv[:, j, 0], uv[:, j, 1], 1.0
+        t = np.stack([[1.8 * s + 0.02 * i, 0.24, 0.01 * i] for i in range(n_frames)])  # side by side, arms apart
         # A still pose (small random joint angles, upright) with a slow left knee and elbow.
         pose = np.tile(rng.normal(0, 0.05, 72), (n_frames, 1))
         pose[:, :3] = 0.0
         pose[:, 4 * 3] += 0.02 * np.arange(n_frames)
         pose[:, 18 * 3 + 1] -= 0.02 * np.arange(n_frames)
+        jp = smpl_fk(pose, t)  # what 3DPW's jointPositions are: SMPL's joints of the poses
+        uv = np.stack([opencv_project(jp[i], K, cams[i]) for i in range(n_frames)])
+        op = realistic_poses2d(uv, rng, noise_px=DETECTION_NOISE_PX_AT_1920 * max(W, H) / 1920)
         poses.append(pose)
         trans.append(t)
         joints.append(jp.reshape(n_frames, 72))
@@ -111,8 +159,9 @@ def write_fixture(root: Path, n_frames: int = 6, size=(64, 96), subjects: int = 
            "cam_intrinsics": K, "img_frame_ids": np.arange(n_frames), **extra}
     (root / "sequenceFiles" / split).mkdir(parents=True, exist_ok=True)
     path = root / "sequenceFiles" / split / f"{name}.pkl"
-    with open(path, "wb") as fh:
-        pickle.dump(seq, fh, protocol=2)
+    from py2pickle import dumps_py2
+
+    path.write_bytes(dumps_py2(seq))  # as 3DPW's files are: Python 2 pickles
     img_dir = root / "imageFiles" / name
     img_dir.mkdir(parents=True, exist_ok=True)
     for i in range(n_frames):

@@ -11,6 +11,7 @@ from blanketgen.camera import (
     world_to_camera,
 )
 from blanketgen.datasets.pw3d import list_sequences, read_sequence
+from conftest import DETECTION_NOISE_PX_AT_1920, opencv_project
 
 
 def test_joints_project_onto_the_fixtures_2d_ground_truth(fixture_root):
@@ -22,9 +23,12 @@ def test_joints_project_onto_the_fixtures_2d_ground_truth(fixture_root):
     root = j[:, 0]
     E = pin_extrinsics(seq.cam_poses, root)
     uv = project(np.stack([world_to_camera(j[i] - root[i], E[i]) for i in range(len(E))]), K)
-    gt = seq.poses2d[0]  # (N, 3, 18) OpenPose layout; index 12 = left knee = SMPL 4
-    assert np.abs(uv[:, 4] - gt[:, :2, 12]).max() < 1.0
-    assert np.abs(uv[:, 15] - gt[:, :2, 0]).max() < 1.0
+    assert np.abs(uv - [opencv_project(j[i], seq.intrinsics, seq.cam_poses[i]) for i in range(len(j))]).max() < 1e-6  # the fixture's own projection
+    gt = seq.poses2d[0]  # (N, 3, 18) OpenPose layout, with detection noise and misses
+    sigma = DETECTION_NOISE_PX_AT_1920 * max(seq.image_size) / 1920
+    for op, smpl in ((12, 4), (0, 15), (9, 5)):  # left knee, nose ~ head, right knee
+        seen = gt[:, 2, op] > 0.3
+        assert seen.sum() >= 3 and np.abs(uv[seen, smpl] - gt[seen, :2, op]).max() < 6 * sigma
 
 
 def test_blender_matrix_is_the_inverse_extrinsic_with_flipped_axes():

@@ -79,3 +79,25 @@ def test_truncated_pickle_gives_a_clear_error(fixture_root):
 def test_unknown_sequence_is_named(fixture_root):
     with pytest.raises(DatasetError, match="nope"):
         list_sequences(fixture_root, names={"nope"})
+
+
+def test_a_python2_pickle_reads_through_the_real_reader(fixture_root):
+    """The fixture is written as Python 2's cPickle writes 3DPW's files (tests/py2pickle.py)."""
+    (_, path), = list_sequences(fixture_root)
+    raw = path.read_bytes()
+    assert raw[:2] == b"\x80\x02" and b"U\x08sequence" in raw  # protocol 2, keys as Python 2 str (SHORT_BINSTRING)
+    assert b"_codecs" not in raw and b"cnumpy.core.multiarray\n_reconstruct" in raw
+    seq = read_sequence(path)
+    assert seq.name == "fixture_seq" and seq.genders == ["m"] and seq.poses[0].dtype == np.float64
+    assert seq.poses2d[0].shape == (6, 3, 18) and (seq.poses2d[0][:, 2] == 0).any()  # detections with misses
+
+
+def test_the_fixture_joints_are_smpl_forward_kinematics_of_its_poses(tmp_path, fixture_root):
+    from blanketgen.body.smpl_model import SmplBody
+    from conftest import write_toy_smpl
+
+    (_, path), = list_sequences(fixture_root)
+    seq = read_sequence(path)
+    write_toy_smpl(tmp_path / "smpl")  # its rest skeleton is the fixture's
+    out = SmplBody(tmp_path / "smpl").pose(seq.poses[0], seq.betas[0], seq.trans[0], "m")
+    assert np.abs(out.joints - seq.joints_world[0]).max() < 1e-5

@@ -34,7 +34,7 @@ def clean(tmp_path_factory):
     root = tmp_path_factory.mktemp("fuzz") / "pw3d"
     write_fixture(root, n_frames=6, size=(32, 48), subjects=2, limb_flick=0.1)
     pkl = next((root / "sequenceFiles" / "train").glob("*.pkl"))
-    return root, pkl, pickle.loads(pkl.read_bytes())
+    return root, pkl, pickle.loads(pkl.read_bytes(), encoding="latin1")
 
 
 def _expect_clean_error(path, root):

@@ -124,7 +124,7 @@ def test_bad_input_is_one_line_naming_the_file_and_earlier_output_survives(tmp_p
     if damage in ("missing_frame", "truncated_jpeg"):  # the finished videos do not need the frames again: a new run
         out = tmp_path / "out2"
     pkl = _pkl(root)
-    data = pickle.loads(pkl.read_bytes())
+    data = pickle.loads(pkl.read_bytes(), encoding="latin1")
     images = sorted((root / "imageFiles" / "fixture_seq").glob("*.jpg"))
     if damage == "nan_pose":
         data["poses"][0][3, 5] = np.nan

@@ -97,3 +97,25 @@ def test_a_limb_too_fast_for_the_solver_cuts_the_video(tmp_path, smpl_body):
     result = _run(tmp_path, smpl_body, Recorder(), n_frames=4, limb_flick=np.pi / 2)
     assert [(s.start, s.end) for s in result.segments] == [(0, 1)]
     assert result.report["totals"]["dropped"]["body_too_fast"] == 3
+
+
+def test_the_2d_self_check_is_reported_and_a_convention_error_stops_the_run_before_simulating(tmp_path, smpl_body):
+    import pickle
+
+    from blanketgen.datasets.pw3d import DatasetError
+    from conftest import write_fixture
+
+    result = _run(tmp_path, smpl_body, Recorder(), n_frames=4)
+    seq = result.report["splits"]["train"]["sequences"]["fixture_seq"]
+    # The fixture's detections scatter 8 px at 1920 around the joints: 0.27 px at 64 px.
+    assert 0.05 < seq["pose2d_offset_px"] < 0.6
+    root = tmp_path / "bad"
+    pkl = write_fixture(root, n_frames=4, size=(48, 64))
+    data = pickle.loads(pkl.read_bytes(), encoding="latin1")
+    data["poses2d"][0][:, 0] = 48 - data["poses2d"][0][:, 0]  # detections mirrored: x measured from the right
+    pkl.write_bytes(pickle.dumps(data, protocol=2))
+    sim = Recorder()
+    cfg = BlanketGenConfig().with_overrides(body_model="smpl", smpl_dir=str(tmp_path / "smpl"))
+    with pytest.raises(DatasetError, match=r"fixture_seq subject 0: .* median [0-9.]+ px from the sequence's poses2d"):
+        Augmenter(cfg, body=smpl_body, simulator=sim, renderer=Blank()).run(root, tmp_path / "out2", ("train",))
+    assert sim.jobs == []  # nothing was simulated

@@ -33,6 +33,7 @@ class SubjectStats:
     frames_in: int
     no_usable_camera: int
     body_too_fast: int
+    pose2d_offset_px: float | None = None  # runner.selfcheck: median distance to poses2d
 
 
 def _summary(stats: list[SubjectStats], segments: list[SegmentSummary]) -> dict:
@@ -45,6 +46,7 @@ def _summary(stats: list[SubjectStats], segments: list[SegmentSummary]) -> dict:
     covered = [seg.coverage["mean"] for seg in segments if seg.coverage]
     weights = [seg.frames for seg in segments if seg.coverage]
     frames_in = sum(s.frames_in for s in stats)
+    offsets = [s.pose2d_offset_px for s in stats if s.pose2d_offset_px is not None]
     written = sum(seg.frames for seg in segments)
     return {
         "frames_in": frames_in, "frames_written": written, "kept_ratio": written / frames_in if frames_in else 0.0,
@@ -55,6 +57,7 @@ def _summary(stats: list[SubjectStats], segments: list[SegmentSummary]) -> dict:
         "ended_by": dict(Counter(seg.reason for seg in segments)),
         "coverage_mean": float(np.average(covered, weights=weights)) if covered else None,
         "coverage_range": [float(min(covered)), float(max(covered))] if covered else None,
+        "pose2d_offset_px": max(offsets) if offsets else None,  # the worst subject's median, original pixels
     }
 
 

@@ -1,22 +1,33 @@
 """SMPL through the `smplx` package, from model files the user supplies (--smpl-dir).
 
-Looks for SMPL_{NEUTRAL,MALE,FEMALE}.pkl (or .npz) in the folder, as smplx does, using the
-subject's gender from the sequence file when that file exists and NEUTRAL otherwise.
+Reads the official files (``basicmodel_*_lbs_10_207_0_v*.pkl``) or smplx's names
+(``SMPL_{NEUTRAL,MALE,FEMALE}.pkl`` / ``.npz``) without chumpy (body.smpl_file), using the
+subject's gender from the sequence file when that file exists and neutral otherwise.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from blanketgen.body.base import PosedBodies, face_parts_from_weights
+from blanketgen.body.smpl_file import GENDERS, SmplFileError, find_smpl_file, load_smpl_file
 
 # SMPL mesh vertices of COCO's face keypoints (nose, left eye, right eye, left ear, right
 # ear), as in smplx's vertex_ids['smplh'].
 COCO_FACE_VERTICES = (332, 2800, 6260, 583, 4071)
 
 _GENDERS = {"m": "male", "male": "male", "f": "female", "female": "female"}
+
+
+def _has_file(folder: Path, gender: str) -> bool:
+    try:
+        find_smpl_file(folder, gender)
+    except SmplFileError:
+        return False
+    return True
 
 
 class SmplBody:
@@ -26,7 +37,9 @@ class SmplBody:
         self.dir = Path(smpl_dir)
         if not self.dir.is_dir():
             raise FileNotFoundError(f"--smpl-dir {self.dir}: no such folder")
-        self._models: dict[str, object] = {}
+        if not any(_has_file(self.dir, g) for g in GENDERS):
+            find_smpl_file(self.dir, "neutral")  # raises, naming the folder and the file names looked for
+        self._models: dict[str, Any] = {}
         self.h36m_regressor = None
         reg = self.dir / "J_regressor_h36m.npy"
         if reg.exists():
@@ -34,21 +47,24 @@ class SmplBody:
             if self.h36m_regressor.ndim != 2 or self.h36m_regressor.shape[0] != 17:
                 raise ValueError(f"{reg}: expected a (17, V) regressor, got shape {self.h36m_regressor.shape}")
 
-    def _model(self, gender: str):
+    def _model(self, gender: str) -> Any:
+        """smplx's SMPL for the subject's gender (neutral when that file is absent), built
+        from our own reading of the file (body.smpl_file: no chumpy needed)."""
         import smplx
+        from smplx.utils import Struct
 
         g = _GENDERS.get(str(gender).lower(), "neutral")
-        for ext in ("pkl", "npz"):
-            if (self.dir / f"SMPL_{g.upper()}.{ext}").exists():
-                break
-        else:
-            g, ext = "neutral", "pkl" if (self.dir / "SMPL_NEUTRAL.pkl").exists() else "npz"
-            if not (self.dir / f"SMPL_NEUTRAL.{ext}").exists():
-                raise FileNotFoundError(f"{self.dir}: no SMPL_{_GENDERS.get(str(gender).lower(), 'NEUTRAL').upper()} or SMPL_NEUTRAL model file (.pkl or .npz)")
-        key = f"{g}.{ext}"
-        if key not in self._models:
-            self._models[key] = smplx.SMPL(model_path=str(self.dir), gender=g, ext=ext, num_betas=10)
-        return self._models[key]
+        try:
+            path = find_smpl_file(self.dir, g)
+        except SmplFileError:
+            if g == "neutral":
+                raise
+            path = find_smpl_file(self.dir, "neutral")  # names both files in its error
+            g = "neutral"
+        if g not in self._models:
+            data = load_smpl_file(path)
+            self._models[g] = smplx.SMPL(model_path=str(self.dir), data_struct=Struct(**data), gender=g, num_betas=10)
+        return self._models[g]
 
     def root_rest(self, betas: np.ndarray, gender: str = "neutral") -> np.ndarray:
         import torch

@@ -5,8 +5,6 @@ optional dependency groups (blanketgen.extras)."""
 
 from __future__ import annotations
 
-import sys
-
 import typer
 
 from blanketgen.cli import review, run, study  # noqa: F401  (register the commands)
@@ -29,6 +27,3 @@ def main(argv: list[str] | None = None) -> int:
         raise
     return rc if isinstance(rc, int) else 0
 
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -31,6 +31,9 @@ class DatasetError(ValueError):
         super().__init__(" ".join(str(message).split()))
 
 
+# Everything PIL raises on a bad file: truncated or corrupt (OSError, SyntaxError, ValueError)
+# and a header claiming more pixels than PIL agrees to decode (DecompressionBombError).
+IMAGE_ERRORS: tuple[type[Exception], ...] = (OSError, SyntaxError, ValueError, Image.DecompressionBombError)
 FPS = 30.0  # 3DPW's images and poses (its IMU poses are 60 Hz: poses_60Hz)
 
 
@@ -212,8 +215,8 @@ def _read_sequence(path: Path, split: str | None, root: Path | str | None) -> Pw
             try:
                 with Image.open(first) as im:
                     seq.image_size = im.size
-            except OSError as err:
-                raise DatasetError(f"{first}: unreadable image ({err})") from None
+            except IMAGE_ERRORS as err:
+                raise DatasetError(f"{first}: unreadable image ({type(err).__name__}: {err})") from None
     return seq
 
 

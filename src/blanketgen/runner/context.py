@@ -13,9 +13,10 @@ import numpy as np
 from PIL import Image
 
 from blanketgen.body.base import BodyModel, PosedBodies
+from blanketgen.body.checks import skeleton_problem
 from blanketgen.camera import Intrinsics, interpolate_gaps
 from blanketgen.config import BlanketGenConfig
-from blanketgen.datasets.pw3d import DatasetError, Pw3dSequence, read_sequence
+from blanketgen.datasets.pw3d import IMAGE_ERRORS, DatasetError, Pw3dSequence, read_sequence
 from blanketgen.simulate.quality import collider_speed_limit, max_body_speed
 
 log = logging.getLogger(__name__)
@@ -67,13 +68,26 @@ def build_context(cfg: BlanketGenConfig, body: BodyModel, pkl: Path, split: str,
     size = tuple(cfg.output.size) if cfg.output.size else seq.image_size
     K = Intrinsics.from_matrix(seq.intrinsics, *seq.image_size).scaled(*size)
     n = seq.num_frames if cfg.max_frames is None else min(seq.num_frames, cfg.max_frames)
+    if seq.joints_world is not None:  # before a body is fitted to them
+        for p in range(seq.num_subjects):
+            _check_skeleton(seq, p, seq.joints_world[p][:n])
     bodies = [_pose(cfg, body, seq, p, n) for p in range(seq.num_subjects)]
+    if seq.joints_world is None:
+        for p in range(seq.num_subjects):
+            _check_skeleton(seq, p, bodies[p].joints)
     between = [_pose_between(cfg, body, seq, p, n, bodies[p]) for p in range(seq.num_subjects)]
     tracks = [CameraTrack(*interpolate_gaps(seq.cam_poses[:n], seq.campose_valid[p][:n], cfg.camera.max_gap_frames))
               for p in range(seq.num_subjects)]
     ctx = SequenceContext(seq, K, n, bodies, between, tracks, [], [body.root_rest(seq.betas[p], seq.genders[p]) for p in range(seq.num_subjects)], seq.fps)
     ctx.fast = [_too_fast(cfg, ctx, p) for p in range(seq.num_subjects)]
     return ctx
+
+
+def _check_skeleton(seq: Pw3dSequence, p: int, joints: np.ndarray) -> None:
+    problem = skeleton_problem(joints)
+    if problem is not None:
+        raise DatasetError(f"{seq.path}: sequence {seq.name} subject {p}: its joints are not a plausible person ({problem}); "
+                           "check jointPositions and the poses")
 
 
 def _check_frames(seq: Pw3dSequence, cfg: BlanketGenConfig) -> None:
@@ -95,8 +109,8 @@ def load_frame(seq: Pw3dSequence, frame: int, size: tuple[int, int]) -> np.ndarr
             return np.asarray(im)
     except FileNotFoundError:
         raise DatasetError(f"{path}: missing frame {frame} of sequence {seq.name}") from None
-    except (OSError, SyntaxError, ValueError) as err:
-        raise DatasetError(f"{path}: unreadable frame {frame} of sequence {seq.name} ({err})") from None
+    except IMAGE_ERRORS as err:
+        raise DatasetError(f"{path}: unreadable frame {frame} of sequence {seq.name} ({type(err).__name__}: {err})") from None
 
 
 def _pose(cfg: BlanketGenConfig, body: BodyModel, seq: Pw3dSequence, p: int, n: int) -> PosedBodies:

@@ -69,6 +69,19 @@ def look_at(center: np.ndarray, target: np.ndarray, down: np.ndarray) -> np.ndar
     return E
 
 
+def detections(uv: np.ndarray, image_side: int, rng: np.random.Generator, miss: float = 0.05) -> np.ndarray:
+    """(n, 24, 2) projected SMPL joints -> (n, 3, 18) poses2d as 3DPW stores OpenPose's:
+    COCO-18 order, 5 px of scatter at a 1920 px image side, some joints missed (zeros)."""
+    n = len(uv)
+    out = np.zeros((n, 3, 18))
+    for k, s in enumerate(OPENPOSE18_FROM_SMPL):
+        if s >= 0:
+            out[:, :2, k] = uv[:, s] + rng.normal(0.0, 5.0 * image_side / 1920, (n, 2))
+            out[:, 2, k] = rng.uniform(0.5, 0.95, n)
+    out[np.repeat((rng.uniform(size=(n, 1, 18)) < miss), 3, axis=1)] = 0.0
+    return out
+
+
 @dataclass
 class DemoSource:
     root: Path
@@ -102,12 +115,7 @@ def make_demo_source(root: Path, frames: int, size: tuple[int, int], cfg: Blanke
     cams = np.tile(E, (frames, 1, 1))
 
     j_cam = world_to_camera(posed.joints, E)
-    uv = project(j_cam, K)
-    poses2d = np.zeros((frames, 3, 18))
-    for k, s in enumerate(OPENPOSE18_FROM_SMPL):
-        if s >= 0:
-            poses2d[:, 0, k], poses2d[:, 1, k], poses2d[:, 2, k] = uv[:, s, 0], uv[:, s, 1], 1.0
-
+    poses2d = detections(project(j_cam, K), max(W, H), np.random.default_rng(0))
     seq = {
         "sequence": DEMO_SEQUENCE, "betas": [np.zeros(10)], "poses": [poses], "trans": [trans],
         "poses_60Hz": [poses_60], "trans_60Hz": [np.repeat(trans, 2, axis=0)],

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from blanketgen.annotate.report import SubjectStats
 from blanketgen.runner.context import valid_runs
+from blanketgen.runner.selfcheck import check_sequence
 from blanketgen.runner.timing import StageTimes
 from blanketgen.runner.worker import Worker
 
@@ -69,6 +70,7 @@ def plan_run(items: list[tuple[str, Path]], root: Path, worker: Worker, times: S
         ctx = worker.context(split, str(pkl), str(root))
         times.add("body", time.perf_counter() - t, ctx.n * ctx.seq.num_subjects)
         digest = file_digest(Path(pkl))
+        offsets = check_sequence(ctx, worker.cfg.qc)
         for p in range(ctx.seq.num_subjects):
             usable, fast = ctx.tracks[p].usable, ctx.fast[p]
             if fast.any():
@@ -79,5 +81,7 @@ def plan_run(items: list[tuple[str, Path]], root: Path, worker: Worker, times: S
                          ctx.seq.name, p, int((~usable).sum()))
             for a, b in valid_runs(usable & ~fast):
                 chains.append(Chain(split, ctx.seq.name, str(pkl), p, a, b, len(chains), digest))
-            stats.append(SubjectStats(split, ctx.seq.name, p, ctx.n, int((~usable).sum()), int((fast & usable).sum())))
+            stats.append(SubjectStats(split, ctx.seq.name, p, ctx.n, int((~usable).sum()), int((fast & usable).sum()), offsets[p]))
+            if offsets[p] is None:
+                log.warning("%s subject %d: no confident poses2d detections; the 2D self-check was skipped", ctx.seq.name, p)
     return Plan(chains, stats)
