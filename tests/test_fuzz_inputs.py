@@ -13,18 +13,22 @@ from PIL import Image
 from blanketgen.datasets.pw3d import DatasetError, read_sequence
 from blanketgen.runner.context import load_frame
 
-# Derandomized: CI sees the same examples on every run; widen max_examples (or drop
-# derandomize) locally to hunt for new cases.
 KEYS = ["poses", "trans", "betas", "cam_poses", "cam_intrinsics", "campose_valid", "genders", "jointPositions",
         "poses2d", "poses_60Hz", "trans_60Hz", "img_frame_ids", "sequence"]
-
-junk = st.one_of(
-    st.none(), st.integers(-10**12, 10**12), st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=5),
-    st.binary(max_size=8), st.lists(st.floats(allow_nan=True), max_size=4), st.just([]), st.just({}),
-    st.just([np.zeros((3, 7))]), st.just([np.full((6, 72), np.nan)]), st.just([np.zeros((6, 72), dtype=object)]),
-    st.just(np.zeros((2, 2, 2))), st.just([[1, 2], [3]]), st.just([np.zeros((6, 72)), None]), st.just(["x"]),
-    st.just(np.array(["a", "b"])), st.just([np.inf * np.ones((6, 3))]), st.just([np.zeros((0, 72))]),
-)
+# Every value each field is replaced by ("drop": the field removed). The fixture has 2
+# subjects, 6 frames and 60 Hz poses.
+JUNK = {
+    "drop": None, "none": None, "int": 7, "bigint": 10**12, "float": 1.5, "nan": float("nan"), "text": "ab", "empty_text": "",
+    "bytes": b"\x00\x01", "floats": [1.0, float("nan")], "empty_list": [], "empty_dict": {}, "wrong_shape": [np.zeros((3, 7))],
+    "nan_rows": [np.full((6, 72), np.nan)], "object_array": [np.zeros((6, 72), dtype=object)], "rank3": np.zeros((2, 2, 2)),
+    "ragged": [[1, 2], [3]], "with_none": [np.zeros((6, 72)), None], "strings": ["x"], "str_array": np.array(["a", "b"]),
+    "inf": [np.inf * np.ones((6, 3))], "zero_frames": [np.zeros((0, 72))], "rank2": np.zeros((6, 2)),
+    "short": [np.zeros((5, 72))] * 2, "one_subject_too_many": [np.zeros((6, 72))] * 3,
+}
+# The odd but valid: optional fields absent, and a sequence name that is a plain name.
+ACCEPTED = {("genders", "drop"), ("jointPositions", "drop"), ("jointPositions", "none"), ("poses2d", "drop"),
+            ("poses2d", "none"), ("img_frame_ids", "drop"), ("img_frame_ids", "none"), ("sequence", "drop"),
+            ("sequence", "text")}
 
 
 @pytest.fixture(scope="module")
@@ -38,26 +42,28 @@ def clean(tmp_path_factory):
 
 
 def _expect_clean_error(path, root):
-    try:
+    with pytest.raises(DatasetError) as err:
         read_sequence(path, "train", root)
-    except DatasetError as err:
-        msg = str(err)
-        assert str(path) in msg and "\n" not in msg, msg
-    # Reading may also succeed: a mutation can leave the file valid.
+    assert str(path) in str(err.value) and "\n" not in str(err.value), str(err.value)
 
 
-@settings(max_examples=150, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(key=st.sampled_from(KEYS), value=junk, drop=st.booleans())
-def test_a_field_replaced_by_junk_is_a_clean_error(clean, tmp_path_factory, key, value, drop):
+@pytest.mark.parametrize("key", KEYS)
+@pytest.mark.parametrize("junk", list(JUNK))
+def test_a_field_replaced_by_junk_is_refused_unless_listed_as_valid(clean, key, junk):
     root, _pkl, data = clean
     bad = dict(data)
-    if drop:
+    if junk == "drop":
         bad.pop(key, None)
     else:
-        bad[key] = value
-    path = root / "sequenceFiles" / "train" / "fuzzed.pkl"
+        bad[key] = JUNK[junk]
+    path = root / "sequenceFiles" / "train" / f"fuzzed_{key}_{junk}.pkl"
     path.write_bytes(pickle.dumps(bad, protocol=2))
-    _expect_clean_error(path, root)
+    if (key, junk) in ACCEPTED:
+        seq = read_sequence(path, "train", root)
+        assert seq.num_subjects == 2 and seq.num_frames == 6
+    else:
+        _expect_clean_error(path, root)
+    path.unlink()
 
 
 @settings(max_examples=100, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -70,7 +76,12 @@ def test_truncated_or_bit_flipped_pickles_are_clean_errors(clean, cut, flips):
         raw[min(len(raw) - 1, int(pos * len(raw)))] = byte
     path = root / "sequenceFiles" / "train" / "fuzzed_bytes.pkl"
     path.write_bytes(bytes(raw))
-    _expect_clean_error(path, root)
+    try:
+        seq = read_sequence(path, "train", root)
+    except DatasetError as err:
+        assert str(path) in str(err) and "\n" not in str(err), str(err)
+    else:  # a flip inside an array's payload gives other numbers of the same shapes: still a valid file
+        assert (seq.num_subjects, seq.num_frames) == (2, 6) and all(np.isfinite(p).all() for p in seq.poses)
 
 
 def test_a_malicious_pickle_is_refused_without_running_it(clean, tmp_path):

@@ -3,6 +3,7 @@ resume, several workers, Ray. Each run must give byte-identical frames and equal
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -37,27 +38,51 @@ def _cli(root, out, cfg, *extra):
             "--config", str(cfg), "--quiet", *extra]
 
 
-def test_sigkill_mid_run_then_resume_equals_an_uninterrupted_run(two_people, tmp_path):
-    root, cfg, ref = two_people
-    out = tmp_path / "out"
-    proc = subprocess.Popen(_cli(root, out, cfg, "--workers", "2"), start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    deadline = time.time() + 300
-    while time.time() < deadline and proc.poll() is None:
-        if list((out / "work").glob("*/chunk_*.json")):  # some frames rendered, the run not over
-            break
-        time.sleep(0.05)
-    assert proc.poll() is None, f"the run ended before it could be killed: {proc.stderr.read().decode()[-500:]}"
-    os.killpg(proc.pid, signal.SIGKILL)  # the driver and its workers, no clean-up at all
-    proc.wait()
-    done_before = len(json.loads((ref / "segments.json").read_text())["segments"])
+def _finished_segments(out) -> int:
     import sqlite3
 
-    finished = sqlite3.connect(out / "manifest.sqlite").execute("SELECT COUNT(*) FROM tasks WHERE kind = 'segment'").fetchone()[0]
-    assert finished < done_before  # killed mid-way, not after the end
+    db = sqlite3.connect(out / "manifest.sqlite")
+    try:
+        return db.execute("SELECT COUNT(*) FROM tasks WHERE kind = 'segment'").fetchone()[0]
+    finally:
+        db.close()
+
+
+def test_sigkill_at_seeded_points_then_resume_reuses_finished_work_and_equals_an_uninterrupted_run(two_people, tmp_path):
+    import random
+
+    root, cfg, ref = two_people
+    out = tmp_path / "out"
+    total = len(json.loads((ref / "segments.json").read_text())["segments"])
+    rng = random.Random(7)  # kill points: after 1-3 more render chunks each time
+    finished, killed = [0], 0
+    for attempt in range(3):
+        before = set((out / "work").glob("*/chunk_*.json")) if out.exists() else set()
+        wait_for = rng.randint(1, 3)
+        proc = subprocess.Popen(_cli(root, out, cfg, "--workers", "2"), start_new_session=True,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        deadline = time.time() + 300
+        while time.time() < deadline and proc.poll() is None:
+            if len(set((out / "work").glob("*/chunk_*.json")) - before) >= wait_for:
+                break
+            time.sleep(0.02)
+        if proc.poll() is not None:  # the run finished before this kill point
+            assert attempt > 0, f"the first run ended before it could be killed: {proc.stderr.read().decode()[-500:]}"
+            break
+        os.killpg(proc.pid, signal.SIGKILL)  # the driver and its workers, no clean-up at all
+        proc.wait()
+        killed += 1
+        finished.append(_finished_segments(out))
+        assert finished[-1] >= finished[-2]  # what a killed run finished stays finished
+    assert killed >= 1 and finished[-1] < total  # killed mid-way, not after the end
 
     rerun = subprocess.run(_cli(root, out, cfg), check=False, capture_output=True, text=True, timeout=600)
     assert rerun.returncode == 0, rerun.stderr[-2000:]
+    reuse = re.search(r"\((\d+) finished by an earlier run, (\d+) of the others' simulations reused\)", rerun.stderr)
+    assert reuse, rerun.stderr[-2000:]
+    videos, simulations = int(reuse.group(1)), int(reuse.group(2))
+    assert videos == finished[-1]  # every video a killed run finished is reused, none redone
+    assert videos + simulations >= 1  # and the kills left work to reuse
     assert snapshot(out) == snapshot(ref)
     assert not list(out.rglob("*.partial"))
     images = json.loads((out / "json" / "3DPW_train.json").read_text())["images"]

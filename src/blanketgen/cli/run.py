@@ -79,7 +79,8 @@ def augment(
     if not quiet:
         console.print(stage_table(result.times))
         console.print(report_table(result.report))
-    resumed = f" ({result.skipped_segments} finished by an earlier run)" if result.skipped_segments else ""
+    resumed = (f" ({result.skipped_segments} finished by an earlier run, {result.reused_simulations} of the others' "
+               "simulations reused)" if result.skipped_segments or result.reused_simulations else "")
     console.print(f"{len(result.segments)} videos{resumed}, {result.frames} frames in {time.perf_counter() - t:.0f} s")
     typer.echo(f"augmented dataset: {out.resolve()}")
 

@@ -101,6 +101,35 @@ def _array(data: dict, key: str, path: Path, shape_tail: tuple[int, ...], n: int
     return arr
 
 
+def _read_60hz(data: dict, path: Path, n: int, n_subj: int) -> tuple[list | None, list | None, np.ndarray | None]:
+    """3DPW's IMU-rate poses and the 60 Hz sample each image was taken at."""
+    frame_ids = None
+    if data.get("img_frame_ids") is not None:
+        try:
+            ids = np.asarray(data["img_frame_ids"], dtype=np.float64)
+        except (TypeError, ValueError):
+            raise DatasetError(f"{path}: field 'img_frame_ids' is not a list of frame numbers") from None
+        if ids.ndim != 1 or len(ids) != n or not np.isfinite(ids).all() or (ids < 0).any() or (ids != np.round(ids)).any() \
+                or (np.diff(ids) <= 0).any():
+            raise DatasetError(f"{path}: field 'img_frame_ids' must be {n} increasing non-negative whole numbers (one per "
+                               f"image), got shape {ids.shape}")
+        frame_ids = ids.astype(int)
+    has_p, has_t = data.get("poses_60Hz") is not None, data.get("trans_60Hz") is not None
+    if has_p != has_t:
+        raise DatasetError(f"{path}: fields 'poses_60Hz' and 'trans_60Hz' come together; this file has only "
+                           f"'{'poses_60Hz' if has_p else 'trans_60Hz'}'")
+    if not has_p:
+        return None, None, frame_ids
+    p60 = [_array(data, "poses_60Hz", path, (72,), None, s) for s in range(n_subj)]
+    t60 = [_array(data, "trans_60Hz", path, (3,), len(p60[s]), s) for s in range(n_subj)]
+    if frame_ids is not None:
+        for s in range(n_subj):
+            if frame_ids.max() >= len(p60[s]):
+                raise DatasetError(f"{path}: field 'img_frame_ids' points at 60 Hz sample {int(frame_ids.max())}, but "
+                                   f"'poses_60Hz' (subject {s}) has {len(p60[s])}")
+    return p60, t60, frame_ids
+
+
 def _subject_list(data: dict, key: str, path: Path) -> list:
     value = data.get(key)
     if not isinstance(value, (list, tuple)) or len(value) == 0:
@@ -154,9 +183,9 @@ def _read_sequence(path: Path, split: str | None, root: Path | str | None) -> Pw
     trans = [_array(data, "trans", path, (3,), n, s) for s in range(n_subj)]
     betas = []
     for s in range(n_subj):
-        b = np.asarray(data["betas"][s], dtype=np.float64).reshape(-1)
-        if b.size < 10 or not np.isfinite(b[:10]).all():
-            raise DatasetError(f"{path}: field 'betas' (subject {s}) needs at least 10 finite values, got {b.size}")
+        b = np.asarray(data["betas"][s], dtype=np.float64)
+        if b.ndim != 1 or b.size < 10 or not np.isfinite(b[:10]).all():
+            raise DatasetError(f"{path}: field 'betas' (subject {s}) must be one row of at least 10 finite values, got shape {b.shape}")
         betas.append(b[:10].copy())
     valid = []
     for s in range(n_subj):
@@ -169,28 +198,16 @@ def _read_sequence(path: Path, split: str | None, root: Path | str | None) -> Pw
         raise DatasetError(f"{path}: field 'genders' must be a list of {n_subj} strings ('m', 'f' or 'n')")
     genders = [g.decode() if isinstance(g, bytes) else g for g in genders]
 
+    for key in ("jointPositions", "poses2d", "poses_60Hz", "trans_60Hz"):  # optional, one entry per subject
+        if data.get(key) is not None and len(_subject_list(data, key, path)) != n_subj:
+            raise DatasetError(f"{path}: field '{key}' has {len(data[key])} subjects, 'poses' has {n_subj}")
     joints = None
     if data.get("jointPositions") is not None:
         joints = [_array(data, "jointPositions", path, (72,), n, s).reshape(n, 24, 3) for s in range(n_subj)]
     poses2d = None
-    if data.get("poses2d") is not None:
-        try:
-            poses2d = [np.asarray(p, dtype=np.float64) for p in data["poses2d"]]
-        except (TypeError, ValueError):
-            raise DatasetError(f"{path}: field 'poses2d' is not one numeric array per subject") from None
-    p60 = t60 = None
-    if data.get("poses_60Hz") is not None and data.get("trans_60Hz") is not None:
-        p60 = [_array(data, "poses_60Hz", path, (72,), None, s) for s in range(n_subj)]
-        t60 = [_array(data, "trans_60Hz", path, (3,), None, s) for s in range(n_subj)]
-    frame_ids = None
-    if data.get("img_frame_ids") is not None:
-        try:
-            frame_ids = np.asarray(data["img_frame_ids"], dtype=np.float64).reshape(-1)
-        except (TypeError, ValueError):
-            raise DatasetError(f"{path}: field 'img_frame_ids' is not a list of frame numbers") from None
-        if not np.isfinite(frame_ids).all() or len(frame_ids) < n:
-            raise DatasetError(f"{path}: field 'img_frame_ids' must hold {n} finite frame numbers, got {len(frame_ids)}")
-        frame_ids = frame_ids.astype(int)
+    if data.get("poses2d") is not None:  # OpenPose detections: x, y, confidence of COCO's 18 joints
+        poses2d = [_array(data, "poses2d", path, (3, 18), n, s) for s in range(n_subj)]
+    p60, t60, frame_ids = _read_60hz(data, path, n, n_subj)
     fps = data.get("fps", FPS)
     if isinstance(fps, bool) or not isinstance(fps, numbers.Real) or not 1.0 <= float(fps) <= 1000.0:
         raise DatasetError(f"{path}: field 'fps' must be the video frame rate in [1, 1000] Hz, got {str(fps)[:40]!r}")
@@ -198,7 +215,8 @@ def _read_sequence(path: Path, split: str | None, root: Path | str | None) -> Pw
     name = data.get("sequence", path.stem)
     if isinstance(name, bytes):
         name = name.decode("utf-8", "replace")
-    if not isinstance(name, str) or not name or len(name) > 200 or "/" in name or "\\" in name or name in (".", ".."):
+    if (not isinstance(name, str) or not name or len(name) > 200 or "/" in name or "\\" in name or name in (".", "..")
+            or not name.isprintable()):
         raise DatasetError(f"{path}: field 'sequence' must be the sequence's name (a plain folder name under imageFiles/), "
                            f"got {str(name)[:40]!r}")
     seq = Pw3dSequence(

@@ -49,6 +49,7 @@ class RunResult:
     times: StageTimes
     report: dict
     skipped_segments: int = 0  # finished by an earlier run
+    reused_simulations: int = 0  # simulated by an earlier run, rendered by this one
 
     @property
     def frames(self) -> int:
@@ -87,16 +88,17 @@ class Augmenter:
                     log.warning("%s/%s changed since the last run: its videos are made anew", c[0], c[1])
             used = sorted({split for split, _ in items})
             try:
-                skipped = self._schedule(plan.chains, root, out, manifest)
+                skipped, reused = self._schedule(plan.chains, root, out, manifest)
             finally:  # whatever stopped the run, the outputs list exactly the finished videos
                 docs = assemble(out, manifest, plan.stats, used, self.cfg.canonical(), self.chash)
                 write_json_atomic(out / "logs" / "timing.json", {"stage_seconds_per_frame": self.times.per_frame(),
                                                                  "stage_seconds": dict(self.times.seconds)})
-            return RunResult(out, docs["segments"].segments, self.times, docs["report"], skipped)
+            return RunResult(out, docs["segments"].segments, self.times, docs["report"], skipped, reused)
         finally:
             manifest.close()
 
-    def _schedule(self, chains: list[Chain], root: Path, out: Path, manifest: Manifest) -> int:
+    def _schedule(self, chains: list[Chain], root: Path, out: Path, manifest: Manifest) -> tuple[int, int]:
+        """(segments an earlier run finished, simulations it finished) for this run to reuse."""
         if self.progress:
             self.progress.start(sum(c.run_end - c.run_start for c in chains))
         (out / "logs").mkdir(exist_ok=True)
@@ -105,7 +107,8 @@ class Augmenter:
         if self.progress:
             self.progress.executor(executor.name)
         try:
-            return Scheduler(self.cfg, self.chash, manifest, executor, root, out, self.times, self.progress).run(chains)
+            scheduler = Scheduler(self.cfg, self.chash, manifest, executor, root, out, self.times, self.progress)
+            return scheduler.run(chains), scheduler.reused_simulations
         finally:
             if self.progress:
                 self.progress.stop()

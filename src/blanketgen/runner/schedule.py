@@ -64,6 +64,7 @@ class Scheduler:
         self.queue: list[Task] = []  # render tasks first (they free memory), then simulations
         self.pending: dict[str, _Pending] = {}
         self.skipped = 0  # segments an earlier run finished
+        self.reused_simulations = 0  # simulations an earlier run finished, whose rendering it did not
         self.chains: list[Chain] = []
 
     def run(self, chains: list[Chain]) -> int:
@@ -117,6 +118,7 @@ class Scheduler:
             sim = self.manifest.get(sid + ":sim")
             if sim is not None and (work_dir(self.out, sid) / "blanket.npy").exists():
                 result = from_dict(SimResult, sim)
+                self.reused_simulations += 1
                 self._simulated(seg, result)
                 start = self._next(chain, start, result.end)
                 continue
