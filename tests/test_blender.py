@@ -95,3 +95,20 @@ def test_render_composites_only_where_the_blanket_is(draped):
     changed = np.any(out != photo, axis=-1)
     assert not changed[a == 0].any()
     assert changed[a > 0.5].mean() > 0.95
+
+
+def test_asking_for_a_gpu_that_is_not_there_is_one_clear_line(tmp_path):
+    from blanketgen.cli import main
+    from conftest import write_fixture
+
+    write_fixture(tmp_path / "pw3d", n_frames=2, size=(32, 48))
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "blanketgen.cli", "augment", "--pw3d-root", str(tmp_path / "pw3d"), "--out",
+                        str(tmp_path / "out"), "--device", "cuda:0", "--quiet"], check=False, capture_output=True, text=True,
+                       timeout=300)
+    errors = [line for line in r.stderr.splitlines() if "error:" in line]
+    assert r.returncode == 2 and len(errors) == 1, r.stderr[-1500:]
+    assert "--device cuda:0: Cycles sees no such OptiX or CUDA GPU" in errors[0] and "use --device cpu" in errors[0]
+    assert main(["augment", "--pw3d-root", str(tmp_path / "pw3d"), "--out", str(tmp_path / "o2"), "--device", "gpu"]) == 2

@@ -79,3 +79,9 @@ def test_an_unregistered_backend_is_refused_naming_the_registered_ones():
         load_config_dict({"cloth": {"backend": "warp"}})
     with pytest.raises(ConfigError, match=r"render\.backend.*allowed: cycles"):
         load_config_dict({"render": {"backend": "eevee"}})
+
+
+def test_the_device_is_validated_and_does_not_change_the_hash():
+    assert BlanketGenConfig().with_overrides(device="cuda:1").config_hash() == DEFAULT_HASH
+    with pytest.raises(ConfigError, match=r"device must be cpu, cuda or cuda:N"):
+        load_config_dict({"device": "gpu"})

@@ -110,3 +110,11 @@ def test_task_records_survive_the_wire_and_the_manifest():
                 SegmentRecord("train", "a", 1, "a_p1_f00010", 10, 30, 20, "x", 28, 0, 0.0, ("work/id1/chunk_00000.json",), "id1")):
         assert from_wire(json.loads(json.dumps(to_wire(rec)))) == rec
         assert from_dict(type(rec), json.loads(json.dumps(as_dict(rec)))) == rec
+
+
+def test_a_ray_node_that_cannot_see_the_output_folder_is_named():
+    from blanketgen.runner.executors import SharedFolderError, check_shared_folder
+
+    check_shared_folder("/shared/out", {"10.0.0.1 (head)": True, "10.0.0.2 (gpu1)": True})
+    with pytest.raises(SharedFolderError, match=r"node\(s\) 10\.0\.0\.2 \(gpu1\) cannot see the output folder /shared/out"):
+        check_shared_folder("/shared/out", {"10.0.0.1 (head)": True, "10.0.0.2 (gpu1)": False})

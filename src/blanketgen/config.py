@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 from pathlib import Path
 from typing import Literal
 
@@ -161,6 +162,14 @@ class BlanketGenConfig(_Strict):
     smpl_dir: Path | None = None
     seed: int = Field(0, ge=0, le=2**31 - 1)
     max_frames: int | None = Field(None, ge=1, description="cap on original frames per sequence")
+    device: str = Field("cpu", description="where backends that can use a GPU run: cpu, cuda or cuda:N")
+
+    @field_validator("device")
+    @classmethod
+    def _device(cls, value: str) -> str:
+        if not re.fullmatch(r"cpu|cuda(:\d+)?", value):
+            raise ValueError(f"device must be cpu, cuda or cuda:N (a GPU index), got {value!r}")
+        return value
 
     @model_validator(mode="after")
     def _check(self) -> BlanketGenConfig:

@@ -72,6 +72,10 @@ V1_LAYOUT: tuple[tuple[str, str, bool], ...] = (
 )
 
 LEGACY_KEYS: dict[str, str] = {old: new for old, new, _ in V1_LAYOUT if old != new}
+# Fields added later that change speed, not content, and so never enter the hash: the
+# device (a GPU renders the same scene with other sampling noise; a run may resume on
+# another machine).
+UNHASHED = frozenset({"device"})
 
 
 def _get(data: dict, key: str) -> Any:
@@ -132,7 +136,7 @@ def canonical_form(dump: dict, defaults: dict) -> dict:
         if hashed:
             _set(out, old, _get(dump, new))
     for key, value in _leaves(dump):  # fields added after the first layout
-        if key not in seen and value != _get(defaults, key):
+        if key not in seen and key not in UNHASHED and value != _get(defaults, key):
             _set(out, key, value)
     return out
 

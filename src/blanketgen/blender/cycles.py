@@ -15,7 +15,7 @@ from PIL import Image
 from blanketgen.blender import scene as bs
 from blanketgen.camera import blender_camera_matrix, blender_lens
 from blanketgen.render.base import RenderFrame, RenderJob
-from blanketgen.render.registry import check_mode
+from blanketgen.render.registry import DeviceError, check_mode
 
 log = logging.getLogger(__name__)
 
@@ -32,7 +32,12 @@ def _principled(name: str, color: tuple[float, float, float], roughness: float, 
 
 
 class CyclesRenderer:
-    """Renders each frame to a temporary PNG and reads it back as straight-alpha RGBA."""
+    """Renders each frame to a temporary PNG and reads it back as straight-alpha RGBA, on
+    the CPU or (``device`` cuda / cuda:N) on an NVIDIA GPU through OptiX or CUDA."""
+
+    def __init__(self, device: str = "cpu") -> None:
+        self.device = device
+        self._gpu = _select_gpu(device, announce=True) if device != "cpu" else None
 
     def render(self, job: RenderJob, frames: Iterable[RenderFrame]) -> Iterator[np.ndarray]:
         check_mode("cycles", job.mode)
@@ -55,7 +60,9 @@ class CyclesRenderer:
             r.threads_mode, r.threads = "FIXED", rc.threads
         scene.view_settings.view_transform = "Standard"  # photos are display-referred
         cy = scene.cycles
-        cy.device = "CPU"
+        cy.device = "CPU" if self._gpu is None else "GPU"
+        if self._gpu is not None:
+            _select_gpu(self.device)  # reset() cleared the preferences' device choice
         cy.samples = rc.samples
         cy.use_adaptive_sampling = True
         cy.time_limit = rc.time_limit_s
@@ -133,6 +140,29 @@ class CyclesRenderer:
                 with Image.open(path) as im:
                     rgba = np.asarray(im.convert("RGBA"), dtype=np.float32) / 255.0
                 yield rgba
+
+
+def _select_gpu(device: str, announce: bool = False) -> str:
+    """Enable one GPU for Cycles (OptiX first, then CUDA); returns its name, logged once."""
+    index = int(device.partition(":")[2] or 0)
+    prefs = bpy.context.preferences.addons["cycles"].preferences
+    seen = []
+    for backend in ("OPTIX", "CUDA"):
+        try:
+            prefs.compute_device_type = backend
+        except TypeError:  # this Blender build lacks the backend
+            continue
+        prefs.get_devices()
+        gpus = [d for d in prefs.devices if d.type == backend]
+        seen += [f"{backend}: {d.name}" for d in gpus]
+        if index < len(gpus):
+            for d in prefs.devices:
+                d.use = d is gpus[index]
+            if announce:
+                log.info("Cycles renders on %s (%s)", gpus[index].name, backend)
+            return str(gpus[index].name)
+    found = ", ".join(seen) or "none (only the CPU)"
+    raise DeviceError(f"--device {device}: Cycles sees no such OptiX or CUDA GPU (GPUs found: {found}); use --device cpu")
 
 
 def _matrix(m: np.ndarray):

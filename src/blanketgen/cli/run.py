@@ -43,6 +43,7 @@ def augment(
     executor: str = typer.Option("local", "--executor", help="local or ray"),
     ray_address: str | None = typer.Option(None, "--ray-address", help="an existing Ray cluster (default: start a local one)"),
     render_gpus: float = typer.Option(0.0, "--render-gpus", min=0.0, max=8.0, help="GPUs each Ray render task asks for"),
+    device: str | None = typer.Option(None, "--device", help="cpu (default), cuda or cuda:N: where the backends run"),
     quiet: bool = typer.Option(False, "--quiet", help="no progress bar; warnings and errors only"),
 ) -> None:
     """Augment a 3DPW-format root with simulated blankets (re-run the same command to resume)."""
@@ -55,7 +56,7 @@ def augment(
     try:
         cfg = load_config(config).with_overrides(**{
             "body_model": body_model, "smpl_dir": str(smpl_dir) if smpl_dir else None, "max_frames": max_frames,
-            "output.size": parse_size(size), "render.samples": samples, "seed": seed,
+            "output.size": parse_size(size), "render.samples": samples, "seed": seed, "device": device,
         })
     except ConfigError as err:
         fail(str(err))
@@ -93,6 +94,7 @@ def demo(
     samples: int = typer.Option(16, "--samples", min=1, max=4096, help="render samples per pixel"),
     seed: int = typer.Option(0, "--seed", min=0, help="seed of the blanket colour"),
     workers: int = typer.Option(1, "--workers", min=1, max=64, help="parallel worker processes, one renderer each"),
+    device: str = typer.Option("cpu", "--device", help="cpu, cuda or cuda:N: where the backends run"),
     quiet: bool = typer.Option(False, "--quiet"),
 ) -> None:
     """Make a small 3DPW-format sequence, augment it, and write a before/after preview."""
@@ -108,11 +110,11 @@ def demo(
     setup_logging(out, quiet)
     t = time.perf_counter()
     try:
-        cfg = load_config(None).with_overrides(**{"render.samples": samples, "seed": seed})
+        cfg = load_config(None).with_overrides(**{"render.samples": samples, "seed": seed, "device": device})
         body = make_body_model(cfg.body_model, cfg.smpl_dir)
         log.info("writing the knee-bend source sequence (%d frames, %dx%d)", frames, *wh)
         src = make_demo_source(out / "source", frames, wh, cfg, body=body)
-    except (ConfigError, MissingExtra) as err:
+    except (ConfigError, MissingExtra, ValueError) as err:
         fail(str(err))
     log.info("source written in %.0f s; augmenting", src.seconds)
     if (out / "augmented" / ".blanketgen").exists():  # the demo's own output: made anew each time

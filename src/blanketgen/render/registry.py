@@ -14,6 +14,10 @@ RENDER_EXTRAS: dict[str, str] = {"cycles": "blender"}
 RENDER_MODES: dict[str, frozenset[str]] = {"cycles": frozenset({"blanket", "source"})}
 
 
+class DeviceError(ValueError):
+    """A device (``--device cuda:1``) that the backend cannot find."""
+
+
 def register_renderer(name: str, target: str, modes: frozenset[str], extra: str | None = None) -> None:
     """Add a renderer: ``target`` is ``"package.module:Class"`` whose instances have
     ``render(job, frames)`` (render.base.Renderer) for the given job modes."""
@@ -23,10 +27,12 @@ def register_renderer(name: str, target: str, modes: frozenset[str], extra: str 
         RENDER_EXTRAS[name] = extra
 
 
-def make_renderer(name: str):  # -> render.base.Renderer
+def make_renderer(name: str, device: str = "cpu"):  # -> render.base.Renderer
+    """The backend's renderer on ``device`` (cpu, cuda, cuda:N); a GPU that is not there is
+    the backend's error, raised here."""
     if name not in RENDER_BACKENDS:
         raise ValueError(f"render.backend {name!r}: allowed {', '.join(sorted(RENDER_BACKENDS))}")
-    return load_object(RENDER_BACKENDS[name], RENDER_EXTRAS.get(name), f"render backend '{name}'")()
+    return load_object(RENDER_BACKENDS[name], RENDER_EXTRAS.get(name), f"render backend '{name}'")(device=device)
 
 
 def check_mode(name: str, mode: str) -> None:

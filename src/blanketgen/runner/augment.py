@@ -78,6 +78,8 @@ class Augmenter:
         items = list_sequences(root, splits, sequences)
         if not items:
             raise DatasetError(f"{root}: no sequence files under sequenceFiles/{{{','.join(splits)}}}")
+        if self.cfg.device != "cpu":
+            self.worker.renderer  # noqa: B018 - a GPU that is not there fails now, not in the first render task
         manifest = Manifest(out / "manifest.sqlite")
         try:
             manifest.check_config(self.chash, self.cfg.model_dump_json())
@@ -103,7 +105,7 @@ class Augmenter:
             self.progress.start(sum(c.run_end - c.run_start for c in chains))
         (out / "logs").mkdir(exist_ok=True)
         executor = make_executor(self.executor_kind, self.cfg, self.worker, self.workers, self.ray_address, self.render_gpus,
-                                 str(out / "logs"))
+                                 str(out / "logs"), str(out))
         if self.progress:
             self.progress.executor(executor.name)
         try:

@@ -134,7 +134,7 @@ def make_demo_source(root: Path, frames: int, size: tuple[int, int], cfg: Blanke
     plan = ScenePlan(n, bed, (2.1, 1.0), 0.5, np.zeros((0, 3)), np.zeros((0, 4), dtype=int))
     job = RenderJob(K, [posed.faces], plan, (), cfg.render, "source")
     if renderer is None:
-        renderer = make_renderer(cfg.render.backend)
+        renderer = make_renderer(cfg.render.backend, cfg.device)
     img_dir = Path(root) / "imageFiles" / DEMO_SEQUENCE
     img_dir.mkdir(parents=True, exist_ok=True)
     for i, rgba in enumerate(renderer.render(job, (RenderFrame(E, [posed.vertices[i]]) for i in range(frames)))):

@@ -99,12 +99,34 @@ class ProcessExecutor(_FutureExecutor):
                     p.terminate()
 
 
+class SharedFolderError(ValueError):
+    """Ray workers that cannot see the output folder (multi-machine runs need it shared)."""
+
+
+def _marker_seen(path: str, token: str) -> tuple[str, bool]:
+    import socket
+    from pathlib import Path
+
+    p = Path(path)
+    return socket.gethostname(), p.exists() and p.read_text() == token
+
+
+def check_shared_folder(out: str, seen: dict[str, bool]) -> None:
+    """``seen``: per Ray node, whether it read the marker the driver wrote into ``out``."""
+    blind = sorted(node for node, ok in seen.items() if not ok)
+    if blind:
+        raise SharedFolderError(f"Ray node(s) {', '.join(blind)} cannot see the output folder {out}: every worker writes its "
+                                "frames there, so --out must be a folder shared by all machines (NFS, a cluster file system) "
+                                "at the same path")
+
+
 class RayExecutor:
     """The same tasks as Ray tasks: simulation asks for a CPU, rendering for a CPU and, if
-    given, a share of a GPU (``render_gpus``), so a cluster keeps both kinds busy."""
+    given, a share of a GPU (``render_gpus``), so a cluster keeps both kinds busy. Workers
+    write into OUT themselves: at start, every node must read a marker the driver wrote."""
 
     def __init__(self, cfg: BlanketGenConfig, address: str | None = None, workers: int | None = None,
-                 render_gpus: float = 0.0) -> None:
+                 render_gpus: float = 0.0, out: str | None = None) -> None:
         require("ray", "--executor ray")
         import ray
 
@@ -123,9 +145,30 @@ class RayExecutor:
         remote = ray.remote(max_retries=0)(run_with_config)
         self.sim = remote.options(num_cpus=1)
         self.render = remote.options(num_cpus=1, num_gpus=render_gpus) if render_gpus else remote.options(num_cpus=1)
+        if out is not None:
+            self._check_nodes(out)
         cpus = int(ray.cluster_resources().get("CPU", 1))
         self.capacity = max(1, cpus if workers is None else min(workers, cpus))
         self.name = f"ray ({address or 'local instance'}, {self.capacity} slots)"
+
+    def _check_nodes(self, out: str) -> None:
+        import uuid
+        from pathlib import Path
+
+        from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+        token = uuid.uuid4().hex
+        marker = Path(out) / f".ray_check_{token[:8]}"
+        marker.write_text(token)
+        try:
+            probe = self.ray.remote(num_cpus=0)(_marker_seen)
+            nodes = [n for n in self.ray.nodes() if n.get("Alive")]
+            refs = {n["NodeManagerAddress"]: probe.options(scheduling_strategy=NodeAffinitySchedulingStrategy(n["NodeID"], soft=False))
+                    .remote(str(marker), token) for n in nodes}
+            seen = {f"{addr} ({host})": ok for addr, (host, ok) in zip(refs, self.ray.get(list(refs.values())), strict=True)}
+        finally:
+            marker.unlink(missing_ok=True)
+        check_shared_folder(out, seen)
 
     def submit(self, task: Task) -> Any:
         fn = self.sim if task.kind == "simulate" else self.render
@@ -155,10 +198,10 @@ def check_executor(kind: str) -> None:
 
 
 def make_executor(kind: str, cfg: BlanketGenConfig, worker: Worker, workers: int, ray_address: str | None = None,
-                  render_gpus: float = 0.0, log_dir: str | None = None) -> Executor:
+                  render_gpus: float = 0.0, log_dir: str | None = None, out: str | None = None) -> Executor:
     check_executor(kind)
     if kind == "ray":
-        return RayExecutor(cfg, ray_address, workers if workers > 1 else None, render_gpus)
+        return RayExecutor(cfg, ray_address, workers if workers > 1 else None, render_gpus, out)
     if workers <= 1:
         return InlineExecutor(worker)
     return ProcessExecutor(cfg, workers, log_dir)

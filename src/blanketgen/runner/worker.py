@@ -75,7 +75,7 @@ class Worker:
         if self._renderer is None:
             from blanketgen.render.registry import make_renderer
 
-            self._renderer = make_renderer(self.cfg.render.backend)
+            self._renderer = make_renderer(self.cfg.render.backend, self.cfg.device)
         return self._renderer
 
     def context(self, split: str, pkl: str, root: str) -> SequenceContext:
