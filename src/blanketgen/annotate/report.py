@@ -16,6 +16,7 @@ import numpy as np
 from blanketgen.annotate.people import FormatError, read_json
 from blanketgen.annotate.segments import SegmentSummary
 from blanketgen.atomic import write_json_atomic
+from blanketgen.simulate.contact import merge
 
 # Dissertation 4.7: 134,422 frames generated, 38,023 excluded (66 failed videos: 14,332
 # frames; 172 videos with frozen cameras: 23,691 frames), 96,399 kept in 1,037 videos.
@@ -58,6 +59,9 @@ def _summary(stats: list[SubjectStats], segments: list[SegmentSummary]) -> dict:
         "coverage_mean": float(np.average(covered, weights=weights)) if covered else None,
         "coverage_range": [float(min(covered)), float(max(covered))] if covered else None,
         "pose2d_offset_px": max(offsets) if offsets else None,  # the worst subject's median, original pixels
+        "penetration": {name: {k: v for k, v in d.items() if k != "histogram_0.1mm"}
+                        for name, d in merge([seg.penetration for seg in segments]).items()},
+        "inside_after_projection": sum(seg.inside_after_projection for seg in segments),
     }
 
 

@@ -4,7 +4,7 @@ form, config_layout)."""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 from blanketgen.annotate.people import FormatError, read_json
@@ -29,6 +29,10 @@ class SegmentSummary:
     task_id: str
     camera_interpolated: int
     coverage: dict | None  # {"mean", "min", "max"} of the subject's blanket coverage
+    # The solver's raw contact before projection, per collider (person_<q>, bed): vertex-frames
+    # inside, p50 / p95 / max depth (mm), the depth histogram (simulate.contact).
+    penetration: dict = field(default_factory=dict)
+    inside_after_projection: int = 0  # vertex-frames still inside a body or the bed as written
 
 
 @dataclass(frozen=True)

@@ -213,7 +213,8 @@ class Scheduler:
         after = self._next(chain, ref.start, sim.end)
         record = SegmentRecord(chain.split, chain.seq, chain.subject, name, ref.start, sim.end, m, sim.reason, after - sim.end,
                                sim.projected_vertices, sim.max_penetration_mm,
-                               tuple(seg.chunk_files[k] for k in sorted(seg.chunk_files)), ref.id)
+                               tuple(seg.chunk_files[k] for k in sorted(seg.chunk_files)), ref.id, sim.penetration,
+                               sim.inside_after_projection)
         self.manifest.done(ref.id, "segment", chain.split, chain.seq, chain.subject, ref.start, as_dict(record), chain.digest)
         del self.pending[ref.id]
         if m:

@@ -34,8 +34,7 @@ from blanketgen.render.base import BlanketLook, Renderer, RenderFrame, RenderJob
 from blanketgen.runner.context import SequenceContext, collider_samples, load_frame
 from blanketgen.scene.placement import ScenePlan, plan_scene, quads_to_triangles
 from blanketgen.simulate.base import BlanketInit, ClothJob, ClothSimulator, Collider
-from blanketgen.simulate.quality import resolve_box, resolve_penetration, stretch_ratio
-from blanketgen.simulate.segments import fell_off
+from blanketgen.simulate.qc import FrameQC
 
 
 def video_name(seq: str, subject: int, start: int) -> str:
@@ -78,6 +77,8 @@ class SimOutcome:
     max_penetration_m: float
     blanket: np.ndarray  # (end - start, M, 3) float32, pinned frame
     seconds: float
+    penetration: dict  # per collider (person_<q>, bed): simulate.contact.summarize
+    inside_after_projection: int
 
 
 def simulate_segment(ctx: SequenceContext, cfg: BlanketGenConfig, simulator: ClothSimulator, p: int, start: int, run_end: int,
@@ -93,39 +94,21 @@ def simulate_segment(ctx: SequenceContext, cfg: BlanketGenConfig, simulator: Clo
     root_mid = mid.joints[sc.frames, 0] if mid is not None else root
     colliders = [Collider(q, collider_samples(ctx.bodies[q], between[q], sc.frames, root, root_mid), ctx.bodies[q].faces)
                  for q in [p] + [q for q in range(len(ctx.bodies)) if q != p]]
-    plan, verts = sc.plan, sc.verts
-    reason = ["end_of_valid_frames"]
-    resolved: list[np.ndarray] = []  # blanket per kept frame, pushed out of the body where needed
-    moved = [0, 0.0]  # vertices projected out, deepest penetration (m)
-
-    qc = cfg.qc
+    plan = sc.plan
+    bodies = [(f"person_{p}", sc.verts, body.faces)] + [(f"person_{q}", v, f) for q, (v, f) in zip(
+        [q for q in range(len(ctx.bodies)) if q != p], sc.others, strict=True)]
+    check = FrameQC(cfg.qc, cfg.cloth.collision_distance_m, plan, bodies)
+    resolved: list[np.ndarray] = []  # blanket per kept frame, pushed out of the bodies and the bed where needed
 
     def on_frame(i: int, blankets: np.ndarray) -> bool:
-        """Quality control per simulated frame: the first failing check ends the segment
-        before this frame, and names itself as the segment's end reason."""
-        blanket = blankets[0]
-        if not np.isfinite(blanket).all():
-            reason[0] = "cloth_nan"
-        elif fell_off(blanket, verts[i], qc.falloff_distance_m):
-            reason[0] = "blanket_fell_off"
-        elif stretch_ratio(blanket, plan.blanket_vertices, plan.blanket_quads) > qc.max_stretch:
-            reason[0] = "cloth_overstretched"
-        else:
-            gap = cfg.cloth.collision_distance_m
-            fixed, depth, count = resolve_penetration(blanket, verts[i], body.faces, gap)
-            fixed, bed_depth, bed_count = resolve_box(fixed, plan.bed.origin, plan.bed.axes, plan.bed_size, plan.bed_thickness, gap)
-            depth, count = max(depth, bed_depth), count + bed_count
-            if depth > qc.max_penetration_m or count > qc.max_projected_vertices:
-                reason[0] = "blanket_inside_body_or_bed"
-                return False
-            resolved.append(fixed.astype(np.float32))
-            moved[0] += count
-            moved[1] = max(moved[1], depth)
-            size = cfg.schedule.chunk_frames
-            if on_chunk is not None and len(resolved) % size == 0:
-                on_chunk(len(resolved) - size, np.stack(resolved[-size:]))
-            return True
-        return False
+        kept = check.check(i, blankets[0])
+        if kept is None:
+            return False
+        resolved.append(kept)
+        size = cfg.schedule.chunk_frames
+        if on_chunk is not None and len(resolved) % size == 0:
+            on_chunk(len(resolved) - size, np.stack(resolved[-size:]))
+        return True
 
     t = time.perf_counter()
     job = ClothJob(tuple(colliders), (BlanketInit(p, plan.blanket_vertices, plan.blanket_quads),), plan, cfg.cloth,
@@ -133,8 +116,8 @@ def simulate_segment(ctx: SequenceContext, cfg: BlanketGenConfig, simulator: Clo
     simulator.simulate(job, on_frame)
     m = len(resolved)
     blanket = np.stack(resolved) if m else np.zeros((0,) + plan.blanket_vertices.shape, np.float32)
-    return SimOutcome(start + m, reason[0] if m < len(sc.frames) else "end_of_valid_frames", int(moved[0]), moved[1], blanket,
-                      time.perf_counter() - t)
+    return SimOutcome(start + m, check.reason if m < len(sc.frames) else "end_of_valid_frames", check.projected,
+                      check.deepest_m, blanket, time.perf_counter() - t, check.tally.summary(), check.inside_after)
 
 
 def _landmarks(body: PosedBodies, f: int) -> np.ndarray:

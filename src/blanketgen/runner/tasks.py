@@ -8,7 +8,7 @@ the same version rebuilds the same record) and, untagged, for the manifest's row
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import MISSING, asdict, dataclass, field, fields
 from typing import Any, ClassVar
 
 
@@ -58,6 +58,9 @@ class SimResult:
     seconds: dict[str, float]
     simulated_frames: int
     worker: str
+    # Added after the first manifests: rows written before read as unmeasured.
+    penetration: dict = field(default_factory=dict)  # per collider: simulate.contact.summarize
+    inside_after_projection: int = 0
 
 
 @dataclass(frozen=True)
@@ -86,6 +89,8 @@ class SegmentRecord:
     max_penetration_mm: float
     chunks: tuple[str, ...]
     task_id: str
+    penetration: dict = field(default_factory=dict)
+    inside_after_projection: int = 0
 
 
 Task = SimulateTask | RenderTask
@@ -102,6 +107,8 @@ def from_dict(cls: type, data: dict) -> Any:
     """The record of type ``cls`` from ``as_dict``'s form; tuples and nested records rebuilt."""
     kwargs = {}
     for f in fields(cls):
+        if f.name not in data and (f.default is not MISSING or f.default_factory is not MISSING):
+            continue  # a field newer than the record: its default
         value = data[f.name]
         if f.name == "segment":
             value = value if isinstance(value, SegmentRef) else from_dict(SegmentRef, value)

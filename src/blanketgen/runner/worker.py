@@ -107,7 +107,8 @@ class Worker:
                                on_chunk=lambda a, frames: save_npy_atomic(wd / f"blanket_{a:05d}.npy", frames))
         save_npy_atomic(wd / "blanket.npy", sim.blanket)
         return SimResult(sim.end, sim.reason, sim.projected_vertices, round(1000 * sim.max_penetration_m, 2),
-                         {"simulate": sim.seconds}, (sim.end - seg.start) + self.cfg.schedule.settle_frames, self.name)
+                         {"simulate": sim.seconds}, (sim.end - seg.start) + self.cfg.schedule.settle_frames, self.name,
+                         sim.penetration, sim.inside_after_projection)
 
     def _render(self, task: RenderTask) -> RenderResult:
         from blanketgen.runner.segment import render_chunk

@@ -1,0 +1,155 @@
+"""An independent inside test: the winding number of a closed, oriented mesh.
+
+Quality control resolves contact with closest points and pseudonormals
+(``simulate.quality``). That sign is wrong where a posed body intersects itself (a calf
+pressed into the thigh of a bent knee, a hand against the hip): a point inside the thigh
+whose closest surface is the calf's reads as outside. So penetration is *counted* here,
+by another method, and QC, the tests and the backends' contract suite all count with it.
+
+The winding number is the number of times the surface wraps around a point: 1 inside
+(2 where two parts overlap), 0 outside, whatever the self-intersections. For a closed
+oriented mesh it equals the signed count of surface crossings along any ray from the
+point (+1 where the ray leaves through a face, -1 where it enters), which is what
+``winding_number`` computes, exactly, along +z with the triangles binned by their xy
+extent. ``solid_angle_winding_number`` is the textbook definition (the solid angle every
+triangle subtends, summed; Jacobson et al. 2013), O(points x triangles), kept as the
+reference the fast one is tested against.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+_CHUNK = 2_000_000  # point-triangle pairs per batch
+
+
+def winding_number(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, cell: float = 0.02) -> np.ndarray:
+    """(P, 3) points, closed mesh (V, 3) / (F, 3) -> (P,) integer winding numbers (1 inside
+    an outward-oriented mesh, 0 outside; negative for an inward-oriented one).
+
+    Signed crossings of the ray p + t (0, 0, 1), t > 0. Triangles are binned on an xy grid
+    of ``cell`` metres so each point meets only the few above or below it.
+    """
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    out = np.zeros(len(p), dtype=np.int64)
+    if not len(p) or not len(f):
+        return out
+    tri = v[f]  # (F, 3, 3)
+    origin = v[:, :2].min(axis=0)
+    lo = np.floor((tri[:, :, :2].min(axis=1) - origin) / cell).astype(np.int64)
+    hi = np.floor((tri[:, :, :2].max(axis=1) - origin) / cell).astype(np.int64)
+    width = int(hi[:, 0].max()) + 1
+    # (cell, triangle) pairs for every cell a triangle's xy box touches.
+    span = (hi - lo + 1)
+    counts = span[:, 0] * span[:, 1]
+    t_idx = np.repeat(np.arange(len(f)), counts)
+    k = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    cx = lo[t_idx, 0] + k % span[t_idx, 0]
+    cy = lo[t_idx, 1] + k // span[t_idx, 0]
+    cells = cy * width + cx
+    order = np.argsort(cells, kind="stable")
+    cells, t_idx = cells[order], t_idx[order]
+    pc = np.floor((p[:, :2] - origin) / cell).astype(np.int64)
+    inside_grid = (pc >= 0).all(axis=1) & (pc[:, 0] < width) & (pc[:, 1] <= hi[:, 1].max())
+    pcell = np.where(inside_grid, pc[:, 1] * width + pc[:, 0], -1)
+    start = np.searchsorted(cells, pcell, side="left")
+    stop = np.searchsorted(cells, pcell, side="right")
+    n_pairs = np.where(inside_grid, stop - start, 0)
+    if n_pairs.sum() == 0:
+        return out
+    pi = np.repeat(np.arange(len(p)), n_pairs)
+    j = np.arange(n_pairs.sum()) - np.repeat(np.cumsum(n_pairs) - n_pairs, n_pairs)
+    ti = t_idx[np.repeat(start, n_pairs) + j]
+    a, b, c = tri[ti, 0], tri[ti, 1], tri[ti, 2]
+    q = p[pi]
+    # Point in the triangle's xy projection (edge functions, half-open rule: no double count).
+    e0 = _edge(a, b, q)
+    e1 = _edge(b, c, q)
+    e2 = _edge(c, a, q)
+    area = _edge(a, b, c)
+    pos = (e0 > 0) & (e1 > 0) & (e2 > 0)
+    neg = (e0 < 0) & (e1 < 0) & (e2 < 0)
+    hit = (pos | neg) & (area != 0)
+    # Height of the crossing: barycentric interpolation of z.
+    with np.errstate(invalid="ignore", divide="ignore"):
+        z = (e1 * a[:, 2] + e2 * b[:, 2] + e0 * c[:, 2]) / area
+    hit &= z > q[:, 2]
+    sign = np.where(area > 0, 1, -1)  # the face's normal points up (+z, leaving) or down
+    np.add.at(out, pi[hit], sign[hit])
+    return out
+
+
+def _edge(a: np.ndarray, b: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Twice the signed area of (a, b, q) in the xy plane."""
+    return (b[:, 0] - a[:, 0]) * (q[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (q[:, 0] - a[:, 0])
+
+
+def solid_angle_winding_number(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(P,) generalized winding numbers by solid angles (the reference; slow)."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    tri = np.asarray(vertices, dtype=np.float64)[np.asarray(faces, dtype=np.int64)]  # (F, 3, 3)
+    out = np.zeros(len(p))
+    step = max(1, _CHUNK // max(1, len(tri)))
+    for s in range(0, len(p), step):
+        r = tri[None] - p[s:s + step, None, None]  # (B, F, 3, 3) corners relative to the point
+        a, b, c = r[:, :, 0], r[:, :, 1], r[:, :, 2]
+        la, lb, lc = (np.linalg.norm(x, axis=-1) for x in (a, b, c))
+        det = np.einsum("bfi,bfi->bf", a, np.cross(b, c))
+        den = (la * lb * lc + np.einsum("bfi,bfi->bf", a, b) * lc + np.einsum("bfi,bfi->bf", b, c) * la
+               + np.einsum("bfi,bfi->bf", c, a) * lb)
+        out[s:s + step] = np.arctan2(det, den).sum(axis=1) / (2.0 * np.pi)
+    return out
+
+
+def inside(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(P,) bool: the points a closed mesh encloses (winding number not 0), either orientation."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    v = np.asarray(vertices, dtype=np.float64)
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    cand = np.where(((p >= lo) & (p <= hi)).all(axis=1))[0]
+    out = np.zeros(len(p), dtype=bool)
+    if len(cand):
+        out[cand] = winding_number(p[cand], v, faces) != 0
+    return out
+
+
+def distance_to_mesh(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(P,) exact distance from each point to the nearest triangle, by brute force over
+    every triangle (Ericson's closest-point regions): for the few points found inside."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    tri = np.asarray(vertices, dtype=np.float64)[np.asarray(faces, dtype=np.int64)]
+    out = np.full(len(p), np.inf)
+    step = max(1, _CHUNK // max(1, len(tri)))
+    for s in range(0, len(p), step):
+        q = p[s:s + step, None]  # (B, 1, 3)
+        a, b, c = tri[None, :, 0], tri[None, :, 1], tri[None, :, 2]
+        out[s:s + step] = np.sqrt(_sq_dist_triangles(q, a, b, c).min(axis=1))
+    return out
+
+
+def _sq_dist_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Squared distances (B, F): the minimum over the triangle's interior (when the point's
+    projection falls inside) and its three edges."""
+    ab, ac = b - a, c - a
+    n = np.cross(ab, ac)
+    nn = np.maximum(np.einsum("...i,...i->...", n, n), 1e-30)
+    ap = p - a
+    d = np.einsum("...i,...i->...", ap, n) / nn  # signed height over the plane, in units of |n|
+    proj = p - d[..., None] * n
+    # Barycentric test of the projection.
+    v2 = proj - a
+    d00, d01, d11 = (np.einsum("...i,...i->...", x, y) for x, y in ((ab, ab), (ab, ac), (ac, ac)))
+    d20, d21 = np.einsum("...i,...i->...", v2, ab), np.einsum("...i,...i->...", v2, ac)
+    den = np.maximum(d00 * d11 - d01 * d01, 1e-30)
+    v = (d11 * d20 - d01 * d21) / den
+    w = (d00 * d21 - d01 * d20) / den
+    face = (v >= 0) & (w >= 0) & (v + w <= 1)
+    best = np.where(face, d * d * nn, np.inf)
+    for e0, e1 in ((a, b), (b, c), (c, a)):
+        e = e1 - e0
+        t = np.clip(np.einsum("...i,...i->...", p - e0, e) / np.maximum(np.einsum("...i,...i->...", e, e), 1e-30), 0.0, 1.0)
+        diff = p - (e0 + t[..., None] * e)
+        best = np.minimum(best, np.einsum("...i,...i->...", diff, diff))
+    return best

@@ -1,0 +1,71 @@
+"""Quality control of one simulated frame: the first failing check ends the segment
+before that frame and names the segment's end reason; a frame that passes is kept with
+the few vertices the solver left inside a body or the bed projected out.
+
+Raw contact is measured first (simulate.contact: winding numbers, before anything
+moves), per person and for the bed; what projection leaves inside (where a posed body
+intersects itself the closest surface is not the one the vertex is inside) is counted too.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from blanketgen.config import QcConfig
+from blanketgen.scene.placement import ScenePlan
+from blanketgen.simulate.contact import ContactTally, box_depths, mesh_depths
+from blanketgen.simulate.inside import inside
+from blanketgen.simulate.quality import inside_box, resolve_box, resolve_penetration, stretch_ratio
+from blanketgen.simulate.segments import fell_off
+
+
+@dataclass
+class FrameQC:
+    """``bodies``: (name, vertices (T, V, 3), faces) per person, the covered one first."""
+
+    qc: QcConfig
+    gap_m: float
+    plan: ScenePlan
+    bodies: list[tuple[str, np.ndarray, np.ndarray]]
+    reason: str = "end_of_valid_frames"
+    projected: int = 0  # vertex-frames moved out of a body or the bed
+    deepest_m: float = 0.0
+    inside_after: int = 0  # vertex-frames still enclosed after projection
+    tally: ContactTally = field(default_factory=ContactTally)
+
+    def check(self, i: int, blanket: np.ndarray) -> np.ndarray | None:
+        """The frame's blanket as kept, or None when a check fails (``reason`` says which)."""
+        qc, plan = self.qc, self.plan
+        if not np.isfinite(blanket).all():
+            self.reason = "cloth_nan"
+            return None
+        if fell_off(blanket, self.bodies[0][1][i], qc.falloff_distance_m):
+            self.reason = "blanket_fell_off"
+            return None
+        if stretch_ratio(blanket, plan.blanket_vertices, plan.blanket_quads) > qc.max_stretch:
+            self.reason = "cloth_overstretched"
+            return None
+        box = (plan.bed.origin, plan.bed.axes, plan.bed_size, plan.bed_thickness)
+        raw = {name: mesh_depths(blanket, verts[i], faces) for name, verts, faces in self.bodies}
+        raw["bed"] = box_depths(blanket, *box)
+        fixed, count = np.asarray(blanket, dtype=np.float32), 0
+        for _, verts, faces in self.bodies:
+            fixed, _, c = resolve_penetration(fixed, verts[i], faces, self.gap_m)
+            count += c
+        fixed, _, c = resolve_box(fixed, *box, self.gap_m)
+        count += c
+        deepest = max((float(d.max()) for d in raw.values() if len(d)), default=0.0)
+        if deepest > qc.max_penetration_m or count > qc.max_projected_vertices:
+            self.reason = "blanket_inside_body_or_bed"
+            return None
+        for name, depths in raw.items():
+            self.tally.add(name, depths)
+        self.projected += count
+        self.deepest_m = max(self.deepest_m, deepest)
+        left = np.zeros(len(fixed), dtype=bool)
+        for _, verts, faces in self.bodies:
+            left |= inside(fixed, verts[i], faces)
+        self.inside_after += int((left | inside_box(fixed, *box, margin=0.0)).sum())
+        return fixed.astype(np.float32)

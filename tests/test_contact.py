@@ -1,0 +1,121 @@
+"""Contact measured: the winding-number inside test against its textbook definition and
+against shapes whose inside is known analytically, and the raw penetration the runner
+records recounted from the frames a stand-in solver produced."""
+
+import json
+
+import numpy as np
+import pytest
+
+from blanketgen.simulate.inside import distance_to_mesh, inside, solid_angle_winding_number, winding_number
+from test_runner import Blank, _run
+
+
+def _box(lo, hi):
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    v = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    f = np.array([[0, 2, 3], [0, 3, 1], [4, 5, 7], [4, 7, 6], [0, 1, 5], [0, 5, 4],
+                  [2, 6, 7], [2, 7, 3], [0, 4, 6], [0, 6, 2], [1, 3, 7], [1, 7, 5]])
+    return v, _outward(v, f)
+
+
+def _outward(v, f):
+    """Faces turned so their normals point away from the (convex) shape's centre."""
+    f = f.copy()
+    n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    flip = np.einsum("ij,ij->i", n, v[f].mean(1) - v.mean(0)) < 0
+    f[flip] = f[flip][:, ::-1]
+    return f
+
+
+def _sphere(r=0.3, n=24):
+    th, ph = np.meshgrid(np.linspace(0, np.pi, n), np.linspace(0, 2 * np.pi, 2 * n, endpoint=False), indexing="ij")
+    v = r * np.stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)], -1).reshape(-1, 3)
+    from scipy.spatial import ConvexHull
+
+    return v, _outward(v, ConvexHull(v).simplices)
+
+
+def test_winding_numbers_count_overlaps_and_match_the_solid_angle_definition():
+    a, fa = _box([0, 0, 0], [1, 1, 1])
+    b, fb = _box([0.5, 0.2, 0.2], [1.5, 0.8, 0.8])  # overlaps a: a self-intersecting union
+    v, f = np.concatenate([a, b]), np.concatenate([fa, fb + 8])
+    rng = np.random.default_rng(0)
+    p = rng.uniform(-0.2, 1.7, (3000, 3))
+    w = winding_number(p, v, f)
+    in_a = (p > 0).all(1) & (p < 1).all(1)
+    in_b = (p > [0.5, 0.2, 0.2]).all(1) & (p < [1.5, 0.8, 0.8]).all(1)
+    assert np.array_equal(w, in_a.astype(int) + in_b.astype(int))
+    assert np.array_equal(np.round(solid_angle_winding_number(p[:300], v, f)).astype(int), w[:300])
+    assert np.array_equal(winding_number(p, v, f[:, ::-1]), -w)  # inward-facing: the sign flips
+
+
+def test_inside_and_depth_on_a_sphere():
+    v, f = _sphere()
+    rng = np.random.default_rng(1)
+    p = rng.uniform(-0.35, 0.35, (4000, 3))
+    r = np.linalg.norm(p, axis=1)
+    ins = inside(p, v, f)
+    clear = np.abs(r - 0.3) > 0.01  # the tessellated sphere lies within 1 cm of the true one
+    assert np.array_equal(ins[clear], r[clear] < 0.3)
+    d = distance_to_mesh(p[:50], v, f)
+    assert np.abs(d - np.abs(r[:50] - 0.3)).max() < 0.01
+
+
+class SinkK:
+    """A stand-in solver: from frame 1 on, k blanket vertices sit at the centre of the toy
+    body's pelvis octahedron (3 cm tips: 17.3 mm from its faces); the rest at rest."""
+
+    def __init__(self, k=5):
+        self.k, self.raw, self.centres = k, [], []
+
+    def simulate(self, job, on_frame=None):
+        pelvis = slice(0, 6)  # the toy model's first octahedron
+        for i in range(job.frames):
+            v = job.blankets[0].rest_vertices.astype(np.float32).copy()
+            self.centres.append(job.colliders[0].vertices[(i + 1) * job.substeps - 1][pelvis].mean(0))
+            if i >= 1:
+                v[: self.k] = self.centres[-1]
+            self.raw.append(v)
+            if not on_frame(i, v[None]):
+                break
+
+
+def test_the_recorded_raw_penetration_is_what_the_solver_left_recounted_independently(tmp_path, smpl_body):
+    sim = SinkK()
+    result = _run(tmp_path, smpl_body, sim, n_frames=4)
+    seg = result.segments[0]
+    body = json.loads((tmp_path / "out" / "segments.json").read_text())["segments"][0]
+    assert body["penetration"] == seg.penetration
+    me = seg.penetration[f"person_{seg.person_id}"]
+    # Recount: an octahedron |x|+|y|+|z| < 0.03 about the pelvis' centre is inside-analytic.
+    kept = seg.end - seg.start
+    assert me["vertex_frames"] == sim.k * (kept - 1)  # every frame but the first
+    depth_mm = 1000 * 0.03 / np.sqrt(3)
+    assert me["max_mm"] == pytest.approx(depth_mm, abs=0.01) and me["p95_mm"] == pytest.approx(depth_mm, abs=0.1)
+    assert seg.penetration["bed"]["vertex_frames"] == 0
+    assert seg.projected_vertices == sim.k * (kept - 1) and seg.inside_after_projection == 0
+    tot = result.report["splits"]["train"]["sequences"]["fixture_seq"]["penetration"]
+    assert tot[f"person_{seg.person_id}"]["vertex_frames"] >= me["vertex_frames"]
+    # What was written lies outside the octahedron: projected onto its surface, plus the gap.
+    blanket = np.load(tmp_path / "out" / "work" / seg.task_id / "blanket.npy")
+    l1 = np.abs(blanket[1:, : sim.k] - np.array(sim.centres[1:kept])[:, None]).sum(-1)
+    assert blanket.shape[0] == kept and (l1 >= 0.03 - 1e-5).all() and (l1 < 0.031).all()
+
+
+def test_the_deepest_raw_penetration_cuts_the_segment(tmp_path, smpl_body):
+    result = _run(tmp_path, smpl_body, SinkK(), {"qc.max_penetration_m": 0.01}, n_frames=4)
+    first = result.segments[0]
+    assert (first.start, first.end, first.reason) == (0, 1, "blanket_inside_body_or_bed")
+
+
+@pytest.fixture
+def smpl_body(tmp_path):
+    from blanketgen.body.smpl_model import SmplBody
+    from conftest import write_toy_smpl
+
+    write_toy_smpl(tmp_path / "smpl")
+    return SmplBody(tmp_path / "smpl")
+
+
+__all__ = ["Blank"]
