@@ -119,3 +119,22 @@ def test_the_2d_self_check_is_reported_and_a_convention_error_stops_the_run_befo
     with pytest.raises(DatasetError, match=r"fixture_seq subject 0: .* median [0-9.]+ px from the sequence's poses2d"):
         Augmenter(cfg, body=smpl_body, simulator=sim, renderer=Blank()).run(root, tmp_path / "out2", ("train",))
     assert sim.jobs == []  # nothing was simulated
+
+
+class Aside(Recorder):
+    """The blanket hangs 3 m beside the subject: near enough not to count as fallen off
+    (the runs here allow 5 m), over none of the person."""
+
+    def simulate(self, job, on_frame=None):
+        for i in range(job.frames):
+            v = job.blankets[0].rest_vertices.astype(np.float32) + np.float32([3.0, 0.0, 0.0])
+            if not on_frame(i, v[None]):
+                break
+
+
+def test_a_blanket_over_none_of_its_subject_is_not_an_augmentation(tmp_path, smpl_body):
+    result = _run(tmp_path, smpl_body, Aside(), n_frames=3)
+    assert {s.reason for s in result.segments} == {"blanket_not_over_subject"}
+    assert all(s.frames == 0 for s in result.segments) and result.frames == 0
+    kept = _run(tmp_path / "covered", smpl_body, Recorder(), n_frames=3)  # the blanket at rest, in front: kept
+    assert kept.segments[0].reason == "end_of_valid_frames" and kept.frames == 3

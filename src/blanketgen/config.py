@@ -95,6 +95,8 @@ class QcConfig(_Strict):
     max_penetration_m: float = Field(0.03, gt=0.0, le=1.0, description="deepest blanket vertex inside the body before the segment is cut; shallower ones are projected out")
     max_projected_vertices: int = Field(50, ge=0, le=100000, description="blanket vertices per frame that may be projected out of body or bed; more is a solver failure")
     max_stretch: float = Field(1.5, gt=1.0, le=100.0, description="99th-percentile grid edge over its rest length before the segment is cut")
+    min_blanket_coverage: float = Field(0.05, ge=0.0, le=1.0, description="share of the covered person's silhouette under "
+                                        "the blanket below which a frame is not an augmentation (the segment is cut there)")
     max_pose2d_offset_px: float = Field(30.0, gt=0.0, le=2000.0, description="median distance of our projected joints from the "
                                         "sequence's poses2d (px at a 1920 px longer side) above which the run stops before simulating")
 

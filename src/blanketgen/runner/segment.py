@@ -97,7 +97,7 @@ def simulate_segment(ctx: SequenceContext, cfg: BlanketGenConfig, simulator: Clo
     plan = sc.plan
     bodies = [(f"person_{p}", sc.verts, body.faces)] + [(f"person_{q}", v, f) for q, (v, f) in zip(
         [q for q in range(len(ctx.bodies)) if q != p], sc.others, strict=True)]
-    check = FrameQC(cfg.qc, cfg.cloth.collision_distance_m, plan, bodies)
+    check = FrameQC(cfg.qc, cfg.cloth.collision_distance_m, plan, bodies, K=ctx.K, cameras=sc.E)
     resolved: list[np.ndarray] = []  # blanket per kept frame, pushed out of the bodies and the bed where needed
 
     def on_frame(i: int, blankets: np.ndarray) -> bool:

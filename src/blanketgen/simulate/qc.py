@@ -13,12 +13,21 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from blanketgen.annotate.raster import owner_map, rasterize_depth
+from blanketgen.camera import Intrinsics, world_to_camera
 from blanketgen.config import QcConfig
-from blanketgen.scene.placement import ScenePlan
+from blanketgen.scene.placement import ScenePlan, quads_to_triangles
 from blanketgen.simulate.contact import ContactTally, box_depths, mesh_depths
 from blanketgen.simulate.inside import inside
 from blanketgen.simulate.quality import inside_box, resolve_box, resolve_penetration, stretch_ratio
 from blanketgen.simulate.segments import fell_off
+
+COVERAGE_SIDE_PX = 96  # enough to tell "covered" from "almost not", cheap at any output size
+
+
+def _small(K: Intrinsics) -> tuple[int, int]:
+    s = COVERAGE_SIDE_PX / max(K.width, K.height)
+    return max(1, round(K.width * s)), max(1, round(K.height * s))
 
 
 @dataclass
@@ -34,6 +43,22 @@ class FrameQC:
     deepest_m: float = 0.0
     inside_after: int = 0  # vertex-frames still enclosed after projection
     tally: ContactTally = field(default_factory=ContactTally)
+    K: Intrinsics | None = None  # the output camera, for the coverage check (None: not checked)
+    cameras: np.ndarray | None = None  # (T, 4, 4) pinned extrinsics
+
+    def coverage(self, i: int, blanket: np.ndarray) -> float:
+        """Share of the covered person's silhouette (others in front excluded) under the
+        blanket, rasterised at a longer side of COVERAGE_SIDE_PX; NaN when not in view."""
+        assert self.K is not None and self.cameras is not None
+        K = self.K.scaled(*_small(self.K))
+        E = self.cameras[i]
+        depths = [rasterize_depth(world_to_camera(v[i], E), f, K) for _, v, f in self.bodies]
+        owner, nearest = owner_map(depths)
+        mine = owner == 0
+        if not mine.any():
+            return float("nan")
+        cloth = rasterize_depth(world_to_camera(blanket, E), quads_to_triangles(self.plan.blanket_quads), K)
+        return float((cloth[mine] < nearest[mine]).mean())
 
     def check(self, i: int, blanket: np.ndarray) -> np.ndarray | None:
         """The frame's blanket as kept, or None when a check fails (``reason`` says which)."""
@@ -59,6 +84,9 @@ class FrameQC:
         deepest = max((float(d.max()) for d in raw.values() if len(d)), default=0.0)
         if deepest > qc.max_penetration_m or count > qc.max_projected_vertices:
             self.reason = "blanket_inside_body_or_bed"
+            return None
+        if self.K is not None and self.coverage(i, fixed) < qc.min_blanket_coverage:  # NaN: not in view, kept
+            self.reason = "blanket_not_over_subject"
             return None
         for name, depths in raw.items():
             self.tally.add(name, depths)
