@@ -43,8 +43,12 @@ class Format:
 
 def _hybrik(frames: list[FrameRecord]) -> hybrik.HybrikJson:
     doc = hybrik.HybrikJson()
+    approximated: set[str] = set()
     for rec in frames:
         doc.add_record(rec.image, rec.hybrik)
+        approximated.update(rec.approximated)
+    doc.info = {"description": "BlanketGen: blanket-occluded frames; label fields beside HybrIK's own",
+                "approximated_fields": sorted(approximated)}
     return doc
 
 

@@ -111,6 +111,9 @@ class HybrikJson:
 
     images: list[dict] = field(default_factory=list)
     annotations: list[dict] = field(default_factory=list)
+    # Written as the json's "info": approximated_fields lists the HybrIK fields that some
+    # annotations only approximate (compare those with published numbers knowingly).
+    info: dict = field(default_factory=dict)
 
     def add_record(self, image: dict, annotations: list[dict]) -> int:
         """A frame whose image entry and annotations were built by a worker: ids are
@@ -123,12 +126,13 @@ class HybrikJson:
 
 
 def write(path: Path, doc: HybrikJson) -> None:
-    write_json_atomic(path, {"images": doc.images, "annotations": doc.annotations, "categories": [{"id": 1, "name": "person"}]})
+    write_json_atomic(path, {"info": doc.info, "images": doc.images, "annotations": doc.annotations,
+                             "categories": [{"id": 1, "name": "person"}]})
 
 
 def read(path: Path) -> HybrikJson:
     data = read_coco_like(path, "HybrIK 3DPW")
-    return HybrikJson(data["images"], data["annotations"])
+    return HybrikJson(data["images"], data["annotations"], data.get("info", {}))
 
 
 def people(doc: HybrikJson, path: Path) -> list[LabelledPerson]:

@@ -4,7 +4,7 @@ resumed run rebuilds them without rendering again)."""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from blanketgen.annotate.people import FormatError, read_json
@@ -20,6 +20,7 @@ class FrameRecord:
     hybrik: list[dict]
     coco: list[dict]
     coverage: float | None  # the video subject's blanket coverage
+    approximated: list[str] = field(default_factory=list)  # HybrIK fields only approximated in this frame
 
 
 def write_chunk(path: Path, records: list[FrameRecord]) -> None:
@@ -29,6 +30,7 @@ def write_chunk(path: Path, records: list[FrameRecord]) -> None:
 def read_chunk(path: Path) -> list[FrameRecord]:
     data = read_json(path)
     try:
-        return [FrameRecord(r["image"], r["hybrik"], r["coco"], r["coverage"]) for r in data["records"]]  # type: ignore[index]
+        return [FrameRecord(r["image"], r["hybrik"], r["coco"], r["coverage"], r.get("approximated", []))
+                for r in data["records"]]  # type: ignore[index]
     except (KeyError, TypeError) as err:
         raise FormatError(f"{path}: not a BlanketGen chunk file ({err}); delete OUT/work and the manifest to start over") from None

@@ -20,6 +20,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from blanketgen.annotate.reference import load_reference, reference_file
 from blanketgen.annotate.segments import SegmentSummary
 from blanketgen.atomic import write_json_atomic
 from blanketgen.body.base import BodyModel
@@ -78,6 +79,9 @@ class Augmenter:
         items = list_sequences(root, splits, sequences)
         if not items:
             raise DatasetError(f"{root}: no sequence files under sequenceFiles/{{{','.join(splits)}}}")
+        if self.cfg.reference_json is not None:  # every split's reference file is found before any work
+            for split in sorted({s for s, _ in items}):
+                load_reference(reference_file(self.cfg.reference_json, split, tuple(sorted({s for s, _ in items}))))
         if self.cfg.device != "cpu":
             self.worker.renderer  # noqa: B018 - a GPU that is not there fails now, not in the first render task
         manifest = Manifest(out / "manifest.sqlite")

@@ -43,6 +43,7 @@ class SequenceContext:
     root_rest: list[np.ndarray]
 
     fps: float = 30.0  # the input's video frame rate
+    body_model: str = "anny"  # the body model's name (BodyModel.name)
 
     @property
     def substeps(self) -> int:
@@ -78,7 +79,8 @@ def build_context(cfg: BlanketGenConfig, body: BodyModel, pkl: Path, split: str,
     between = [_pose_between(cfg, body, seq, p, n, bodies[p]) for p in range(seq.num_subjects)]
     tracks = [CameraTrack(*interpolate_gaps(seq.cam_poses[:n], seq.campose_valid[p][:n], cfg.camera.max_gap_frames))
               for p in range(seq.num_subjects)]
-    ctx = SequenceContext(seq, K, n, bodies, between, tracks, [], [body.root_rest(seq.betas[p], seq.genders[p]) for p in range(seq.num_subjects)], seq.fps)
+    ctx = SequenceContext(seq, K, n, bodies, between, tracks, [], [body.root_rest(seq.betas[p], seq.genders[p]) for p in range(seq.num_subjects)], seq.fps,
+                          body.name)
     ctx.fast = [_too_fast(cfg, ctx, p) for p in range(seq.num_subjects)]
     return ctx
 

@@ -24,12 +24,13 @@ from blanketgen.annotate.coco import coco_person
 from blanketgen.annotate.hybrik import FrameGroundTruth, annotation, image_entry, to_camera
 from blanketgen.annotate.labels import label_frame
 from blanketgen.annotate.records import FrameRecord
+from blanketgen.annotate.reference import ReferenceFrame, load_reference, match_people, reference_file, rescaled, rescaled_camera
 from blanketgen.body.base import PosedBodies
 from blanketgen.body.joints import coco_from_smpl
 from blanketgen.camera import pin_extrinsics, project, world_to_camera
 from blanketgen.composite import alpha_over
 from blanketgen.config import BlanketGenConfig
-from blanketgen.datasets.pw3d import IMAGE_NAME
+from blanketgen.datasets.pw3d import IMAGE_NAME, Pw3dSequence
 from blanketgen.render.base import BlanketLook, Renderer, RenderFrame, RenderJob
 from blanketgen.runner.context import SequenceContext, collider_samples, load_frame
 from blanketgen.scene.placement import ScenePlan, plan_scene, quads_to_triangles
@@ -125,6 +126,20 @@ def _landmarks(body: PosedBodies, f: int) -> np.ndarray:
     return body.face[f] if body.face is not None else coco_from_smpl(body.joints[f])[:5]
 
 
+def reference_frame(cfg: BlanketGenConfig, seq: Pw3dSequence, f: int) -> ReferenceFrame | None:
+    if cfg.reference_json is None:
+        return None
+    return load_reference(reference_file(cfg.reference_json, seq.split, (seq.split,))).get((seq.name, int(f)))
+
+
+def approximated_fields(ctx: SequenceContext) -> list[str]:
+    """The HybrIK fields ours only approximate, where no reference annotation replaced them:
+    anny's mesh gives the bbox, and h36m_joints come from HybrIK's regressor only when the
+    body is SMPL and J_regressor_h36m.npy was given."""
+    fields = [] if all(bd.h36m is not None for bd in ctx.bodies) else ["h36m_joints"]
+    return fields + (["bbox", "smpl_param.shape"] if ctx.body_model != "smpl" else [])
+
+
 def render_chunk(ctx: SequenceContext, cfg: BlanketGenConfig, renderer: Renderer, p: int, start: int, run_end: int,
                  blanket: np.ndarray, chunk: tuple[int, int], video_dir: Path,
                  color: tuple[float, float, float]) -> tuple[list[FrameRecord], dict[str, float]]:
@@ -162,21 +177,32 @@ def render_chunk(ctx: SequenceContext, cfg: BlanketGenConfig, renderer: Renderer
                              rgba[..., 3], world_to_camera(blanket[i], sc.E[i]), triangles)
         cov = labels[p].coverage
         hybrik, coco = [], []
-        for q, bd in enumerate(ctx.bodies):
-            if not ctx.tracks[q].usable[f]:  # that subject's pose is not registered in this frame
-                continue
+        ref = reference_frame(cfg, seq, f)
+        usable = [q for q in range(len(ctx.bodies)) if ctx.tracks[q].usable[f]]  # the others' poses are not registered here
+        matched = match_people(ref, {q: world_to_camera(ctx.bodies[q].joints[f], cam) for q in usable},
+                               f"sequence {seq.name} frame {f}") if ref is not None else {}
+        for q in usable:
+            bd = ctx.bodies[q]
             lab = labels[q]
             gt = to_camera(K, cam, FrameGroundTruth(
                 person_id=q, pose=seq.poses[q][f], betas=seq.betas[q], trans=seq.trans[q][f], gender=seq.genders[q],
                 joints_world=bd.joints[f], root_rest=ctx.root_rest[q], vertices_world=bd.vertices[f],
                 h36m_world=bd.h36m[f] if bd.h36m is not None else None))
-            hybrik.append(annotation(gt, lab))
+            ann = annotation(gt, lab)
+            if cfg.reference_json is not None:  # HybrIK's own annotation of this person, where it has one
+                ann = {**ann, **rescaled(matched[q], ref.image, K.width, K.height), "reference": True} if q in matched and ref \
+                    else {**ann, "reference": False}
+                ann["area"] = ann["bbox"][2] * ann["bbox"][3]
+            hybrik.append(ann)
             coco.append(coco_person(lab, gt.joints_img[:, :2], project(world_to_camera(_landmarks(bd, f), cam), K),
                                     gt.bbox, person_id=q, video=name, source_frame=f))
         image = image_entry(f"{name}/{IMAGE_NAME.format(f)}", f"{seq.split}/{seq.name}", K,
                             source_sequence=seq.name, source_frame=int(f), video=name,
                             camera_interpolated=bool(ctx.tracks[p].interpolated[f]),
                             blanket_coverage=None if np.isnan(cov) else round(cov, 4))
-        records.append(FrameRecord(image, hybrik, coco, None if np.isnan(cov) else float(cov)))
+        if ref is not None:
+            image["cam_param"] = rescaled_camera(ref.image, K.width, K.height)
+        approximated = approximated_fields(ctx) if len(matched) < len(usable) else []
+        records.append(FrameRecord(image, hybrik, coco, None if np.isnan(cov) else float(cov), approximated))
     seconds["labels"] = time.perf_counter() - t
     return records, seconds
