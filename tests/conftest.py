@@ -115,7 +115,7 @@ def opencv_project(points_world: np.ndarray, K: np.ndarray, E: np.ndarray) -> np
 
 
 def write_fixture(root: Path, n_frames: int = 6, size=(64, 96), subjects: int = 1, valid=None, name: str = "fixture_seq",
-                  split: str = "train", limb_flick: float = 0.0) -> Path:
+                  split: str = "train", limb_flick: float = 0.0, spacing: float = 1.8) -> Path:
     """A 3DPW-format sequence: walking-camera extrinsics, joints in front of it, gray frames.
 
     With ``limb_flick`` (radians) it also has 60 Hz poses in which the left knee flicks by
@@ -134,7 +134,7 @@ def write_fixture(root: Path, n_frames: int = 6, size=(64, 96), subjects: int = 
     cams = np.stack(cams)
     poses, trans, joints, p2d = [], [], [], []
     for s in range(subjects):
-        t = np.stack([[1.8 * s + 0.02 * i, 0.24, 0.01 * i] for i in range(n_frames)])  # side by side, arms apart
+        t = np.stack([[spacing * s + 0.02 * i, 0.24, 0.01 * i] for i in range(n_frames)])  # side by side
         # A still pose (small random joint angles, upright) with a slow left knee and elbow.
         pose = np.tile(rng.normal(0, 0.05, 72), (n_frames, 1))
         pose[:, :3] = 0.0

@@ -112,3 +112,31 @@ def test_asking_for_a_gpu_that_is_not_there_is_one_clear_line(tmp_path):
     assert r.returncode == 2 and len(errors) == 1, r.stderr[-1500:]
     assert "--device cuda:0: Cycles sees no such OptiX or CUDA GPU" in errors[0] and "use --device cpu" in errors[0]
     assert main(["augment", "--pw3d-root", str(tmp_path / "pw3d"), "--out", str(tmp_path / "o2"), "--device", "gpu"]) == 2
+
+
+def test_two_blankets_over_two_bodies_each_rest_on_their_own(anny_body):
+    """--cover all in Blender: two people side by side, a blanket each, both bodies
+    colliders for both blankets; every blanket ends on its person, none inside a body."""
+    from blanketgen.blender.cloth import BlenderCloth
+    from blanketgen.scene.placement import plan_scene_all
+
+    n = 3
+    poses = knee_bend_poses(32)[10:10 + n]
+    a = anny_body.pose(poses, np.zeros(10), None, root_world=np.zeros((n, 3)))
+    shift = np.array([0.9, 0.0, 0.0], np.float32)
+    E = np.tile(look_at(np.array([0.45, 2.6, 0.45]), np.array([0.45, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])), (n, 1, 1))
+    cfg = BlanketGenConfig().with_overrides(**{"cloth.grid_quads": 20, "schedule.settle_frames": 6})
+    people = [(a.vertices, a.joints), (a.vertices + shift, a.joints + shift)]
+    plan, grids = plan_scene_all(people, E, cfg.scene, cfg.cloth.grid_quads)
+    job = ClothJob((Collider(0, people[0][0], a.faces), Collider(1, people[1][0], a.faces)),
+                   tuple(BlanketInit(k, g, plan.blanket_quads) for k, g in enumerate(grids)), plan, cfg.cloth,
+                   cfg.schedule.settle_frames, fps=30.0)
+    out = BlenderCloth().simulate(job)
+    assert out.shape == (n, 2, 21 * 21, 3) and np.isfinite(out).all()
+    for k in range(2):
+        body = people[k][0][-1]
+        sd = signed_distance(out[-1, k], body, a.faces)
+        assert np.abs(sd).min() < cfg.cloth.collider_thickness_m + 0.01, f"blanket {k} does not touch its person"
+        assert (sd < -0.01).sum() <= 5
+        across = out[-1, k].mean(0)[0]  # the people lie side by side along x, 0.9 m apart
+        assert abs(across - body.mean(0)[0]) < abs(across - people[1 - k][0][-1].mean(0)[0])  # over its own person

@@ -104,10 +104,12 @@ def test_a_file_of_another_kind_is_refused_naming_it(tmp_path):
 
 def test_task_records_survive_the_wire_and_the_manifest():
     ref = SegmentRef("id1", "/out", "/root", "/root/a.pkl", "train", 1, 10, 40, 3)
-    for rec in (SimulateTask(ref), RenderTask(ref, (0, 8), "/out/v.partial", (0.1, 0.2, 0.3)),
+    for rec in (SimulateTask(ref), RenderTask(ref, (0, 8), "/out/v.partial"),
                 SimResult(30, "end_of_valid_frames", 2, 1.25, {"simulate": 3.5}, 44, "host:1"),
                 RenderResult(8, "work/id1/chunk_00000.json", {"render": 1.0}, (0.5, None), "host:2"),
-                SegmentRecord("train", "a", 1, "a_p1_f00010", 10, 30, 20, "x", 28, 0, 0.0, ("work/id1/chunk_00000.json",), "id1")):
+                SegmentRecord("train", "a", 1, "a_p1_f00010", 10, 30, 20, "x", 28, 0, 0.0, ("work/id1/chunk_00000.json",), "id1"),
+                SegmentRecord("train", "a", -1, "a_all_f00010", 10, 30, 20, "x", 28, 0, 0.0, (), "id2", {"bed": {}}, 3, (0, 2),
+                              {"0": "x", "2": "another_subject_ended"})):
         assert from_wire(json.loads(json.dumps(to_wire(rec)))) == rec
         assert from_dict(type(rec), json.loads(json.dumps(as_dict(rec)))) == rec
 

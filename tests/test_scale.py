@@ -123,3 +123,23 @@ def test_ctrl_c_stops_cleanly_and_the_run_resumes(two_people, tmp_path):
     jsons_point_at_existing_images(out)
     assert main(["augment", "--pw3d-root", str(root), "--out", str(out), "--config", str(cfg), "--quiet"]) == 0
     assert snapshot(out) == snapshot(ref)
+
+
+def test_cover_all_puts_a_blanket_over_each_person_in_one_video(two_people, tmp_path):
+    from conftest import write_fixture
+
+    _, cfg, _ = two_people
+    root = tmp_path / "pw3d"
+    write_fixture(root, n_frames=4, size=(96, 64), subjects=2, spacing=0.9)  # both people in view
+    out = tmp_path / "all"
+    assert main(["augment", "--pw3d-root", str(root), "--out", str(out), "--config", str(cfg), "--cover", "all", "--quiet"]) == 0
+    segs = json.loads((out / "segments.json").read_text())["segments"]
+    assert segs and all(s["video"].startswith("fixture_seq_all_f") and s["person_id"] == -1 for s in segs)
+    assert all(sorted(s["covered"]) == [0, 1] and set(s["reasons"]) == {"0", "1"} for s in segs)
+    db = json.loads((out / "json" / "coco_keypoints_train.json").read_text())
+    hidden = {a["person_id"]: 0 for a in db["annotations"]}
+    for a in db["annotations"]:
+        assert a["blanket_coverage"] is not None and a["blanket_coverage"] > 0.1, a["person_id"]  # in view, covered
+        hidden[a["person_id"]] += len(a["hidden_by_blanket"])
+    assert hidden[0] > 0 and hidden[1] > 0  # each person's joints are hidden by a blanket
+    jsons_point_at_existing_images(out)

@@ -165,6 +165,8 @@ class BlanketGenConfig(_Strict):
     seed: int = Field(0, ge=0, le=2**31 - 1)
     max_frames: int | None = Field(None, ge=1, description="cap on original frames per sequence")
     device: str = Field("cpu", description="where backends that can use a GPU run: cpu, cuda or cuda:N")
+    cover: Literal["each", "all"] = Field("each", description="each: a video per subject, the others uncovered; all: every "
+                                          "subject with a usable pose under its own blanket in one video")
     reference_json: Path | None = Field(None, description="HybrIK's 3DPW json folder (or one file): annotations copied from it")
 
     @field_validator("device")

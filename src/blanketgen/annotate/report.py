@@ -43,12 +43,12 @@ def _summary(stats: list[SubjectStats], segments: list[SegmentSummary]) -> dict:
     dropped["body_too_fast"] = sum(s.body_too_fast for s in stats)
     for seg in segments:
         if seg.frames_skipped_after:
-            dropped[seg.reason] += seg.frames_skipped_after
+            dropped[seg.reason] += seg.frames_skipped_after * max(1, len(seg.covered))
     covered = [seg.coverage["mean"] for seg in segments if seg.coverage]
-    weights = [seg.frames for seg in segments if seg.coverage]
+    weights = [seg.subject_frames for seg in segments if seg.coverage]
     frames_in = sum(s.frames_in for s in stats)
     offsets = [s.pose2d_offset_px for s in stats if s.pose2d_offset_px is not None]
-    written = sum(seg.frames for seg in segments)
+    written = sum(seg.subject_frames for seg in segments)
     return {
         "frames_in": frames_in, "frames_written": written, "kept_ratio": written / frames_in if frames_in else 0.0,
         "videos": sum(1 for seg in segments if seg.frames), "empty_segments": sum(1 for seg in segments if not seg.frames),

@@ -33,6 +33,13 @@ class SegmentSummary:
     # inside, p50 / p95 / max depth (mm), the depth histogram (simulate.contact).
     penetration: dict = field(default_factory=dict)
     inside_after_projection: int = 0  # vertex-frames still inside a body or the bed as written
+    covered: list[int] = field(default_factory=list)  # subjects under a blanket (person_id -1: --cover all)
+    reasons: dict = field(default_factory=dict)  # per covered subject: why its blanket's video ended
+
+    @property
+    def subject_frames(self) -> int:
+        """Frames times the subjects covered in them (what the report counts)."""
+        return self.frames * max(1, len(self.covered))
 
 
 @dataclass(frozen=True)

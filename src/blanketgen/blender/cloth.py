@@ -44,6 +44,9 @@ class BlenderCloth:
         bed = bs.mesh_object("bed", bed_v, bed_q)
         bs.collider(bed, cfg.collider_thickness_m, cfg.friction)
         blankets = [self._blanket("blanket" if k == 0 else f"blanket_{k}", b, cfg, total) for k, b in enumerate(job.blankets)]
+        if len(blankets) > 1:  # blankets rest on one another: each is a collider for the others too
+            for o in blankets:
+                bs.collider(o, cfg.collision_distance_m, cfg.friction)
 
         out = []
         for f in range(1, total + 1):

@@ -44,6 +44,8 @@ def augment(
     ray_address: str | None = typer.Option(None, "--ray-address", help="an existing Ray cluster (default: start a local one)"),
     render_gpus: float = typer.Option(0.0, "--render-gpus", min=0.0, max=8.0, help="GPUs each Ray render task asks for"),
     device: str | None = typer.Option(None, "--device", help="cpu (default), cuda or cuda:N: where the backends run"),
+    cover: str | None = typer.Option(None, "--cover", help="each (a video per subject) or all (every subject under its own "
+                                     "blanket)"),
     reference_json: Path | None = typer.Option(None, "--reference-json", help="HybrIK's 3DPW json folder (or one file for one "
                                                "split): copy its annotations"),
     quiet: bool = typer.Option(False, "--quiet", help="no progress bar; warnings and errors only"),
@@ -59,7 +61,7 @@ def augment(
         cfg = load_config(config).with_overrides(**{
             "body_model": body_model, "smpl_dir": str(smpl_dir) if smpl_dir else None, "max_frames": max_frames,
             "output.size": parse_size(size), "render.samples": samples, "seed": seed, "device": device,
-            "reference_json": str(reference_json) if reference_json else None,
+            "reference_json": str(reference_json) if reference_json else None, "cover": cover,
         })
     except ConfigError as err:
         fail(str(err))

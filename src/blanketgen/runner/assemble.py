@@ -23,7 +23,7 @@ def _summary(rec: SegmentRecord, frames: list[FrameRecord]) -> SegmentSummary:
     return SegmentSummary(rec.split, rec.sequence, rec.person_id, rec.video, rec.start, rec.end, rec.frames, rec.reason,
                           rec.frames_skipped_after, rec.projected_vertices, rec.max_penetration_mm, rec.task_id, interpolated,
                           {"mean": float(np.mean(cov)), "min": min(cov), "max": max(cov)} if cov else None, rec.penetration,
-                          rec.inside_after_projection)
+                          rec.inside_after_projection, list(rec.covered or (rec.person_id,)), rec.reasons)
 
 
 def assemble(out: Path, manifest: Manifest, stats: list[SubjectStats], splits: list[str], config: dict,

@@ -15,8 +15,11 @@ class RunInterrupted(RuntimeError):
     """SIGINT or a failed task: finished work is kept, the run can be resumed."""
 
 
+ALL = -1  # the "subject" of a --cover all segment (every usable subject under its own blanket)
+
+
 def video_name(seq: str, subject: int, start: int) -> str:
-    return f"{seq}_p{subject}_f{start:05d}"
+    return f"{seq}_all_f{start:05d}" if subject == ALL else f"{seq}_p{subject}_f{start:05d}"
 
 
 def video_dir(out: Path, split: str, seq: str, subject: int, start: int) -> Path:

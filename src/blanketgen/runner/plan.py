@@ -13,8 +13,11 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from blanketgen.annotate.report import SubjectStats
 from blanketgen.runner.context import valid_runs
+from blanketgen.runner.output import ALL
 from blanketgen.runner.selfcheck import check_sequence
 from blanketgen.runner.timing import StageTimes
 from blanketgen.runner.worker import Worker
@@ -71,6 +74,12 @@ def plan_run(items: list[tuple[str, Path]], root: Path, worker: Worker, times: S
         times.add("body", time.perf_counter() - t, ctx.n * ctx.seq.num_subjects)
         digest = file_digest(Path(pkl))
         offsets = check_sequence(ctx, worker.cfg.qc)
+        if worker.cfg.cover == "all":  # one chain over the frames where anybody can be covered
+            anyone = np.zeros(ctx.n, dtype=bool)
+            for p in range(ctx.seq.num_subjects):
+                anyone |= ctx.tracks[p].usable & ~ctx.fast[p]
+            for a, b in valid_runs(anyone):
+                chains.append(Chain(split, ctx.seq.name, str(pkl), ALL, a, b, len(chains), digest))
         for p in range(ctx.seq.num_subjects):
             usable, fast = ctx.tracks[p].usable, ctx.fast[p]
             if fast.any():
@@ -79,8 +88,9 @@ def plan_run(items: list[tuple[str, Path]], root: Path, worker: Worker, times: S
             if (~usable).any():
                 log.info("%s subject %d: %d frames without a usable camera pose are not generated",
                          ctx.seq.name, p, int((~usable).sum()))
-            for a, b in valid_runs(usable & ~fast):
-                chains.append(Chain(split, ctx.seq.name, str(pkl), p, a, b, len(chains), digest))
+            if worker.cfg.cover == "each":
+                for a, b in valid_runs(usable & ~fast):
+                    chains.append(Chain(split, ctx.seq.name, str(pkl), p, a, b, len(chains), digest))
             stats.append(SubjectStats(split, ctx.seq.name, p, ctx.n, int((~usable).sum()), int((fast & usable).sum()), offsets[p]))
             if offsets[p] is None:
                 log.warning("%s subject %d: no confident poses2d detections; the 2D self-check was skipped", ctx.seq.name, p)

@@ -23,7 +23,6 @@ from blanketgen.runner.manifest import Manifest
 from blanketgen.runner.output import RunInterrupted, disk_error, partial_dir, video_dir, video_name
 from blanketgen.runner.plan import Chain
 from blanketgen.runner.progress import RunProgress
-from blanketgen.runner.segment import segment_rng
 from blanketgen.runner.tasks import (
     RenderResult,
     RenderTask,
@@ -49,7 +48,6 @@ class _Pending:
 
     ref: SegmentRef
     chain: Chain
-    color: tuple[float, float, float]
     sim: SimResult | None = None
     chunks_left: set[int] = field(default_factory=set)
     chunk_files: dict[int, str] = field(default_factory=dict)
@@ -133,9 +131,7 @@ class Scheduler:
         wd = work_dir(self.out, sid)
         for old in [*wd.glob("chunk_*.json"), *wd.glob("blanket_*.npy")]:  # and streamed chunks of an unfinished simulation
             old.unlink()
-        rng = segment_rng(self.cfg.seed, chain.seq, chain.subject, start, self.chash)
-        r, g, b = (float(c) for c in rng.uniform(0.0, 1.0, 3))
-        seg = self.pending[sid] = _Pending(ref, chain, (r, g, b))
+        seg = self.pending[sid] = _Pending(ref, chain)
         return seg
 
     def _partial(self, ref: SegmentRef) -> Path:
@@ -181,7 +177,7 @@ class Scheduler:
     def _enqueue(self, seg: _Pending, a: int, b: int) -> None:
         seg.chunks_left.add(a)
         seg.enqueued = b
-        self.queue.append(RenderTask(seg.ref, (a, b), str(self._partial(seg.ref)), seg.color))
+        self.queue.append(RenderTask(seg.ref, (a, b), str(self._partial(seg.ref))))
 
     def _stream(self, seg: _Pending) -> None:
         size = self.cfg.schedule.chunk_frames
@@ -214,7 +210,7 @@ class Scheduler:
         record = SegmentRecord(chain.split, chain.seq, chain.subject, name, ref.start, sim.end, m, sim.reason, after - sim.end,
                                sim.projected_vertices, sim.max_penetration_mm,
                                tuple(seg.chunk_files[k] for k in sorted(seg.chunk_files)), ref.id, sim.penetration,
-                               sim.inside_after_projection)
+                               sim.inside_after_projection, sim.covered or (chain.subject,), sim.reasons)
         self.manifest.done(ref.id, "segment", chain.split, chain.seq, chain.subject, ref.start, as_dict(record), chain.digest)
         del self.pending[ref.id]
         if m:

@@ -44,7 +44,6 @@ class RenderTask:
     segment: SegmentRef
     chunk: tuple[int, int]
     video_dir: str
-    color: tuple[float, float, float]
 
 
 @dataclass(frozen=True)
@@ -61,6 +60,8 @@ class SimResult:
     # Added after the first manifests: rows written before read as unmeasured.
     penetration: dict = field(default_factory=dict)  # per collider: simulate.contact.summarize
     inside_after_projection: int = 0
+    covered: tuple[int, ...] = ()  # the subjects under a blanket (one, or all with --cover all)
+    reasons: dict = field(default_factory=dict)  # str(subject) -> why its blanket's video ended
 
 
 @dataclass(frozen=True)
@@ -91,6 +92,8 @@ class SegmentRecord:
     task_id: str
     penetration: dict = field(default_factory=dict)
     inside_after_projection: int = 0
+    covered: tuple[int, ...] = ()
+    reasons: dict = field(default_factory=dict)
 
 
 Task = SimulateTask | RenderTask

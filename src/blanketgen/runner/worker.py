@@ -98,7 +98,7 @@ class Worker:
         return self._render(task)
 
     def _simulate(self, task: SimulateTask) -> SimResult:
-        from blanketgen.runner.segment import simulate_segment
+        from blanketgen.runner.simulation import simulate_segment
 
         seg = task.segment
         ctx = self._segment_context(seg)
@@ -108,10 +108,11 @@ class Worker:
         save_npy_atomic(wd / "blanket.npy", sim.blanket)
         return SimResult(sim.end, sim.reason, sim.projected_vertices, round(1000 * sim.max_penetration_m, 2),
                          {"simulate": sim.seconds}, (sim.end - seg.start) + self.cfg.schedule.settle_frames, self.name,
-                         sim.penetration, sim.inside_after_projection)
+                         sim.penetration, sim.inside_after_projection, tuple(sim.covered),
+                         {str(q): r for q, r in sim.reasons.items()})
 
     def _render(self, task: RenderTask) -> RenderResult:
-        from blanketgen.runner.segment import render_chunk
+        from blanketgen.runner.rendering import render_chunk
 
         seg = task.segment
         ctx = self._segment_context(seg)
@@ -126,7 +127,7 @@ class Worker:
         video_dir = Path(task.video_dir)
         video_dir.mkdir(parents=True, exist_ok=True)
         records, seconds = render_chunk(ctx, self.cfg, self.renderer, seg.subject, seg.start, seg.run_end, blanket,
-                                        task.chunk, video_dir, task.color)
+                                        task.chunk, video_dir)
         path = wd / f"chunk_{a:05d}.json"
         write_chunk(path, records)
         return RenderResult(len(records), str(path.relative_to(seg.out)), seconds, tuple(r.coverage for r in records), self.name)

@@ -86,7 +86,6 @@ def plan_scene(vertices: np.ndarray, joints: np.ndarray, extrinsics: np.ndarray,
 
     depth = vertices @ n
     far = float(depth.max()) + cfg.bed_gap_m
-    near = float(depth[0].min())
 
     head = joints[0, 15]
     feet = 0.5 * (joints[0, 7] + joints[0, 8])
@@ -101,11 +100,44 @@ def plan_scene(vertices: np.ndarray, joints: np.ndarray, extrinsics: np.ndarray,
     mid = 0.5 * (head + feet)
     bed_origin = mid - (mid @ n) * n + far * n
     bed = Frame3(bed_origin, axes)
+    blanket, quads = blanket_grid(vertices[0], joints[0], axes, cfg, grid_quads)
+    return ScenePlan(n, bed, cfg.bed_size_m, cfg.bed_thickness_m, blanket, quads)
 
-    # Blanket: top edge a margin below the head, centred across the body at the pelvis.
+
+def blanket_grid(vertices: np.ndarray, joints: np.ndarray, axes: np.ndarray, cfg: SceneConfig,
+                 grid_quads: int) -> tuple[np.ndarray, np.ndarray]:
+    """One person's flat blanket (first frame (V, 3), (24, 3)), oriented like the bed
+    (``axes`` rows u, w, n): top edge a margin below the head, centred across the body at
+    the pelvis, a short distance in front of its nearest vertex."""
+    u, n = axes[0], axes[2]
+    root, head = joints[0], joints[15]
+    near = float((np.asarray(vertices, dtype=np.float64) @ n).min())
     L, W = cfg.blanket_size_m
     top_u = (head - root) @ u - cfg.blanket_top_margin_m
     centre = root + (top_u - L / 2) * u - (root @ n) * n + (near - cfg.blanket_offset_m) * n
     local, quads = grid((L, W), grid_quads)
-    blanket = Frame3(centre, axes).to_world(local)
-    return ScenePlan(n, bed, cfg.bed_size_m, cfg.bed_thickness_m, blanket, quads)
+    return Frame3(centre, axes).to_world(local), quads
+
+
+def plan_scene_all(people: list[tuple[np.ndarray, np.ndarray]], extrinsics: np.ndarray, cfg: SceneConfig,
+                   grid_quads: int) -> tuple[ScenePlan, list[np.ndarray]]:
+    """Bed and one blanket per person, every person covered (``--cover all``).
+
+    people: (vertices (T, V, 3), joints (T, 24, 3)) per covered person, pinned, the first
+    one at the origin (it sets gravity's direction and the bed's axes, as in plan_scene).
+    The bed clears every person's farthest vertex and grows to span all of them; each
+    blanket lies over its own person. Returns the plan (its blanket: the first person's)
+    and every person's blanket grid.
+    """
+    first = plan_scene(people[0][0], people[0][1], extrinsics, cfg, grid_quads)
+    axes, n = first.bed.axes, first.normal
+    allv = np.concatenate([np.asarray(v, dtype=np.float64).reshape(-1, 3) for v, _ in people])
+    far = float((allv @ n).max()) + cfg.bed_gap_m
+    now = np.concatenate([np.asarray(v[0], dtype=np.float64) for v, _ in people])
+    lo, hi = (now @ axes[:2].T).min(axis=0), (now @ axes[:2].T).max(axis=0)
+    mid_uw = 0.5 * (lo + hi)
+    size = (max(cfg.bed_size_m[0], float(hi[0] - lo[0]) + 0.4), max(cfg.bed_size_m[1], float(hi[1] - lo[1]) + 0.4))
+    bed = Frame3(mid_uw[0] * axes[0] + mid_uw[1] * axes[1] + far * n, axes)
+    grids = [blanket_grid(v[0], j[0], axes, cfg, grid_quads)[0] for v, j in people]
+    plan = ScenePlan(n, bed, size, cfg.bed_thickness_m, grids[0], first.blanket_quads)
+    return plan, grids

@@ -45,6 +45,7 @@ class FrameQC:
     tally: ContactTally = field(default_factory=ContactTally)
     K: Intrinsics | None = None  # the output camera, for the coverage check (None: not checked)
     cameras: np.ndarray | None = None  # (T, 4, 4) pinned extrinsics
+    _pending: tuple = field(default=(), repr=False)
 
     def coverage(self, i: int, blanket: np.ndarray) -> float:
         """Share of the covered person's silhouette (others in front excluded) under the
@@ -88,12 +89,17 @@ class FrameQC:
         if self.K is not None and self.coverage(i, fixed) < qc.min_blanket_coverage:  # NaN: not in view, kept
             self.reason = "blanket_not_over_subject"
             return None
+        left = np.zeros(len(fixed), dtype=bool)
+        for _, verts, faces in self.bodies:
+            left |= inside(fixed, verts[i], faces)
+        self._pending = (raw, count, deepest, int((left | inside_box(fixed, *box, margin=0.0)).sum()))
+        return fixed.astype(np.float32)
+
+    def commit(self) -> None:
+        """Count the frame last checked: it is kept (every blanket of the segment passed)."""
+        raw, count, deepest, left = self._pending
         for name, depths in raw.items():
             self.tally.add(name, depths)
         self.projected += count
         self.deepest_m = max(self.deepest_m, deepest)
-        left = np.zeros(len(fixed), dtype=bool)
-        for _, verts, faces in self.bodies:
-            left |= inside(fixed, verts[i], faces)
-        self.inside_after += int((left | inside_box(fixed, *box, margin=0.0)).sum())
-        return fixed.astype(np.float32)
+        self.inside_after += left

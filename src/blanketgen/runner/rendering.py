@@ -1,0 +1,131 @@
+"""Rendering one chunk of a segment's frames: the blanket layer over holdout bodies and
+bed, composited onto the original photos, written as JPEGs, and every usable subject
+labelled (visibility, masks, HybrIK and COCO annotations; HybrIK's own annotations when
+``--reference-json`` is given)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from blanketgen.annotate.coco import coco_person
+from blanketgen.annotate.hybrik import FrameGroundTruth, annotation, image_entry, to_camera
+from blanketgen.annotate.labels import label_frame
+from blanketgen.annotate.records import FrameRecord
+from blanketgen.annotate.reference import ReferenceFrame, load_reference, match_people, reference_file, rescaled, rescaled_camera
+from blanketgen.body.base import PosedBodies
+from blanketgen.body.joints import coco_from_smpl
+from blanketgen.camera import project, world_to_camera
+from blanketgen.composite import alpha_over
+from blanketgen.config import BlanketGenConfig
+from blanketgen.datasets.pw3d import IMAGE_NAME, Pw3dSequence
+from blanketgen.render.base import BlanketLook, Renderer, RenderFrame, RenderJob
+from blanketgen.runner.context import SequenceContext, load_frame
+from blanketgen.runner.output import ALL, video_name
+from blanketgen.runner.segment import blanket_colors, segment_scene
+from blanketgen.scene.placement import quads_to_triangles
+
+
+def _landmarks(body: PosedBodies, f: int) -> np.ndarray:
+    """COCO's five face points of frame f: on the mesh when the model has them."""
+    return body.face[f] if body.face is not None else coco_from_smpl(body.joints[f])[:5]
+
+
+def reference_frame(cfg: BlanketGenConfig, seq: Pw3dSequence, f: int) -> ReferenceFrame | None:
+    if cfg.reference_json is None:
+        return None
+    return load_reference(reference_file(cfg.reference_json, seq.split, (seq.split,))).get((seq.name, int(f)))
+
+
+def approximated_fields(ctx: SequenceContext) -> list[str]:
+    """The HybrIK fields ours only approximate, where no reference annotation replaced them:
+    anny's mesh gives the bbox, and h36m_joints come from HybrIK's regressor only when the
+    body is SMPL and J_regressor_h36m.npy was given."""
+    fields = [] if all(bd.h36m is not None for bd in ctx.bodies) else ["h36m_joints"]
+    return fields + (["bbox", "smpl_param.shape"] if ctx.body_model != "smpl" else [])
+
+
+def render_chunk(ctx: SequenceContext, cfg: BlanketGenConfig, renderer: Renderer, p: int, start: int, run_end: int,
+                 blanket: np.ndarray, chunk: tuple[int, int], video_dir: Path) -> tuple[list[FrameRecord], dict[str, float]]:
+    """Render frames chunk = [a, b) (indices into the segment), composite, write JPEGs into
+    video_dir, and return one record per frame: the image entry and every usable subject's
+    HybrIK and COCO annotations (ids are given when the jsons are assembled).
+
+    ``blanket``: (T, M, 3), or (T, B, M, 3) with one blanket per covered subject."""
+    seq, K = ctx.seq, ctx.K
+    sc = segment_scene(ctx, cfg, p, start, run_end)
+    blankets = blanket if blanket.ndim == 4 else blanket[:, None]
+    colors = blanket_colors(cfg, seq.name, p, start, len(sc.covered))
+    a, b = chunk
+    looks = tuple(BlanketLook(q, sc.plan.blanket_quads, c) for q, c in zip(sc.covered, colors, strict=True))
+    job = RenderJob(K, [f for _, _, f in sc.bodies], sc.plan, looks, cfg.render, "blanket")
+    frames = [RenderFrame(sc.E[i], [v[i] for _, v, _ in sc.bodies], list(blankets[i])) for i in range(a, b)]
+    seconds = {"render": 0.0, "composite": 0.0, "labels": 0.0}
+    t = time.perf_counter()
+    renders = list(renderer.render(job, frames))
+    seconds["render"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    for k, rgba in enumerate(renders):
+        f = start + a + k
+        photo = load_frame(seq, f, (K.width, K.height))
+        Image.fromarray(alpha_over(photo, rgba)).save(video_dir / IMAGE_NAME.format(f), quality=cfg.output.jpeg_quality)
+    seconds["composite"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    tri = quads_to_triangles(sc.plan.blanket_quads)
+    m = blankets.shape[2]
+    triangles = np.concatenate([tri + k * m for k in range(blankets.shape[1])])  # every blanket as one mesh
+    name = video_name(seq.name, p, start)
+    pin = sc.covered[0]
+    records = [_frame_record(ctx, cfg, sc.covered if p == ALL else None, pin, start, a + k, rgba, blankets[a + k].reshape(-1, 3),
+                             sc.E[a + k], triangles, name) for k, rgba in enumerate(renders)]
+    seconds["labels"] = time.perf_counter() - t
+    return records, seconds
+
+
+def _frame_record(ctx: SequenceContext, cfg: BlanketGenConfig, all_covered: list[int] | None, pin: int, start: int, i: int,
+                  rgba: np.ndarray, blanket: np.ndarray, E: np.ndarray, triangles: np.ndarray, name: str) -> FrameRecord:
+    """One frame's image entry and labels; ``all_covered``: the subjects of a --cover all video."""
+    seq, K = ctx.seq, ctx.K
+    covered = all_covered or [pin]
+    f = start + i
+    cam = ctx.tracks[pin].extrinsics[f]
+    labels = label_frame(K, [(world_to_camera(bd.vertices[f], cam), bd.faces, bd.face_parts) for bd in ctx.bodies],
+                         [world_to_camera(bd.joints[f], cam) for bd in ctx.bodies],
+                         [world_to_camera(_landmarks(bd, f), cam) for bd in ctx.bodies],
+                         rgba[..., 3], world_to_camera(blanket, E), triangles)
+    covs = [labels[q].coverage for q in covered if not np.isnan(labels[q].coverage)]
+    cov = float(np.mean(covs)) if covs else float("nan")
+    hybrik, coco = [], []
+    ref = reference_frame(cfg, seq, f)
+    usable = [q for q in range(len(ctx.bodies)) if ctx.tracks[q].usable[f]]  # the others' poses are not registered here
+    matched = match_people(ref, {q: world_to_camera(ctx.bodies[q].joints[f], cam) for q in usable},
+                           f"sequence {seq.name} frame {f}") if ref is not None else {}
+    for q in usable:
+        bd, lab = ctx.bodies[q], labels[q]
+        gt = to_camera(K, cam, FrameGroundTruth(
+            person_id=q, pose=seq.poses[q][f], betas=seq.betas[q], trans=seq.trans[q][f], gender=seq.genders[q],
+            joints_world=bd.joints[f], root_rest=ctx.root_rest[q], vertices_world=bd.vertices[f],
+            h36m_world=bd.h36m[f] if bd.h36m is not None else None))
+        ann = annotation(gt, lab)
+        if cfg.reference_json is not None:  # HybrIK's own annotation of this person, where it has one
+            ann = {**ann, **rescaled(matched[q], ref.image, K.width, K.height), "reference": True} if q in matched and ref \
+                else {**ann, "reference": False}
+            ann["area"] = ann["bbox"][2] * ann["bbox"][3]
+        hybrik.append(ann)
+        coco.append(coco_person(lab, gt.joints_img[:, :2], project(world_to_camera(_landmarks(bd, f), cam), K),
+                                gt.bbox, person_id=q, video=name, source_frame=f))
+    extra = {"covered": covered} if all_covered else {}
+    image = image_entry(f"{name}/{IMAGE_NAME.format(f)}", f"{seq.split}/{seq.name}", K,
+                        source_sequence=seq.name, source_frame=int(f), video=name,
+                        camera_interpolated=bool(ctx.tracks[pin].interpolated[f]),
+                        blanket_coverage=None if np.isnan(cov) else round(cov, 4), **extra)
+    if ref is not None:
+        image["cam_param"] = rescaled_camera(ref.image, K.width, K.height)
+    approximated = approximated_fields(ctx) if len(matched) < len(usable) else []
+    return FrameRecord(image, hybrik, coco, None if np.isnan(cov) else float(cov), approximated)
+

@@ -1,0 +1,83 @@
+"""Simulating one segment: pin the first covered subject at the origin, place bed and
+blankets (runner.segment), run the cloth backend with quality control on every frame
+(simulate.qc: the first failing check ends the segment there)."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from blanketgen.config import BlanketGenConfig
+from blanketgen.runner.context import SequenceContext, collider_samples
+from blanketgen.runner.segment import ALL, covered_end, segment_scene
+from blanketgen.simulate.base import BlanketInit, ClothJob, ClothSimulator, Collider
+from blanketgen.simulate.contact import merge
+from blanketgen.simulate.qc import FrameQC
+
+
+@dataclass
+class SimOutcome:
+    end: int
+    reason: str
+    projected_vertices: int
+    max_penetration_m: float
+    blanket: np.ndarray  # (end - start, M, 3) float32, pinned frame; (end - start, B, M, 3) for --cover all
+    seconds: float
+    penetration: dict  # per collider (person_<q>, bed): simulate.contact.summarize
+    inside_after_projection: int
+    covered: list[int]
+    reasons: dict[int, str]  # per covered subject: why its blanket's video ended
+
+
+def simulate_segment(ctx: SequenceContext, cfg: BlanketGenConfig, simulator: ClothSimulator, p: int, start: int, run_end: int,
+                     on_chunk: Callable[[int, np.ndarray], None] | None = None) -> SimOutcome:
+    """on_chunk(first, blankets) is called each time schedule.chunk_frames more frames have
+    passed quality control, so their rendering can start while the cloth goes on."""
+    sc = segment_scene(ctx, cfg, p, start, run_end)
+    pin = sc.covered[0]
+    sub = ctx.substeps
+    root = ctx.bodies[pin].joints[sc.frames, 0]
+    between = ctx.between_samples()
+    mid = between[pin]
+    root_mid = mid.joints[sc.frames, 0] if mid is not None else root
+    colliders = [Collider(q, collider_samples(ctx.bodies[q], between[q], sc.frames, root, root_mid), f) for q, _, f in sc.bodies]
+    plan = sc.plan
+    named = [(f"person_{q}", v, f) for q, v, f in sc.bodies]
+    checks = [FrameQC(cfg.qc, cfg.cloth.collision_distance_m, plan, [named[k]] + named[:k] + named[k + 1:], K=ctx.K, cameras=sc.E)
+              for k in range(len(sc.covered))]
+    resolved: list[np.ndarray] = []  # blankets per kept frame, pushed out of the bodies and the bed where needed
+
+    def on_frame(i: int, blankets: np.ndarray) -> bool:
+        kept = []
+        for check, b in zip(checks, blankets, strict=True):
+            k = check.check(i, b)
+            if k is None:
+                return False
+            kept.append(k)
+        for check in checks:
+            check.commit()
+        resolved.append(np.stack(kept) if p == ALL else kept[0])
+        size = cfg.schedule.chunk_frames
+        if on_chunk is not None and len(resolved) % size == 0:
+            on_chunk(len(resolved) - size, np.stack(resolved[-size:]))
+        return True
+
+    t = time.perf_counter()
+    inits = tuple(BlanketInit(q, rest, plan.blanket_quads) for q, rest in zip(sc.covered, sc.blankets, strict=True))
+    job = ClothJob(tuple(colliders), inits, plan, cfg.cloth, cfg.schedule.settle_frames, ctx.fps, substeps=sub)
+    simulator.simulate(job, on_frame)
+    m = len(resolved)
+    shape = (0,) + ((len(sc.covered),) if p == ALL else ()) + plan.blanket_vertices.shape
+    blanket = np.stack(resolved) if m else np.zeros(shape, np.float32)
+    failed = [c.reason for c in checks if c.reason != "end_of_valid_frames"]
+    reason = failed[0] if m < len(sc.frames) and failed else "end_of_valid_frames"
+    reasons = {}
+    for q, c in zip(sc.covered, checks, strict=True):
+        own_end = start + m == covered_end(ctx, [q], start, run_end)
+        reasons[q] = c.reason if c.reason != "end_of_valid_frames" else "end_of_valid_frames" if own_end else "another_subject_ended"
+    return SimOutcome(start + m, reason, sum(c.projected for c in checks), max(c.deepest_m for c in checks), blanket,
+                      time.perf_counter() - t, merge([c.tally.summary() for c in checks]), sum(c.inside_after for c in checks),
+                      sc.covered, reasons)
