@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 from pycocotools import mask as mask_utils
 
-from blanketgen.annotate.people import FormatError, LabelledPerson, coverage_value, read_coco_like
+from blanketgen.annotate.people import FormatError, LabelledPerson, coverage_value, each_annotation, read_coco_like
 from blanketgen.atomic import write_json_atomic
 from blanketgen.body.joints import COCO17, COCO_BODY_FROM_SMPL, COCO_SKELETON
 
@@ -105,15 +105,9 @@ def read(path: Path) -> CocoKeypointsJson:
 
 def people(doc: CocoKeypointsJson, path: Path) -> list[LabelledPerson]:
     """Every person annotation with its 17 keypoints and labels."""
-    images = {im["id"]: im for im in doc.images}
     names = np.array(COCO17)
     out: list[LabelledPerson] = []
-    count: dict[int, int] = {}
-    for n, a in enumerate(doc.annotations):
-        im = images.get(a.get("image_id"))
-        if im is None:
-            raise FormatError(f"{path}: annotation {a.get('id', n)} points at image {a.get('image_id')}, which is not listed")
-        k = count[im["id"]] = count.get(im["id"], -1) + 1
+    for n, k, im, a in each_annotation(doc.images, doc.annotations, path):
         try:
             kp = np.asarray(a["keypoints"], dtype=np.float64).reshape(17, 3)
             x, y, w, h = (float(b) for b in a["bbox"])

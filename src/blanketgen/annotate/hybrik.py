@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from blanketgen.annotate.labels import SubjectLabels
-from blanketgen.annotate.people import FormatError, LabelledPerson, coverage_value, read_coco_like
+from blanketgen.annotate.people import FormatError, LabelledPerson, coverage_value, each_annotation, read_coco_like
 from blanketgen.atomic import write_json_atomic
 from blanketgen.body.joints import SMPL24, h36m_from_smpl
 from blanketgen.camera import Intrinsics, project, smpl_to_camera, world_to_camera
@@ -138,14 +138,8 @@ def read(path: Path) -> HybrikJson:
 def people(doc: HybrikJson, path: Path) -> list[LabelledPerson]:
     """Every annotation with its joints and labels (HybrIK's own json, without our label
     fields, reads as every joint visible and coverage unknown)."""
-    images = {im["id"]: im for im in doc.images}
     out: list[LabelledPerson] = []
-    count: dict[int, int] = {}
-    for n, a in enumerate(doc.annotations):
-        im = images.get(a.get("image_id"))
-        if im is None:
-            raise FormatError(f"{path}: annotation {a.get('id', n)} points at image {a.get('image_id')}, which is not listed")
-        k = count[im["id"]] = count.get(im["id"], -1) + 1
+    for n, k, im, a in each_annotation(doc.images, doc.annotations, path):
         try:
             out.append(LabelledPerson(
                 image_id=im["id"], annotation_id=a.get("id", n), person_id=int(a.get("person_id", k)),

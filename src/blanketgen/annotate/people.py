@@ -5,6 +5,7 @@ looks a json key up itself."""
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -52,6 +53,19 @@ def read_coco_like(path: Path, what: str) -> dict:
     if not isinstance(data, dict) or not isinstance(data.get("images"), list) or not isinstance(data.get("annotations"), list):
         raise FormatError(f"{path}: not a {what} json (needs 'images' and 'annotations' lists)")
     return data
+
+
+def each_annotation(images: list[dict], annotations: list[dict], path: Path) -> Iterator[tuple[int, int, dict, dict]]:
+    """(n, k, image, annotation) per annotation: its position in the file and among its
+    image's annotations; an annotation of an unlisted image is a FormatError."""
+    by_id = {im["id"]: im for im in images}
+    count: dict[int, int] = {}
+    for n, a in enumerate(annotations):
+        im = by_id.get(a.get("image_id"))
+        if im is None:
+            raise FormatError(f"{path}: annotation {a.get('id', n)} points at image {a.get('image_id')}, which is not listed")
+        k = count[im["id"]] = count.get(im["id"], -1) + 1
+        yield n, k, im, a
 
 
 def coverage_value(value: object) -> float:

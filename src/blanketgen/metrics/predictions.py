@@ -22,12 +22,12 @@ image by ``person_id`` when given, otherwise by the assignment of least keypoint
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from blanketgen.annotate.people import FormatError, read_json
 from blanketgen.metrics.ground_truth import EvaluationError, GroundTruth
 
 HYBRIK_BOX_M = 2.2  # HybrIK's bbox_3d_shape: its xyz_* outputs are in this unit
@@ -35,11 +35,9 @@ HYBRIK_BOX_M = 2.2  # HybrIK's bbox_3d_shape: its xyz_* outputs are in this unit
 
 def _read_json(path: Path) -> object:
     try:
-        return json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise EvaluationError(f"{path}: no such file") from None
-    except json.JSONDecodeError as err:
-        raise EvaluationError(f"{path}: not valid json ({err.msg} at line {err.lineno})") from None
+        return read_json(path)
+    except FormatError as err:
+        raise EvaluationError(str(err)) from None
 
 
 def _as_joints(value, where: str) -> np.ndarray:
