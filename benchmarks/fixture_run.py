@@ -13,6 +13,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 from blanketgen.cli import main
+
 from conftest import write_fixture
 
 

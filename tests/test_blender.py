@@ -99,6 +99,7 @@ def test_render_composites_only_where_the_blanket_is(draped):
 
 def test_asking_for_a_gpu_that_is_not_there_is_one_clear_line(tmp_path):
     from blanketgen.cli import main
+
     from conftest import write_fixture
 
     write_fixture(tmp_path / "pw3d", n_frames=2, size=(32, 48))

@@ -38,6 +38,7 @@ def test_anny_global_orientation_lies_the_body_on_its_back(anny_body):
 
 def test_smpl_path_through_smplx_with_a_generated_model(tmp_path):
     from blanketgen.body.smpl_model import SmplBody
+
     from conftest import TPOSE, write_toy_smpl
 
     write_toy_smpl(tmp_path / "smpl")
@@ -72,6 +73,7 @@ def test_anny_height_is_fitted_to_the_subjects_skeleton(anny_body):
 
 def test_smpl_path_uses_a_user_h36m_regressor(tmp_path):
     from blanketgen.body.smpl_model import SmplBody
+
     from conftest import write_toy_smpl
 
     write_toy_smpl(tmp_path / "smpl")

@@ -11,6 +11,7 @@ from blanketgen.camera import (
     world_to_camera,
 )
 from blanketgen.datasets.pw3d import list_sequences, read_sequence
+
 from conftest import DETECTION_NOISE_PX_AT_1920, opencv_project
 
 

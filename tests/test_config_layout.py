@@ -85,3 +85,8 @@ def test_the_device_is_validated_and_does_not_change_the_hash():
     assert BlanketGenConfig().with_overrides(device="cuda:1").config_hash() == DEFAULT_HASH
     with pytest.raises(ConfigError, match=r"device must be cpu, cuda or cuda:N"):
         load_config_dict({"device": "gpu"})
+
+
+def test_the_self_check_threshold_does_not_change_the_hash():
+    assert BlanketGenConfig().with_overrides(**{"qc.max_pose2d_offset_px": 60.0}).config_hash() == DEFAULT_HASH
+    assert BlanketGenConfig().with_overrides(**{"qc.min_blanket_coverage": 0.2}).config_hash() != DEFAULT_HASH

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from blanketgen.simulate.inside import distance_to_mesh, inside, solid_angle_winding_number, winding_number
+
 from test_runner import Blank, _run
 
 
@@ -112,6 +113,7 @@ def test_the_deepest_raw_penetration_cuts_the_segment(tmp_path, smpl_body):
 @pytest.fixture
 def smpl_body(tmp_path):
     from blanketgen.body.smpl_model import SmplBody
+
     from conftest import write_toy_smpl
 
     write_toy_smpl(tmp_path / "smpl")

@@ -8,6 +8,7 @@ import numpy as np
 
 from blanketgen.config import BlanketGenConfig
 from blanketgen.runner.augment import Augmenter
+
 from conftest import write_fixture
 from test_runner import Blank
 
@@ -27,6 +28,7 @@ class RestAll:
 
 def test_every_usable_subject_gets_its_own_blanket_until_one_of_them_leaves(tmp_path):
     from blanketgen.body.smpl_model import SmplBody
+
     from conftest import write_toy_smpl
 
     write_toy_smpl(tmp_path / "smpl")

@@ -94,6 +94,7 @@ def test_a_python2_pickle_reads_through_the_real_reader(fixture_root):
 
 def test_the_fixture_joints_are_smpl_forward_kinematics_of_its_poses(tmp_path, fixture_root):
     from blanketgen.body.smpl_model import SmplBody
+
     from conftest import write_toy_smpl
 
     (_, path), = list_sequences(fixture_root)

@@ -8,7 +8,8 @@ import pytest
 
 from blanketgen.body.joints import H36M_EVAL14
 from blanketgen.cli import main
-from blanketgen.metrics.evaluate import EvaluationError, evaluate, load_ground_truth
+from blanketgen.metrics.evaluate import evaluate
+from blanketgen.metrics.ground_truth import EvaluationError, load_ground_truth
 from blanketgen.metrics.predictions import load_predictions
 
 RNG = np.random.default_rng(3)

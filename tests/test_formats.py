@@ -120,3 +120,40 @@ def test_a_ray_node_that_cannot_see_the_output_folder_is_named():
     check_shared_folder("/shared/out", {"10.0.0.1 (head)": True, "10.0.0.2 (gpu1)": True})
     with pytest.raises(SharedFolderError, match=r"node\(s\) 10\.0\.0\.2 \(gpu1\) cannot see the output folder /shared/out"):
         check_shared_folder("/shared/out", {"10.0.0.1 (head)": True, "10.0.0.2 (gpu1)": False})
+
+
+class StillCloth:
+    """A cloth backend outside BlanketGen, named by its import path: the blanket at rest."""
+
+    def simulate(self, job, on_frame=None):
+        for i in range(job.frames):
+            if not on_frame(i, np.stack([b.rest_vertices.astype(np.float32) for b in job.blankets])):
+                break
+
+
+class NoRender:
+    def __init__(self, device="cpu"):
+        self.device = device
+
+    def render(self, job, frames):
+        for _ in frames:
+            yield np.zeros((job.intrinsics.height, job.intrinsics.width, 4), np.float32)
+
+
+def test_backends_named_by_import_path_run_in_worker_processes(tmp_path):
+    """Spawned workers know nothing of the driver's registrations: a backend outside
+    BlanketGen is named as package.module:Class and each worker imports it."""
+    from blanketgen.config import BlanketGenConfig
+    from blanketgen.runner.augment import Augmenter
+
+    from conftest import write_fixture, write_toy_smpl
+
+    write_toy_smpl(tmp_path / "smpl")
+    write_fixture(tmp_path / "pw3d", n_frames=4, size=(32, 48), subjects=2)
+    cfg = BlanketGenConfig().with_overrides(**{"body_model": "smpl", "smpl_dir": str(tmp_path / "smpl"),
+                                               "cloth.backend": "test_formats:StillCloth", "render.backend": "test_formats:NoRender",
+                                               "qc.falloff_distance_m": 5.0, "schedule.chunk_frames": 2})
+    result = Augmenter(cfg, workers=2).run(tmp_path / "pw3d", tmp_path / "out", ("train",))
+    assert result.frames == 8 and {s.reason for s in result.segments} == {"end_of_valid_frames"}
+    with pytest.raises(Exception, match=r"cloth\.backend 'nope' is not registered; allowed: blender, or package\.module:Class"):
+        BlanketGenConfig().with_overrides(**{"cloth.backend": "nope"})

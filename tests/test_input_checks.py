@@ -11,6 +11,7 @@ import pytest
 from blanketgen.config import BlanketGenConfig
 from blanketgen.datasets.pw3d import DatasetError, read_sequence
 from blanketgen.runner.augment import Augmenter
+
 from conftest import write_fixture
 
 

@@ -10,6 +10,7 @@ from blanketgen.annotate.reference import ReferenceError, ReferenceFrame, match_
 from blanketgen.config import BlanketGenConfig
 from blanketgen.datasets.pw3d import read_sequence
 from blanketgen.runner.augment import Augmenter
+
 from conftest import opencv_project, write_fixture
 from test_runner import Blank, Recorder
 
@@ -41,6 +42,7 @@ def _hybrik_reference(pkl, path, skip_frame):
 
 def test_reference_annotations_are_copied_by_person_and_rescaled(tmp_path):
     from blanketgen.body.smpl_model import SmplBody
+
     from conftest import write_toy_smpl
     write_toy_smpl(tmp_path / "smpl")
     body = SmplBody(tmp_path / "smpl")
@@ -78,6 +80,7 @@ def test_reference_annotations_are_copied_by_person_and_rescaled(tmp_path):
 
 def test_without_a_reference_the_json_lists_what_it_approximates(tmp_path):
     from blanketgen.body.smpl_model import SmplBody
+
     from conftest import write_toy_smpl
     from test_runner import _run
 

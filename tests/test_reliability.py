@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 
 from blanketgen.config import BlanketGenConfig
-from blanketgen.runner.augment import Augmenter, RunInterrupted
+from blanketgen.runner.augment import Augmenter
+from blanketgen.runner.output import RunInterrupted
+
 from conftest import jsons_point_at_existing_images, snapshot
 
 
@@ -43,6 +45,7 @@ class Tinted:
 @pytest.fixture
 def setup(tmp_path):
     from blanketgen.body.smpl_model import SmplBody
+
     from conftest import write_fixture, write_toy_smpl
 
     write_toy_smpl(tmp_path / "smpl")

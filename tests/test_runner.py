@@ -40,6 +40,7 @@ class Blank:
 @pytest.fixture
 def smpl_body(tmp_path):
     from blanketgen.body.smpl_model import SmplBody
+
     from conftest import write_toy_smpl
 
     write_toy_smpl(tmp_path / "smpl")
@@ -103,6 +104,7 @@ def test_the_2d_self_check_is_reported_and_a_convention_error_stops_the_run_befo
     import pickle
 
     from blanketgen.datasets.pw3d import DatasetError
+
     from conftest import write_fixture
 
     result = _run(tmp_path, smpl_body, Recorder(), n_frames=4)

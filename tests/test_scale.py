@@ -12,6 +12,7 @@ import time
 import pytest
 
 from blanketgen.cli import main
+
 from conftest import jsons_point_at_existing_images, snapshot
 
 pytestmark = pytest.mark.slow

@@ -7,6 +7,7 @@ import pytest
 
 from blanketgen.body.smpl_file import SmplFileError, find_smpl_file, load_smpl_file
 from blanketgen.body.smpl_model import SmplBody
+
 from conftest import write_toy_smpl
 
 
@@ -80,6 +81,7 @@ def test_the_runner_poses_a_sequence_with_the_official_file_named_in_the_config(
 
     from blanketgen.config import BlanketGenConfig
     from blanketgen.runner.augment import Augmenter
+
     from conftest import write_fixture
     from test_runner import Blank, Recorder
 

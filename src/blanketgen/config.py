@@ -53,8 +53,10 @@ class SceneConfig(_Strict):
 
 
 def _registered(kind: str, value: str, names: dict[str, str]) -> str:
-    if value not in names:
-        raise ValueError(f"{kind} {value!r} is not registered; allowed: {', '.join(sorted(names))}")
+    """A registered name, or ``package.module:Class`` (imported by every worker process, so a
+    backend outside BlanketGen needs no registration code to run there)."""
+    if value not in names and not re.fullmatch(r"[A-Za-z_][\w.]*:[A-Za-z_]\w*", value):
+        raise ValueError(f"{kind} {value!r} is not registered; allowed: {', '.join(sorted(names))}, or package.module:Class")
     return value
 
 

@@ -2,8 +2,8 @@
 command gives when it needs a group that is not installed.
 
 ``survey``, ``protocol``, ``evaluate``, ``report`` and ``preview`` need only the core;
-simulating and rendering need ``blender``, the default body needs ``body`` (torch, anny,
-smplx), ``--executor ray`` needs ``ray``. ``make demo`` / ``make test`` install ``all``.
+simulating and rendering need ``blender``, the default body needs ``body`` (torch, anny),
+``--body-model smpl`` needs ``smpl`` (torch, smplx), ``--executor ray`` needs ``ray``. ``make demo`` / ``make test`` install ``all``.
 """
 
 from __future__ import annotations
@@ -42,4 +42,9 @@ def load_object(target: str, extra: str | None, what: str) -> Any:
     if extra is not None:
         require(extra, what)
     module, _, attr = target.partition(":")
-    return getattr(importlib.import_module(module), attr)
+    try:
+        return getattr(importlib.import_module(module), attr)
+    except (ImportError, AttributeError) as err:
+        if extra is not None and isinstance(err, ImportError):
+            raise
+        raise ValueError(f"{what}: cannot import {target} ({type(err).__name__}: {err})") from None

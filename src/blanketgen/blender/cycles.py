@@ -1,4 +1,5 @@
-"""Cycles as a Renderer (seed 4.5): blanket over holdout bodies and bed, film transparent."""
+"""Cycles as a Renderer (seed 4.5): mode 'blanket', blankets over holdout bodies and bed on a
+transparent film; mode 'source', skin-coloured bodies on a visible bed (the demo's video)."""
 
 from __future__ import annotations
 

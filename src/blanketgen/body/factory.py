@@ -10,13 +10,14 @@ from blanketgen.extras import require
 
 
 def make_body_model(name: str, smpl_dir: Path | None = None) -> BodyModel:
-    """``smpl_dir`` is checked by the config (body_model 'smpl' needs it) and by SmplBody
-    (the folder and its files exist)."""
+    """``smpl_dir``: SmplBody checks that the folder and its files exist."""
     if name == "smpl":
+        if smpl_dir is None:
+            raise ValueError("--body-model smpl needs --smpl-dir: the folder with your SMPL model files")
         require("smpl", "--body-model smpl")
         from blanketgen.body.smpl_model import SmplBody
 
-        return SmplBody(smpl_dir)  # type: ignore[arg-type]
+        return SmplBody(smpl_dir)
     require("body", "the anny body model")
     from blanketgen.body.anny_model import AnnyBody
 

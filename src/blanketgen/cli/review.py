@@ -53,8 +53,8 @@ def evaluate(
     allow_missing: bool = typer.Option(False, "--allow-missing", help="evaluate the people that have a prediction"),
 ) -> None:
     """HPE error against the ground truth: all joints, visible vs hidden, by blanket coverage, per sequence."""
-    from blanketgen.metrics.evaluate import EvaluationError, load_ground_truth
     from blanketgen.metrics.evaluate import evaluate as run_eval
+    from blanketgen.metrics.ground_truth import EvaluationError, load_ground_truth
     from blanketgen.metrics.outputs import write_outputs
     from blanketgen.metrics.predictions import load_predictions
 

@@ -52,9 +52,9 @@ def augment(
 ) -> None:
     """Augment a 3DPW-format root with simulated blankets (re-run the same command to resume)."""
     from blanketgen.cli.tables import report_table
-    from blanketgen.runner.augment import Augmenter, RunInterrupted
+    from blanketgen.runner.augment import Augmenter
     from blanketgen.runner.manifest import ManifestError
-    from blanketgen.runner.output import prepare_output
+    from blanketgen.runner.output import RunInterrupted, prepare_output
     from blanketgen.runner.progress import RunProgress
 
     try:

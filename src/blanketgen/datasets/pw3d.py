@@ -39,7 +39,7 @@ FPS = 30.0  # 3DPW's images and poses (its IMU poses are 60 Hz: poses_60Hz)
 
 @dataclass
 class Pw3dSequence:
-    """One 3DPW sequence, arrays per subject, frames at 30 Hz.
+    """One 3DPW sequence, arrays per subject, frames at ``fps`` (3DPW: 30 Hz).
 
     Shapes (P subjects, N frames): poses[p] (N, 72) axis-angle SMPL pose with the global
     orientation in the world frame; trans[p] (N, 3); betas[p] (10,); joints_world[p]

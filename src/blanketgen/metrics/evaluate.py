@@ -18,9 +18,7 @@ import numpy as np
 
 from blanketgen.body.joints import H36M_EVAL14
 from blanketgen.metrics import auc, mpjpe, nme, pa_mpjpe, pck, pck_2d
-from blanketgen.metrics.ground_truth import EvaluationError, GroundTruth, load_ground_truth
-
-__all__ = ["EvaluationError", "GroundTruth", "evaluate", "load_ground_truth"]
+from blanketgen.metrics.ground_truth import EvaluationError, GroundTruth
 
 PCK_MM = 150.0
 AUC_MM = np.arange(0.0, 151.0, 5.0)

@@ -30,9 +30,9 @@ def register_renderer(name: str, target: str, modes: frozenset[str], extra: str 
 def make_renderer(name: str, device: str = "cpu"):  # -> render.base.Renderer
     """The backend's renderer on ``device`` (cpu, cuda, cuda:N); a GPU that is not there is
     the backend's error, raised here."""
-    if name not in RENDER_BACKENDS:
-        raise ValueError(f"render.backend {name!r}: allowed {', '.join(sorted(RENDER_BACKENDS))}")
-    return load_object(RENDER_BACKENDS[name], RENDER_EXTRAS.get(name), f"render backend '{name}'")(device=device)
+    if name not in RENDER_BACKENDS and ":" not in name:
+        raise ValueError(f"render.backend {name!r}: allowed {', '.join(sorted(RENDER_BACKENDS))}, or package.module:Class")
+    return load_object(RENDER_BACKENDS.get(name, name), RENDER_EXTRAS.get(name), f"render backend '{name}'")(device=device)
 
 
 def check_mode(name: str, mode: str) -> None:

@@ -30,7 +30,7 @@ from blanketgen.render.base import Renderer
 from blanketgen.runner.assemble import assemble
 from blanketgen.runner.executors import check_executor, make_executor
 from blanketgen.runner.manifest import Manifest
-from blanketgen.runner.output import RunInterrupted, prepare_output
+from blanketgen.runner.output import prepare_output
 from blanketgen.runner.plan import Chain, plan_run
 from blanketgen.runner.progress import RunProgress
 from blanketgen.runner.schedule import Scheduler
@@ -40,7 +40,6 @@ from blanketgen.simulate.base import ClothSimulator
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Augmenter", "RunInterrupted", "RunResult"]
 
 
 @dataclass

@@ -8,14 +8,13 @@ from __future__ import annotations
 import multiprocessing
 import os
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from typing import Any, Literal, Protocol
+from typing import Any, Protocol
 
 from blanketgen.config import BlanketGenConfig
 from blanketgen.extras import require
 from blanketgen.runner.tasks import Result, Task, from_wire, to_wire
 from blanketgen.runner.worker import Worker, init_process, run_in_process, run_with_config
 
-ExecutorKind = Literal["local", "ray"]
 EXECUTORS: tuple[str, ...] = ("local", "ray")
 
 

@@ -7,15 +7,13 @@ import errno
 from pathlib import Path
 
 from blanketgen.datasets.pw3d import DatasetError
+from blanketgen.runner.tasks import ALL
 
 _MARKER = ".blanketgen"
 
 
 class RunInterrupted(RuntimeError):
     """SIGINT or a failed task: finished work is kept, the run can be resumed."""
-
-
-ALL = -1  # the "subject" of a --cover all segment (every usable subject under its own blanket)
 
 
 def video_name(seq: str, subject: int, start: int) -> str:
@@ -41,10 +39,6 @@ def prepare_output(out: Path, root: Path) -> None:
         raise DatasetError(f"--out {out} exists, is not empty and was not made by BlanketGen; choose another folder")
     out.mkdir(parents=True, exist_ok=True)
     (out / _MARKER).write_text("BlanketGen output folder\n")
-
-
-def is_ours(out: Path) -> bool:
-    return (Path(out) / _MARKER).exists()
 
 
 def disk_error(err: OSError, out: Path) -> RunInterrupted:

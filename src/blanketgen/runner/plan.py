@@ -17,8 +17,9 @@ import numpy as np
 
 from blanketgen.annotate.report import SubjectStats
 from blanketgen.runner.context import valid_runs
-from blanketgen.runner.output import ALL
+from blanketgen.runner.scene import usable as usable_frames
 from blanketgen.runner.selfcheck import check_sequence
+from blanketgen.runner.tasks import ALL
 from blanketgen.runner.timing import StageTimes
 from blanketgen.runner.worker import Worker
 
@@ -65,7 +66,7 @@ class Plan:
 
 
 def plan_run(items: list[tuple[str, Path]], root: Path, worker: Worker, times: StageTimes) -> Plan:
-    """Poses every sequence once (the worker caches it for the tasks that follow)."""
+    """Poses every sequence (the worker keeps the last two for the tasks that follow)."""
     chains: list[Chain] = []
     stats: list[SubjectStats] = []
     for split, pkl in items:
@@ -77,7 +78,7 @@ def plan_run(items: list[tuple[str, Path]], root: Path, worker: Worker, times: S
         if worker.cfg.cover == "all":  # one chain over the frames where anybody can be covered
             anyone = np.zeros(ctx.n, dtype=bool)
             for p in range(ctx.seq.num_subjects):
-                anyone |= ctx.tracks[p].usable & ~ctx.fast[p]
+                anyone |= usable_frames(ctx, p)
             for a, b in valid_runs(anyone):
                 chains.append(Chain(split, ctx.seq.name, str(pkl), ALL, a, b, len(chains), digest))
         for p in range(ctx.seq.num_subjects):
@@ -89,7 +90,7 @@ def plan_run(items: list[tuple[str, Path]], root: Path, worker: Worker, times: S
                 log.info("%s subject %d: %d frames without a usable camera pose are not generated",
                          ctx.seq.name, p, int((~usable).sum()))
             if worker.cfg.cover == "each":
-                for a, b in valid_runs(usable & ~fast):
+                for a, b in valid_runs(usable_frames(ctx, p)):
                     chains.append(Chain(split, ctx.seq.name, str(pkl), p, a, b, len(chains), digest))
             stats.append(SubjectStats(split, ctx.seq.name, p, ctx.n, int((~usable).sum()), int((fast & usable).sum()), offsets[p]))
             if offsets[p] is None:

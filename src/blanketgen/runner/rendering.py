@@ -24,8 +24,9 @@ from blanketgen.config import BlanketGenConfig
 from blanketgen.datasets.pw3d import IMAGE_NAME, Pw3dSequence
 from blanketgen.render.base import BlanketLook, Renderer, RenderFrame, RenderJob
 from blanketgen.runner.context import SequenceContext, load_frame
-from blanketgen.runner.output import ALL, video_name
-from blanketgen.runner.segment import blanket_colors, segment_scene
+from blanketgen.runner.output import video_name
+from blanketgen.runner.scene import blanket_colors, segment_scene
+from blanketgen.runner.tasks import ALL
 from blanketgen.scene.placement import quads_to_triangles
 
 

@@ -1,5 +1,5 @@
 """Simulating one segment: pin the first covered subject at the origin, place bed and
-blankets (runner.segment), run the cloth backend with quality control on every frame
+blankets (runner.scene), run the cloth backend with quality control on every frame
 (simulate.qc: the first failing check ends the segment there)."""
 
 from __future__ import annotations
@@ -12,7 +12,8 @@ import numpy as np
 
 from blanketgen.config import BlanketGenConfig
 from blanketgen.runner.context import SequenceContext, collider_samples
-from blanketgen.runner.segment import ALL, covered_end, segment_scene
+from blanketgen.runner.scene import covered_end, segment_scene
+from blanketgen.runner.tasks import ALL
 from blanketgen.simulate.base import BlanketInit, ClothJob, ClothSimulator, Collider
 from blanketgen.simulate.contact import merge
 from blanketgen.simulate.qc import FrameQC

@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import MISSING, asdict, dataclass, field, fields
 from typing import Any, ClassVar
 
+ALL = -1  # the subject of a --cover all segment: every usable subject under its own blanket
+
 
 @dataclass(frozen=True)
 class SegmentRef:
@@ -56,7 +58,7 @@ class SimResult:
     max_penetration_mm: float
     seconds: dict[str, float]
     simulated_frames: int
-    worker: str
+    worker: str  # host:pid that simulated it (kept in the manifest, for the logs)
     # Added after the first manifests: rows written before read as unmeasured.
     penetration: dict = field(default_factory=dict)  # per collider: simulate.contact.summarize
     inside_after_projection: int = 0
@@ -69,7 +71,6 @@ class RenderResult:
     frames: int
     chunk_file: str  # relative to OUT
     seconds: dict[str, float]
-    coverage: tuple[float | None, ...]
     worker: str
 
 

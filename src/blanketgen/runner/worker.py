@@ -130,7 +130,7 @@ class Worker:
                                         task.chunk, video_dir)
         path = wd / f"chunk_{a:05d}.json"
         write_chunk(path, records)
-        return RenderResult(len(records), str(path.relative_to(seg.out)), seconds, tuple(r.coverage for r in records), self.name)
+        return RenderResult(len(records), str(path.relative_to(seg.out)), seconds, self.name)
 
 
 # -- process-level entry points for executors ------------------------------------------------

@@ -26,6 +26,8 @@ def register_cloth(name: str, target: str, extra: str | None = None) -> None:
 
 
 def make_cloth(name: str):  # -> simulate.base.ClothSimulator
-    if name not in CLOTH_BACKENDS:
-        raise ValueError(f"cloth.backend {name!r}: allowed {', '.join(sorted(CLOTH_BACKENDS))}")
-    return load_object(CLOTH_BACKENDS[name], CLOTH_EXTRAS.get(name), f"cloth backend '{name}'")()
+    """A registered solver, or ``package.module:Class`` (how a solver outside BlanketGen
+    reaches worker processes, where nothing of the driver's registrations exists)."""
+    if name not in CLOTH_BACKENDS and ":" not in name:
+        raise ValueError(f"cloth.backend {name!r}: allowed {', '.join(sorted(CLOTH_BACKENDS))}, or package.module:Class")
+    return load_object(CLOTH_BACKENDS.get(name, name), CLOTH_EXTRAS.get(name), f"cloth backend '{name}'")()

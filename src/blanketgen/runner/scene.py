@@ -21,7 +21,7 @@ import numpy as np
 from blanketgen.camera import pin_extrinsics
 from blanketgen.config import BlanketGenConfig
 from blanketgen.runner.context import SequenceContext
-from blanketgen.runner.output import ALL
+from blanketgen.runner.tasks import ALL
 from blanketgen.scene.placement import ScenePlan, plan_scene, plan_scene_all
 
 
