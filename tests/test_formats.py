@@ -106,12 +106,24 @@ def test_task_records_survive_the_wire_and_the_manifest():
     ref = SegmentRef("id1", "/out", "/root", "/root/a.pkl", "train", 1, 10, 40, 3)
     for rec in (SimulateTask(ref), RenderTask(ref, (0, 8), "/out/v.partial"),
                 SimResult(30, "end_of_valid_frames", 2, 1.25, {"simulate": 3.5}, 44, "host:1"),
-                RenderResult(8, "work/id1/chunk_00000.json", {"render": 1.0}, (0.5, None), "host:2"),
+                RenderResult(8, "work/id1/chunk_00000.json", {"render": 1.0}, "host:2"),
                 SegmentRecord("train", "a", 1, "a_p1_f00010", 10, 30, 20, "x", 28, 0, 0.0, ("work/id1/chunk_00000.json",), "id1"),
                 SegmentRecord("train", "a", -1, "a_all_f00010", 10, 30, 20, "x", 28, 0, 0.0, (), "id2", {"bed": {}}, 3, (0, 2),
                               {"0": "x", "2": "another_subject_ended"})):
         assert from_wire(json.loads(json.dumps(to_wire(rec)))) == rec
         assert from_dict(type(rec), json.loads(json.dumps(as_dict(rec)))) == rec
+
+
+def test_a_manifest_row_written_before_the_contact_and_cover_fields_still_reads():
+    """Rows of an output folder made by the first version (commit 9a11011) lack the later fields."""
+    old_sim = {"end": 32, "reason": "end_of_valid_frames", "projected_vertices": 3, "max_penetration_mm": 4.2,
+               "seconds": {"simulate": 80.0}, "simulated_frames": 56, "worker": "vm:1"}
+    old_segment = {"split": "test", "sequence": "knee_bend", "person_id": 0, "video": "knee_bend_p0_f00000", "start": 0,
+                   "end": 32, "frames": 32, "reason": "end_of_valid_frames", "frames_skipped_after": 0, "projected_vertices": 3,
+                   "max_penetration_mm": 4.2, "chunks": ["work/x/chunk_00000.json"], "task_id": "x"}
+    sim, seg = from_dict(SimResult, old_sim), from_dict(SegmentRecord, old_segment)
+    assert (sim.penetration, sim.covered, seg.penetration, seg.inside_after_projection, seg.covered) == ({}, (), {}, 0, ())
+    assert seg.chunks == ("work/x/chunk_00000.json",)
 
 
 def test_a_ray_node_that_cannot_see_the_output_folder_is_named():
