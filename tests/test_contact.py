@@ -121,3 +121,20 @@ def smpl_body(tmp_path):
 
 
 __all__ = ["Blank"]
+
+
+def test_coverage_is_judged_on_the_whole_silhouette_even_at_the_frame_edge():
+    """A person mostly outside the frame, under a blanket: covered, not 'not over subject'."""
+    from blanketgen.camera import Intrinsics
+    from blanketgen.config import QcConfig
+    from blanketgen.scene.placement import Frame3, ScenePlan, grid
+    from blanketgen.simulate.qc import FrameQC
+
+    body, faces = _box([-0.2, -0.8, 2.9], [0.2, 0.8, 3.1])  # a standing person-sized box 3 m ahead
+    local, quads = grid((1.9, 0.9), 10)
+    blanket = Frame3(np.array([0.0, 0.0, 2.85]), np.eye(3)[[1, 0, 2]]).to_world(local)  # 5 cm in front of it
+    plan = ScenePlan(np.array([0.0, 0.0, 1.0]), Frame3(np.array([0.0, 0.0, 3.5]), np.eye(3)), (3.0, 3.0), 0.3, blanket, quads)
+    K = Intrinsics(100.0, 100.0, -40.0, 32.0, 48, 64)  # principal point far left: the box's centre projects at x = -40
+    qc = FrameQC(QcConfig(), 0.0005, plan, [("person_0", body[None], faces)], K=K, cameras=np.eye(4)[None])
+    assert qc.coverage(0, blanket) > 0.9
+    assert qc.coverage(0, blanket + [2.0, 0.0, 0.0]) == 0.0  # the same blanket beside the person

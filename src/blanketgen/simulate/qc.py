@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from blanketgen.annotate.raster import owner_map, rasterize_depth
-from blanketgen.camera import Intrinsics, world_to_camera
+from blanketgen.camera import Intrinsics, project, world_to_camera
 from blanketgen.config import QcConfig
 from blanketgen.scene.placement import ScenePlan, quads_to_triangles
 from blanketgen.simulate.contact import ContactTally, box_depths, mesh_depths
@@ -22,12 +22,21 @@ from blanketgen.simulate.inside import inside
 from blanketgen.simulate.quality import inside_box, resolve_box, resolve_penetration, stretch_ratio
 from blanketgen.simulate.segments import fell_off
 
-COVERAGE_SIDE_PX = 96  # enough to tell "covered" from "almost not", cheap at any output size
+COVERAGE_SIDE_PX = 96  # across the person: enough to tell "covered" from "almost not", cheap at any size
 
 
-def _small(K: Intrinsics) -> tuple[int, int]:
-    s = COVERAGE_SIDE_PX / max(K.width, K.height)
-    return max(1, round(K.width * s)), max(1, round(K.height * s))
+def _around(K: Intrinsics, points_cam: np.ndarray) -> Intrinsics | None:
+    """The same camera with its image grown (or cropped) to the points' projection, scaled
+    to COVERAGE_SIDE_PX: a person at the frame's edge is judged on the whole silhouette the
+    camera would see, not on the sliver inside the frame. None when nothing is in front."""
+    front = points_cam[points_cam[:, 2] > 1e-3]
+    if not len(front):
+        return None
+    uv = project(front, K)
+    lo, hi = uv.min(axis=0), uv.max(axis=0)
+    s = COVERAGE_SIDE_PX / max(float((hi - lo).max()), 1.0)
+    w, h = (int(np.ceil((hi - lo)[k] * s)) + 2 for k in (0, 1))
+    return Intrinsics(K.fx * s, K.fy * s, (K.cx - lo[0]) * s + 0.5, (K.cy - lo[1]) * s + 0.5, w, h)
 
 
 @dataclass
@@ -48,11 +57,14 @@ class FrameQC:
     _pending: tuple = field(default=(), repr=False)
 
     def coverage(self, i: int, blanket: np.ndarray) -> float:
-        """Share of the covered person's silhouette (others in front excluded) under the
-        blanket, rasterised at a longer side of COVERAGE_SIDE_PX; NaN when not in view."""
+        """Share of the covered person's whole silhouette (others in front excluded) under
+        the blanket, rasterised at COVERAGE_SIDE_PX across the person; NaN when the person
+        is behind the camera."""
         assert self.K is not None and self.cameras is not None
-        K = self.K.scaled(*_small(self.K))
         E = self.cameras[i]
+        K = _around(self.K, world_to_camera(self.bodies[0][1][i], E))
+        if K is None:
+            return float("nan")
         depths = [rasterize_depth(world_to_camera(v[i], E), f, K) for _, v, f in self.bodies]
         owner, nearest = owner_map(depths)
         mine = owner == 0
