@@ -58,7 +58,10 @@ def test_every_usable_subject_gets_its_own_blanket_until_one_of_them_leaves(tmp_
     assert len(people) == 4 * 2 + 2  # subject 1 is not annotated where its pose is not registered
     # The bed spans both people and each blanket lies over its own subject.
     plan, (b0, b1) = sim.jobs[0].plan, sim.jobs[0].blankets
-    assert plan.bed_size[1] > 1.8 or plan.bed_size[0] > 1.8  # the subjects stand 1.8 m apart
+    for c in sim.jobs[0].colliders:  # every person's first-frame footprint lies on the bed
+        local = (c.vertices[0] - plan.bed.origin) @ plan.bed.axes.T
+        assert (np.abs(local[:, 0]) <= plan.bed_size[0] / 2).all() and (np.abs(local[:, 1]) <= plan.bed_size[1] / 2).all()
+        assert (local[:, 2] < 0).all()  # and in front of it, toward the camera
     for blanket, (_, verts, _) in zip((b0, b1), [(0, c.vertices, 0) for c in sim.jobs[0].colliders], strict=True):
         centre, body = blanket.rest_vertices.mean(0), verts[0].mean(0)
         assert np.linalg.norm((centre - body)[[0, 2]]) < 0.6

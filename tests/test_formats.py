@@ -167,5 +167,7 @@ def test_backends_named_by_import_path_run_in_worker_processes(tmp_path):
                                                "qc.falloff_distance_m": 5.0, "schedule.chunk_frames": 2})
     result = Augmenter(cfg, workers=2).run(tmp_path / "pw3d", tmp_path / "out", ("train",))
     assert result.frames == 8 and {s.reason for s in result.segments} == {"end_of_valid_frames"}
-    with pytest.raises(Exception, match=r"cloth\.backend 'nope' is not registered; allowed: blender, or package\.module:Class"):
+    from blanketgen.config import ConfigError
+
+    with pytest.raises(ConfigError, match=r"cloth\.backend 'nope' is not registered; allowed: blender, or package\.module:Class"):
         BlanketGenConfig().with_overrides(**{"cloth.backend": "nope"})

@@ -20,6 +20,7 @@ from blanketgen.annotate.coco import decode
 from blanketgen.annotate.formats import FORMATS
 from blanketgen.annotate.people import FormatError
 from blanketgen.body.joints import COCO17, COCO_SKELETON
+from blanketgen.datasets.pw3d import IMAGE_NAME
 
 log = logging.getLogger(__name__)
 
@@ -90,7 +91,7 @@ def _panel(augmented: Path, source: Path | None, im: dict, anns: list[dict]) -> 
         raise PreviewError(f"{path}: cannot read the augmented frame ({err})") from None
     tiles = []
     if source is not None:
-        before_path = source / "imageFiles" / im["source_sequence"] / f"image_{im['source_frame']:05d}.jpg"
+        before_path = source / "imageFiles" / im["source_sequence"] / IMAGE_NAME.format(im["source_frame"])
         if before_path.exists():
             tiles.append(("original", Image.open(before_path).convert("RGB").resize(after.size)))
     tiles += [("BlanketGen", after), ("labels", overlay(np.asarray(after), anns))]

@@ -4,6 +4,7 @@ list exactly the finished videos."""
 
 from __future__ import annotations
 
+from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
@@ -20,10 +21,10 @@ from blanketgen.runner.tasks import SegmentRecord, from_dict
 def _summary(rec: SegmentRecord, frames: list[FrameRecord]) -> SegmentSummary:
     cov = [r.coverage for r in frames if r.coverage is not None]
     interpolated = sum(int(r.image.get("camera_interpolated", False)) for r in frames)
-    return SegmentSummary(rec.split, rec.sequence, rec.person_id, rec.video, rec.start, rec.end, rec.frames, rec.reason,
-                          rec.frames_skipped_after, rec.projected_vertices, rec.max_penetration_mm, rec.task_id, interpolated,
-                          {"mean": float(np.mean(cov)), "min": min(cov), "max": max(cov)} if cov else None, rec.penetration,
-                          rec.inside_after_projection, list(rec.covered or (rec.person_id,)), rec.reasons)
+    # The written entry is the manifest record less its chunk files, plus what the frames say.
+    shared = {f.name: getattr(rec, f.name) for f in fields(SegmentSummary) if hasattr(rec, f.name)}
+    return SegmentSummary(**{**shared, "covered": list(rec.covered or (rec.person_id,))}, camera_interpolated=interpolated,
+                          coverage={"mean": float(np.mean(cov)), "min": min(cov), "max": max(cov)} if cov else None)
 
 
 def assemble(out: Path, manifest: Manifest, stats: list[SubjectStats], splits: list[str], config: dict,

@@ -72,7 +72,7 @@ def build_context(cfg: BlanketGenConfig, body: BodyModel, pkl: Path, split: str,
     if seq.joints_world is not None:  # before a body is fitted to them
         for p in range(seq.num_subjects):
             _check_skeleton(seq, p, seq.joints_world[p][:n])
-    bodies = [_pose(cfg, body, seq, p, n) for p in range(seq.num_subjects)]
+    bodies = [_pose(body, seq, p, n) for p in range(seq.num_subjects)]
     if seq.joints_world is None:
         for p in range(seq.num_subjects):
             _check_skeleton(seq, p, bodies[p].joints)
@@ -115,7 +115,7 @@ def load_frame(seq: Pw3dSequence, frame: int, size: tuple[int, int]) -> np.ndarr
         raise DatasetError(f"{path}: unreadable frame {frame} of sequence {seq.name} ({type(err).__name__}: {err})") from None
 
 
-def _pose(cfg: BlanketGenConfig, body: BodyModel, seq: Pw3dSequence, p: int, n: int) -> PosedBodies:
+def _pose(body: BodyModel, seq: Pw3dSequence, p: int, n: int) -> PosedBodies:
     joints = seq.joints_world[p][:n] if seq.joints_world is not None else None
     posed = body.pose(seq.poses[p][:n], seq.betas[p], seq.trans[p][:n], seq.genders[p], joints_world=joints)
     if seq.joints_world is not None and body.name != "smpl":

@@ -207,10 +207,12 @@ class Scheduler:
                 shutil.rmtree(final)
             os.replace(self._partial(ref), final)
         after = self._next(chain, ref.start, sim.end)
-        record = SegmentRecord(chain.split, chain.seq, chain.subject, name, ref.start, sim.end, m, sim.reason, after - sim.end,
-                               sim.projected_vertices, sim.max_penetration_mm,
-                               tuple(seg.chunk_files[k] for k in sorted(seg.chunk_files)), ref.id, sim.penetration,
-                               sim.inside_after_projection, sim.covered or (chain.subject,), sim.reasons)
+        record = SegmentRecord(
+            split=chain.split, sequence=chain.seq, person_id=chain.subject, video=name, start=ref.start, end=sim.end, frames=m,
+            reason=sim.reason, frames_skipped_after=after - sim.end, projected_vertices=sim.projected_vertices,
+            max_penetration_mm=sim.max_penetration_mm, chunks=tuple(seg.chunk_files[k] for k in sorted(seg.chunk_files)),
+            task_id=ref.id, penetration=sim.penetration, inside_after_projection=sim.inside_after_projection,
+            covered=sim.covered or (chain.subject,), reasons=sim.reasons)
         self.manifest.done(ref.id, "segment", chain.split, chain.seq, chain.subject, ref.start, as_dict(record), chain.digest)
         del self.pending[ref.id]
         if m:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from blanketgen.simulate.inside import inside
-from blanketgen.simulate.quality import closest_points, inside_box
+from blanketgen.simulate.quality import box_local, closest_points, inside_box
 
 BIN_MM = 0.1
 
@@ -27,10 +27,7 @@ def mesh_depths(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> 
 
 def box_depths(points: np.ndarray, origin: np.ndarray, axes: np.ndarray, size: tuple[float, float], thickness: float) -> np.ndarray:
     """Depths (m) of the points inside the bed's cuboid: the distance to its nearest face."""
-    local = (np.asarray(points, dtype=np.float64) - origin) @ np.asarray(axes).T
-    L, W = size
-    faces = np.stack([local[:, 0] + L / 2, L / 2 - local[:, 0], local[:, 1] + W / 2, W / 2 - local[:, 1],
-                      local[:, 2], thickness - local[:, 2]], axis=1)
+    _, faces = box_local(points, origin, axes, size, thickness)
     ins = inside_box(points, origin, axes, size, thickness, margin=0.0)
     return faces[ins].min(axis=1)
 

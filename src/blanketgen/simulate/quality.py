@@ -138,7 +138,8 @@ def _closest_on_triangle(p, a, b, c, face_n, edge_n, vert_n):
     return closest, normal
 
 
-def _box_local(points, frame_origin, axes, size, depth):
+def box_local(points, frame_origin, axes, size, depth):
+    """Points in the box's frame, and their distance to each of its six faces (positive inside)."""
     local = (np.asarray(points, dtype=np.float64) - frame_origin) @ np.asarray(axes).T
     L, W = size
     # Distance to each face, positive inside: -u, +u, -w, +w, top (toward the camera), bottom.
@@ -155,7 +156,7 @@ def inside_box(points: np.ndarray, frame_origin: np.ndarray, axes: np.ndarray, s
     along axes[2]; ``margin`` tolerates points resting on its faces. A blanket hanging
     over the bed's edge is past the top plane but outside the box, and is fine.
     """
-    _, faces = _box_local(points, frame_origin, axes, size, depth)
+    _, faces = box_local(points, frame_origin, axes, size, depth)
     return (faces > margin).all(axis=1)
 
 
@@ -166,7 +167,7 @@ def resolve_box(points: np.ndarray, frame_origin: np.ndarray, axes: np.ndarray, 
     The blanket squeezed between a sliding foot and the bed ends up a few millimetres in
     the mattress; this is the bed's counterpart of ``resolve_penetration``.
     """
-    local, faces = _box_local(points, frame_origin, axes, size, depth)
+    local, faces = box_local(points, frame_origin, axes, size, depth)
     inside = (faces > 0).all(axis=1)
     if not inside.any():
         return np.asarray(points, dtype=np.float32), 0.0, 0
