@@ -1,6 +1,6 @@
-"""One annotated person as the tools that read our jsons see it (evaluate, preview),
-whichever file it came from: the formats' readers build these, so no reader of a label
-looks a json key up itself."""
+"""One annotated person as evaluate sees it, whichever of our jsons it came from: the
+formats' readers build these, so evaluate looks no json key up itself. (preview loads the
+COCO json through its reader too, but draws COCO's own fields: masks, keypoints.)"""
 
 from __future__ import annotations
 
