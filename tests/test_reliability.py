@@ -155,3 +155,26 @@ def test_bad_input_is_one_line_naming_the_file_and_earlier_output_survives(tmp_p
         assert snapshot(out) == before  # nothing already written is lost
     else:
         jsons_point_at_existing_images(out)
+
+
+def test_an_interrupted_process_pool_is_gone_before_the_interpreter_exits():
+    """After Ctrl-C the driver stops its workers without waiting for their task. Python 3.11's
+    exit hook then writes to the pool's wake-up pipe while the pool's manager thread may be
+    closing it (an OSError traceback after the "interrupted" line, seen in CI): by the time
+    ``shutdown`` returns, the workers and that thread must be gone."""
+    import time
+
+    from blanketgen.runner.executors import ProcessExecutor
+
+    executor = ProcessExecutor(BlanketGenConfig(), workers=1)
+    busy = executor.pool.submit(time.sleep, 60)  # a long render, as far as the pool knows
+    deadline = time.time() + 60
+    while not busy.running() and time.time() < deadline:
+        time.sleep(0.05)
+    workers = list(executor.pool._processes.values())
+    manager = executor.pool._executor_manager_thread
+    started = time.time()
+    executor.shutdown(wait=False)
+    assert time.time() - started < 30  # did not wait for the task
+    assert not any(p.is_alive() for p in workers)
+    assert not manager.is_alive()

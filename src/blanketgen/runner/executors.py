@@ -91,11 +91,19 @@ class ProcessExecutor(_FutureExecutor):
         """After a finished run: let the workers exit. After an interrupt: stop them now
         rather than wait for a long render (their partial output is redone on resume)."""
         procs = list((getattr(self.pool, "_processes", None) or {}).values())
+        manager = getattr(self.pool, "_executor_manager_thread", None)  # shutdown forgets it
         self.pool.shutdown(wait=wait, cancel_futures=True)
         if not wait:
             for p in procs:
                 if p.is_alive():
                     p.terminate()
+            for p in procs:
+                p.join(timeout=10)
+            # Wait for the pool's manager thread too: it closes its wake-up pipe as it ends,
+            # and if that races with the interpreter's exit hook (which writes to the same
+            # pipe, unlocked, in Python 3.11) the user sees an OSError traceback after Ctrl-C.
+            if manager is not None:
+                manager.join(timeout=30)
 
 
 class SharedFolderError(ValueError):
