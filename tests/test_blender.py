@@ -126,7 +126,8 @@ def test_two_blankets_over_two_bodies_each_rest_on_their_own(anny_body):
     a = anny_body.pose(poses, np.zeros(10), None, root_world=np.zeros((n, 3)))
     shift = np.array([0.9, 0.0, 0.0], np.float32)
     E = np.tile(look_at(np.array([0.45, 2.6, 0.45]), np.array([0.45, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])), (n, 1, 1))
-    cfg = BlanketGenConfig().with_overrides(**{"cloth.grid_quads": 20, "schedule.settle_frames": 6})
+    # 10 settling frames: with 6 the first blanket was still falling (27 mm above its person).
+    cfg = BlanketGenConfig().with_overrides(**{"cloth.grid_quads": 20, "schedule.settle_frames": 10})
     people = [(a.vertices, a.joints), (a.vertices + shift, a.joints + shift)]
     plan, grids = plan_scene_all(people, E, cfg.scene, cfg.cloth.grid_quads)
     job = ClothJob((Collider(0, people[0][0], a.faces), Collider(1, people[1][0], a.faces)),

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from blanketgen.body.retarget import smpl_world_rotations
+from blanketgen.body.skeleton import world_rotations as smpl_world_rotations
 
 
 def _joints(body, pose):
@@ -56,19 +56,86 @@ def test_smpl_path_through_smplx_with_a_generated_model(tmp_path):
     assert np.allclose(body.root_rest(np.zeros(10)), TPOSE[0], atol=1e-6)
 
 
-def test_anny_height_is_fitted_to_the_subjects_skeleton(anny_body):
-    pose = np.zeros((1, 72))
-    tall = anny_body.pose(pose, np.zeros(10), np.zeros((1, 3)), root_world=np.zeros((1, 3)))
-    assert anny_body.fit_height(tall.joints) == 0.5  # the default phenotype's own skeleton
-    bent = np.zeros((1, 72))
-    bent[0, 4 * 3] = bent[0, 5 * 3] = 1.5  # knees bent: the same body, whatever the pose
-    assert anny_body.fit_height(anny_body.pose(bent, np.zeros(10), np.zeros((1, 3)), root_world=np.zeros((1, 3))).joints) == 0.5
-    small = tall.joints * 0.9  # a subject 10 % shorter
-    fitted = anny_body.pose(pose, np.zeros(10), None, joints_world=small)
-    assert anny_body.fit_height(small) < 0.5
-    length = lambda j: np.linalg.norm(j[0, 15] - 0.5 * (j[0, 7] + j[0, 8]))
-    assert abs(length(fitted.joints) - length(small)) < abs(length(tall.joints) - length(small))
-    assert np.allclose(fitted.joints[0, 0], small[0, 0])  # pelvis placed at the subject's
+def _sampled_poses(n: int, seed: int = 0) -> np.ndarray:
+    """Poses across SMPL's joint ranges: each joint turned up to ~70 degrees about a random
+    axis, the knees and elbows bent only one way, as people bend them."""
+    rng = np.random.default_rng(seed)
+    p = rng.normal(0, 0.45, (n, 24, 3))
+    p[:, 0] = rng.normal(0, 1.0, (n, 3))  # any global orientation
+    p[:, [4, 5], 0] = rng.uniform(0, 2.2, (n, 2))  # knee flexion
+    p[:, [4, 5], 1:] *= 0.1
+    p[:, 18, 1], p[:, 19, 1] = -rng.uniform(0, 2.2, n), rng.uniform(0, 2.2, n)  # elbow flexion
+    return p.reshape(n, 72)
+
+
+@pytest.mark.parametrize("scale", [1.0, 0.88])
+def test_anny_joints_follow_smpl_kinematics_of_the_subjects_skeleton(anny_body, scale):
+    """The data's joints are SMPL's kinematics on the subject's skeleton (made here by the
+    tests' own forward kinematics); anny, posed by the same poses and fitted to those
+    joints, must put its joints there: limbs, spine and head to the millimetre, the hand
+    and toe points (anny's own, see retarget.EXTREMITIES) within a few centimetres."""
+    from blanketgen.body.skeleton import SMPL_NEUTRAL_REST
+
+    from conftest import smpl_fk
+
+    rest = SMPL_NEUTRAL_REST * scale
+    poses = _sampled_poses(30)
+    trans = np.random.default_rng(1).normal(0, 1.0, (30, 3))
+    joints = smpl_fk(poses, trans, rest)
+    out = anny_body.pose(poses, np.zeros(10), trans, joints_world=joints)
+    err = np.linalg.norm(out.joints - joints, axis=-1)
+    pivots = [j for j in range(24) if j not in (10, 11, 22, 23)]
+    assert err[:, pivots].max() < 1e-3
+    assert err.max() < 0.05
+    assert err.mean() <= 0.015 and np.percentile(err, 95) <= 0.040  # the body-fit gate
+
+
+def test_anny_limb_mesh_lies_along_the_subjects_bones(anny_body):
+    """The mesh, not only the joints: in a bent pose each limb part's vertices sit around
+    the segment between its two joints (a mesh pivoting about anny's own hip or shoulder
+    would leave them centimetres off it)."""
+    from blanketgen.body.skeleton import SMPL_NEUTRAL_REST
+
+    from conftest import smpl_fk
+
+    pose = np.zeros((1, 24, 3))
+    pose[0, 1, 0], pose[0, 4, 0] = -1.4, 1.6  # left hip and knee flexed
+    pose[0, 16, 2], pose[0, 18, 1] = -0.9, -1.3  # left arm down, elbow bent
+    pose = pose.reshape(1, 72)
+    joints = smpl_fk(pose, np.zeros((1, 3)), SMPL_NEUTRAL_REST * 0.95)
+    out = anny_body.pose(pose, np.zeros(10), np.zeros((1, 3)), joints_world=joints)
+    for part, (a, b), radius in ((1, (1, 4), 0.09), (4, (4, 7), 0.06), (16, (16, 18), 0.08), (18, (18, 20), 0.07)):
+        tri = out.faces[out.face_parts == part]
+        v = out.vertices[0][np.unique(tri)].astype(np.float64)
+        seg = joints[0, b] - joints[0, a]
+        t = (v - joints[0, a]) @ seg / (seg @ seg)
+        off = np.linalg.norm(v - joints[0, a] - t[:, None] * seg, axis=-1)
+        assert np.median(off) < radius, (part, np.median(off))
+        # Centred on the bone: anny's unmoved mesh has its thigh, shin and upper arm a
+        # third of the way up (medians 0.34, 0.41, 0.33 measured), toward its own hip and shoulder.
+        assert 0.42 < np.median(t) < 0.62, (part, np.median(t))
+
+
+def test_anny_phenotype_follows_the_subjects_size(anny_body):
+    from blanketgen.body.skeleton import SMPL_NEUTRAL_REST
+
+    full, small = anny_body.fit(SMPL_NEUTRAL_REST), anny_body.fit(SMPL_NEUTRAL_REST * 0.88)
+    assert small.phenotype["height"] < full.phenotype["height"]
+    assert np.allclose(anny_body.fit(SMPL_NEUTRAL_REST + 1.0).phenotype["height"], full.phenotype["height"])  # root-relative
+    assert small.mesh_shift_m.max() < 0.10  # the residual is closed by moving the mesh a few centimetres
+
+
+def test_the_rest_skeleton_is_read_back_from_poses_and_joints():
+    from blanketgen.body.skeleton import SMPL_NEUTRAL_REST, forward_kinematics, rest_skeleton
+
+    from conftest import smpl_fk
+
+    rest = SMPL_NEUTRAL_REST * 1.07
+    poses = _sampled_poses(12, seed=3)
+    trans = np.random.default_rng(4).normal(0, 1.0, (12, 3))
+    joints = smpl_fk(poses, trans, rest)
+    assert np.allclose(rest_skeleton(poses, joints), rest - rest[0], atol=1e-9)
+    assert np.allclose(forward_kinematics(poses, trans, rest), joints, atol=1e-9)
 
 
 def test_smpl_path_uses_a_user_h36m_regressor(tmp_path):

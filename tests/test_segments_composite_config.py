@@ -97,10 +97,14 @@ def _winding_number(points, v, f):
 def test_signed_distance_sign_matches_the_winding_number_near_the_body(anny_body):
     from blanketgen.simulate.quality import signed_distance
 
-    out = anny_body.pose(np.zeros((1, 72)), np.zeros(10), np.zeros((1, 3)), root_world=np.zeros((1, 3)))
+    # Legs a little apart: on SMPL's skeleton, legs straight down, anny's inner thighs
+    # overlap, and inside an overlap (as inside the eyeballs below) "inside" means inside
+    # the union, which a nearest-surface sign cannot tell.
+    pose = np.zeros((1, 24, 3))
+    pose[0, 1, 2], pose[0, 2, 2] = 0.15, -0.15
+    out = anny_body.pose(pose.reshape(1, 72), np.zeros(10), np.zeros((1, 3)), root_world=np.zeros((1, 3)))
     v, f = out.vertices[0].astype(np.float64), out.faces
-    # The skin only: anny's eyeballs are separate closed shells inside the head, where
-    # "inside" means inside the union, which a nearest-surface sign cannot tell.
+    # The skin only: anny's eyeballs are separate closed shells inside the head.
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 

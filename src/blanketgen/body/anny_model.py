@@ -1,23 +1,61 @@
-"""The default body: anny (Apache-2.0), driven by SMPL pose parameters through retargeting.
+"""The default body: anny (Apache-2.0), driven by SMPL pose parameters through retargeting
+and fitted to the subject's own SMPL skeleton.
 
 anny builds offline; its first build takes about a minute and caches ~0.8 GB in
-ANNY_CACHE_DIR (default ~/.cache/anny). Shape: anny's default phenotype, with its height
-phenotype fitted to the subject's skeleton when joint positions are given (pose's
-joints_world); SMPL betas do not map onto anny's phenotypes, so body shape is
-approximate (pose and joints are not).
+ANNY_CACHE_DIR (default ~/.cache/anny).
+
+Fit, per subject: the rest skeleton is read back from the sequence's poses and joints
+(body.skeleton.rest_skeleton; SMPL's neutral one when there are no joints). anny's
+phenotypes (height, proportions) are fitted so that its own skeleton, each segment turned
+onto the subject's, lies as close as it can to the subject's joints; the residual is then
+closed by moving anny's rest bones onto the subject's joints and its rest mesh with them
+(each vertex by its skinning weights' blend of its bones' moves). Posed, the mesh pivots
+where the data's joints are, so the blanket drapes over the body the labels describe.
+``fit(...)`` reports both: how far anny's fitted skeleton was from the subject's (the
+residual) and how far the mesh had to move.
 """
 
 from __future__ import annotations
 
 import logging
+from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
+from scipy.optimize import minimize
 
-from blanketgen.body.base import SMPL_NEUTRAL_J0, PosedBodies, face_parts_from_weights
+from blanketgen.body.base import PosedBodies, face_parts_from_weights
 from blanketgen.body.joints import COCO17
-from blanketgen.body.retarget import A_SMPL_TO_ANNY, SMPL_JOINT_BONES, anny_world_orientations, rest_offsets
+from blanketgen.body.retarget import (
+    A_SMPL_TO_ANNY,
+    EXTREMITIES,
+    SMPL_JOINT_BONES,
+    TORSO,
+    aligned_joints,
+    anny_world_orientations,
+    conformed_heads,
+    segment_offsets,
+)
+from blanketgen.body.skeleton import SMPL_NEUTRAL_J0, SMPL_NEUTRAL_REST, rest_skeleton
 
 log = logging.getLogger(__name__)
+
+# The phenotypes fitted to a subject's skeleton; the others stay at anny's defaults (0.5).
+FITTED_PHENOTYPES = ("height", "proportions")
+
+
+@dataclass(frozen=True)
+class AnnyFit:
+    """anny fitted to one rest skeleton ((24, 3), SMPL axes, root at the origin)."""
+
+    phenotype: dict[str, float]
+    offsets: np.ndarray  # (B, 3, 3) segment offsets C_b
+    rest_rotations: np.ndarray  # (B, 3, 3)
+    rest_bone_poses: Any  # torch (1, B, 4, 4), heads conformed
+    rest_vertices: Any  # torch (1, V, 3), conformed
+    residual_m: np.ndarray  # (24,) per joint: anny's fitted skeleton vs the subject's (best translation removed)
+    mesh_shift_m: np.ndarray  # (V,) how far conforming moved each rest vertex (the same translation removed)
+    edge_strain: np.ndarray  # (E,) relative change of each mesh edge's length made by conforming
 
 
 class AnnyBody:
@@ -41,9 +79,14 @@ class AnnyBody:
         self.batch = batch
         self.labels = list(self.model.bone_labels)
         self.faces = np.asarray(self.model.get_triangular_faces().cpu().numpy(), dtype=np.int32)
-        self._rest_cache: dict[float, tuple] = {}
+        self._parents = list(self.model.bone_parents)
+        self._fits: dict[bytes, AnnyFit] = {}
         self._joint_index = [self.labels.index(b) for b in SMPL_JOINT_BONES]
         self.face_parts = face_parts_from_weights(self.faces, self._smpl_part_weights())
+        idx = self.model.vertex_bone_indices.cpu().numpy()
+        self._weights = np.zeros((idx.shape[0], len(self.labels)))  # (V, B) skinning weights
+        np.add.at(self._weights, (np.repeat(np.arange(idx.shape[0]), idx.shape[1]), idx.reshape(-1)),
+                  self.model.vertex_bone_weights.cpu().numpy().reshape(-1))
         # anny's own COCO regressor, for the face landmarks the SMPL skeleton does not have.
         self._face = anny.KeypointsRegressor.coco(self.model, labels=list(COCO17[:5]))
 
@@ -64,51 +107,92 @@ class AnnyBody:
         np.add.at(out, (np.repeat(np.arange(idx.shape[0]), idx.shape[1]), part[idx].reshape(-1)), w.reshape(-1))
         return out
 
-    def _rest(self, height: float):
-        if height not in self._rest_cache:
-            torch = self._torch
-            coeffs = self.model._get_phenotype_blendshape_coefficients(
-                *self.model.get_tensor_inputs(None, {"height": torch.tensor([height], dtype=torch.float64)}, None, None)[1:]
-            )
-            rest = self.model.get_rest_model(coeffs)
-            R = rest["rest_bone_poses"][0, :, :3, :3].cpu().numpy()
-            heads = rest["rest_bone_heads"][0].cpu().numpy()
-            C = rest_offsets(self.labels, list(self.model.bone_parents), heads)
-            self._rest_cache[height] = (R, heads, C)
-        return self._rest_cache[height]
+    def _rest_model(self, phenotype: dict[str, float]) -> dict[str, Any]:
+        torch = self._torch
+        kwargs = {k: torch.tensor([v], dtype=torch.float64) for k, v in phenotype.items()}
+        coeffs = self.model._get_phenotype_blendshape_coefficients(*self.model.get_tensor_inputs(None, kwargs, None, None)[1:])
+        return self.model.get_rest_model(coeffs)
+
+    def _residual(self, rest: dict[str, Any], skeleton: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Segment offsets, conformed heads, and each SMPL joint's distance (m) between anny's
+        skeleton (segments turned onto the subject's, lengths anny's) and the subject's."""
+        heads = rest["rest_bone_heads"][0].cpu().numpy()
+        C = segment_offsets(self.labels, heads, skeleton)
+        moved = conformed_heads(self.labels, self._parents, heads, C, skeleton)
+        ours = aligned_joints(self.labels, heads, C) @ A_SMPL_TO_ANNY  # back to SMPL axes
+        miss = (ours - ours[0]) - (skeleton - skeleton[0])
+        # A miss shared by all joints only shifts the body against its root: not a misfit.
+        residual = np.linalg.norm(miss - miss.mean(0), axis=-1)
+        return C, moved, residual
+
+    def fit(self, skeleton: np.ndarray) -> AnnyFit:
+        """anny fitted to ``skeleton`` (see the module docstring); cached per skeleton."""
+        skeleton = np.asarray(skeleton, dtype=np.float64) - np.asarray(skeleton)[0]
+        key = np.round(skeleton, 4).tobytes()
+        if key in self._fits:
+            return self._fits[key]
+
+        def cost(x: np.ndarray) -> float:
+            return float(np.sum(self._residual(self._rest_model(dict(zip(FITTED_PHENOTYPES, x, strict=True))), skeleton)[2] ** 2))
+
+        x0 = np.full(len(FITTED_PHENOTYPES), 0.5)
+        best = minimize(cost, x0, method="L-BFGS-B", bounds=[(0.0, 1.0)] * len(x0), options={"maxiter": 50})
+        phenotype = dict(zip(FITTED_PHENOTYPES, (round(float(v), 3) for v in best.x), strict=True))
+        rest = self._rest_model(phenotype)
+        C, moved, residual = self._residual(rest, skeleton)
+        heads = rest["rest_bone_heads"][0].cpu().numpy()
+        mesh_heads = conformed_heads(self.labels, self._parents, heads, C, skeleton, keep=EXTREMITIES + TORSO)
+        shift = self._weights @ (mesh_heads - heads)  # (V, 3): each vertex by its bones' moves
+        torch = self._torch
+        poses = rest["rest_bone_poses"].clone()
+        poses[0, :, :3, 3] = torch.from_numpy(moved).to(poses.dtype)
+        vertices = rest["rest_vertices"] + torch.from_numpy(shift).to(rest["rest_vertices"].dtype)[None]
+        v0 = rest["rest_vertices"][0].cpu().numpy()
+        edges = np.concatenate([self.faces[:, [0, 1]], self.faces[:, [1, 2]], self.faces[:, [2, 0]]])
+        before = np.linalg.norm(v0[edges[:, 0]] - v0[edges[:, 1]], axis=-1)
+        after = np.linalg.norm((v0 + shift)[edges[:, 0]] - (v0 + shift)[edges[:, 1]], axis=-1)
+        common = (mesh_heads - heads)[self._joint_index].mean(0)  # see _residual
+        fit = AnnyFit(phenotype, C, rest["rest_bone_poses"][0, :, :3, :3].cpu().numpy(), poses, vertices,
+                      residual, np.linalg.norm(shift - common, axis=-1), after / np.maximum(before, 1e-9) - 1.0)
+        log.info("anny fitted to the subject's skeleton: %s; its own joints were %.1f mm off on average (at most %.1f mm) "
+                 "before its bones and mesh were moved onto them", phenotype, 1000 * residual.mean(), 1000 * residual.max())
+        self._fits[key] = fit
+        return fit
+
+    def skeleton_residual(self, phenotype: dict[str, float], skeleton: np.ndarray) -> np.ndarray:
+        """(24,) metres: anny's skeleton at ``phenotype`` against ``skeleton`` (as AnnyFit.residual_m)."""
+        skeleton = np.asarray(skeleton, dtype=np.float64) - np.asarray(skeleton)[0]
+        return self._residual(self._rest_model(phenotype), skeleton)[2]
+
+    def unfitted(self, fit: AnnyFit) -> AnnyFit:
+        """``fit`` without the last step: anny's own bones and mesh at the fitted phenotype,
+        its segments turned onto the subject's. What the benchmark compares against."""
+        rest = self._rest_model(fit.phenotype)
+        return replace(fit, rest_bone_poses=rest["rest_bone_poses"], rest_vertices=rest["rest_vertices"])
 
     def root_rest(self, betas: np.ndarray, gender: str = "neutral") -> np.ndarray:
         return SMPL_NEUTRAL_J0.copy()
 
-    def fit_height(self, joints_world: np.ndarray) -> float:
-        """The height phenotype (0..1, steps of 0.1) whose skeleton length best matches the
-        subject's, so the mesh fills the subject's joints.
-
-        Skeleton length = legs (hip-knee-ankle, mean of both sides) plus spine (pelvis to
-        head through SMPL's spine joints): bone lengths, so any pose gives the same value
-        (an ankle-to-head distance would shrink whenever a knee bends).
-        """
-        target = float(np.median(_skeleton_length(np.asarray(joints_world).reshape(-1, 24, 3))))
-        best, best_err = 0.5, np.inf
-        for h in np.linspace(0.0, 1.0, 11):
-            _, heads, _ = self._rest(float(h))
-            length = float(_skeleton_length(heads[self._joint_index][None])[0])
-            if abs(length - target) < best_err:
-                best, best_err = float(h), abs(length - target)
-        return best
-
     def pose(self, poses: np.ndarray, betas: np.ndarray, trans: np.ndarray, gender: str = "neutral",
              root_world: np.ndarray | None = None, joints_world: np.ndarray | None = None) -> PosedBodies:
+        poses = np.asarray(poses, dtype=np.float64).reshape(-1, 72)
+        if joints_world is not None:
+            joints_world = np.asarray(joints_world, dtype=np.float64).reshape(-1, 24, 3)
+            skeleton = rest_skeleton(poses, joints_world)
+            if root_world is None:
+                root_world = joints_world[:, 0]
+        else:
+            skeleton = SMPL_NEUTRAL_REST
+        if root_world is None:
+            root_world = np.asarray(trans, dtype=np.float64) + SMPL_NEUTRAL_J0
+        return self.pose_fitted(self.fit(skeleton), poses, root_world)
+
+    def pose_fitted(self, fit: AnnyFit, poses: np.ndarray, root_world: np.ndarray) -> PosedBodies:
+        """``poses`` on anny as ``fit`` shaped it, the root bone at ``root_world`` (N, 3)."""
         torch = self._torch
         poses = np.asarray(poses, dtype=np.float64).reshape(-1, 72)
         n = poses.shape[0]
-        height = 0.5 if joints_world is None else self.fit_height(np.asarray(joints_world).reshape(-1, 24, 3))
-        if root_world is None and joints_world is not None:
-            root_world = np.asarray(joints_world).reshape(-1, 24, 3)[:, 0]
-        if root_world is None:
-            root_world = np.asarray(trans, dtype=np.float64) + SMPL_NEUTRAL_J0
-        R, _heads, C = self._rest(height)
-        D = anny_world_orientations(poses, self.labels, R, C)
+        D = anny_world_orientations(poses, self.labels, fit.rest_rotations, fit.offsets)
         A = A_SMPL_TO_ANNY
         verts, joints, face = [], [], []
         for s in range(0, n, self.batch):
@@ -116,21 +200,10 @@ class AnnyBody:
             H = np.tile(np.eye(4), (e - s, len(self.labels), 1, 1))
             H[:, :, :3, :3] = D[s:e]
             H[:, 0, :3, 3] = np.asarray(root_world[s:e]) @ A.T
-            out = self.model(pose_parameters=torch.from_numpy(H), phenotype_kwargs={"height": torch.tensor([height], dtype=torch.float64)})
-            v = out["vertices"].detach().cpu().numpy() @ A  # back to the dataset's axes
-            j = out["bone_poses"][:, self._joint_index, :3, 3].detach().cpu().numpy() @ A
-            verts.append(v.astype(np.float32))
-            joints.append(j)
-            face.append(self._face(out).detach().cpu().numpy() @ A)
+            transforms, bone_poses = self.model.get_bone_transforms(torch.from_numpy(H), fit.rest_bone_poses)
+            v = self.model.get_skinned_vertices(bone_transforms=transforms, rest_vertices=fit.rest_vertices.expand(e - s, -1, -1))
+            face.append(self._face({"vertices": v}).detach().cpu().numpy() @ A)
+            verts.append((v.detach().cpu().numpy() @ A).astype(np.float32))  # back to the dataset's axes
+            joints.append(bone_poses[:, self._joint_index, :3, 3].detach().cpu().numpy() @ A)
         return PosedBodies(np.concatenate(verts), self.faces, np.concatenate(joints), face=np.concatenate(face),
                            face_parts=self.face_parts)
-
-
-_LEGS = ((1, 4), (4, 7), (2, 5), (5, 8))
-_SPINE = ((0, 3), (3, 6), (6, 9), (9, 12), (12, 15))
-
-
-def _skeleton_length(j: np.ndarray) -> np.ndarray:
-    """(N, 24, 3) SMPL-order joints -> (N,) mean leg length plus spine length."""
-    bone = lambda a, b: np.linalg.norm(j[:, a] - j[:, b], axis=-1)
-    return 0.5 * sum(bone(a, b) for a, b in _LEGS) + sum(bone(a, b) for a, b in _SPINE)

@@ -7,10 +7,6 @@ from typing import Protocol
 
 import numpy as np
 
-# SMPL neutral template's pelvis joint J0 in its rest frame (metres, Y up). Used to place a
-# body from 3DPW's `trans` when the sequence has no jointPositions and no SMPL files exist.
-SMPL_NEUTRAL_J0 = np.array([-0.0022, -0.2408, 0.0286])
-
 
 @dataclass
 class PosedBodies:

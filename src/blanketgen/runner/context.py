@@ -14,6 +14,7 @@ from PIL import Image
 
 from blanketgen.body.base import BodyModel, PosedBodies
 from blanketgen.body.checks import skeleton_problem
+from blanketgen.body.skeleton import forward_kinematics, rest_skeleton
 from blanketgen.camera import Intrinsics, interpolate_gaps
 from blanketgen.config import BlanketGenConfig
 from blanketgen.datasets.pw3d import IMAGE_ERRORS, DatasetError, Pw3dSequence, read_sequence
@@ -140,7 +141,10 @@ def _pose_between(cfg: BlanketGenConfig, body: BodyModel, seq: Pw3dSequence, p: 
     j = np.maximum(ids - 1, 0)
     j0 = np.mean(posed.joints[:, 0] - seq.trans[p][:n], axis=0)
     root = seq.trans_60hz[p][j] + j0
-    joints = posed.joints - posed.joints[:, :1] + root[:, None]
+    # The in-between joints: the subject's own skeleton (read off the 30 Hz poses and
+    # joints) posed at 60 Hz, so the body is fitted to the same skeleton at both rates.
+    skeleton = rest_skeleton(seq.poses[p][:n], posed.joints)
+    joints = forward_kinematics(seq.poses_60hz[p][j], root - skeleton[0], skeleton)
     return body.pose(seq.poses_60hz[p][j], seq.betas[p], seq.trans_60hz[p][j], seq.genders[p], joints_world=joints)
 
 

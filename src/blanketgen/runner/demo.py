@@ -17,9 +17,10 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from blanketgen.body.base import SMPL_NEUTRAL_J0, BodyModel
+from blanketgen.body.base import BodyModel
 from blanketgen.body.factory import make_body_model
 from blanketgen.body.joints import OPENPOSE18_FROM_SMPL
+from blanketgen.body.skeleton import SMPL_NEUTRAL_J0, forward_kinematics
 from blanketgen.camera import Intrinsics, project, world_to_camera
 from blanketgen.config import BlanketGenConfig
 from blanketgen.datasets.pw3d import IMAGE_NAME, write_sequence
@@ -101,12 +102,16 @@ def make_demo_source(root: Path, frames: int, size: tuple[int, int], cfg: Blanke
     poses_60 = knee_bend_poses(2 * frames, fps=60.0)
     poses = poses_60[::2]
     frame_ids = 2 * np.arange(frames)
+    # The joints are what real 3DPW has: SMPL's kinematics of the poses on SMPL's neutral
+    # skeleton, not the body model's own joints (which would make any fit error zero).
     # Place the pelvis so the body's back rests on the mattress (y = 0) in the first frame.
-    first = body.pose(poses[:1], np.zeros(10), np.zeros((1, 3)), root_world=np.zeros((1, 3)))
+    first = body.pose(poses[:1], np.zeros(10), np.zeros((1, 3)), joints_world=forward_kinematics(poses[:1], -SMPL_NEUTRAL_J0[None]))
     lift = 0.005 - float(first.vertices[0, :, 1].min())
-    root_world = np.tile([0.0, lift, 0.0], (frames, 1))
-    posed = body.pose(poses, np.zeros(10), root_world - SMPL_NEUTRAL_J0, root_world=root_world)
-    trans = root_world - SMPL_NEUTRAL_J0
+    trans = np.tile([0.0, lift, 0.0], (frames, 1)) - SMPL_NEUTRAL_J0
+    joints = forward_kinematics(poses, trans)
+    if body.name == "smpl":  # the user's SMPL file defines the skeleton
+        joints = body.pose(poses, np.zeros(10), trans).joints
+    posed = body.pose(poses, np.zeros(10), trans, joints_world=joints)
 
     # A fixed camera straight above the bed (its optical axis sets gravity, seed 4.3), image-up toward the head.
     f = 1.05 * H
@@ -114,13 +119,13 @@ def make_demo_source(root: Path, frames: int, size: tuple[int, int], cfg: Blanke
     E = look_at(np.array([0.0, 2.3, 0.1]), np.array([0.0, 0.1, 0.05]), np.array([0.0, 0.0, 1.0]))
     cams = np.tile(E, (frames, 1, 1))
 
-    j_cam = world_to_camera(posed.joints, E)
+    j_cam = world_to_camera(joints, E)
     poses2d = detections(project(j_cam, K), max(W, H), np.random.default_rng(0))
     seq = {
         "sequence": DEMO_SEQUENCE, "betas": [np.zeros(10)], "poses": [poses], "trans": [trans],
         "poses_60Hz": [poses_60], "trans_60Hz": [np.repeat(trans, 2, axis=0)],
         "betas_clothed": [np.zeros(10)], "v_template_clothed": [None], "genders": ["n"], "texture_maps": [None],
-        "poses2d": [poses2d], "jointPositions": [posed.joints.reshape(frames, 72)],
+        "poses2d": [poses2d], "jointPositions": [joints.reshape(frames, 72)],
         "img_frame_ids": frame_ids, "cam_poses": cams, "campose_valid": [np.ones(frames, dtype=bool)],
         "cam_intrinsics": K.matrix,
     }
@@ -129,7 +134,7 @@ def make_demo_source(root: Path, frames: int, size: tuple[int, int], cfg: Blanke
     # The "original video": the same body, skin-coloured, on a visible bed.
     n = np.array([0.0, -1.0, 0.0])
     u = np.array([0.0, 0.0, -1.0])
-    mid_z = float(posed.joints[0, [15, 7, 8], 2].mean())
+    mid_z = float(joints[0, [15, 7, 8], 2].mean())
     bed = Frame3(np.array([0.0, 0.0, mid_z]), np.stack([u, np.cross(n, u), n]))
     plan = ScenePlan(n, bed, (2.1, 1.0), 0.5, np.zeros((0, 3)), np.zeros((0, 4), dtype=int))
     job = RenderJob(K, [posed.faces], plan, (), cfg.render, "source")

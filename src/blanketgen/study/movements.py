@@ -1,0 +1,106 @@
+"""The 8 BlanketSet movements (seed section 5.3) as SMPL pose sequences.
+
+Each movement is a cycle of key poses, one per protocol timing (0.5-2 s in BlanketSet);
+the body moves from one key to the next over a timing with an ease-in-out, so a cycle
+lasts as many timings as the protocol gives one repetition (4 for foot to knee, 2 for knee
+bend, ...). The keys follow the protocol's words, with joint angles chosen by hand:
+they are for driving bodies (the fit benchmark, synthetic scenes), not measured from the
+BlanketSet recordings.
+
+SMPL's conventions (rest frame Y up, facing +Z, subject's left on +X): hip flexion is a
+negative rotation about X, knee flexion a positive one, ankle plantar flexion positive
+about X; the left elbow flexes about -Y, the right about +Y; the left shoulder lowers the
+arm about -Z and raises it forward about -Y (mirrored on the right).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from blanketgen.study.protocol import MOVEMENTS
+
+Key = dict[int, tuple[float, float, float]]  # SMPL joint -> axis-angle
+
+
+def _root(*turns: tuple[str, float]) -> tuple[float, float, float]:
+    """The pelvis orientation after the given turns, each about a body axis (intrinsic)."""
+    r = Rotation.identity()
+    for axis, angle in turns:
+        r = r * Rotation.from_euler(axis, angle)
+    x, y, z = r.as_rotvec()
+    return (float(x), float(y), float(z))
+
+
+FACE_UP = _root(("x", -np.pi / 2))
+FACE_DOWN = _root(("x", np.pi / 2))
+ON_SIDE = _root(("x", -np.pi / 2), ("y", np.pi / 2))
+ARMS_DOWN: Key = {16: (0.0, 0.0, -1.25), 17: (0.0, 0.0, 1.25), 18: (0.0, -0.15, 0.0), 19: (0.0, 0.15, 0.0)}
+REST: Key = {0: FACE_UP, **ARMS_DOWN}
+
+
+def _with(base: Key, **joints: tuple[float, float, float]) -> Key:
+    out = dict(base)
+    out.update({int(k[1:]): v for k, v in joints.items()})
+    return out
+
+
+def _leg(hip: int, flex: float, knee: float, ankle: float = 0.0, out_turn: float = 0.0) -> Key:
+    side = 1.0 if hip == 1 else -1.0
+    return {hip: (-flex, 0.0, side * out_turn), hip + 3: (knee, 0.0, 0.0), hip + 6: (ankle, 0.0, 0.0)}
+
+
+_LEFT_FOOT_ON_RIGHT_KNEE = {**_leg(1, 0.9, 1.9, 0.3, -0.35)}
+_RIGHT_FOOT_ON_LEFT_KNEE = {**_leg(2, 0.9, 1.9, 0.3, -0.35)}
+_RIGHT_KNEE_UP = {**_leg(2, 1.0, 2.0, -0.6)}
+_LEFT_KNEE_UP = {**_leg(1, 1.0, 2.0, -0.6)}
+# Each hand on the opposite shoulder; the arm in front is raised a little more, so the two
+# cross without meeting (the protocol alternates which one is in front).
+_RIGHT_IN_FRONT = {16: (0.0, -2.3, -0.1), 17: (0.0, 2.3, 0.25), 18: (0.0, -1.5, 0.0), 19: (0.0, 1.5, 0.0)}
+_LEFT_IN_FRONT = {16: (0.0, -2.3, -0.25), 17: (0.0, 2.3, 0.1), 18: (0.0, -1.5, 0.0), 19: (0.0, 1.5, 0.0)}
+_ARMS_UP = {16: (0.0, -np.pi / 2, 0.0), 17: (0.0, np.pi / 2, 0.0)}
+_T_POSE_ARMS = {16: (0.0, 0.0, 0.0), 17: (0.0, 0.0, 0.0)}
+_SPREAD = {16: (0.0, 0.0, 0.5), 17: (0.0, 0.0, -0.5), 1: (0.0, 0.0, 0.5), 2: (0.0, 0.0, -0.5)}
+
+
+def _lean(side: float) -> Key:
+    """Leaning on one forearm (side +1: the right), the other arm stretched, hands fixed."""
+    spine = (0.0, 0.0, 0.12 * side)
+    elbow_r, elbow_l = (0.0, 1.6, 0.0) if side > 0 else (0.0, 0.2, 0.0), (0.0, -0.2, 0.0) if side > 0 else (0.0, -1.6, 0.0)
+    return _with(REST, j0=_root(("x", -np.pi / 2), ("y", 0.35 * side)), j3=spine, j6=spine, j9=spine, j18=elbow_l, j19=elbow_r)
+
+
+# One cycle of key poses per movement, one key per timing.
+MOVEMENT_KEYS: dict[int, list[Key]] = {
+    1: [REST, {**REST, **_LEFT_FOOT_ON_RIGHT_KNEE}, REST, {**REST, **_RIGHT_FOOT_ON_LEFT_KNEE}],
+    2: [{**REST, **_RIGHT_KNEE_UP}, {**REST, **_LEFT_KNEE_UP}],
+    3: [_with(ARMS_DOWN, j0=ON_SIDE, **{f"j{k}": v for k, v in {**_leg(1, 0.8, 1.57), **_leg(2, 0.3, 0.0)}.items()}),
+        _with(ARMS_DOWN, j0=ON_SIDE, **{f"j{k}": v for k, v in {**_leg(1, 0.3, 0.0), **_leg(2, 0.8, 1.57)}.items()})],
+    4: [REST, {**REST, **_RIGHT_IN_FRONT}, REST, {**REST, **_LEFT_IN_FRONT}],
+    5: [_with(ARMS_DOWN, j0=FACE_DOWN), _with(_SPREAD, j0=FACE_DOWN)],
+    6: [_lean(1.0), _lean(-1.0)],
+    7: [REST, {**REST, **_ARMS_UP}, {**REST, **_T_POSE_ARMS}, {**REST, **_ARMS_UP}],
+    8: [REST, {**REST, 7: (0.8, 0.0, 0.0), 8: (0.8, 0.0, 0.0)}],
+}
+
+
+def _array(key: Key) -> np.ndarray:
+    out = np.zeros((24, 3))
+    for j, v in key.items():
+        out[j] = v
+    return out
+
+
+def movement_poses(movement: int, frames: int, fps: float = 30.0, timing_s: float = 1.0) -> np.ndarray:
+    """(frames, 72) SMPL poses of BlanketSet movement ``movement`` (1-8), the cycle repeated."""
+    if movement not in MOVEMENT_KEYS:
+        raise ValueError(f"movement must be one of 1-8 ({', '.join(f'{k} {v}' for k, v in MOVEMENTS.items())}), got {movement!r}")
+    if not 0.1 <= timing_s <= 10.0:
+        raise ValueError(f"timing_s must be within 0.1-10 s, got {timing_s!r}")
+    keys = [_array(k) for k in MOVEMENT_KEYS[movement]]
+    t = np.arange(frames) / (fps * timing_s)  # in timings
+    i = np.floor(t).astype(int)
+    ease = 0.5 - 0.5 * np.cos(np.pi * (t - i))
+    a = np.stack([keys[k % len(keys)] for k in i])
+    b = np.stack([keys[(k + 1) % len(keys)] for k in i])
+    return (a + ease[:, None, None] * (b - a)).reshape(frames, 72)

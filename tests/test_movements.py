@@ -1,0 +1,80 @@
+"""The 8 BlanketSet movements do what the protocol (seed 5.3) says, checked on joints made
+by the tests' own SMPL kinematics, lying on a bed whose up is world +Y."""
+
+import numpy as np
+import pytest
+
+from blanketgen.body.skeleton import SMPL_NEUTRAL_REST
+from blanketgen.study.movements import movement_poses
+
+from conftest import smpl_fk
+
+FPS, TIMING = 30.0, 1.0
+
+
+def _joints(movement: int, timings: int = 4) -> np.ndarray:
+    poses = movement_poses(movement, int(timings * FPS * TIMING), FPS, TIMING)
+    return smpl_fk(poses, np.zeros((len(poses), 3)), SMPL_NEUTRAL_REST)
+
+
+def _at(j: np.ndarray, timing: float) -> np.ndarray:
+    return j[round(timing * FPS * TIMING)]
+
+
+def test_foot_to_knee_puts_each_foot_on_the_other_knee_in_turn():
+    j = _joints(1)
+    assert np.linalg.norm(_at(j, 1)[7] - _at(j, 1)[5]) < 0.12  # left ankle at the right knee
+    assert np.linalg.norm(_at(j, 3)[8] - _at(j, 3)[4]) < 0.12  # then the right at the left
+    assert np.linalg.norm(_at(j, 0)[7] - _at(j, 0)[5]) > 0.3  # resting in between
+
+
+def test_knee_bend_raises_the_knees_with_the_feet_on_the_bed():
+    j = _joints(2)
+    up = j[..., 1] - j[:, :1, 1]  # height above the pelvis
+    assert np.ptp(up[:, [7, 8]], axis=0).max() < 0.02  # feet stay on the bed
+    assert up[:, [4, 5]].max(0).min() > 0.2  # each knee comes up in turn
+    assert (up[:, 4] > 0.2).any() and (up[:, 5] > 0.2).any() and not ((up[:, 4] > 0.2) & (up[:, 5] > 0.2)).any()
+
+
+def test_swinging_legs_lie_on_the_side_and_swap_the_bent_knee():
+    j = _joints(3, 2)
+    assert abs(_at(j, 0)[1, 1] - _at(j, 0)[2, 1]) > 0.1  # hips one above the other
+    bent = lambda f: np.linalg.norm(f[7] - f[1]) < 0.6  # ankle close to hip: knee bent
+    assert bent(_at(j, 0)) and not bent(_at(j, 1))
+
+
+def test_hands_to_shoulders_crosses_the_arms():
+    j = _joints(4)
+    for k in (1, 3):
+        f = _at(j, k)
+        assert np.linalg.norm(f[20] - f[17]) < 0.06 and np.linalg.norm(f[21] - f[16]) < 0.06
+
+
+def test_belly_down_spread_faces_the_bed_and_spreads_arms_and_legs():
+    j = _joints(5, 2)
+    rest, spread = _at(j, 0), _at(j, 1)
+    assert np.linalg.norm(spread[20] - spread[21]) > np.linalg.norm(rest[20] - rest[21]) + 0.4
+    assert np.linalg.norm(spread[7] - spread[8]) > np.linalg.norm(rest[7] - rest[8]) + 0.4
+    # Face down: the toes (in front of the ankles) point into the bed.
+    assert (rest[10, 1] - rest[7, 1]) < -0.05
+
+
+def test_stretched_arms_go_up_then_out_to_a_t_pose():
+    j = _joints(7)
+    up, t = _at(j, 1), _at(j, 2)
+    assert up[20, 1] - up[16, 1] > 0.4 and up[21, 1] - up[17, 1] > 0.4  # perpendicular to the bed
+    assert abs(t[20, 1] - t[16, 1]) < 0.08 and t[20, 0] - t[16, 0] > 0.4  # out to the side
+
+
+def test_feet_stretched_points_the_toes():
+    j = _joints(8, 2)
+    toe = lambda f: (f[10] - f[7]) / np.linalg.norm(f[10] - f[7])
+    shin = lambda f: (f[7] - f[4]) / np.linalg.norm(f[7] - f[4])
+    assert np.dot(toe(_at(j, 1)), shin(_at(j, 1))) > np.dot(toe(_at(j, 0)), shin(_at(j, 0))) + 0.5
+
+
+@pytest.mark.parametrize("bad", [{"movement": 9}, {"movement": 2, "timing_s": 0.0}])
+def test_movement_poses_name_the_bad_argument(bad):
+    kwargs = {"frames": 10, **bad}
+    with pytest.raises(ValueError, match="movement|timing_s"):
+        movement_poses(**kwargs)
