@@ -52,6 +52,19 @@ def test_demo_writes_a_drop_in_3dpw_root(demo_out):
     assert not by_body[:, 15].any()  # seen from above, the face does not hide the head joint
 
 
+def test_demo_joints_are_smpl_kinematics_not_the_body_models_own(demo_out):
+    """What real 3DPW has: jointPositions = SMPL's kinematics of the poses (here on SMPL's
+    neutral skeleton, by the tests' own FK), so the body fit is measured, not assumed."""
+    from blanketgen.body.skeleton import SMPL_NEUTRAL_REST
+    from blanketgen.datasets.pw3d import read_sequence
+
+    from conftest import smpl_fk
+
+    seq = read_sequence(demo_out / "source" / "sequenceFiles" / "test" / "knee_bend.pkl")
+    joints = smpl_fk(seq.poses[0], seq.trans[0], SMPL_NEUTRAL_REST)
+    assert np.abs(seq.joints_world[0] - joints).max() < 1e-6
+
+
 def test_demo_blanket_changes_the_frames(demo_out):
     db = json.loads((demo_out / "augmented" / "json" / "3DPW_test.json").read_text())
     img = db["images"][0]
