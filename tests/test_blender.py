@@ -142,3 +142,51 @@ def test_two_blankets_over_two_bodies_each_rest_on_their_own(anny_body):
         assert (sd < -0.01).sum() <= 5
         across = out[-1, k].mean(0)[0]  # the people lie side by side along x, 0.9 m apart
         assert abs(across - body.mean(0)[0]) < abs(across - people[1 - k][0][-1].mean(0)[0])  # over its own person
+
+
+@pytest.mark.parametrize("levels", [1, 2])
+def test_the_numpy_subdivision_is_blenders_subdivision_surface(levels):
+    """The raster backend subdivides the blanket itself: the same surface as Blender's
+    Subdivision Surface modifier (limit surface, corners kept), vertex for vertex."""
+    from blanketgen.blender import scene as bs
+    from blanketgen.render.subdivision import subdivide_grid
+
+    n = 6
+    v, q = grid((1.0, 0.8), n)
+    v[:, 2] = 0.1 * np.sin(3 * v[:, 0]) + 0.05 * np.random.default_rng(0).normal(size=len(v))
+    bs.reset()
+    o = bs.mesh_object("grid", v, q)
+    m = o.modifiers.new("Subdivision", "SUBSURF")
+    m.levels = m.render_levels = levels
+    m.boundary_smooth = "PRESERVE_CORNERS"  # as blender.cycles sets it
+    theirs = bs.evaluated_vertices(o).astype(np.float64)
+    ours = subdivide_grid(v, n, levels)
+    from scipy.spatial import cKDTree
+
+    assert len(theirs) == len(ours)
+    assert cKDTree(theirs).query(ours)[0].max() < 1e-5 and cKDTree(ours).query(theirs)[0].max() < 1e-5
+
+
+def test_raster_matches_cycles_on_the_same_blanket(draped):
+    """The gate of the fast path, small: the same draped blanket and body through Cycles and
+    the raster backend. Alpha masks (alpha > 0.5) IoU >= 0.97; mean absolute colour
+    difference on pixels both cover <= 0.10 per channel; the demo's source mode too."""
+    pytest.importorskip("moderngl")
+    from blanketgen.blender.cycles import CyclesRenderer
+    from blanketgen.raster.renderer import RasterRenderer
+
+    body, plan, blanket, E, cfg = draped
+    K = Intrinsics(90.0, 90.0, 47.5, 83.5, 96, 168)
+    cfg = cfg.with_overrides(**{"render.samples": 16})
+    frame = [RenderFrame(E[-1], [body.vertices[-1]], [blanket[-1]])]
+    for mode in ("blanket", "source"):
+        job = RenderJob(K, [body.faces], plan, (BlanketLook(0, plan.blanket_quads, (0.8, 0.25, 0.35)),), cfg.render, mode)
+        cycles, = CyclesRenderer().render(job, frame)
+        raster, = RasterRenderer().render(job, frame)
+        a, b = cycles[..., 3] > 0.5, raster[..., 3] > 0.5
+        both = a & b
+        assert both.sum() > 500
+        if mode == "blanket":
+            assert both.sum() / (a | b).sum() >= 0.97
+        diff = np.abs(cycles[..., :3] - raster[..., :3])[both].mean(0)
+        assert (diff <= 0.10).all(), (mode, diff)

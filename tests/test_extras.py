@@ -15,7 +15,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "blanketgen"
 BLOCK = """
 import sys
 class Block:
-    blocked = ("bpy", "torch", "anny", "smplx", "ray", "warp", "mathutils")
+    blocked = ("bpy", "torch", "anny", "smplx", "ray", "warp", "mathutils", "moderngl")
     def find_spec(self, name, path=None, target=None):
         if name.split(".")[0] in self.blocked:
             raise ImportError(f"blocked for the test: {name}")
@@ -70,3 +70,5 @@ def test_every_module_is_at_most_300_lines_and_only_blender_imports_bpy():
         assert text.count("\n") <= 300, f"{path.relative_to(SRC)}: {text.count(chr(10))} lines"
         if path.parent.name != "blender":
             assert "import bpy" not in text and "from bpy" not in text and "mathutils" not in text, path
+        if path.parent.name != "raster":
+            assert "import moderngl" not in text, path

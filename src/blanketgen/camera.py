@@ -121,6 +121,20 @@ def blender_lens(K: Intrinsics, sensor_width_mm: float = 36.0) -> BlenderLens:
     return BlenderLens(sensor_width_mm, lens, shift_x, shift_y, 1.0 / aspect_y, 1.0)
 
 
+def gl_projection(K: Intrinsics, near: float, far: float) -> np.ndarray:
+    """4x4 OpenGL clip matrix for OpenCV camera-frame points (x right, y down, z forward),
+    with OpenCV's pixel centres (u = fx x / z + cx at column u, centre of pixel u at u + 0.5
+    in GL's window coordinates) and image row 0 at the top: a framebuffer read back with
+    its rows reversed is the image."""
+    W, H = K.width, K.height
+    P = np.zeros((4, 4))
+    P[0, 0], P[0, 2] = 2.0 * K.fx / W, 2.0 * (K.cx + 0.5) / W - 1.0
+    P[1, 1], P[1, 2] = -2.0 * K.fy / H, 1.0 - 2.0 * (K.cy + 0.5) / H
+    P[2, 2], P[2, 3] = (far + near) / (far - near), -2.0 * far * near / (far - near)
+    P[3, 2] = 1.0
+    return P
+
+
 def smpl_to_camera(global_orient: np.ndarray, trans: np.ndarray, root_rest: np.ndarray, extrinsic: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Express a SMPL body's global orientation and translation in the camera frame.
 

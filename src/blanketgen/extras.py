@@ -3,7 +3,8 @@ command gives when it needs a group that is not installed.
 
 ``survey``, ``protocol``, ``evaluate``, ``report`` and ``preview`` need only the core;
 simulating and rendering need ``blender``, the default body needs ``body`` (torch, anny),
-``--body-model smpl`` needs ``smpl`` (torch, smplx), ``--executor ray`` needs ``ray``. ``make demo`` / ``make test`` install ``all``.
+``--body-model smpl`` needs ``smpl`` (torch, smplx), ``--executor ray`` needs ``ray``,
+``render.backend: raster`` needs ``raster`` (moderngl). ``make demo`` / ``make test`` install ``all``.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ EXTRA_MODULES: dict[str, tuple[str, ...]] = {
     "body": ("torch", "anny"),
     "smpl": ("torch", "smplx"),
     "ray": ("ray",),
+    "raster": ("moderngl",),
 }
 
 

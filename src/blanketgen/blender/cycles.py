@@ -16,6 +16,7 @@ from PIL import Image
 from blanketgen.blender import scene as bs
 from blanketgen.camera import blender_camera_matrix, blender_lens
 from blanketgen.render.base import RenderFrame, RenderJob
+from blanketgen.render.lighting import SHEET, SKIN, SUN_ANGLE_DEG, WORLD_COLOR, WORLD_STRENGTH, sun_matrix
 from blanketgen.render.registry import DeviceError, check_mode
 
 log = logging.getLogger(__name__)
@@ -75,8 +76,8 @@ class CyclesRenderer:
         scene.world = world
         world.use_nodes = True
         bg = world.node_tree.nodes["Background"]
-        bg.inputs["Color"].default_value = (0.35, 0.38, 0.42, 1.0)
-        bg.inputs["Strength"].default_value = 0.6
+        bg.inputs["Color"].default_value = (*WORLD_COLOR, 1.0)
+        bg.inputs["Strength"].default_value = WORLD_STRENGTH
 
         cam_data = bpy.data.cameras.new("camera")
         lens = blender_lens(K)
@@ -92,12 +93,12 @@ class CyclesRenderer:
 
         sun_data = bpy.data.lights.new("sun", "SUN")
         sun_data.energy = rc.sun_strength
-        sun_data.angle = np.deg2rad(10.0)
+        sun_data.angle = np.deg2rad(SUN_ANGLE_DEG)
         sun = bpy.data.objects.new("sun", sun_data)
         scene.collection.objects.link(sun)
 
-        skin = _principled("skin", (0.8, 0.6, 0.5), 0.6)
-        sheet = _principled("sheet", (0.85, 0.85, 0.82), 0.9)
+        skin = _principled("skin", *SKIN)
+        sheet = _principled("sheet", *SHEET)
         bodies = []
         for k, faces in enumerate(job.body_faces):
             o = bs.mesh_object(f"body_{k}", np.zeros((int(faces.max()) + 1, 3)), faces)
@@ -119,6 +120,7 @@ class CyclesRenderer:
                 sub = o.modifiers.new("Subdivision", "SUBSURF")
                 sub.levels = 0
                 sub.render_levels = rc.subdivision_levels
+                sub.boundary_smooth = "PRESERVE_CORNERS"  # the surface render.subdivision computes
                 o.modifiers.new("Solidify", "SOLIDIFY").thickness = 0.004
                 o.data.materials.append(_principled(f"blanket_{k}", color, rc.roughness, rc.sheen_weight, rc.specular_ior_level))
                 for p in o.data.polygons:
@@ -131,7 +133,7 @@ class CyclesRenderer:
             for frame in itertools.chain([first], frame_iter):
                 cam.matrix_world = _matrix(blender_camera_matrix(frame.extrinsic))
                 # Sun from over the camera's shoulder, so the blanket's folds show.
-                sun.matrix_world = _matrix(_sun_matrix(frame.extrinsic))
+                sun.matrix_world = _matrix(sun_matrix(frame.extrinsic))
                 for o, v in zip(bodies, frame.bodies, strict=False):
                     bs.set_vertices(o, v)
                 for o, v in zip(blankets, frame.blankets, strict=False):
@@ -170,14 +172,3 @@ def _matrix(m: np.ndarray):
     from mathutils import Matrix
 
     return Matrix([list(map(float, row)) for row in m])
-
-
-def _sun_matrix(extrinsic: np.ndarray) -> np.ndarray:
-    """A sun whose light travels along the view direction, tilted 30 degrees off it."""
-    from scipy.spatial.transform import Rotation
-
-    M = blender_camera_matrix(extrinsic)
-    tilt = Rotation.from_euler("xy", [-30, 20], degrees=True).as_matrix()
-    out = np.eye(4)
-    out[:3, :3] = M[:3, :3] @ tilt
-    return out

@@ -100,6 +100,8 @@ def demo(
     seed: int = typer.Option(0, "--seed", min=0, help="seed of the blanket colour"),
     workers: int = typer.Option(1, "--workers", min=1, max=64, help="parallel worker processes, one renderer each"),
     device: str = typer.Option("cpu", "--device", help="cpu, cuda or cuda:N: where the backends run"),
+    renderer: str = typer.Option("cycles", "--renderer", help="render.backend for the source video and the blanket layer: "
+                                 "cycles (Blender) or raster (OpenGL, ~10x faster)"),
     quiet: bool = typer.Option(False, "--quiet"),
 ) -> None:
     """Make a small 3DPW-format sequence, augment it, and write a before/after preview."""
@@ -115,7 +117,8 @@ def demo(
     setup_logging(out, quiet)
     t = time.perf_counter()
     try:
-        cfg = load_config(None).with_overrides(**{"render.samples": samples, "seed": seed, "device": device})
+        cfg = load_config(None).with_overrides(**{"render.samples": samples, "seed": seed, "device": device,
+                                                  "render.backend": renderer})
         body = make_body_model(cfg.body_model, cfg.smpl_dir)
         log.info("writing the knee-bend source sequence (%d frames, %dx%d)", frames, *wh)
         src = make_demo_source(out / "source", frames, wh, cfg, body=body)

@@ -9,9 +9,10 @@ from blanketgen.extras import load_object
 
 RENDER_BACKENDS: dict[str, str] = {
     "cycles": "blanketgen.blender.cycles:CyclesRenderer",
+    "raster": "blanketgen.raster.renderer:RasterRenderer",
 }
-RENDER_EXTRAS: dict[str, str] = {"cycles": "blender"}
-RENDER_MODES: dict[str, frozenset[str]] = {"cycles": frozenset({"blanket", "source"})}
+RENDER_EXTRAS: dict[str, str] = {"cycles": "blender", "raster": "raster"}
+RENDER_MODES: dict[str, frozenset[str]] = {"cycles": frozenset({"blanket", "source"}), "raster": frozenset({"blanket", "source"})}
 
 
 class DeviceError(ValueError):

@@ -1,0 +1,1 @@
+"""The rasterised renderer (``render.backend: raster``): the only package importing moderngl."""

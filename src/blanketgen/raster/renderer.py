@@ -1,0 +1,273 @@
+"""A rasterised renderer with the Cycles backend's scene: headless OpenGL (moderngl on EGL;
+Mesa's llvmpipe on a CPU, the driver's GPU where there is one).
+
+Mode 'blanket': bodies and bed drawn to depth only, exact holdouts; each blanket
+subdivided as Cycles draws it (render.subdivision), shaded like its Principled material
+(diffuse base colour, sheen, a weak GGX specular) under the same sun, with a shadow map
+that every object casts into, and the same uniform grey world as ambient light. Mode
+'source': skin-coloured bodies on a visible bed in front of the world colour, opaque.
+Anti-aliased by supersampling (SUPERSAMPLE^2 samples a pixel, box filter); colours are
+display-referred (sRGB, as Cycles' "Standard" view), alpha straight.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator
+from typing import Any
+
+import numpy as np
+
+from blanketgen.camera import camera_center, gl_projection
+from blanketgen.render.base import RenderFrame, RenderJob
+from blanketgen.render.lighting import SHEET, SKIN, WORLD_COLOR, WORLD_STRENGTH, sun_direction
+from blanketgen.render.registry import DeviceError, check_mode
+from blanketgen.render.subdivision import grid_size, grid_triangles, subdivide_grid
+
+SUPERSAMPLE = 3
+SHADOW_SIZE = 2048
+
+_VERTEX = """
+#version 330
+uniform mat4 view_proj;
+uniform mat4 light_proj;
+in vec3 in_pos;
+in vec3 in_normal;
+out vec3 v_pos;
+out vec3 v_normal;
+out vec4 v_light;
+void main() {
+    v_pos = in_pos;
+    v_normal = in_normal;
+    v_light = light_proj * vec4(in_pos, 1.0);
+    gl_Position = view_proj * vec4(in_pos, 1.0);
+}
+"""
+
+_FRAGMENT = """
+#version 330
+uniform vec3 base_color;
+uniform float roughness;
+uniform float sheen_weight;
+uniform float specular_level;
+uniform vec3 sun_dir;
+uniform float sun_strength;
+uniform vec3 world;
+uniform vec3 cam_pos;
+uniform sampler2D shadow_map;
+in vec3 v_pos;
+in vec3 v_normal;
+in vec4 v_light;
+out vec4 f_color;
+const float PI = 3.14159265;
+
+float lit() {
+    vec3 c = v_light.xyz / v_light.w * 0.5 + 0.5;
+    if (c.x < 0.0 || c.x > 1.0 || c.y < 0.0 || c.y > 1.0) return 1.0;
+    vec2 texel = 1.0 / vec2(textureSize(shadow_map, 0));
+    float seen = 0.0;
+    for (int i = -1; i <= 1; i++)
+        for (int j = -1; j <= 1; j++)
+            seen += (c.z - 0.002 <= texture(shadow_map, c.xy + vec2(i, j) * texel).r) ? 1.0 : 0.0;
+    return seen / 9.0;
+}
+
+vec3 srgb(vec3 c) {
+    c = clamp(c, 0.0, 1.0);
+    return mix(12.92 * c, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, step(0.0031308, c));
+}
+
+void main() {
+    vec3 n = normalize(v_normal);
+    vec3 v = normalize(cam_pos - v_pos);
+    if (dot(n, v) < 0.0) n = -n;  // cloth and sheets are seen from both sides
+    vec3 l = -sun_dir;
+    float ndl = max(dot(n, l), 0.0);
+    float ndv = max(dot(n, v), 1e-4);
+    float sun = sun_strength * ndl * lit();
+    vec3 diffuse = base_color * (sun / PI + world);
+    // Sheen: the microfibre rim that brightens cloth toward grazing view.
+    vec3 sheen = vec3(sheen_weight * 0.25 * pow(1.0 - ndv, 3.0)) * (sun / PI + world);
+    // GGX specular, F0 as Principled's (0.08 x specular IOR level), Smith-Schlick shadowing.
+    vec3 h = normalize(l + v);
+    float a2 = pow(roughness, 4.0);
+    float d = a2 / (PI * pow(max(dot(n, h), 0.0) * max(dot(n, h), 0.0) * (a2 - 1.0) + 1.0, 2.0));
+    float k = (roughness + 1.0) * (roughness + 1.0) / 8.0;
+    float g = ndl / (ndl * (1.0 - k) + k) * ndv / (ndv * (1.0 - k) + k);
+    float f0 = 0.08 * specular_level;
+    float spec = f0 * d * g / max(4.0 * ndl * ndv, 1e-4);
+    vec3 specular = vec3(spec * sun + f0 * dot(world, vec3(0.333)));
+    f_color = vec4(srgb(diffuse + sheen + specular), 1.0);
+}
+"""
+
+_DEPTH_VERTEX = """
+#version 330
+uniform mat4 proj;
+in vec3 in_pos;
+void main() { gl_Position = proj * vec4(in_pos, 1.0); }
+"""
+
+_DEPTH_FRAGMENT = """
+#version 330
+out vec4 f_color;
+void main() { f_color = vec4(0.0); }
+"""
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted vertex normals (smooth shading), unit length."""
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces)
+    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    n = np.zeros_like(v)
+    for k in range(3):
+        np.add.at(n, f[:, k], fn)
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+
+
+def _light_projection(direction: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Orthographic clip matrix looking along ``direction`` that holds every point."""
+    z = direction / np.linalg.norm(direction)
+    up = np.array([0.0, 0.0, 1.0]) if abs(z[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    x = np.cross(up, z)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    R = np.stack([x, y, z])
+    local = points @ R.T
+    lo, hi = local.min(0) - 0.05, local.max(0) + 0.05
+    S = np.eye(4)
+    S[:3, :3] = np.diag(2.0 / (hi - lo)) @ R
+    S[:3, 3] = -(hi + lo) / (hi - lo)
+    return S
+
+
+class RasterRenderer:
+    """Renders RenderJobs in modes 'blanket' and 'source' with OpenGL 3.3 on EGL. ``device``
+    'cpu' takes Mesa's software rasteriser; 'cuda' / 'cuda:N' the N-th EGL device."""
+
+    def __init__(self, device: str = "cpu") -> None:
+        import moderngl
+
+        kwargs: dict[str, Any] = {"backend": "egl"}
+        if device != "cpu":
+            kwargs["device_index"] = int(device.partition(":")[2] or 0)
+        try:
+            self.ctx = moderngl.create_standalone_context(require=330, **kwargs)
+        except Exception as err:  # noqa: BLE001 - moderngl raises plain Exceptions
+            raise DeviceError(f"--device {device}: no OpenGL 3.3 context through EGL ({err}); "
+                              "on a CPU machine install Mesa's EGL (libegl1 libegl-mesa0 libgl1-mesa-dri)") from None
+        self.device = device
+        self.renderer_name = self.ctx.info.get("GL_RENDERER", "?")
+        # Any: moderngl types program[name] as a union that only a Uniform satisfies.
+        self._shade: Any = self.ctx.program(vertex_shader=_VERTEX, fragment_shader=_FRAGMENT)
+        self._depth: Any = self.ctx.program(vertex_shader=_DEPTH_VERTEX, fragment_shader=_DEPTH_FRAGMENT)
+
+    def _mesh(self, program: Any, vertices: np.ndarray, faces: np.ndarray, normals: bool) -> tuple[Any, list[Any]]:
+        """A vertex array and the buffers it holds (released with it after the frame)."""
+        v = np.asarray(vertices, dtype=np.float32)
+        ibo = self.ctx.buffer(np.ascontiguousarray(faces, dtype=np.int32).tobytes())
+        if normals:
+            vbo = self.ctx.buffer(np.hstack([v, vertex_normals(v, faces).astype(np.float32)]).tobytes())
+            return self.ctx.vertex_array(program, [(vbo, "3f 3f", "in_pos", "in_normal")], ibo), [vbo, ibo]
+        vbo = self.ctx.buffer(v.tobytes())
+        return self.ctx.vertex_array(program, [(vbo, "3f", "in_pos")], ibo), [vbo, ibo]
+
+    def render(self, job: RenderJob, frames: Iterable[RenderFrame]) -> Iterator[np.ndarray]:
+        check_mode("raster", job.mode)
+        K, rc, ctx = job.intrinsics, job.settings, self.ctx
+        W, H = K.width * SUPERSAMPLE, K.height * SUPERSAMPLE
+        Ks = K.scaled(W, H)
+        color = ctx.texture((W, H), 4, dtype="f4")
+        fbo = ctx.framebuffer([color], ctx.depth_renderbuffer((W, H)))
+        shadow = ctx.depth_texture((SHADOW_SIZE, SHADOW_SIZE))
+        shadow.compare_func = ""
+        shadow_fbo = ctx.framebuffer(depth_attachment=shadow)
+        bed_v, bed_q = job.plan.bed_box()
+        bed_f = np.concatenate([bed_q[:, [0, 1, 2]], bed_q[:, [0, 2, 3]]])
+        grids = [grid_size(int(np.max(look.quads)) + 1) for look in job.blankets]
+        levels = rc.subdivision_levels
+        blanket_f = [grid_triangles(n * 2**levels) for n in grids]
+        world = np.asarray(WORLD_COLOR) * WORLD_STRENGTH
+        for frame in frames:
+            E = frame.extrinsic
+            # Geometry, (vertices, faces, colour and roughness or None for a holdout).
+            items: list[tuple[np.ndarray, np.ndarray, tuple | None]] = []
+            holdout = job.mode == "blanket"
+            for v, f in zip(frame.bodies, job.body_faces, strict=False):
+                items.append((np.asarray(v, np.float64), f, None if holdout else SKIN))
+            items.append((bed_v, bed_f, None if holdout else SHEET))
+            if job.mode == "blanket":
+                for k, blanket_look in enumerate(job.blankets):
+                    smooth = subdivide_grid(frame.blankets[k], grids[k], levels)
+                    items.append((smooth, blanket_f[k], (blanket_look.color, rc.roughness)))
+            points = np.concatenate([v for v, _, _ in items])
+            cam = points @ E[:3, :3].T + E[:3, 3]
+            near = max(0.01, 0.5 * float(cam[:, 2][cam[:, 2] > 0].min(initial=1.0)))
+            far = 2.0 * float(cam[:, 2].max()) + 1.0
+            view_proj = gl_projection(Ks, near, far) @ E
+            sun = sun_direction(E)
+            light = _light_projection(sun, points)
+
+            shadow_fbo.use()
+            shadow_fbo.clear(depth=1.0)
+            ctx.enable(ctx.DEPTH_TEST)
+            self._depth["proj"].write(light.T.astype("f4").tobytes())
+            meshes, held = [], []
+            for v, f, look in items:
+                depth_vao, buffers = self._mesh(self._depth, v, f, normals=False)
+                depth_vao.render()
+                meshes.append((depth_vao, v, f, look))
+                held += [depth_vao, *buffers]
+
+            fbo.use()
+            ctx.viewport = (0, 0, W, H)
+            if job.mode == "blanket":
+                fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+            else:
+                bg = np.where(world <= 0.0031308, 12.92 * world, 1.055 * world ** (1 / 2.4) - 0.055)
+                fbo.clear(float(bg[0]), float(bg[1]), float(bg[2]), 1.0, depth=1.0)
+            self._depth["proj"].write(view_proj.T.astype("f4").tobytes())
+            fbo.color_mask = (False, False, False, False)
+            fbo.use()
+            for depth_vao, _, _, look in meshes:
+                if look is None:
+                    depth_vao.render()
+            fbo.color_mask = (True, True, True, True)
+            fbo.use()
+            shadow.use(location=0)
+            s = self._shade
+            s["shadow_map"].value = 0
+            s["view_proj"].write(view_proj.T.astype("f4").tobytes())
+            s["light_proj"].write(light.T.astype("f4").tobytes())
+            s["sun_dir"].value = tuple(sun)
+            s["sun_strength"].value = rc.sun_strength
+            s["world"].value = tuple(world)
+            s["cam_pos"].value = tuple(camera_center(E))
+            s["sheen_weight"].value = rc.sheen_weight
+            s["specular_level"].value = rc.specular_ior_level
+            for _, v, f, look in meshes:
+                if look is not None:
+                    base, rough = look
+                    sheen = rc.sheen_weight if job.mode == "blanket" else 0.0
+                    s["base_color"].value = tuple(base)
+                    s["roughness"].value = rough
+                    s["sheen_weight"].value = sheen
+                    vao, buffers = self._mesh(s, v, f, normals=True)
+                    vao.render()
+                    held += [vao, *buffers]
+            raw = np.frombuffer(color.read(), dtype=np.float32).reshape(H, W, 4)[::-1]
+            for obj in held:
+                obj.release()
+            yield _downsample(raw, SUPERSAMPLE)
+        for obj in (fbo, color, shadow_fbo, shadow):
+            obj.release()
+
+
+def _downsample(rgba: np.ndarray, s: int) -> np.ndarray:
+    """Box filter s x s, straight alpha: colour averaged over the covered samples only."""
+    H, W = rgba.shape[0] // s, rgba.shape[1] // s
+    blocks = rgba.reshape(H, s, W, s, 4)
+    a = blocks[..., 3].mean(axis=(1, 3))
+    premult = (blocks[..., :3] * blocks[..., 3:]).mean(axis=(1, 3))
+    rgb = np.where(a[..., None] > 0, premult / np.maximum(a[..., None], 1e-12), 0.0)
+    return np.concatenate([rgb, a[..., None]], axis=-1).astype(np.float32)

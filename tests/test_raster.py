@@ -1,0 +1,107 @@
+"""The raster renderer without Blender: camera, holdouts, straight alpha, subdivision."""
+
+import numpy as np
+import pytest
+
+from blanketgen.camera import Intrinsics, project, world_to_camera
+from blanketgen.composite import alpha_over
+from blanketgen.config import BlanketGenConfig
+from blanketgen.render.base import BlanketLook, RenderFrame, RenderJob
+from blanketgen.render.subdivision import grid_size, grid_triangles, subdivide_grid
+from blanketgen.runner.demo import look_at
+from blanketgen.scene.placement import Frame3, ScenePlan, grid
+
+moderngl = pytest.importorskip("moderngl")  # the 'raster' extra; make test installs it
+
+
+@pytest.fixture(scope="module")
+def raster():
+    from blanketgen.raster.renderer import RasterRenderer
+
+    return RasterRenderer()
+
+
+def _far_bed(n):
+    return ScenePlan(n, Frame3(50 * n, np.stack([np.cross(n, [1.0, 0, 0]), [1.0, 0, 0], n])), (0.2, 0.2), 0.1, np.zeros((0, 3)), np.zeros((0, 4), int))
+
+
+def _patch(E, centre, size=0.15, quads=2):
+    local, q = grid((size, size), quads)
+    n = E[2, :3]
+    return Frame3(centre, np.stack([E[0, :3], E[1, :3], n])).to_world(local), q, n
+
+
+def test_a_point_rendered_lands_where_our_camera_projects_it(raster):
+    K = Intrinsics(70.0, 70.0, 37.3, 21.8, 64, 48)  # principal point off centre
+    E = look_at(np.array([0.3, 0.2, -2.0]), np.zeros(3), np.array([0.0, 1.0, 0.0]))
+    centre = np.array([0.12, -0.05, 0.1])
+    patch, quads, n = _patch(E, centre)
+    cfg = BlanketGenConfig().with_overrides(**{"render.subdivision_levels": 0})
+    job = RenderJob(K, [], _far_bed(n), (BlanketLook(0, quads, (1.0, 1.0, 1.0)),), cfg.render, "blanket")
+    rgba, = raster.render(job, [RenderFrame(E, [], [patch])])
+    a = rgba[..., 3]
+    assert rgba.shape == (48, 64, 4) and rgba.dtype == np.float32
+    assert a.max() > 0.99 and 0 < (a > 0).sum() < 150
+    ys, xs = np.mgrid[: a.shape[0], : a.shape[1]]
+    uv = np.array([(a * xs).sum() / a.sum(), (a * ys).sum() / a.sum()])
+    expected = project(world_to_camera(centre, E), K)
+    assert np.abs(uv - expected).max() < 0.25, (uv, expected)
+    # The patch's area in pixels is its projected area: edges anti-aliased, not dilated.
+    side_px = 70.0 * 0.15 / float(world_to_camera(centre, E)[2])
+    assert a.sum() == pytest.approx(side_px**2, rel=0.05)
+
+
+def test_a_body_in_front_is_an_exact_holdout_and_alpha_is_straight(raster):
+    """A square body in front of half the blanket: alpha 0 there, 1 elsewhere on the
+    blanket; compositing changes the photo only where alpha > 0."""
+    K = Intrinsics(80.0, 80.0, 31.5, 31.5, 64, 64)
+    E = look_at(np.array([0.0, 0.0, -2.0]), np.zeros(3), np.array([0.0, 1.0, 0.0]))
+    blanket, quads, n = _patch(E, np.zeros(3), size=0.77, quads=4)  # edges part-way across pixels
+    body, body_q, _ = _patch(E, np.array([0.0, 0.0, -0.3]), size=0.8, quads=1)
+    body = body + np.array([0.4, 0.0, 0.0])  # covers the +x half of the blanket
+    tri = np.concatenate([body_q[:, [0, 1, 2]], body_q[:, [0, 2, 3]]])
+    cfg = BlanketGenConfig().with_overrides(**{"render.subdivision_levels": 0})
+    job = RenderJob(K, [tri], _far_bed(n), (BlanketLook(0, quads, (0.2, 0.6, 0.9)),), cfg.render, "blanket")
+    rgba, = raster.render(job, [RenderFrame(E, [body], [blanket])])
+    a = rgba[..., 3]
+    uv = project(world_to_camera(body, E), K)
+    ys, xs = np.mgrid[:64, :64]
+    inside_body = (xs >= np.ceil(uv[:, 0].min()) + 1) & (xs <= np.floor(uv[:, 0].max()) - 1) & \
+        (ys >= np.ceil(uv[:, 1].min()) + 1) & (ys <= np.floor(uv[:, 1].max()) - 1)
+    bl = project(world_to_camera(blanket, E), K)
+    inside_blanket = (xs >= bl[:, 0].min() + 1) & (xs <= bl[:, 0].max() - 1) & (ys >= bl[:, 1].min() + 1) & (ys <= bl[:, 1].max() - 1)
+    assert (inside_body & inside_blanket).sum() > 100
+    assert (a[inside_body & inside_blanket] == 0).all()
+    assert (a[inside_blanket & ~inside_body & (xs < uv[:, 0].min() - 1)] == 1).all()
+    # Straight alpha: an edge pixel has the blanket's colour, not a darkened one.
+    edge = (a > 0.2) & (a < 0.8)
+    assert edge.any()
+    inner = rgba[inside_blanket & ~inside_body & (xs < uv[:, 0].min() - 1)][:, :3].mean(0)
+    assert np.abs(rgba[edge][:, :3].mean(0) - inner).max() < 0.1
+    photo = np.random.default_rng(0).integers(0, 256, (64, 64, 3), dtype=np.uint8)
+    out = alpha_over(photo, rgba)
+    changed = np.any(out != photo, axis=-1)
+    assert not changed[a == 0].any() and changed[a > 0.5].mean() > 0.95
+
+
+def test_subdivision_keeps_corners_and_smooths_a_zigzag():
+    v, _ = grid((1.0, 1.0), 4)
+    v[:, 2] = np.where(np.arange(len(v)) % 2 == 0, 0.1, -0.1)
+    s = subdivide_grid(v, 4, 2)
+    assert s.shape == (17 * 17, 3)
+    corners = [0, 4, 20, 24]
+    assert np.allclose(s[[0, 16, 17 * 16, 17 * 17 - 1]], v[corners])
+    assert np.abs(np.delete(s[:, 2], [0, 16, 17 * 16, 17 * 17 - 1])).max() < 0.06  # smoother than the control grid
+    flat, _ = grid((1.0, 1.0), 3)
+    assert np.allclose(subdivide_grid(flat, 3, 1)[:, :2], grid((1.0, 1.0), 6)[0][:, :2])  # a plane stays a plane
+    assert grid_triangles(2).shape == (8, 3) and grid_size(16) == 3
+    with pytest.raises(ValueError, match="no square grid"):
+        grid_size(15)
+
+
+def test_asking_for_an_egl_device_that_is_not_there_is_a_device_error():
+    from blanketgen.raster.renderer import RasterRenderer
+    from blanketgen.render.registry import DeviceError
+
+    with pytest.raises(DeviceError, match="--device cuda:7"):
+        RasterRenderer("cuda:7")
