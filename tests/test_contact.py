@@ -71,6 +71,7 @@ class SinkK:
         self.k, self.raw, self.centres = k, [], []
 
     def simulate(self, job, on_frame=None):
+        self.job = job
         pelvis = slice(0, 6)  # the toy model's first octahedron
         for i in range(job.frames):
             v = job.blankets[0].rest_vertices.astype(np.float32).copy()
@@ -102,6 +103,22 @@ def test_the_recorded_raw_penetration_is_what_the_solver_left_recounted_independ
     blanket = np.load(tmp_path / "out" / "work" / seg.task_id / "blanket.npy")
     l1 = np.abs(blanket[1:, : sim.k] - np.array(sim.centres[1:kept])[:, None]).sum(-1)
     assert blanket.shape[0] == kept and (l1 >= 0.03 - 1e-5).all() and (l1 < 0.031).all()
+    # The surface the renderer draws: the written blanket subdivided as render.subdivision
+    # does it (checked against Blender's modifier in test_blender), every point tested
+    # against the body and the bed box, none skipped.
+    from blanketgen.render.subdivision import subdivide_grid
+
+    job = sim.job
+    bed_v, bed_q = job.plan.bed_box()
+    bed_f = np.concatenate([bed_q[:, [0, 1, 2]], bed_q[:, [0, 2, 3]]])
+    n = int(np.sqrt(blanket.shape[1])) - 1
+    recount = 0
+    for i in range(kept):
+        surface = subdivide_grid(blanket[i], n, 2)
+        body_v = job.colliders[0].vertices[(i + 1) * job.substeps - 1]
+        recount += int((inside(surface, body_v, job.colliders[0].faces) | inside(surface, bed_v, bed_f)).sum())
+    assert body["inside_rendered"] == seg.inside_rendered == recount
+    assert recount > 0  # the spikes the sunk vertices leave dip into the octahedron between them
 
 
 def test_the_deepest_raw_penetration_cuts_the_segment(tmp_path, smpl_body):

@@ -62,6 +62,7 @@ def _summary(stats: list[SubjectStats], segments: list[SegmentSummary]) -> dict:
         "penetration": {name: {k: v for k, v in d.items() if k != "histogram_0.1mm"}
                         for name, d in merge([seg.penetration for seg in segments]).items()},
         "inside_after_projection": sum(seg.inside_after_projection for seg in segments),
+        "inside_rendered": sum(seg.inside_rendered for seg in segments),
     }
 
 

@@ -35,6 +35,9 @@ class SegmentSummary:
     inside_after_projection: int = 0  # vertex-frames still inside a body or the bed as written
     covered: list[int] = field(default_factory=list)  # subjects under a blanket (person_id -1: --cover all)
     reasons: dict = field(default_factory=dict)  # per covered subject: why its blanket's video ended
+    # Vertex-frames of the surface the renderer draws (the blanket subdivided at
+    # render.subdivision_levels) inside a body or the bed, after projection.
+    inside_rendered: int = 0
 
     @property
     def subject_frames(self) -> int:

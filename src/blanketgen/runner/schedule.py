@@ -212,7 +212,7 @@ class Scheduler:
             reason=sim.reason, frames_skipped_after=after - sim.end, projected_vertices=sim.projected_vertices,
             max_penetration_mm=sim.max_penetration_mm, chunks=tuple(seg.chunk_files[k] for k in sorted(seg.chunk_files)),
             task_id=ref.id, penetration=sim.penetration, inside_after_projection=sim.inside_after_projection,
-            covered=sim.covered or (chain.subject,), reasons=sim.reasons)
+            covered=sim.covered or (chain.subject,), reasons=sim.reasons, inside_rendered=sim.inside_rendered)
         self.manifest.done(ref.id, "segment", chain.split, chain.seq, chain.subject, ref.start, as_dict(record), chain.digest)
         del self.pending[ref.id]
         if m:

@@ -31,6 +31,7 @@ class SimOutcome:
     inside_after_projection: int
     covered: list[int]
     reasons: dict[int, str]  # per covered subject: why its blanket's video ended
+    inside_rendered: int = 0  # vertex-frames of the render-time surface inside a body or the bed
 
 
 def simulate_segment(ctx: SequenceContext, cfg: BlanketGenConfig, simulator: ClothSimulator, p: int, start: int, run_end: int,
@@ -47,8 +48,8 @@ def simulate_segment(ctx: SequenceContext, cfg: BlanketGenConfig, simulator: Clo
     colliders = [Collider(q, collider_samples(ctx.bodies[q], between[q], sc.frames, root, root_mid), f) for q, _, f in sc.bodies]
     plan = sc.plan
     named = [(f"person_{q}", v, f) for q, v, f in sc.bodies]
-    checks = [FrameQC(cfg.qc, cfg.cloth.collision_distance_m, plan, [named[k]] + named[:k] + named[k + 1:], K=ctx.K, cameras=sc.E)
-              for k in range(len(sc.covered))]
+    checks = [FrameQC(cfg.qc, cfg.cloth.collision_distance_m, plan, [named[k]] + named[:k] + named[k + 1:], K=ctx.K, cameras=sc.E,
+                      render_levels=cfg.render.subdivision_levels) for k in range(len(sc.covered))]
     resolved: list[np.ndarray] = []  # blankets per kept frame, pushed out of the bodies and the bed where needed
 
     def on_frame(i: int, blankets: np.ndarray) -> bool:
@@ -81,4 +82,4 @@ def simulate_segment(ctx: SequenceContext, cfg: BlanketGenConfig, simulator: Clo
         reasons[q] = c.reason if c.reason != "end_of_valid_frames" else "end_of_valid_frames" if own_end else "another_subject_ended"
     return SimOutcome(start + m, reason, sum(c.projected for c in checks), max(c.deepest_m for c in checks), blanket,
                       time.perf_counter() - t, merge([c.tally.summary() for c in checks]), sum(c.inside_after for c in checks),
-                      sc.covered, reasons)
+                      sc.covered, reasons, sum(c.inside_rendered for c in checks))

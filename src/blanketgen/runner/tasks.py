@@ -64,6 +64,7 @@ class SimResult:
     inside_after_projection: int = 0
     covered: tuple[int, ...] = ()  # the subjects under a blanket (one, or all with --cover all)
     reasons: dict = field(default_factory=dict)  # str(subject) -> why its blanket's video ended
+    inside_rendered: int = 0  # render-time surface vertex-frames inside a body or the bed
 
 
 @dataclass(frozen=True)
@@ -95,6 +96,7 @@ class SegmentRecord:
     inside_after_projection: int = 0
     covered: tuple[int, ...] = ()
     reasons: dict = field(default_factory=dict)
+    inside_rendered: int = 0
 
 
 Task = SimulateTask | RenderTask

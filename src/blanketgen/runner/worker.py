@@ -109,7 +109,7 @@ class Worker:
         return SimResult(sim.end, sim.reason, sim.projected_vertices, round(1000 * sim.max_penetration_m, 2),
                          {"simulate": sim.seconds}, (sim.end - seg.start) + self.cfg.schedule.settle_frames, self.name,
                          sim.penetration, sim.inside_after_projection, tuple(sim.covered),
-                         {str(q): r for q, r in sim.reasons.items()})
+                         {str(q): r for q, r in sim.reasons.items()}, sim.inside_rendered)
 
     def _render(self, task: RenderTask) -> RenderResult:
         from blanketgen.runner.rendering import render_chunk

@@ -115,6 +115,25 @@ def inside(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.nd
     return out
 
 
+def inside_near(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, within_m: float) -> np.ndarray:
+    """``inside`` for the points within ``within_m`` of a mesh vertex only (the others are
+    False): for the render surface's ~90k points a frame, whose control vertices QC has
+    already checked everywhere, so a point deeper than that would have failed QC."""
+    from scipy.spatial import cKDTree
+
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    v = np.asarray(vertices, dtype=np.float64)
+    out = np.zeros(len(p), dtype=bool)
+    box = ((p >= v.min(axis=0) - within_m) & (p <= v.max(axis=0) + within_m)).all(axis=1)
+    cand = np.where(box)[0]
+    if len(cand):
+        near = cKDTree(v).query(p[cand], distance_upper_bound=within_m)[0] < within_m
+        cand = cand[near]
+    if len(cand):
+        out[cand] = winding_number(p[cand], v, faces) != 0
+    return out
+
+
 def distance_to_mesh(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(P,) exact distance from each point to the nearest triangle, by brute force over
     every triangle: the reference the depths QC records (closest points near the k nearest

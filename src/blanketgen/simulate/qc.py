@@ -16,12 +16,16 @@ import numpy as np
 from blanketgen.annotate.raster import owner_map, rasterize_depth
 from blanketgen.camera import Intrinsics, project, world_to_camera
 from blanketgen.config import QcConfig
+from blanketgen.render.subdivision import grid_size, subdivide_grid
 from blanketgen.scene.placement import ScenePlan, quads_to_triangles
 from blanketgen.simulate.contact import ContactTally, box_depths, mesh_depths
-from blanketgen.simulate.inside import inside
+from blanketgen.simulate.inside import inside, inside_near
 from blanketgen.simulate.quality import inside_box, resolve_box, resolve_penetration, stretch_ratio
 from blanketgen.simulate.segments import fell_off
 
+# Render-surface points farther than this from every body vertex are not tested: their
+# control vertices lie at least about as far out (QC cuts anything 30 mm deep).
+RENDER_SURFACE_WITHIN_M = 0.05
 COVERAGE_SIDE_PX = 96  # across the person: enough to tell "covered" from "almost not", cheap at any size
 
 
@@ -51,6 +55,10 @@ class FrameQC:
     projected: int = 0  # vertex-frames moved out of a body or the bed
     deepest_m: float = 0.0
     inside_after: int = 0  # vertex-frames still enclosed after projection
+    # The surface the renderer draws (render.subdivision at these levels; 0 = not counted):
+    # its vertex-frames inside a body or the bed, after projection.
+    render_levels: int = 0
+    inside_rendered: int = 0
     tally: ContactTally = field(default_factory=ContactTally)
     K: Intrinsics | None = None  # the output camera, for the coverage check (None: not checked)
     cameras: np.ndarray | None = None  # (T, 4, 4) pinned extrinsics
@@ -104,14 +112,22 @@ class FrameQC:
         left = np.zeros(len(fixed), dtype=bool)
         for _, verts, faces in self.bodies:
             left |= inside(fixed, verts[i], faces)
-        self._pending = (raw, count, deepest, int((left | inside_box(fixed, *box, margin=0.0)).sum()))
+        rendered = 0
+        if self.render_levels:
+            surface = subdivide_grid(fixed, grid_size(len(fixed)), self.render_levels)
+            hit = inside_box(surface, *box, margin=0.0)
+            for _, verts, faces in self.bodies:
+                hit |= inside_near(surface, verts[i], faces, RENDER_SURFACE_WITHIN_M)
+            rendered = int(hit.sum())
+        self._pending = (raw, count, deepest, int((left | inside_box(fixed, *box, margin=0.0)).sum()), rendered)
         return fixed.astype(np.float32)
 
     def commit(self) -> None:
         """Count the frame last checked: it is kept (every blanket of the segment passed)."""
-        raw, count, deepest, left = self._pending
+        raw, count, deepest, left, rendered = self._pending
         for name, depths in raw.items():
             self.tally.add(name, depths)
         self.projected += count
         self.deepest_m = max(self.deepest_m, deepest)
         self.inside_after += left
+        self.inside_rendered += rendered
