@@ -6,8 +6,9 @@ subdivided as Cycles draws it (render.subdivision), shaded like its Principled m
 (diffuse base colour, sheen, a weak GGX specular) under the same sun, with a shadow map
 that every object casts into, and the same uniform grey world as ambient light. Mode
 'source': skin-coloured bodies on a visible bed in front of the world colour, opaque.
-Anti-aliased by supersampling (SUPERSAMPLE^2 samples a pixel, box filter); colours are
-display-referred (sRGB, as Cycles' "Standard" view), alpha straight.
+Anti-aliased by multisampling (MSAA samples a pixel, resolved by averaging: premultiplied
+colour and coverage, turned into straight alpha); colours are display-referred (sRGB, as
+Cycles' "Standard" view).
 """
 
 from __future__ import annotations
@@ -23,8 +24,10 @@ from blanketgen.render.lighting import SHEET, SKIN, WORLD_COLOR, WORLD_STRENGTH,
 from blanketgen.render.registry import DeviceError, check_mode
 from blanketgen.render.subdivision import grid_size, grid_triangles, subdivide_grid
 
-SUPERSAMPLE = 3
+MSAA = 4  # samples per pixel (llvmpipe's most; GPUs take more, but 4 matches Cycles' edges)
 SHADOW_SIZE = 2048
+COLOR_DTYPE = "f4"
+_NUMPY = {"f1": np.uint8, "f2": np.float16, "f4": np.float32}
 
 _VERTEX = """
 #version 330
@@ -53,7 +56,7 @@ uniform vec3 sun_dir;
 uniform float sun_strength;
 uniform vec3 world;
 uniform vec3 cam_pos;
-uniform sampler2D shadow_map;
+uniform sampler2DShadow shadow_map;
 in vec3 v_pos;
 in vec3 v_normal;
 in vec4 v_light;
@@ -61,14 +64,17 @@ out vec4 f_color;
 const float PI = 3.14159265;
 
 float lit() {
+    // 4 bilinear depth comparisons (the sampler compares and filters): a soft edge, as the
+    // sun's 10 degree disc gives in Cycles.
     vec3 c = v_light.xyz / v_light.w * 0.5 + 0.5;
     if (c.x < 0.0 || c.x > 1.0 || c.y < 0.0 || c.y > 1.0) return 1.0;
     vec2 texel = 1.0 / vec2(textureSize(shadow_map, 0));
     float seen = 0.0;
-    for (int i = -1; i <= 1; i++)
-        for (int j = -1; j <= 1; j++)
-            seen += (c.z - 0.002 <= texture(shadow_map, c.xy + vec2(i, j) * texel).r) ? 1.0 : 0.0;
-    return seen / 9.0;
+    for (int i = 0; i < 4; i++) {
+        vec2 o = (vec2(i / 2, i % 2) - 0.5) * 1.5 * texel;
+        seen += texture(shadow_map, vec3(c.xy + o, c.z - 0.002));
+    }
+    return seen / 4.0;
 }
 
 vec3 srgb(vec3 c) {
@@ -119,9 +125,8 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces)
     fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    n = np.zeros_like(v)
-    for k in range(3):
-        np.add.at(n, f[:, k], fn)
+    idx = f.reshape(-1)
+    n = np.stack([np.bincount(idx, weights=np.repeat(fn[:, c], 3), minlength=len(v)) for c in range(3)], axis=1)
     return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
 
 
@@ -175,12 +180,15 @@ class RasterRenderer:
     def render(self, job: RenderJob, frames: Iterable[RenderFrame]) -> Iterator[np.ndarray]:
         check_mode("raster", job.mode)
         K, rc, ctx = job.intrinsics, job.settings, self.ctx
-        W, H = K.width * SUPERSAMPLE, K.height * SUPERSAMPLE
-        Ks = K.scaled(W, H)
-        color = ctx.texture((W, H), 4, dtype="f4")
-        fbo = ctx.framebuffer([color], ctx.depth_renderbuffer((W, H)))
+        W, H = K.width, K.height
+        samples = min(MSAA, ctx.max_samples)
+        fbo = ctx.framebuffer([ctx.renderbuffer((W, H), 4, samples=samples, dtype=COLOR_DTYPE)],
+                              ctx.depth_renderbuffer((W, H), samples=samples))
+        color = ctx.texture((W, H), 4, dtype=COLOR_DTYPE)
+        resolved = ctx.framebuffer([color])
         shadow = ctx.depth_texture((SHADOW_SIZE, SHADOW_SIZE))
-        shadow.compare_func = ""
+        shadow.compare_func = "<="
+        shadow.filter = (ctx.LINEAR, ctx.LINEAR)
         shadow_fbo = ctx.framebuffer(depth_attachment=shadow)
         bed_v, bed_q = job.plan.bed_box()
         bed_f = np.concatenate([bed_q[:, [0, 1, 2]], bed_q[:, [0, 2, 3]]])
@@ -204,7 +212,7 @@ class RasterRenderer:
             cam = points @ E[:3, :3].T + E[:3, 3]
             near = max(0.01, 0.5 * float(cam[:, 2][cam[:, 2] > 0].min(initial=1.0)))
             far = 2.0 * float(cam[:, 2].max()) + 1.0
-            view_proj = gl_projection(Ks, near, far) @ E
+            view_proj = gl_projection(K, near, far) @ E
             sun = sun_direction(E)
             light = _light_projection(sun, points)
 
@@ -255,19 +263,21 @@ class RasterRenderer:
                     vao, buffers = self._mesh(s, v, f, normals=True)
                     vao.render()
                     held += [vao, *buffers]
-            raw = np.frombuffer(color.read(), dtype=np.float32).reshape(H, W, 4)[::-1]
+            ctx.copy_framebuffer(resolved, fbo)
+            raw = np.frombuffer(color.read(), dtype=_NUMPY[COLOR_DTYPE]).reshape(H, W, 4)[::-1]
             for obj in held:
                 obj.release()
-            yield _downsample(raw, SUPERSAMPLE)
-        for obj in (fbo, color, shadow_fbo, shadow):
+            yield _straight(raw)
+        for obj in (fbo, resolved, color, shadow_fbo, shadow):
             obj.release()
 
 
-def _downsample(rgba: np.ndarray, s: int) -> np.ndarray:
-    """Box filter s x s, straight alpha: colour averaged over the covered samples only."""
-    H, W = rgba.shape[0] // s, rgba.shape[1] // s
-    blocks = rgba.reshape(H, s, W, s, 4)
-    a = blocks[..., 3].mean(axis=(1, 3))
-    premult = (blocks[..., :3] * blocks[..., 3:]).mean(axis=(1, 3))
-    rgb = np.where(a[..., None] > 0, premult / np.maximum(a[..., None], 1e-12), 0.0)
-    return np.concatenate([rgb, a[..., None]], axis=-1).astype(np.float32)
+def _straight(rgba: np.ndarray) -> np.ndarray:
+    """Resolved samples (premultiplied colour, coverage) -> float32 straight alpha. Only
+    partly covered pixels change: where nothing was drawn colour is already 0, and a fully
+    covered pixel's premultiplied colour is its colour."""
+    out = np.array(rgba, dtype=np.float32)
+    a = out[..., 3]
+    edge = (a > 0.0) & (a < 1.0)
+    out[edge, :3] = np.clip(out[edge, :3] / a[edge, None], 0.0, 1.0)
+    return out
