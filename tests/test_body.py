@@ -121,7 +121,8 @@ def test_anny_phenotype_follows_the_subjects_size(anny_body):
 
     full, small = anny_body.fit(SMPL_NEUTRAL_REST), anny_body.fit(SMPL_NEUTRAL_REST * 0.88)
     assert small.phenotype["height"] < full.phenotype["height"]
-    assert np.allclose(anny_body.fit(SMPL_NEUTRAL_REST + 1.0).phenotype["height"], full.phenotype["height"])  # root-relative
+    anny_body._fits.clear()  # fit afresh: the same skeleton elsewhere is the same subject
+    assert anny_body.fit(SMPL_NEUTRAL_REST + 1.0).phenotype == full.phenotype
     assert small.mesh_shift_m.max() < 0.10  # the residual is closed by moving the mesh a few centimetres
 
 

@@ -43,11 +43,31 @@ def test_swinging_legs_lie_on_the_side_and_swap_the_bent_knee():
     assert bent(_at(j, 0)) and not bent(_at(j, 1))
 
 
-def test_hands_to_shoulders_crosses_the_arms():
+def _segment_gap(a0, a1, b0, b1, n=50):
+    t = np.linspace(0, 1, n)[:, None]
+    return np.linalg.norm((a0 + t * (a1 - a0))[:, None] - (b0 + t * (b1 - b0))[None], axis=-1).min()
+
+
+def test_hands_to_shoulders_crosses_the_arms_the_front_one_over_the_other():
     j = _joints(4)
-    for k in (1, 3):
+    for k, front, back in ((1, (19, 21), (18, 20)), (3, (18, 20), (19, 21))):  # right in front, then left
         f = _at(j, k)
-        assert np.linalg.norm(f[20] - f[17]) < 0.06 and np.linalg.norm(f[21] - f[16]) < 0.06
+        assert np.linalg.norm(f[20] - f[17]) < 0.11 and np.linalg.norm(f[21] - f[16]) < 0.11
+        assert f[list(front), 1].mean() > f[list(back), 1].mean() + 0.02  # the front forearm is higher
+        assert _segment_gap(f[18], f[20], f[19], f[21]) > 0.03  # and they do not pass through each other
+
+
+def _cos_at_elbow(f, shoulder, elbow, wrist):
+    upper, fore = f[elbow] - f[shoulder], f[wrist] - f[elbow]
+    return np.dot(upper, fore) / np.linalg.norm(upper) / np.linalg.norm(fore)
+
+
+def test_torso_lean_lowers_the_side_of_the_bent_elbow_and_swaps():
+    j = _joints(6, 2)
+    for k, low, high, bent, straight in ((0, 17, 16, (17, 19, 21), (16, 18, 20)), (1, 16, 17, (16, 18, 20), (17, 19, 21))):
+        f = _at(j, k)
+        assert f[low, 1] < f[high, 1] - 0.05  # leaning toward that side
+        assert _cos_at_elbow(f, *bent) < 0.3 and _cos_at_elbow(f, *straight) > 0.9  # one elbow bent (> 70 deg), the other near straight
 
 
 def test_belly_down_spread_faces_the_bed_and_spreads_arms_and_legs():
@@ -73,8 +93,8 @@ def test_feet_stretched_points_the_toes():
     assert np.dot(toe(_at(j, 1)), shin(_at(j, 1))) > np.dot(toe(_at(j, 0)), shin(_at(j, 0))) + 0.5
 
 
-@pytest.mark.parametrize("bad", [{"movement": 9}, {"movement": 2, "timing_s": 0.0}])
-def test_movement_poses_name_the_bad_argument(bad):
-    kwargs = {"frames": 10, **bad}
-    with pytest.raises(ValueError, match="movement|timing_s"):
-        movement_poses(**kwargs)
+@pytest.mark.parametrize(("bad", "message"), [({"movement": 9}, "movement must be one of 1-8"),
+                                              ({"movement": 2, "timing_s": 0.0}, "timing_s must be within")])
+def test_movement_poses_name_the_bad_argument(bad, message):
+    with pytest.raises(ValueError, match=message):
+        movement_poses(**{"frames": 10, **bad})

@@ -8,11 +8,12 @@ Fit, per subject: the rest skeleton is read back from the sequence's poses and j
 (body.skeleton.rest_skeleton; SMPL's neutral one when there are no joints). anny's
 phenotypes (height, proportions) are fitted so that its own skeleton, each segment turned
 onto the subject's, lies as close as it can to the subject's joints; the residual is then
-closed by moving anny's rest bones onto the subject's joints and its rest mesh with them
-(each vertex by its skinning weights' blend of its bones' moves). Posed, the mesh pivots
-where the data's joints are, so the blanket drapes over the body the labels describe.
-``fit(...)`` reports both: how far anny's fitted skeleton was from the subject's (the
-residual) and how far the mesh had to move.
+closed by moving anny's rest bones onto the subject's joints, and its limb and head mesh
+with them (each vertex by its skinning weights' blend of its bones' moves; the torso's mesh
+stays, see retarget.TORSO). Posed, the limbs pivot where the data's joints are, so the
+blanket drapes over the body the labels describe. The AnnyFit that ``fit(...)`` returns
+holds both figures: how far anny's fitted skeleton was from the subject's (the residual)
+and how far, and with how much stretch, the mesh had to move.
 """
 
 from __future__ import annotations
@@ -53,8 +54,8 @@ class AnnyFit:
     rest_rotations: np.ndarray  # (B, 3, 3)
     rest_bone_poses: Any  # torch (1, B, 4, 4), heads conformed
     rest_vertices: Any  # torch (1, V, 3), conformed
-    residual_m: np.ndarray  # (24,) per joint: anny's fitted skeleton vs the subject's (best translation removed)
-    mesh_shift_m: np.ndarray  # (V,) how far conforming moved each rest vertex (the same translation removed)
+    residual_m: np.ndarray  # (24,) per joint: anny's fitted skeleton vs the subject's (mean miss removed)
+    mesh_shift_m: np.ndarray  # (V,) how far conforming moved each rest vertex (the joints' mean move removed)
     edge_strain: np.ndarray  # (E,) relative change of each mesh edge's length made by conforming
 
 

@@ -8,9 +8,11 @@ skeleton is an A-pose in Z-up axes facing -Y, so each anny bone b gets
     G_b = A G_j(b) A^T C_b
 
 with A the axis change (x, y, z)_smpl -> (x, -z, y)_anny, j(b) the SMPL joint that drives
-b, and C_b the rest offset that turns anny's rest bone into SMPL's T-pose direction (only
-the arms differ noticeably: A-pose vs T-pose). anny's 'world-orient' parameterisation
-then takes D_b = G_b R_b (R_b the rest bone orientation) as each bone's world orientation.
+b, and C_b the rest offset that turns anny's rest segment (its A-pose arms, its legs a
+little apart) onto the same segment of the subject's SMPL rest skeleton (segment_offsets).
+anny's 'world-orient' parameterisation then takes D_b = G_b R_b (R_b the rest bone
+orientation) as each bone's world orientation. conformed_heads moves anny's rest bones
+onto the subject's joints, so that posed they follow SMPL's kinematics.
 """
 
 from __future__ import annotations
@@ -84,7 +86,8 @@ def minimal_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 # The SMPL joint that ends the segment each joint drives; joints absent here (pelvis,
-# toes, head, hands) end no segment of their own, so their bones keep anny's direction.
+# toes, head, hands) end no segment of their own: the pelvis keeps anny's direction, the
+# others take their parent joint's offset.
 CHAIN_END = {1: 4, 2: 5, 4: 7, 5: 8, 7: 10, 8: 11, 3: 6, 6: 9, 9: 12, 12: 15, 13: 16, 14: 17,
              16: 18, 17: 19, 18: 20, 19: 21, 20: 22, 21: 23}
 # Joints left where anny has them (relative to their parent joint) when anny is moved

@@ -26,8 +26,6 @@ from blanketgen.render.subdivision import grid_size, grid_triangles, subdivide_g
 
 MSAA = 4  # samples per pixel (llvmpipe's most; GPUs take more, but 4 matches Cycles' edges)
 SHADOW_SIZE = 2048
-COLOR_DTYPE = "f4"
-_NUMPY = {"f1": np.uint8, "f2": np.float16, "f4": np.float32}
 
 _VERTEX = """
 #version 330
@@ -179,97 +177,100 @@ class RasterRenderer:
 
     def render(self, job: RenderJob, frames: Iterable[RenderFrame]) -> Iterator[np.ndarray]:
         check_mode("raster", job.mode)
-        K, rc, ctx = job.intrinsics, job.settings, self.ctx
-        W, H = K.width, K.height
+        K, ctx = job.intrinsics, self.ctx
         samples = min(MSAA, ctx.max_samples)
-        fbo = ctx.framebuffer([ctx.renderbuffer((W, H), 4, samples=samples, dtype=COLOR_DTYPE)],
-                              ctx.depth_renderbuffer((W, H), samples=samples))
-        color = ctx.texture((W, H), 4, dtype=COLOR_DTYPE)
-        resolved = ctx.framebuffer([color])
+        ms_color = ctx.renderbuffer((K.width, K.height), 4, samples=samples, dtype="f4")
+        ms_depth = ctx.depth_renderbuffer((K.width, K.height), samples=samples)
+        color = ctx.texture((K.width, K.height), 4, dtype="f4")
         shadow = ctx.depth_texture((SHADOW_SIZE, SHADOW_SIZE))
         shadow.compare_func = "<="
         shadow.filter = (ctx.LINEAR, ctx.LINEAR)
-        shadow_fbo = ctx.framebuffer(depth_attachment=shadow)
-        bed_v, bed_q = job.plan.bed_box()
-        bed_f = np.concatenate([bed_q[:, [0, 1, 2]], bed_q[:, [0, 2, 3]]])
-        grids = [grid_size(int(np.max(look.quads)) + 1) for look in job.blankets]
-        levels = rc.subdivision_levels
-        blanket_f = [grid_triangles(n * 2**levels) for n in grids]
-        world = np.asarray(WORLD_COLOR) * WORLD_STRENGTH
-        for frame in frames:
-            E = frame.extrinsic
-            # Geometry, (vertices, faces, colour and roughness or None for a holdout).
-            items: list[tuple[np.ndarray, np.ndarray, tuple | None]] = []
-            holdout = job.mode == "blanket"
-            for v, f in zip(frame.bodies, job.body_faces, strict=False):
-                items.append((np.asarray(v, np.float64), f, None if holdout else SKIN))
-            items.append((bed_v, bed_f, None if holdout else SHEET))
-            if job.mode == "blanket":
-                for k, blanket_look in enumerate(job.blankets):
-                    smooth = subdivide_grid(frame.blankets[k], grids[k], levels)
-                    items.append((smooth, blanket_f[k], (blanket_look.color, rc.roughness)))
-            points = np.concatenate([v for v, _, _ in items])
-            cam = points @ E[:3, :3].T + E[:3, 3]
-            near = max(0.01, 0.5 * float(cam[:, 2][cam[:, 2] > 0].min(initial=1.0)))
-            far = 2.0 * float(cam[:, 2].max()) + 1.0
-            view_proj = gl_projection(K, near, far) @ E
-            sun = sun_direction(E)
-            light = _light_projection(sun, points)
-
-            shadow_fbo.use()
-            shadow_fbo.clear(depth=1.0)
-            ctx.enable(ctx.DEPTH_TEST)
-            self._depth["proj"].write(light.T.astype("f4").tobytes())
-            meshes, held = [], []
-            for v, f, look in items:
-                depth_vao, buffers = self._mesh(self._depth, v, f, normals=False)
-                depth_vao.render()
-                meshes.append((depth_vao, v, f, look))
-                held += [depth_vao, *buffers]
-
-            fbo.use()
-            ctx.viewport = (0, 0, W, H)
-            if job.mode == "blanket":
-                fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-            else:
-                bg = np.where(world <= 0.0031308, 12.92 * world, 1.055 * world ** (1 / 2.4) - 0.055)
-                fbo.clear(float(bg[0]), float(bg[1]), float(bg[2]), 1.0, depth=1.0)
-            self._depth["proj"].write(view_proj.T.astype("f4").tobytes())
-            fbo.color_mask = (False, False, False, False)
-            fbo.use()
-            for depth_vao, _, _, look in meshes:
-                if look is None:
-                    depth_vao.render()
-            fbo.color_mask = (True, True, True, True)
-            fbo.use()
-            shadow.use(location=0)
-            s = self._shade
-            s["shadow_map"].value = 0
-            s["view_proj"].write(view_proj.T.astype("f4").tobytes())
-            s["light_proj"].write(light.T.astype("f4").tobytes())
-            s["sun_dir"].value = tuple(sun)
-            s["sun_strength"].value = rc.sun_strength
-            s["world"].value = tuple(world)
-            s["cam_pos"].value = tuple(camera_center(E))
-            s["sheen_weight"].value = rc.sheen_weight
-            s["specular_level"].value = rc.specular_ior_level
-            for _, v, f, look in meshes:
-                if look is not None:
-                    base, rough = look
-                    sheen = rc.sheen_weight if job.mode == "blanket" else 0.0
-                    s["base_color"].value = tuple(base)
-                    s["roughness"].value = rough
-                    s["sheen_weight"].value = sheen
-                    vao, buffers = self._mesh(s, v, f, normals=True)
-                    vao.render()
-                    held += [vao, *buffers]
-            ctx.copy_framebuffer(resolved, fbo)
-            raw = np.frombuffer(color.read(), dtype=_NUMPY[COLOR_DTYPE]).reshape(H, W, 4)[::-1]
-            for obj in held:
+        targets = (ctx.framebuffer([ms_color], ms_depth), ctx.framebuffer([color]), ctx.framebuffer(depth_attachment=shadow))
+        held: list[Any] = []  # one frame's buffers; everything is released however the loop ends
+        try:
+            for frame in frames:
+                rgba = self._frame(job, frame, targets, color, shadow, held)
+                for obj in held:
+                    obj.release()
+                held.clear()
+                yield rgba
+        finally:
+            for obj in [*held, *targets, ms_color, ms_depth, color, shadow]:
                 obj.release()
-            yield _straight(raw)
-        for obj in (fbo, resolved, color, shadow_fbo, shadow):
-            obj.release()
+
+    def _items(self, job: RenderJob, frame: RenderFrame) -> list[tuple[np.ndarray, np.ndarray, tuple | None]]:
+        """The frame's meshes: (vertices, triangles, (colour, roughness), or None for a holdout)."""
+        holdout = job.mode == "blanket"
+        items: list[tuple[np.ndarray, np.ndarray, tuple | None]] = [
+            (np.asarray(v, np.float64), f, None if holdout else SKIN) for v, f in zip(frame.bodies, job.body_faces, strict=False)]
+        bed_v, bed_q = job.plan.bed_box()
+        items.append((bed_v, np.concatenate([bed_q[:, [0, 1, 2]], bed_q[:, [0, 2, 3]]]), None if holdout else SHEET))
+        if holdout:
+            levels = job.settings.subdivision_levels
+            for look, v in zip(job.blankets, frame.blankets, strict=False):
+                n = grid_size(int(np.max(look.quads)) + 1)
+                items.append((subdivide_grid(v, n, levels), grid_triangles(n * 2**levels), (look.color, job.settings.roughness)))
+        return items
+
+    def _frame(self, job: RenderJob, frame: RenderFrame, targets: tuple, color: Any, shadow: Any, held: list[Any]) -> np.ndarray:
+        K, rc, ctx, E = job.intrinsics, job.settings, self.ctx, frame.extrinsic
+        fbo, resolved, shadow_fbo = targets
+        items = self._items(job, frame)
+        points = np.concatenate([v for v, _, _ in items])
+        depth = (points @ E[:3, :3].T + E[:3, 3])[:, 2]
+        near = max(0.01, 0.5 * float(depth[depth > 0].min(initial=1.0)))
+        view_proj = gl_projection(K, near, 2.0 * float(depth.max()) + 1.0) @ E
+        sun = sun_direction(E)
+        light = _light_projection(sun, points)
+        world = np.asarray(WORLD_COLOR) * WORLD_STRENGTH
+
+        shadow_fbo.use()  # every object casts a shadow, holdouts included (as in Cycles)
+        shadow_fbo.clear(depth=1.0)
+        ctx.enable(ctx.DEPTH_TEST)
+        self._depth["proj"].write(light.T.astype("f4").tobytes())
+        depth_vaos = []
+        for v, f, _ in items:
+            vao, buffers = self._mesh(self._depth, v, f, normals=False)
+            vao.render()
+            depth_vaos.append(vao)
+            held += [vao, *buffers]
+
+        fbo.use()
+        ctx.viewport = (0, 0, K.width, K.height)
+        if job.mode == "blanket":
+            fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        else:
+            bg = np.where(world <= 0.0031308, 12.92 * world, 1.055 * world ** (1 / 2.4) - 0.055)
+            fbo.clear(float(bg[0]), float(bg[1]), float(bg[2]), 1.0, depth=1.0)
+        self._depth["proj"].write(view_proj.T.astype("f4").tobytes())
+        fbo.color_mask = (False, False, False, False)  # holdouts: depth only
+        fbo.use()
+        for vao, (_, _, look) in zip(depth_vaos, items, strict=True):
+            if look is None:
+                vao.render()
+        fbo.color_mask = (True, True, True, True)
+        fbo.use()
+        shadow.use(location=0)
+        s = self._shade
+        s["shadow_map"].value = 0
+        s["view_proj"].write(view_proj.T.astype("f4").tobytes())
+        s["light_proj"].write(light.T.astype("f4").tobytes())
+        s["sun_dir"].value = tuple(sun)
+        s["sun_strength"].value = rc.sun_strength
+        s["world"].value = tuple(world)
+        s["cam_pos"].value = tuple(camera_center(E))
+        s["specular_level"].value = rc.specular_ior_level
+        s["sheen_weight"].value = rc.sheen_weight if job.mode == "blanket" else 0.0
+        for v, f, look in items:
+            if look is not None:
+                s["base_color"].value = tuple(look[0])
+                s["roughness"].value = look[1]
+                vao, buffers = self._mesh(s, v, f, normals=True)
+                vao.render()
+                held += [vao, *buffers]
+        ctx.copy_framebuffer(resolved, fbo)  # the multisample resolve
+        raw = np.frombuffer(color.read(), dtype=np.float32).reshape(K.height, K.width, 4)[::-1]
+        return _straight(raw)
 
 
 def _straight(rgba: np.ndarray) -> np.ndarray:

@@ -17,7 +17,8 @@ SHEET = ((0.85, 0.85, 0.82), 0.9)
 
 def sun_matrix(extrinsic: np.ndarray) -> np.ndarray:
     """The sun's object matrix (Blender axes): its light travels along its local -Z, the
-    view direction tilted 30 degrees off it, so the blanket's folds show."""
+    view direction turned 30 and 20 degrees about the camera's x and y axes (about 35
+    degrees off it), so the blanket's folds show."""
     M = blender_camera_matrix(extrinsic)
     tilt = Rotation.from_euler("xy", [-30, 20], degrees=True).as_matrix()
     out = np.eye(4)

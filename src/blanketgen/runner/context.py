@@ -141,11 +141,15 @@ def _pose_between(cfg: BlanketGenConfig, body: BodyModel, seq: Pw3dSequence, p: 
     j = np.maximum(ids - 1, 0)
     j0 = np.mean(posed.joints[:, 0] - seq.trans[p][:n], axis=0)
     root = seq.trans_60hz[p][j] + j0
-    # The in-between joints: the subject's own skeleton (read off the 30 Hz poses and
-    # joints) posed at 60 Hz, so the body is fitted to the same skeleton at both rates.
-    skeleton = rest_skeleton(seq.poses[p][:n], posed.joints)
-    joints = forward_kinematics(seq.poses_60hz[p][j], root - skeleton[0], skeleton)
-    return body.pose(seq.poses_60hz[p][j], seq.betas[p], seq.trans_60hz[p][j], seq.genders[p], joints_world=joints)
+    # The in-between joints: the subject's own skeleton (read off the 30 Hz poses and the
+    # sequence's joints) posed at 60 Hz, so the body is fitted to the same skeleton at both
+    # rates. Without jointPositions both rates take the body's default skeleton.
+    joints = None
+    if seq.joints_world is not None:
+        skeleton = rest_skeleton(seq.poses[p][:n], seq.joints_world[p][:n])
+        joints = forward_kinematics(seq.poses_60hz[p][j], root - skeleton[0], skeleton)
+    return body.pose(seq.poses_60hz[p][j], seq.betas[p], seq.trans_60hz[p][j], seq.genders[p], root_world=root,
+                     joints_world=joints)
 
 
 def collider_samples(body: PosedBodies, between: PosedBodies | None, frames: np.ndarray, root: np.ndarray, root_mid: np.ndarray) -> np.ndarray:

@@ -5,8 +5,10 @@ out tasks and waits for whichever finishes first; it never needs to know which i
 
 from __future__ import annotations
 
+import logging
 import multiprocessing
 import os
+import time
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any, Protocol
 
@@ -14,6 +16,8 @@ from blanketgen.config import BlanketGenConfig
 from blanketgen.extras import require
 from blanketgen.runner.tasks import Result, Task, from_wire, to_wire
 from blanketgen.runner.worker import Worker, init_process, run_in_process, run_with_config
+
+log = logging.getLogger(__name__)
 
 EXECUTORS: tuple[str, ...] = ("local", "ray")
 
@@ -97,13 +101,18 @@ class ProcessExecutor(_FutureExecutor):
             for p in procs:
                 if p.is_alive():
                     p.terminate()
+            deadline = time.monotonic() + 10.0
             for p in procs:
-                p.join(timeout=10)
+                p.join(timeout=max(0.0, deadline - time.monotonic()))
+                if p.is_alive():
+                    p.kill()
             # Wait for the pool's manager thread too: it closes its wake-up pipe as it ends,
             # and if that races with the interpreter's exit hook (which writes to the same
             # pipe, unlocked, in Python 3.11) the user sees an OSError traceback after Ctrl-C.
             if manager is not None:
-                manager.join(timeout=30)
+                manager.join(timeout=10.0)
+                if manager.is_alive():
+                    log.warning("the worker pool did not shut down within 10 s; exiting anyway")
 
 
 class SharedFolderError(ValueError):

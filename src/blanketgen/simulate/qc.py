@@ -23,8 +23,9 @@ from blanketgen.simulate.inside import inside, inside_near
 from blanketgen.simulate.quality import inside_box, resolve_box, resolve_penetration, stretch_ratio
 from blanketgen.simulate.segments import fell_off
 
-# Render-surface points farther than this from every body vertex are not tested: their
-# control vertices lie at least about as far out (QC cuts anything 30 mm deep).
+# Render-surface points farther than this (or twice qc.max_penetration_m, if more) from
+# every body vertex are not tested: what is drawn there lies between control vertices that
+# QC has already checked and projected out, a few centimetres apart.
 RENDER_SURFACE_WITHIN_M = 0.05
 COVERAGE_SIDE_PX = 96  # across the person: enough to tell "covered" from "almost not", cheap at any size
 
@@ -117,7 +118,7 @@ class FrameQC:
             surface = subdivide_grid(fixed, grid_size(len(fixed)), self.render_levels)
             hit = inside_box(surface, *box, margin=0.0)
             for _, verts, faces in self.bodies:
-                hit |= inside_near(surface, verts[i], faces, RENDER_SURFACE_WITHIN_M)
+                hit |= inside_near(surface, verts[i], faces, max(RENDER_SURFACE_WITHIN_M, 2 * qc.max_penetration_m))
             rendered = int(hit.sum())
         self._pending = (raw, count, deepest, int((left | inside_box(fixed, *box, margin=0.0)).sum()), rendered)
         return fixed.astype(np.float32)

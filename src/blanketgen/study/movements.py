@@ -54,20 +54,23 @@ _LEFT_FOOT_ON_RIGHT_KNEE = {**_leg(1, 0.9, 1.9, 0.3, -0.35)}
 _RIGHT_FOOT_ON_LEFT_KNEE = {**_leg(2, 0.9, 1.9, 0.3, -0.35)}
 _RIGHT_KNEE_UP = {**_leg(2, 1.0, 2.0, -0.6)}
 _LEFT_KNEE_UP = {**_leg(1, 1.0, 2.0, -0.6)}
-# Each hand on the opposite shoulder; the arm in front is raised a little more, so the two
-# cross without meeting (the protocol alternates which one is in front).
-_RIGHT_IN_FRONT = {16: (0.0, -2.3, -0.1), 17: (0.0, 2.3, 0.25), 18: (0.0, -1.5, 0.0), 19: (0.0, 1.5, 0.0)}
-_LEFT_IN_FRONT = {16: (0.0, -2.3, -0.25), 17: (0.0, 2.3, 0.1), 18: (0.0, -1.5, 0.0), 19: (0.0, 1.5, 0.0)}
+# Each hand on the opposite shoulder. The arm in front is raised more and bent less, so its
+# forearm passes over the other's (axes 4 cm apart, its middle 4 cm higher); the protocol
+# alternates which one is in front.
+_RIGHT_IN_FRONT = {16: (0.0, -2.3, -0.1), 17: (0.0, 2.16, -0.49), 18: (0.0, -1.5, 0.0), 19: (0.0, 1.44, 0.0)}
+_LEFT_IN_FRONT = {16: (0.0, -2.16, 0.49), 17: (0.0, 2.3, 0.1), 18: (0.0, -1.44, 0.0), 19: (0.0, 1.5, 0.0)}
 _ARMS_UP = {16: (0.0, -np.pi / 2, 0.0), 17: (0.0, np.pi / 2, 0.0)}
 _T_POSE_ARMS = {16: (0.0, 0.0, 0.0), 17: (0.0, 0.0, 0.0)}
 _SPREAD = {16: (0.0, 0.0, 0.5), 17: (0.0, 0.0, -0.5), 1: (0.0, 0.0, 0.5), 2: (0.0, 0.0, -0.5)}
 
 
 def _lean(side: float) -> Key:
-    """Leaning on one forearm (side +1: the right), the other arm stretched, hands fixed."""
-    spine = (0.0, 0.0, 0.12 * side)
-    elbow_r, elbow_l = (0.0, 1.6, 0.0) if side > 0 else (0.0, 0.2, 0.0), (0.0, -0.2, 0.0) if side > 0 else (0.0, -1.6, 0.0)
-    return _with(REST, j0=_root(("x", -np.pi / 2), ("y", 0.35 * side)), j3=spine, j6=spine, j9=spine, j18=elbow_l, j19=elbow_r)
+    """Leaning toward one side (side +1: the right), that elbow bent, the other arm
+    stretched: the pelvis rolled and the spine bent toward it. An approximation of the
+    protocol's pose: the forearm is not laid flat on the bed."""
+    spine = (0.0, 0.0, 0.1 * side)
+    elbow_r, elbow_l = ((0.0, 1.6, 0.0), (0.0, -0.2, 0.0)) if side > 0 else ((0.0, 0.2, 0.0), (0.0, -1.6, 0.0))
+    return _with(REST, j0=_root(("x", -np.pi / 2), ("y", -0.35 * side)), j3=spine, j6=spine, j9=spine, j18=elbow_l, j19=elbow_r)
 
 
 # One cycle of key poses per movement, one key per timing.
