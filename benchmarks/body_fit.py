@@ -28,7 +28,7 @@ import numpy as np
 from blanketgen.body.anny_model import AnnyBody
 from blanketgen.body.skeleton import SMPL_NEUTRAL_REST, forward_kinematics
 from blanketgen.runner.demo import knee_bend_poses
-from blanketgen.study.movements import MOVEMENT_KEYS, movement_poses
+from blanketgen.study.movements import MOVEMENT_KEYS, movement_poses, sampled_poses
 from blanketgen.study.protocol import MOVEMENTS
 
 
@@ -56,21 +56,9 @@ def standing(n: int, seed: int = 0) -> np.ndarray:
     return p
 
 
-def sampled(n: int, seed: int = 0) -> np.ndarray:
-    """Across SMPL's joint ranges: each joint up to ~70 deg about a random axis, knees and
-    elbows bending one way, any global orientation."""
-    rng = np.random.default_rng(seed)
-    p = rng.normal(0, 0.45, (n, 24, 3))
-    p[:, 0] = rng.normal(0, 1.0, (n, 3))
-    p[:, [4, 5], 0] = rng.uniform(0, 2.2, (n, 2))
-    p[:, [4, 5], 1:] *= 0.1
-    p[:, 18, 1], p[:, 19, 1] = -rng.uniform(0, 2.2, n), rng.uniform(0, 2.2, n)
-    return p.reshape(n, 72)
-
-
 def pose_sets(frames: int) -> dict[str, np.ndarray]:
     sets = {"demo knee bend": knee_bend_poses(frames), "standing (fixtures)": standing(frames),
-            "walking": walking(frames), "sampled ranges": sampled(frames)}
+            "walking": walking(frames), "sampled ranges": sampled_poses(frames)}
     for m in MOVEMENT_KEYS:
         sets[f"BlanketSet {m} {MOVEMENTS[m]}"] = movement_poses(m, frames, timing_s=0.5)
     return sets

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from blanketgen.body.skeleton import world_rotations as smpl_world_rotations
+from blanketgen.study.movements import sampled_poses
 
 
 def _joints(body, pose):
@@ -56,18 +57,6 @@ def test_smpl_path_through_smplx_with_a_generated_model(tmp_path):
     assert np.allclose(body.root_rest(np.zeros(10)), TPOSE[0], atol=1e-6)
 
 
-def _sampled_poses(n: int, seed: int = 0) -> np.ndarray:
-    """Poses across SMPL's joint ranges: each joint turned up to ~70 degrees about a random
-    axis, the knees and elbows bent only one way, as people bend them."""
-    rng = np.random.default_rng(seed)
-    p = rng.normal(0, 0.45, (n, 24, 3))
-    p[:, 0] = rng.normal(0, 1.0, (n, 3))  # any global orientation
-    p[:, [4, 5], 0] = rng.uniform(0, 2.2, (n, 2))  # knee flexion
-    p[:, [4, 5], 1:] *= 0.1
-    p[:, 18, 1], p[:, 19, 1] = -rng.uniform(0, 2.2, n), rng.uniform(0, 2.2, n)  # elbow flexion
-    return p.reshape(n, 72)
-
-
 @pytest.mark.parametrize("scale", [1.0, 0.88])
 def test_anny_joints_follow_smpl_kinematics_of_the_subjects_skeleton(anny_body, scale):
     """The data's joints are SMPL's kinematics on the subject's skeleton (made here by the
@@ -79,7 +68,7 @@ def test_anny_joints_follow_smpl_kinematics_of_the_subjects_skeleton(anny_body, 
     from conftest import smpl_fk
 
     rest = SMPL_NEUTRAL_REST * scale
-    poses = _sampled_poses(30)
+    poses = sampled_poses(30)
     trans = np.random.default_rng(1).normal(0, 1.0, (30, 3))
     joints = smpl_fk(poses, trans, rest)
     out = anny_body.pose(poses, np.zeros(10), trans, joints_world=joints)
@@ -132,7 +121,7 @@ def test_the_rest_skeleton_is_read_back_from_poses_and_joints():
     from conftest import smpl_fk
 
     rest = SMPL_NEUTRAL_REST * 1.07
-    poses = _sampled_poses(12, seed=3)
+    poses = sampled_poses(12, seed=3)
     trans = np.random.default_rng(4).normal(0, 1.0, (12, 3))
     joints = smpl_fk(poses, trans, rest)
     assert np.allclose(rest_skeleton(poses, joints), rest - rest[0], atol=1e-9)

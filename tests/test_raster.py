@@ -92,8 +92,12 @@ def test_subdivision_keeps_corners_and_smooths_a_zigzag():
     corners = [0, 4, 20, 24]
     assert np.allclose(s[[0, 16, 17 * 16, 17 * 17 - 1]], v[corners])
     assert np.abs(np.delete(s[:, 2], [0, 16, 17 * 16, 17 * 17 - 1])).max() < 0.06  # smoother than the control grid
+    # A tilted plane stays that plane, and the refined points come in grid()'s order.
     flat, _ = grid((1.0, 1.0), 3)
-    assert np.allclose(subdivide_grid(flat, 3, 1)[:, :2], grid((1.0, 1.0), 6)[0][:, :2])  # a plane stays a plane
+    flat[:, 2] = 0.3 * flat[:, 0] - 0.2 * flat[:, 1] + 0.1
+    fine = subdivide_grid(flat, 3, 1)
+    assert np.allclose(fine[:, :2], grid((1.0, 1.0), 6)[0][:, :2])
+    assert np.allclose(fine[:, 2], 0.3 * fine[:, 0] - 0.2 * fine[:, 1] + 0.1)
     assert grid_triangles(2).shape == (8, 3) and grid_size(16) == 3
     with pytest.raises(ValueError, match="no square grid"):
         grid_size(15)

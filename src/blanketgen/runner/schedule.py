@@ -13,7 +13,7 @@ from __future__ import annotations
 import logging
 import os
 import shutil
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from blanketgen.config import BlanketGenConfig
@@ -38,6 +38,8 @@ from blanketgen.runner.tasks import (
 from blanketgen.runner.timing import StageTimes
 from blanketgen.runner.worker import work_dir
 from blanketgen.simulate.segments import next_start
+
+_RECORD_FIELDS = {f.name for f in fields(SegmentRecord)}
 
 log = logging.getLogger(__name__)
 
@@ -207,12 +209,13 @@ class Scheduler:
                 shutil.rmtree(final)
             os.replace(self._partial(ref), final)
         after = self._next(chain, ref.start, sim.end)
-        record = SegmentRecord(
-            split=chain.split, sequence=chain.seq, person_id=chain.subject, video=name, start=ref.start, end=sim.end, frames=m,
-            reason=sim.reason, frames_skipped_after=after - sim.end, projected_vertices=sim.projected_vertices,
-            max_penetration_mm=sim.max_penetration_mm, chunks=tuple(seg.chunk_files[k] for k in sorted(seg.chunk_files)),
-            task_id=ref.id, penetration=sim.penetration, inside_after_projection=sim.inside_after_projection,
-            covered=sim.covered or (chain.subject,), reasons=sim.reasons, inside_rendered=sim.inside_rendered)
+        # What quality control measured passes on by name (end, reason, contact figures...).
+        measured = {f.name: getattr(sim, f.name) for f in fields(SimResult) if f.name in _RECORD_FIELDS}
+        record = SegmentRecord(**{
+            **measured, "split": chain.split, "sequence": chain.seq, "person_id": chain.subject, "video": name,
+            "start": ref.start, "frames": m, "frames_skipped_after": after - sim.end,
+            "chunks": tuple(seg.chunk_files[k] for k in sorted(seg.chunk_files)), "task_id": ref.id,
+            "covered": sim.covered or (chain.subject,)})
         self.manifest.done(ref.id, "segment", chain.split, chain.seq, chain.subject, ref.start, as_dict(record), chain.digest)
         del self.pending[ref.id]
         if m:

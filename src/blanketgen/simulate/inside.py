@@ -103,32 +103,24 @@ def solid_angle_winding_number(points: np.ndarray, vertices: np.ndarray, faces: 
     return out
 
 
-def inside(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """(P,) bool: the points a closed mesh encloses (winding number not 0), either orientation."""
+def inside(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, within_m: float | None = None) -> np.ndarray:
+    """(P,) bool: the points a closed mesh encloses (winding number not 0), either orientation.
+
+    With ``within_m``, only points within that distance of a mesh vertex are tested, the
+    others count as outside: for the ~90k points a frame of the render-time surface, where a
+    winding number for every point would cost seconds. A point that far from every vertex
+    and still inside lies deep in the body, where the blanket's control vertices around it,
+    checked without this limit, would be too.
+    """
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     v = np.asarray(vertices, dtype=np.float64)
-    lo, hi = v.min(axis=0), v.max(axis=0)
-    cand = np.where(((p >= lo) & (p <= hi)).all(axis=1))[0]
+    pad = 0.0 if within_m is None else within_m
+    cand = np.where(((p >= v.min(axis=0) - pad) & (p <= v.max(axis=0) + pad)).all(axis=1))[0]
+    if within_m is not None and len(cand):
+        from scipy.spatial import cKDTree
+
+        cand = cand[cKDTree(v).query(p[cand], distance_upper_bound=within_m)[0] < within_m]
     out = np.zeros(len(p), dtype=bool)
-    if len(cand):
-        out[cand] = winding_number(p[cand], v, faces) != 0
-    return out
-
-
-def inside_near(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, within_m: float) -> np.ndarray:
-    """``inside`` for the points within ``within_m`` of a mesh vertex only (the others are
-    False): for the render surface's ~90k points a frame, whose control vertices QC has
-    already checked everywhere, so a point deeper than that would have failed QC."""
-    from scipy.spatial import cKDTree
-
-    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    v = np.asarray(vertices, dtype=np.float64)
-    out = np.zeros(len(p), dtype=bool)
-    box = ((p >= v.min(axis=0) - within_m) & (p <= v.max(axis=0) + within_m)).all(axis=1)
-    cand = np.where(box)[0]
-    if len(cand):
-        near = cKDTree(v).query(p[cand], distance_upper_bound=within_m)[0] < within_m
-        cand = cand[near]
     if len(cand):
         out[cand] = winding_number(p[cand], v, faces) != 0
     return out

@@ -19,7 +19,7 @@ from blanketgen.config import QcConfig
 from blanketgen.render.subdivision import grid_size, subdivide_grid
 from blanketgen.scene.placement import ScenePlan, quads_to_triangles
 from blanketgen.simulate.contact import ContactTally, box_depths, mesh_depths
-from blanketgen.simulate.inside import inside, inside_near
+from blanketgen.simulate.inside import inside
 from blanketgen.simulate.quality import inside_box, resolve_box, resolve_penetration, stretch_ratio
 from blanketgen.simulate.segments import fell_off
 
@@ -118,7 +118,7 @@ class FrameQC:
             surface = subdivide_grid(fixed, grid_size(len(fixed)), self.render_levels)
             hit = inside_box(surface, *box, margin=0.0)
             for _, verts, faces in self.bodies:
-                hit |= inside_near(surface, verts[i], faces, max(RENDER_SURFACE_WITHIN_M, 2 * qc.max_penetration_m))
+                hit |= inside(surface, verts[i], faces, within_m=max(RENDER_SURFACE_WITHIN_M, 2 * qc.max_penetration_m))
             rendered = int(hit.sum())
         self._pending = (raw, count, deepest, int((left | inside_box(fixed, *box, margin=0.0)).sum()), rendered)
         return fixed.astype(np.float32)

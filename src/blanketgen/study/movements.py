@@ -107,3 +107,16 @@ def movement_poses(movement: int, frames: int, fps: float = 30.0, timing_s: floa
     a = np.stack([keys[k % len(keys)] for k in i])
     b = np.stack([keys[(k + 1) % len(keys)] for k in i])
     return (a + ease[:, None, None] * (b - a)).reshape(frames, 72)
+
+
+def sampled_poses(n: int, seed: int = 0) -> np.ndarray:
+    """(n, 72) poses across SMPL's joint ranges, not a movement: each joint turned by up to
+    ~70 degrees about a random axis, knees and elbows bending the one way they bend, any
+    global orientation. For exercising a body model away from the protocol's poses."""
+    rng = np.random.default_rng(seed)
+    p = rng.normal(0, 0.45, (n, 24, 3))
+    p[:, 0] = rng.normal(0, 1.0, (n, 3))
+    p[:, [4, 5], 0] = rng.uniform(0, 2.2, (n, 2))  # knee flexion
+    p[:, [4, 5], 1:] *= 0.1
+    p[:, 18, 1], p[:, 19, 1] = -rng.uniform(0, 2.2, n), rng.uniform(0, 2.2, n)  # elbow flexion
+    return p.reshape(n, 72)
