@@ -13,13 +13,6 @@ from blanketgen.cli import main
 pytestmark = pytest.mark.slow
 
 
-@pytest.fixture(scope="module")
-def demo_out(tmp_path_factory):
-    out = tmp_path_factory.mktemp("demo")
-    assert main(["demo", "--out", str(out), "--frames", "3", "--size", "90x160", "--samples", "2", "--quiet"]) == 0
-    return out
-
-
 def _coco(path: Path) -> COCO:
     return COCO(str(path))
 

@@ -145,3 +145,17 @@ def test_2d_from_the_coco_json_matches_people_without_ids(tmp_path):
 def test_bad_ground_truth_is_named():
     with pytest.raises(EvaluationError, match="no such file"):
         load_ground_truth("/nonexistent/gt.json")
+
+
+def test_a_2d_person_with_nan_keypoints_is_missed_wrong_at_every_threshold_and_left_out_of_nme(tmp_path):
+    images = [{"id": 0, "file_name": "v/image_00000.jpg", "width": 100, "height": 100, "source_sequence": "s"}]
+    kp = [[10.0 + 5 * k, 20.0, 2] for k in range(17)]
+    anns = [{"id": i + 1, "image_id": 0, "person_id": i, "bbox": [0, 0, 100, 50], "keypoints": [c for k in kp for c in k],
+             "blanket_coverage": 0.5} for i in range(2)]
+    (tmp_path / "gt.json").write_text(json.dumps({"images": images, "annotations": anns}))
+    gt = load_ground_truth(tmp_path / "gt.json")
+    exact = np.array(kp, float)[:, :2]
+    shifted = exact + [3.0, 4.0]  # 5 px = 0.05 of the 100 px side: a miss at 0.05, a hit at 0.1
+    res = evaluate(gt, {0: shifted, 1: np.full((17, 2), np.nan)})["all"]
+    assert res["pck@0.1"] == pytest.approx(0.5) and res["pck@0.05"] == 0.0
+    assert res["nme"] == pytest.approx(0.05) and res["missed"] == 17

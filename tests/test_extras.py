@@ -4,6 +4,7 @@ one says which extra to install, on one line. Also the layout rules of the tree.
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -15,7 +16,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "blanketgen"
 BLOCK = """
 import sys
 class Block:
-    blocked = ("bpy", "torch", "anny", "smplx", "ray", "warp", "mathutils", "moderngl")
+    blocked = ("bpy", "torch", "anny", "smplx", "ray", "warp", "mathutils", "moderngl", "mediapipe", "cv2", "webdataset")
     def find_spec(self, name, path=None, target=None):
         if name.split(".")[0] in self.blocked:
             raise ImportError(f"blocked for the test: {name}")
@@ -72,3 +73,18 @@ def test_every_module_is_at_most_300_lines_and_only_blender_imports_bpy():
             assert "import bpy" not in text and "from bpy" not in text and "mathutils" not in text, path
         if path.parent.name != "raster":
             assert "import moderngl" not in text, path
+        if path.relative_to(SRC).as_posix() != "hpe/blazepose.py":
+            assert "import mediapipe" not in text, path
+
+
+def test_baseline_and_export_name_their_extra_and_the_html_report_needs_none(tmp_path, demo_out):
+    aug = demo_out / "augmented"
+    r = _run(["baseline", str(aug), "--out", str(tmp_path / "b")], tmp_path)
+    assert r.returncode == 2 and "'hpe' extra" in r.stderr and "blanketgen[hpe]" in r.stderr, r.stderr
+    r = _run(["export", "webdataset", str(aug), "--out", str(tmp_path / "s")], tmp_path)
+    assert r.returncode == 2 and "'webdataset' extra" in r.stderr, r.stderr
+    copy = tmp_path / "aug"
+    shutil.copytree(aug, copy)
+    shutil.rmtree(copy / "report")
+    r = _run(["report", str(copy), "--html"], tmp_path)
+    assert r.returncode == 0 and (copy / "report" / "index.html").exists(), r.stderr

@@ -60,12 +60,43 @@ def _run_docs() -> RunDocs:
     return RunDocs(SegmentsFile(segs, "/data/3DPW", {"seed": 0}, "0" * 64), stats)
 
 
+def _augmented_root(root):
+    """The split's two jsons and an image per frame, as a run leaves them."""
+    from PIL import Image
+
+    for name in ("hybrik", "coco_keypoints"):
+        FORMATS[name].write(FORMATS[name].file(root, "test"), FORMATS[name].build(_frames()))
+    for im in FORMATS["coco_keypoints"].read(FORMATS["coco_keypoints"].file(root, "test")).images:
+        (root / "imageFiles" / im["file_name"]).parent.mkdir(parents=True, exist_ok=True)
+        Image.new("RGB", (im["width"], im["height"]), (im["id"] * 40, 90, 10)).save(root / "imageFiles" / im["file_name"])
+    return root
+
+
+def _build_input(name, tmp_path):
+    """What each stage builds its format from."""
+    from blanketgen.annotate.coco_results import result_entry
+    from blanketgen.annotate.shards import ShardSource
+
+    fmt = FORMATS[name]
+    if fmt.stage == "run":
+        return _frames() if fmt.per_split else _run_docs()
+    if name == "coco_results":
+        return [result_entry(i, q, np.random.default_rng(i).uniform(0, 40, (17, 3))) for i, q in ((0, 0), (1, 0), (1, 1))]
+    assert name == "webdataset", f"{name}: add its build input here"
+    return ShardSource(_augmented_root(tmp_path / "aug"), "test", shard_size=2)
+
+
 @pytest.mark.parametrize("name", sorted(FORMATS))
 def test_every_registered_format_reads_back_what_it_wrote(tmp_path, name):
     fmt = FORMATS[name]
-    doc = fmt.build(_frames() if fmt.per_split else _run_docs())
-    path = fmt.file(tmp_path, "test")
+    doc = fmt.build(_build_input(name, tmp_path))
+    path = fmt.file(tmp_path / "out", "test")
     fmt.write(path, doc)
+    if name == "webdataset":  # a stream of samples: compare with a second build's
+        written = fmt.read(path)
+        assert written == list(fmt.build(_build_input(name, tmp_path)).samples) and len(written) == 3
+        assert len(list(path.parent.glob("test-*.tar"))) == 2
+        return
     assert fmt.read(path) == doc
     json.loads(path.read_text())  # plain json for every client
 

@@ -1,6 +1,8 @@
-"""Every file the runner assembles, by name: where it goes, how it is built from the
-finished work, and its writer and reader. The runner iterates this registry; a new output
-format (depth maps, webdataset shards, model predictions) registers here.
+"""Every file BlanketGen writes, by name: where it goes, how it is built, and its writer
+and reader. ``stage`` says who writes it: ``run`` files are assembled by the runner from
+the finished work (it iterates those), ``baseline`` files by ``blanketgen baseline`` (a
+model's COCO results), ``export`` files by ``blanketgen export`` (webdataset shards). A new
+output format registers here, and the round-trip test covers it.
 
 Per-split formats are built from the split's frame records in frame order. Ids are given
 the same way in both jsons (images numbered from 0, HybrIK annotations from 0 and COCO's
@@ -15,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from blanketgen.annotate import coco, hybrik, report, segments
+from blanketgen.annotate import coco, coco_results, hybrik, report, segments, shards
 from blanketgen.annotate.people import FormatError, LabelledPerson, read_coco_like
 from blanketgen.annotate.records import FrameRecord
 
@@ -33,9 +35,10 @@ class Format:
     name: str
     path: str  # relative to OUT; "{split}" is replaced for per-split formats
     per_split: bool
-    build: Callable[[Any], Any]  # list[FrameRecord] (per split) or RunDocs -> document
+    build: Callable[[Any], Any]  # run: list[FrameRecord] (per split) or RunDocs -> document
     write: Callable[[Path, Any], None]
     read: Callable[[Path], Any]
+    stage: str = "run"  # run (assembled by the runner), baseline or export
 
     def file(self, out: Path, split: str = "") -> Path:
         return Path(out) / self.path.format(split=split)
@@ -71,6 +74,11 @@ FORMATS: dict[str, Format] = {
     "segments": Format("segments", "segments.json", False, lambda run: run.segments, segments.write, segments.read),
     "report": Format("report", "report.json", False, lambda run: report.build_report(run.stats, run.segments.segments),
                      report.write, report.read),
+    # {split} is "<augmented|original>_<split>": the model on our frames and on the originals.
+    "coco_results": Format("coco_results", "coco_results_{split}.json", True, list, coco_results.write, coco_results.read,
+                           stage="baseline"),
+    # {split} is the split; the writer numbers the shards (shards.SHARD_PATTERN).
+    "webdataset": Format("webdataset", "{split}", True, shards.samples, shards.write, shards.read, stage="export"),
 }
 
 

@@ -1,13 +1,13 @@
 """``blanketgen`` console script. Each command lives in the module of its kind (``run``:
 augment, demo; ``review``: report, preview, evaluate; ``study``: survey, protocol) and
-imports what it needs when it runs, so the study and evaluation tools work without the
+imports what it needs when it runs (``export``: training formats), so the study and evaluation tools work without the
 optional dependency groups (blanketgen.extras)."""
 
 from __future__ import annotations
 
 import typer
 
-from blanketgen.cli import review, run, study  # noqa: F401  (register the commands)
+from blanketgen.cli import export, review, run, study  # noqa: F401  (register the commands)
 from blanketgen.cli.common import app
 
 

@@ -1,4 +1,4 @@
-"""The commands that read an output folder: ``report``, ``preview``, ``evaluate``."""
+"""The commands that read an output folder: ``report``, ``preview``, ``evaluate``, ``baseline``."""
 
 from __future__ import annotations
 
@@ -6,13 +6,18 @@ from pathlib import Path
 
 import typer
 
-from blanketgen.cli.common import app, fail, wide_console
-from blanketgen.cli.tables import metrics_table, report_table
+from blanketgen.cli.common import app, console, fail, wide_console
+from blanketgen.cli.tables import baseline_table, metrics_table, report_table
 
 
 @app.command()
-def report(out: Path = typer.Argument(..., help="a BlanketGen output folder (an augmented root)")) -> None:
-    """Print the run report of an augmented dataset (frames kept and dropped, by reason)."""
+def report(
+    out: Path = typer.Argument(..., help="a BlanketGen output folder (an augmented root)"),
+    html: bool = typer.Option(False, "--html", help="also write OUT/report/index.html, a page to browse the output"),
+    baseline_dir: Path | None = typer.Option(None, "--baseline", help="with --html: a folder `blanketgen baseline` wrote "
+                                             "(default OUT/baseline when present)"),
+) -> None:
+    """Print the run report of an augmented dataset (frames kept and dropped, by reason); --html: a browsable page."""
     from blanketgen.annotate.formats import FORMATS
     from blanketgen.annotate.people import FormatError
 
@@ -22,6 +27,14 @@ def report(out: Path = typer.Argument(..., help="a BlanketGen output folder (an 
     except FormatError as err:
         fail(str(err))
     wide_console().print(report_table(data))
+    if html:
+        from blanketgen.browse.page import HtmlReportError, write_html_report
+
+        try:
+            page = write_html_report(out, baseline_dir)
+        except HtmlReportError as err:
+            fail(str(err))
+        typer.echo(f"html report: {page.resolve()}")
 
 
 @app.command()
@@ -71,3 +84,38 @@ def evaluate(
     if out is not None:
         for p in write_outputs(result, out):
             typer.echo(f"wrote {p.resolve()}")
+
+
+@app.command()
+def baseline(
+    out: Path = typer.Argument(..., help="a BlanketGen output folder (an augmented root)"),
+    dest: Path = typer.Option(..., "--out", help="folder for the COCO results, baseline.json and baseline.png"),
+    split: str = typer.Option("test", "--split", help="train, validation or test"),
+    model: str = typer.Option("blazepose", "--model", help="blazepose, or MODULE:FUNC: f(rgb, bbox) -> COCO-17 [x, y, score]"),
+    source_root: Path | None = typer.Option(None, "--source-root", help="the input 3DPW root (default: as segments.json "
+                                            "records it)"),
+    quiet: bool = typer.Option(False, "--quiet", help="no progress bar"),
+) -> None:
+    """Run a 2D pose model on the augmented frames and on their originals; PCK and NME, original vs augmented."""
+    from rich.progress import Progress
+
+    from blanketgen.extras import MissingExtra
+    from blanketgen.hpe.baseline import BaselineError, run_baseline
+    from blanketgen.hpe.models import load_model
+
+    try:
+        net = load_model(model)
+    except (MissingExtra, ValueError, TypeError) as err:
+        fail(str(err))
+    with Progress(console=console, disable=quiet, transient=True) as bar:
+        task = bar.add_task(f"{model} on {split}", total=None)
+        try:
+            run = run_baseline(out, dest, split, net, model, source_root,
+                               progress=lambda n, total: bar.update(task, completed=n, total=total))
+        except BaselineError as err:
+            fail(str(err))
+    summary = run.summary()
+    wide_console().print(baseline_table(summary))
+    wide_console().print(baseline_table(summary, per_joint=True))
+    for p in run.files:
+        typer.echo(f"wrote {p.resolve()}")

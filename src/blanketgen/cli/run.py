@@ -102,9 +102,11 @@ def demo(
     device: str = typer.Option("cpu", "--device", help="cpu, cuda or cuda:N: where the backends run"),
     renderer: str = typer.Option("cycles", "--renderer", help="render.backend for the source video and the blanket layer: "
                                  "cycles (Blender) or raster (OpenGL, ~10x faster)"),
+    baseline: bool = typer.Option(True, "--baseline/--no-baseline", help="score BlazePose on the original and augmented "
+                                  "frames, and write the HTML report"),
     quiet: bool = typer.Option(False, "--quiet"),
 ) -> None:
-    """Make a small 3DPW-format sequence, augment it, and write a before/after preview."""
+    """Make a small 3DPW-format sequence, augment it, write a before/after preview, a pose-model baseline and an HTML report."""
     from blanketgen.body.factory import make_body_model
     from blanketgen.preview import write_preview
     from blanketgen.runner.augment import Augmenter
@@ -132,12 +134,36 @@ def demo(
         out / "source", out / "augmented", (DEMO_SPLIT,))
     t_aug = time.perf_counter() - t_aug
     previews = write_preview(out / "augmented", DEMO_SPLIT, out / "preview")
-    wall = time.perf_counter() - t
     if not quiet:
         console.print(stage_table(result.times))
+    page = _demo_baseline(out / "augmented", quiet) if baseline else None
+    wall = time.perf_counter() - t
     console.print(f"demo finished in {wall:.0f} s (source video {src.seconds:.0f} s; augment {t_aug:.0f} s for {result.frames} "
                   f"frames, {result.frames / max(t_aug, 1e-9):.3f} frames/s with {workers} worker{'s' if workers > 1 else ''})")
     typer.echo(f"source 3DPW root:    {(out / 'source').resolve()}")
     typer.echo(f"augmented 3DPW root: {(out / 'augmented').resolve()}")
     for p in previews:
         typer.echo(f"preview:             {p.resolve()}")
+    if page is not None:
+        typer.echo(f"html report:         {page.resolve()}")
+
+
+def _demo_baseline(augmented: Path, quiet: bool) -> Path | None:
+    """BlazePose on the demo's frames (table printed with its time), then the HTML report."""
+    from blanketgen.browse.page import write_html_report
+    from blanketgen.cli.common import wide_console
+    from blanketgen.cli.tables import baseline_table
+    from blanketgen.hpe.baseline import run_baseline
+    from blanketgen.hpe.models import load_model
+    from blanketgen.runner.demo import DEMO_SPLIT
+
+    try:
+        model = load_model("blazepose")
+    except MissingExtra as err:
+        log.warning("no baseline: %s", err)
+        return write_html_report(augmented)
+    t = time.perf_counter()
+    run = run_baseline(augmented, augmented / "baseline", DEMO_SPLIT, model, "blazepose")
+    wide_console().print(baseline_table(run.summary()))
+    console.print(f"baseline: {time.perf_counter() - t:.0f} s ({run.files[-2].resolve()})")
+    return write_html_report(augmented)

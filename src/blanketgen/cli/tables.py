@@ -33,7 +33,7 @@ def metrics_table(result: dict) -> Table:
     from blanketgen.metrics.outputs import flat_rows
 
     is3d = result["kind"] == "3d"
-    cols = ["mpjpe_mm", "pa_mpjpe_mm", "pck@150mm", "auc"] if is3d else ["pck@0.05", "nme"]
+    cols = ["mpjpe_mm", "pa_mpjpe_mm", "pck@150mm", "auc"] if is3d else ["pck@0.05", "pck@0.1", "nme"]
     table = Table(title=f"{result['people']} people, {'3D' if is3d else '2D'} ({len(result['joints'])} joints)"
                   + (f", {result['missing']} without prediction" if result["missing"] else ""))
     for c in ["group", "subset", "people", "joints", *cols]:
@@ -41,6 +41,27 @@ def metrics_table(result: dict) -> Table:
     for r in flat_rows(result):
         if r["group"] == "per_joint":
             continue
-        vals = ["-" if c not in r else f"{r[c]:.1f}" if c.endswith("_mm") else f"{r[c]:.3f}" for c in cols]
+        vals = ["-" if r.get(c) is None else f"{r[c]:.1f}" if c.endswith("_mm") else f"{r[c]:.3f}" for c in cols]
         table.add_row(r["group"], r["subset"], str(r.get("people", "")), str(r.get("joints", 0)), *vals)
     return table
+
+
+def baseline_table(summary: dict, per_joint: bool = False) -> Table:
+    """``blanketgen baseline``: original vs augmented, by visibility and coverage (or per joint)."""
+    from blanketgen.hpe.baseline import table_rows
+
+    miss = summary["miss_rate"]
+    t = Table(title=f"{summary['model']} on {summary['split']}, original vs BlanketGen frames"
+              + (" (per joint)" if per_joint else ""),
+              caption=f"{summary['people']} people; not found: {100 * miss['original']:.1f} % of originals, "
+              f"{100 * miss['augmented']:.1f} % of augmented; {summary['seconds']:.0f} s "
+              f"({summary['seconds_per_inference']:.2f} s per crop)")
+    metrics = ("pck@0.05", "pck@0.1", "nme")
+    for c in ("group", "subset", "joints", *(f"{m}\n{v[:4]}." for m in metrics for v in ("original", "augmented"))):
+        t.add_column(c, justify="left" if c in ("group", "subset") else "right")
+    for r in table_rows(summary["results"]):
+        if (r["group"] == "per_joint") != per_joint:
+            continue
+        vals = ["-" if r[f"{v} {m}"] is None else f"{r[f'{v} {m}']:.3f}" for m in metrics for v in ("original", "augmented")]
+        t.add_row(r["group"], r["subset"], str(r["joints"]), *vals)
+    return t

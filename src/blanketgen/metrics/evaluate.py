@@ -7,6 +7,10 @@ metrics.ground_truth; predictions in the layouts of metrics.predictions.
 Breakdowns: all joints; joints visible (v = 2) vs hidden by the blanket vs hidden by a
 body; blanket coverage of the person's silhouette in bins; per sequence. Errors in mm (3D)
 or as a fraction of the bbox size max(w, h) (2D).
+
+A 2D prediction of NaN keypoints is a person the model did not find (``baseline``: a
+detector miss): wrong at every PCK threshold, left out of NME (which has no value for it),
+and counted as ``missed``.
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ from blanketgen.metrics.ground_truth import EvaluationError, GroundTruth
 
 PCK_MM = 150.0
 AUC_MM = np.arange(0.0, 151.0, 5.0)
-PCK2D = 0.05
+PCK2D = (0.05, 0.1)
 COVERAGE_BINS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0001)
 
 
@@ -32,8 +36,11 @@ def _summary(P: np.ndarray, G: np.ndarray, mask: np.ndarray, kind: str, scale: n
     n = int(mask.sum())
     if n == 0:
         return {"joints": 0}
-    if scale is not None:  # 2D
-        return {"joints": n, f"pck@{PCK2D}": pck_2d(P, G, PCK2D, scale, mask), "nme": nme(P, G, scale, mask)}
+    if scale is not None:  # 2D; NaN predictions (nobody found) fail every PCK threshold
+        found = mask & np.isfinite(P).all(-1)
+        pcks = {f"pck@{t}": pck_2d(P, G, t, scale, mask) for t in PCK2D}
+        return {"joints": n, **pcks, "nme": nme(np.where(found[..., None], P, G), G, scale, found) if found.any() else None,
+                "missed": int(n - found.sum())}
     return {"joints": n, "mpjpe_mm": mpjpe(P, G, visible=mask), "pa_mpjpe_mm": pa_mpjpe(P, G, visible=mask),
             f"pck@{PCK_MM:.0f}mm": pck(P, G, PCK_MM, visible=mask), "auc": auc(P, G, AUC_MM, visible=mask)}
 

@@ -35,7 +35,7 @@ def _plots(result: dict, out: Path) -> list[Path]:
     import matplotlib.pyplot as plt
 
     key = "mpjpe_mm" if result["kind"] == "3d" else "nme"
-    bins = [(k, v) for k, v in result["coverage"].items() if v.get("joints")]
+    bins = [(k, v) for k, v in result["coverage"].items() if v.get(key) is not None]
     fig, ax = plt.subplots(figsize=(6, 3.5))
     ax.bar([k for k, _ in bins], [v[key] for _, v in bins], color="#3b7dd8", label=key.replace("_", " "))
     if result["kind"] == "3d":

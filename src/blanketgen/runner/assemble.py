@@ -40,6 +40,8 @@ def assemble(out: Path, manifest: Manifest, stats: list[SubjectStats], splits: l
     run = RunDocs(SegmentsFile(summaries, manifest.get_meta("pw3d_root"), config, config_hash), stats)
     docs = {}
     for fmt in FORMATS.values():
+        if fmt.stage != "run":
+            continue
         if fmt.per_split:
             for split in sorted(frames):
                 fmt.write(fmt.file(out, split), fmt.build(frames[split]))

@@ -1,0 +1,1 @@
+"""Off-the-shelf pose models scored on BlanketGen's output (``blanketgen baseline``)."""
