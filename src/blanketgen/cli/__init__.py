@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import typer
 
-from blanketgen.cli import export, review, run, study  # noqa: F401  (register the commands)
+from blanketgen.cli import export, review, run, study, synth  # noqa: F401  (register the commands)
 from blanketgen.cli.common import app
 
 

@@ -223,6 +223,7 @@ def _read_sequence(path: Path, split: str | None, root: Path | str | None) -> Pw
         name=name, split=split or path.parent.name, path=path, poses=poses, trans=trans, betas=betas,
         genders=genders, cam_poses=cam_poses, campose_valid=valid, intrinsics=K, joints_world=joints,
         poses2d=poses2d, img_frame_ids=frame_ids, poses_60hz=p60, trans_60hz=t60, fps=float(fps),
+        extra=_scene_fields(data, path),
     )
     root = Path(root) if root is not None else path.parent.parent.parent
     image_dir = root / "imageFiles" / name
@@ -236,6 +237,26 @@ def _read_sequence(path: Path, split: str | None, root: Path | str | None) -> Pw
             except IMAGE_ERRORS as err:
                 raise DatasetError(f"{first}: unreadable image ({type(err).__name__}: {err})") from None
     return seq
+
+
+def _scene_fields(data: dict, path: Path) -> dict:
+    """``blanketgen_scene``: what a synthetic sequence (blanketgen.synth) tells the runner
+    about its scene (blanket position, blanket preset, protocol metadata): a flat dict of
+    names to plain values, nested three levels at most. 3DPW's own pickles have none."""
+    value = data.get("blanketgen_scene")
+    if value is None:
+        return {}
+
+    def plain(v: object, depth: int) -> bool:
+        if isinstance(v, dict) and depth < 3:
+            return all(isinstance(k, str) and plain(x, depth + 1) for k, x in v.items())
+        if isinstance(v, list | tuple) and depth < 3:
+            return all(plain(x, depth + 1) for x in v)
+        return isinstance(v, str | int | float | bool) or v is None
+
+    if not isinstance(value, dict) or not plain(value, 0):
+        raise DatasetError(f"{path}: field 'blanketgen_scene' must be a dict of names to plain values")
+    return dict(value)
 
 
 def list_sequences(root: Path | str, splits: tuple[str, ...] = SPLITS, names: set[str] | None = None) -> list[tuple[str, Path]]:

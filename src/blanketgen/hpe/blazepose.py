@@ -27,6 +27,15 @@ import numpy as np
 COCO17_FROM_BLAZEPOSE = (0, 2, 5, 7, 8, 11, 12, 13, 14, 15, 16, 23, 24, 25, 26, 27, 28)
 
 
+def _c_flush() -> None:
+    import ctypes
+
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):
+        pass
+
+
 @contextmanager
 def _start_up_lines_hidden() -> Iterator[None]:
     """TFLite and MediaPipe's C++ log a screenful of start-up notices to fd 2 (not through
@@ -39,6 +48,7 @@ def _start_up_lines_hidden() -> Iterator[None]:
         os.dup2(devnull, 2)
         yield
     finally:
+        _c_flush()  # C's stderr may be buffered (bpy makes it so): flush into /dev/null first
         os.dup2(saved, 2)
         os.close(saved)
         os.close(devnull)

@@ -59,7 +59,7 @@ def render_chunk(ctx: SequenceContext, cfg: BlanketGenConfig, renderer: Renderer
     seq, K = ctx.seq, ctx.K
     sc = segment_scene(ctx, cfg, p, start, run_end)
     blankets = blanket if blanket.ndim == 4 else blanket[:, None]
-    colors = blanket_colors(cfg, seq.name, p, start, len(sc.covered))
+    colors = blanket_colors(cfg, seq.name, p, start, len(sc.covered), seq.extra.get("blanket_color"))
     a, b = chunk
     looks = tuple(BlanketLook(q, sc.plan.blanket_quads, c) for q, c in zip(sc.covered, colors, strict=True))
     job = RenderJob(K, [f for _, _, f in sc.bodies], sc.plan, looks, cfg.render, "blanket")

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from blanketgen.camera import pin_extrinsics
-from blanketgen.config import BlanketGenConfig
+from blanketgen.config import BlanketGenConfig, ClothConfig, QcConfig
 from blanketgen.runner.context import SequenceContext
 from blanketgen.runner.tasks import ALL
 from blanketgen.scene.placement import ScenePlan, plan_scene, plan_scene_all
@@ -31,8 +31,29 @@ def segment_rng(seed: int, seq: str, subject: int, start: int, config_hash: str 
     return np.random.default_rng([seed, zlib.crc32(seq.encode()), tag, start, int(config_hash[:8] or "0", 16)])
 
 
-def blanket_colors(cfg: BlanketGenConfig, seq: str, subject: int, start: int, count: int) -> list[tuple[float, float, float]]:
-    """Base colours, uniform in RGB per blanket (seed 4.5), fixed by the seed and the video."""
+def sequence_cloth(ctx: SequenceContext, cfg: BlanketGenConfig) -> ClothConfig:
+    """The cloth settings of this sequence: the run's, with a synthetic sequence's blanket
+    preset (``blanketgen_scene["cloth"]``) over them."""
+    preset = ctx.seq.extra.get("cloth")
+    if not preset:
+        return cfg.cloth
+    return ClothConfig.model_validate({**cfg.cloth.model_dump(), **preset})
+
+
+def sequence_qc(ctx: SequenceContext, cfg: BlanketGenConfig) -> QcConfig:
+    """Quality control for this sequence: the run's, with a synthetic sequence's own
+    thresholds (``blanketgen_scene["qc"]``: a blanket pulled down to the shins covers a few
+    per cent of the silhouette by design) over them."""
+    own = ctx.seq.extra.get("qc")
+    return QcConfig.model_validate({**cfg.qc.model_dump(), **own}) if own else cfg.qc
+
+
+def blanket_colors(cfg: BlanketGenConfig, seq: str, subject: int, start: int, count: int,
+                   preset: list | None = None) -> list[tuple[float, float, float]]:
+    """Base colours, uniform in RGB per blanket (seed 4.5), fixed by the seed and the video;
+    a synthetic sequence's blanket preset (``preset``, its RGB) when it has one."""
+    if preset is not None:
+        return [(float(preset[0]), float(preset[1]), float(preset[2]))] * count
     rng = segment_rng(cfg.seed, seq, subject, start, cfg.config_hash())
     return [(float(r), float(g), float(b)) for r, g, b in rng.uniform(0.0, 1.0, (count, 3))]
 
@@ -85,7 +106,7 @@ def segment_scene(ctx: SequenceContext, cfg: BlanketGenConfig, p: int, start: in
     bodies = [(q, ctx.bodies[q].vertices[frames] - root[:, None].astype(np.float32), ctx.bodies[q].faces) for q in order]
     joints = {q: ctx.bodies[q].joints[frames] - root[:, None] for q in covered}
     if p != ALL:
-        plan = plan_scene(bodies[0][1], joints[p], E, cfg.scene, cfg.cloth.grid_quads)
+        plan = plan_scene(bodies[0][1], joints[p], E, cfg.scene, cfg.cloth.grid_quads, str(ctx.seq.extra.get("bip", "full")))
         return SegmentScene(frames, covered, bodies, E, plan, [plan.blanket_vertices])
     plan, grids = plan_scene_all([(bodies[k][1], joints[q]) for k, q in enumerate(covered)], E, cfg.scene, cfg.cloth.grid_quads)
     return SegmentScene(frames, covered, bodies, E, plan, grids)

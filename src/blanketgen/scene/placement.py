@@ -70,7 +70,8 @@ def quads_to_triangles(quads: np.ndarray) -> np.ndarray:
     return np.concatenate([q[:, [0, 1, 2]], q[:, [0, 2, 3]]])
 
 
-def plan_scene(vertices: np.ndarray, joints: np.ndarray, extrinsics: np.ndarray, cfg: SceneConfig, grid_quads: int) -> ScenePlan:
+def plan_scene(vertices: np.ndarray, joints: np.ndarray, extrinsics: np.ndarray, cfg: SceneConfig, grid_quads: int,
+               bip: str = "full") -> ScenePlan:
     """Place bed and blanket for a segment.
 
     vertices (T, V, 3) and joints (T, 24, 3) of the pinned subject over the segment's
@@ -100,20 +101,30 @@ def plan_scene(vertices: np.ndarray, joints: np.ndarray, extrinsics: np.ndarray,
     mid = 0.5 * (head + feet)
     bed_origin = mid - (mid @ n) * n + far * n
     bed = Frame3(bed_origin, axes)
-    blanket, quads = blanket_grid(vertices[0], joints[0], axes, cfg, grid_quads)
+    blanket, quads = blanket_grid(vertices[0], joints[0], axes, cfg, grid_quads, bip)
     return ScenePlan(n, bed, cfg.bed_size_m, cfg.bed_thickness_m, blanket, quads)
 
 
+BLANKET_POSITIONS = ("full", "half")  # BlanketSet's blanket initial positions with a blanket (its third: off)
+
+
 def blanket_grid(vertices: np.ndarray, joints: np.ndarray, axes: np.ndarray, cfg: SceneConfig,
-                 grid_quads: int) -> tuple[np.ndarray, np.ndarray]:
+                 grid_quads: int, bip: str = "full") -> tuple[np.ndarray, np.ndarray]:
     """One person's flat blanket (first frame (V, 3), (24, 3)), oriented like the bed
-    (``axes`` rows u, w, n): top edge a margin below the head, centred across the body at
-    the pelvis, a short distance in front of its nearest vertex."""
+    (``axes`` rows u, w, n): centred across the body at the pelvis, a short distance in
+    front of its nearest vertex, its top edge a margin below the head (``bip`` full, the
+    seed's placement) or a quarter of the way down the shins (half: BlanketSet's blanket pulled
+    down to the feet and lower legs; the rest hangs over the bed's foot end)."""
+    if bip not in BLANKET_POSITIONS:
+        raise ValueError(f"blanket position must be one of {', '.join(BLANKET_POSITIONS)}, got {bip!r}")
     u, n = axes[0], axes[2]
     root, head = joints[0], joints[15]
     near = float((np.asarray(vertices, dtype=np.float64) @ n).min())
     L, W = cfg.blanket_size_m
-    top_u = (head - root) @ u - cfg.blanket_top_margin_m
+    if bip == "half":
+        top_u = (0.375 * (joints[4] + joints[5]) + 0.125 * (joints[7] + joints[8]) - root) @ u  # a quarter down the shins
+    else:
+        top_u = (head - root) @ u - cfg.blanket_top_margin_m
     centre = root + (top_u - L / 2) * u - (root @ n) * n + (near - cfg.blanket_offset_m) * n
     local, quads = grid((L, W), grid_quads)
     return Frame3(centre, axes).to_world(local), quads
