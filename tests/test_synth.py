@@ -1,10 +1,11 @@
 """`blanketgen synth`: the Kinect's geometry, participants and plans, and a tiny run end to
-end (knee bend under a full and a half-pulled blanket) read back through the labels."""
+end (feet stretched under a full and a half-pulled blanket, and without) read back through the labels."""
 
 import json
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from blanketgen.camera import project, world_to_camera
 from blanketgen.cli import main
@@ -70,7 +71,7 @@ def tiny_synth(tmp_path_factory):
     out = tmp_path_factory.mktemp("synth")
     cfg = out / "cfg.yaml"
     cfg.write_text("cloth:\n  grid_quads: 24\nschedule:\n  settle_frames: 10\n")
-    assert main(["synth", "--out", str(out), "--movements", "2", "--bip", "off,full,half", "--timings", "1", "--bpm", "120",
+    assert main(["synth", "--out", str(out), "--movements", "8", "--bip", "off,full,half", "--timings", "1", "--bpm", "120",
                  "--size", "192x108", "--backend", "fast", "--config", str(cfg), "--quiet"]) == 0
     return out
 
@@ -85,8 +86,12 @@ def test_the_twin_has_the_augmented_poses_frame_by_frame_and_the_metadata(tiny_s
     for a in hyb["annotations"]:
         im = by_image[a["image_id"]]
         seq = read_sequence(tiny_synth / "source" / "sequenceFiles" / "test" / f"{im['source_sequence']}.pkl")
-        assert seq.extra["movement"] == 2 and seq.extra["bip"] in ("full", "half")
-        assert np.allclose(a["smpl_param"]["pose"], seq.poses[0][im["source_frame"]], atol=1e-6)
+        assert seq.extra["movement"] == 8 and seq.extra["bip"] in ("full", "half")
+        pose, want = np.asarray(a["smpl_param"]["pose"]), seq.poses[0][im["source_frame"]]
+        assert np.allclose(pose[3:], want[3:], atol=1e-6)  # the body's joints as generated
+        # HybrIK's root orientation is the camera's view of the world one.
+        R = Rotation.from_matrix(seq.cam_poses[im["source_frame"]][:3, :3]) * Rotation.from_rotvec(want[:3])
+        assert np.allclose(Rotation.from_rotvec(pose[:3]).as_matrix(), R.as_matrix(), atol=1e-6)
         checked += 1
     assert checked >= 2
     assert not any("off" in im["source_sequence"] for im in hyb["images"])  # BIP off: the twin only
@@ -123,3 +128,69 @@ def test_a_sequence_s_scene_fields_are_read_and_malformed_ones_refused(tmp_path)
     write_sequence(tmp_path / "pw3d", "train", data)
     with pytest.raises(DatasetError, match="blanketgen_scene"):
         read_sequence(path)
+
+
+def _first_hit(origin: np.ndarray, direction: np.ndarray, tris: np.ndarray) -> float:
+    """Möller-Trumbore against every triangle (T, 3, 3): the nearest positive ray parameter."""
+    e1, e2 = tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
+    p = np.cross(direction, e2)
+    det = (e1 * p).sum(1)
+    ok = np.abs(det) > 1e-12
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = origin - tris[:, 0]
+    u = (s * p).sum(1) * inv
+    q = np.cross(s, e1)
+    v = (q * direction).sum(1) * inv
+    t = (q * e2).sum(1) * inv
+    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 1e-6)
+    return float(t[hit].min()) if hit.any() else np.inf
+
+
+@pytest.mark.slow
+def test_depth_at_a_joint_s_pixel_is_what_a_ray_cast_against_the_meshes_finds(tiny_synth, anny_body):
+    from PIL import Image
+
+    from blanketgen.camera import camera_center
+    from blanketgen.config import load_config
+    from blanketgen.runner.context import build_context
+    from blanketgen.runner.scene import segment_scene
+    from blanketgen.scene.placement import quads_to_triangles
+
+    cfg = load_config(tiny_synth / "cfg.yaml")
+    seg = next(s for s in json.loads((tiny_synth / "augmented" / "segments.json").read_text())["segments"]
+               if "_full_" in s["video"] and s["frames"])
+    src = tiny_synth / "source"
+    ctx = build_context(cfg, anny_body, src / "sequenceFiles" / "test" / f"{seg['sequence']}.pkl", "test", src)
+    sc = segment_scene(ctx, cfg, 0, seg["start"], ctx.n)
+    blanket = np.load(tiny_synth / "augmented" / "work" / seg["task_id"] / "blanket.npy")
+    f = seg["start"]
+    root = ctx.bodies[0].joints[f, 0]
+    body = ctx.bodies[0]
+    bed_v, bed_q = sc.plan.bed_box()
+    tris = np.concatenate([body.vertices[f][body.faces], (blanket[0] + root)[quads_to_triangles(sc.plan.blanket_quads)],
+                           (bed_v + root)[quads_to_triangles(bed_q)]]).astype(np.float64)
+    E = kinect.mount(np.zeros(3)).depth  # the world's depth camera, not the runner's pinned one
+    K = kinect.depth_intrinsics()
+    depth = np.asarray(Image.open(tiny_synth / "augmented" / "depth" / "test" / seg["sequence"] / seg["video"]
+                                  / f"depth_{f:05d}.png")).astype(float) / 1000.0
+    centre = camera_center(E)
+    for j in (15, 4, 0):  # head (visible), a knee and the pelvis (under the blanket)
+        x, y = np.round(project(world_to_camera(body.joints[f, j][None], E), K)[0]).astype(int)
+        ray_cam = np.array([(x - K.cx) / K.fx, (y - K.cy) / K.fy, 1.0])
+        ray = E[:3, :3].T @ ray_cam
+        t = _first_hit(centre, ray, tris)  # ray_cam has z = 1: t is the camera z directly
+        assert depth[y, x] == pytest.approx(t, abs=0.0015), j
+        if j != 15:
+            assert t < world_to_camera(body.joints[f, j][None], E)[0, 2] - 0.02  # the blanket lies above the joint
+
+
+@pytest.mark.slow
+def test_every_image_records_its_recording_s_protocol_in_both_jsons(tiny_synth):
+    meta = json.loads((tiny_synth / "recordings.json").read_text())
+    for name in ("3DPW_test.json", "coco_keypoints_test.json"):
+        images = json.loads((tiny_synth / "augmented" / "json" / name).read_text())["images"]
+        for im in images:
+            want = meta[im["source_sequence"]]
+            assert {k: im["protocol"][k] for k in ("movement", "bip", "blanket", "bpm", "hand", "lighting")} == \
+                {k: want[k] for k in ("movement", "bip", "blanket", "bpm", "hand", "lighting")}
+            assert im["protocol"]["participant"]["code"] == want["participant"]["code"]

@@ -124,6 +124,7 @@ class RenderConfig(_Strict):
     specular_ior_level: float = Field(0.16, ge=0.0, le=1.0)
     roughness: float = Field(0.8, ge=0.0, le=1.0)
     sun_strength: float = Field(3.0, ge=0.0, le=100.0)
+    world_strength: float = Field(0.6, ge=0.0, le=100.0, description="the uniform grey world's light (render.lighting)")
     threads: int = Field(0, ge=0, le=1024, description="0 = all cores")
 
     @field_validator("backend")

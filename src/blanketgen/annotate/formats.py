@@ -61,7 +61,8 @@ def _coco(frames: list[FrameRecord]) -> coco.CocoKeypointsJson:
     for image_id, rec in enumerate(frames):
         im = rec.image
         doc.add_image(image_id, f"{im['sequence']}/{im['file_name']}", im["width"], im["height"],
-                      source_sequence=im["source_sequence"], source_frame=im["source_frame"], video=im["video"])
+                      source_sequence=im["source_sequence"], source_frame=im["source_frame"], video=im["video"],
+                      **({"protocol": im["protocol"]} if "protocol" in im else {}))
         for k, ann in enumerate(rec.coco):
             doc.add_annotation(image_id, {**ann, "hybrik_annotation_id": first + k})
         first += len(rec.hybrik)

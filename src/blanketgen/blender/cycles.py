@@ -1,5 +1,6 @@
 """Cycles as a Renderer (seed 4.5): mode 'blanket', blankets over holdout bodies and bed on a
-transparent film; mode 'source', skin-coloured bodies on a visible bed (the demo's video)."""
+transparent film; mode 'source', skin-coloured bodies on a visible bed (the demo's video);
+mode 'scene', both (a synthetic recording's frame, blanketgen.synth)."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ from PIL import Image
 from blanketgen.blender import scene as bs
 from blanketgen.camera import blender_camera_matrix, blender_lens
 from blanketgen.render.base import RenderFrame, RenderJob
-from blanketgen.render.lighting import SHEET, SKIN, SUN_ANGLE_DEG, WORLD_COLOR, WORLD_STRENGTH, sun_matrix
+from blanketgen.render.lighting import SHEET, SKIN, SUN_ANGLE_DEG, WORLD_COLOR, sun_matrix
 from blanketgen.render.registry import DeviceError, check_mode
 
 log = logging.getLogger(__name__)
@@ -77,7 +78,7 @@ class CyclesRenderer:
         world.use_nodes = True
         bg = world.node_tree.nodes["Background"]
         bg.inputs["Color"].default_value = (*WORLD_COLOR, 1.0)
-        bg.inputs["Strength"].default_value = WORLD_STRENGTH
+        bg.inputs["Strength"].default_value = rc.world_strength
 
         cam_data = bpy.data.cameras.new("camera")
         lens = blender_lens(K)
@@ -113,7 +114,7 @@ class CyclesRenderer:
         bed.data.materials.append(sheet)
 
         blankets = []
-        if job.mode == "blanket":
+        if job.mode in ("blanket", "scene"):
             for k, look in enumerate(job.blankets):
                 color = look.color
                 o = bs.mesh_object(f"blanket_{k}", first.blankets[k], look.quads)

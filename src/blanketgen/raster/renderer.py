@@ -20,7 +20,7 @@ import numpy as np
 
 from blanketgen.camera import camera_center, gl_projection
 from blanketgen.render.base import RenderFrame, RenderJob
-from blanketgen.render.lighting import SHEET, SKIN, WORLD_COLOR, WORLD_STRENGTH, sun_direction
+from blanketgen.render.lighting import SHEET, SKIN, WORLD_COLOR, sun_direction
 from blanketgen.render.registry import DeviceError, check_mode
 from blanketgen.render.subdivision import grid_size, grid_triangles, subdivide_grid
 
@@ -145,7 +145,7 @@ def _light_projection(direction: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 
 class RasterRenderer:
-    """Renders RenderJobs in modes 'blanket' and 'source' with OpenGL 3.3 on EGL. ``device``
+    """Renders RenderJobs in modes 'blanket', 'source' and 'scene' with OpenGL 3.3 on EGL. ``device``
     'cpu' takes Mesa's software rasteriser; 'cuda' / 'cuda:N' the N-th EGL device."""
 
     def __init__(self, device: str = "cpu") -> None:
@@ -199,17 +199,17 @@ class RasterRenderer:
                 obj.release()
 
     def _items(self, job: RenderJob, frame: RenderFrame) -> list[tuple[np.ndarray, np.ndarray, tuple | None]]:
-        """The frame's meshes: (vertices, triangles, (colour, roughness), or None for a holdout)."""
+        """The frame's meshes: (vertices, triangles, (colour, roughness, sheen), or None for a holdout)."""
         holdout = job.mode == "blanket"
         items: list[tuple[np.ndarray, np.ndarray, tuple | None]] = [
-            (np.asarray(v, np.float64), f, None if holdout else SKIN) for v, f in zip(frame.bodies, job.body_faces, strict=False)]
+            (np.asarray(v, np.float64), f, None if holdout else (*SKIN, 0.0)) for v, f in zip(frame.bodies, job.body_faces, strict=False)]
         bed_v, bed_q = job.plan.bed_box()
-        items.append((bed_v, np.concatenate([bed_q[:, [0, 1, 2]], bed_q[:, [0, 2, 3]]]), None if holdout else SHEET))
-        if holdout:
-            levels = job.settings.subdivision_levels
+        items.append((bed_v, np.concatenate([bed_q[:, [0, 1, 2]], bed_q[:, [0, 2, 3]]]), None if holdout else (*SHEET, 0.0)))
+        if job.mode in ("blanket", "scene"):
+            rc, levels = job.settings, job.settings.subdivision_levels
             for look, v in zip(job.blankets, frame.blankets, strict=False):
                 n = grid_size(int(np.max(look.quads)) + 1)
-                items.append((subdivide_grid(v, n, levels), grid_triangles(n * 2**levels), (look.color, job.settings.roughness)))
+                items.append((subdivide_grid(v, n, levels), grid_triangles(n * 2**levels), (look.color, rc.roughness, rc.sheen_weight)))
         return items
 
     def _frame(self, job: RenderJob, frame: RenderFrame, targets: tuple, color: Any, shadow: Any, held: list[Any]) -> np.ndarray:
@@ -222,7 +222,7 @@ class RasterRenderer:
         view_proj = gl_projection(K, near, 2.0 * float(depth.max()) + 1.0) @ E
         sun = sun_direction(E)
         light = _light_projection(sun, points)
-        world = np.asarray(WORLD_COLOR) * WORLD_STRENGTH
+        world = np.asarray(WORLD_COLOR) * rc.world_strength
 
         shadow_fbo.use()  # every object casts a shadow, holdouts included (as in Cycles)
         shadow_fbo.clear(depth=1.0)
@@ -260,11 +260,11 @@ class RasterRenderer:
         s["world"].value = tuple(world)
         s["cam_pos"].value = tuple(camera_center(E))
         s["specular_level"].value = rc.specular_ior_level
-        s["sheen_weight"].value = rc.sheen_weight if job.mode == "blanket" else 0.0
         for v, f, look in items:
             if look is not None:
                 s["base_color"].value = tuple(look[0])
                 s["roughness"].value = look[1]
+                s["sheen_weight"].value = look[2]
                 vao, buffers = self._mesh(s, v, f, normals=True)
                 vao.render()
                 held += [vao, *buffers]

@@ -20,7 +20,7 @@ from blanketgen.scene.placement import ScenePlan
 
 # 'blanket': bodies and bed are holdouts, film transparent (the augmentation layer);
 # 'source': bodies skin-coloured on a visible bed, opaque (the demo's "original video");
-# 'scene': everything visible, blankets included (a fully synthetic scene; no backend yet).
+# 'scene': everything visible, blankets included (a fully synthetic scene, blanketgen.synth).
 RenderMode = Literal["blanket", "source", "scene"]
 
 

@@ -12,7 +12,8 @@ RENDER_BACKENDS: dict[str, str] = {
     "raster": "blanketgen.raster.renderer:RasterRenderer",
 }
 RENDER_EXTRAS: dict[str, str] = {"cycles": "blender", "raster": "raster"}
-RENDER_MODES: dict[str, frozenset[str]] = {"cycles": frozenset({"blanket", "source"}), "raster": frozenset({"blanket", "source"})}
+RENDER_MODES: dict[str, frozenset[str]] = {"cycles": frozenset({"blanket", "source", "scene"}),
+                                           "raster": frozenset({"blanket", "source", "scene"})}
 
 
 class DeviceError(ValueError):

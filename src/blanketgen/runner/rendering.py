@@ -6,6 +6,7 @@ labelled (visibility, masks, HybrIK and COCO annotations; HybrIK's own annotatio
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -25,9 +26,13 @@ from blanketgen.datasets.pw3d import IMAGE_NAME, Pw3dSequence
 from blanketgen.render.base import BlanketLook, Renderer, RenderFrame, RenderJob
 from blanketgen.runner.context import SequenceContext, load_frame
 from blanketgen.runner.output import video_name
-from blanketgen.runner.scene import blanket_colors, segment_scene
+from blanketgen.runner.scene import blanket_colors, segment_scene, sequence_render
 from blanketgen.runner.tasks import ALL
 from blanketgen.scene.placement import quads_to_triangles
+
+# What a synthetic sequence's images record of its protocol (blanketgen_scene, synth.recordings).
+PROTOCOL_FIELDS = ("movement", "movement_name", "bip", "blanket", "lighting", "lighting_name", "hand", "bpm", "timings",
+                   "participant")
 
 
 def _landmarks(body: PosedBodies, f: int) -> np.ndarray:
@@ -62,18 +67,25 @@ def render_chunk(ctx: SequenceContext, cfg: BlanketGenConfig, renderer: Renderer
     colors = blanket_colors(cfg, seq.name, p, start, len(sc.covered), seq.extra.get("blanket_color"))
     a, b = chunk
     looks = tuple(BlanketLook(q, sc.plan.blanket_quads, c) for q, c in zip(sc.covered, colors, strict=True))
-    job = RenderJob(K, [f for _, _, f in sc.bodies], sc.plan, looks, cfg.render, "blanket")
+    settings = sequence_render(ctx, cfg)
+    job = RenderJob(K, [f for _, _, f in sc.bodies], sc.plan, looks, settings, "blanket")
     frames = [RenderFrame(sc.E[i], [v[i] for _, v, _ in sc.bodies], list(blankets[i])) for i in range(a, b)]
     seconds = {"render": 0.0, "composite": 0.0, "labels": 0.0}
     t = time.perf_counter()
-    renders = list(renderer.render(job, frames))
+    renders = list(renderer.render(job, frames))  # the blanket layer: its alpha is what the labels read
+    # A synthetic recording's frame is the whole scene rendered, blanket shadows and all,
+    # not the layer composited onto its twin.
+    scenes = list(renderer.render(replace(job, mode="scene"), frames)) if seq.extra.get("synthetic") else None
     seconds["render"] = time.perf_counter() - t
 
     t = time.perf_counter()
     for k, rgba in enumerate(renders):
         f = start + a + k
-        photo = load_frame(seq, f, (K.width, K.height))
-        Image.fromarray(alpha_over(photo, rgba)).save(video_dir / IMAGE_NAME.format(f), quality=cfg.output.jpeg_quality)
+        if scenes is not None:
+            image = (np.clip(scenes[k][..., :3], 0.0, 1.0) * 255.0).round().astype(np.uint8)
+        else:
+            image = alpha_over(load_frame(seq, f, (K.width, K.height)), rgba)
+        Image.fromarray(image).save(video_dir / IMAGE_NAME.format(f), quality=cfg.output.jpeg_quality)
     seconds["composite"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -120,7 +132,9 @@ def _frame_record(ctx: SequenceContext, cfg: BlanketGenConfig, all_covered: list
         hybrik.append(ann)
         coco.append(coco_person(lab, gt.joints_img[:, :2], project(world_to_camera(_landmarks(bd, f), cam), K),
                                 gt.bbox, person_id=q, video=name, source_frame=f))
-    extra = {"covered": covered} if all_covered else {}
+    extra: dict = {"covered": covered} if all_covered else {}
+    if seq.extra.get("synthetic"):  # a synthetic recording's protocol facts (synth.recordings), on every image
+        extra["protocol"] = {k: seq.extra[k] for k in PROTOCOL_FIELDS if k in seq.extra}
     image = image_entry(f"{name}/{IMAGE_NAME.format(f)}", f"{seq.split}/{seq.name}", K,
                         source_sequence=seq.name, source_frame=int(f), video=name,
                         camera_interpolated=bool(ctx.tracks[pin].interpolated[f]),

@@ -19,10 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from blanketgen.camera import pin_extrinsics
-from blanketgen.config import BlanketGenConfig, ClothConfig, QcConfig
+from blanketgen.config import BlanketGenConfig, ClothConfig, QcConfig, RenderConfig
 from blanketgen.runner.context import SequenceContext
 from blanketgen.runner.tasks import ALL
-from blanketgen.scene.placement import ScenePlan, plan_scene, plan_scene_all
+from blanketgen.scene.placement import Frame3, ScenePlan, plan_on_bed, plan_scene, plan_scene_all
 
 
 def segment_rng(seed: int, seq: str, subject: int, start: int, config_hash: str = "") -> np.random.Generator:
@@ -46,6 +46,13 @@ def sequence_qc(ctx: SequenceContext, cfg: BlanketGenConfig) -> QcConfig:
     per cent of the silhouette by design) over them."""
     own = ctx.seq.extra.get("qc")
     return QcConfig.model_validate({**cfg.qc.model_dump(), **own}) if own else cfg.qc
+
+
+def sequence_render(ctx: SequenceContext, cfg: BlanketGenConfig) -> RenderConfig:
+    """Render settings for this sequence: the run's, with a synthetic sequence's lighting
+    (``blanketgen_scene["render"]``, synth.source.lighting_render) over them."""
+    own = ctx.seq.extra.get("render")
+    return RenderConfig.model_validate({**cfg.render.model_dump(), **own}) if own else cfg.render
 
 
 def blanket_colors(cfg: BlanketGenConfig, seq: str, subject: int, start: int, count: int,
@@ -87,6 +94,7 @@ class SegmentScene:
     E: np.ndarray  # (T, 4, 4) pinned cameras
     plan: ScenePlan
     blankets: list[np.ndarray]  # rest grid per covered subject
+    root: np.ndarray  # (T, 3) the world point each frame is pinned at (pinned = world - root)
 
     @property
     def verts(self) -> np.ndarray:
@@ -100,13 +108,33 @@ def segment_scene(ctx: SequenceContext, cfg: BlanketGenConfig, p: int, start: in
     end = covered_end(ctx, covered, start, run_end) if p == ALL else run_end
     frames = np.arange(start, end)
     pin = covered[0]
-    root = ctx.bodies[pin].joints[frames, 0]
+    bed = world_bed(ctx)
+    # The subject's pelvis each frame; with a bed of its own (a synthetic scene) the first
+    # frame's, so that the bed, fixed in the world, stays fixed in the pinned frame too.
+    root = ctx.bodies[pin].joints[frames, 0] if bed is None else np.repeat(ctx.bodies[pin].joints[frames[:1], 0], len(frames), 0)
     E = pin_extrinsics(ctx.tracks[pin].extrinsics[frames], root)
     order = covered + [q for q in range(len(ctx.bodies)) if q not in covered]
     bodies = [(q, ctx.bodies[q].vertices[frames] - root[:, None].astype(np.float32), ctx.bodies[q].faces) for q in order]
     joints = {q: ctx.bodies[q].joints[frames] - root[:, None] for q in covered}
+    bip = str(ctx.seq.extra.get("bip", "full"))
+    if bed is not None and p != ALL:
+        frame, size, thickness = bed
+        plan = plan_on_bed(bodies[0][1], joints[p], Frame3(frame.origin - root[0], frame.axes), size, thickness, cfg.scene,
+                           cfg.cloth.grid_quads, bip)
+        return SegmentScene(frames, covered, bodies, E, plan, [plan.blanket_vertices], root)
     if p != ALL:
-        plan = plan_scene(bodies[0][1], joints[p], E, cfg.scene, cfg.cloth.grid_quads, str(ctx.seq.extra.get("bip", "full")))
-        return SegmentScene(frames, covered, bodies, E, plan, [plan.blanket_vertices])
+        plan = plan_scene(bodies[0][1], joints[p], E, cfg.scene, cfg.cloth.grid_quads, bip)
+        return SegmentScene(frames, covered, bodies, E, plan, [plan.blanket_vertices], root)
     plan, grids = plan_scene_all([(bodies[k][1], joints[q]) for k, q in enumerate(covered)], E, cfg.scene, cfg.cloth.grid_quads)
-    return SegmentScene(frames, covered, bodies, E, plan, grids)
+    return SegmentScene(frames, covered, bodies, E, plan, grids, root)
+
+
+def world_bed(ctx: SequenceContext) -> tuple[Frame3, tuple[float, float], float] | None:
+    """A synthetic sequence's own bed (``blanketgen_scene["bed"]``: the top face's centre,
+    the axes toward the head and down, length x width, thickness, in world coordinates),
+    or None: the bed is then placed under the body (scene.placement.plan_scene)."""
+    bed = ctx.seq.extra.get("bed")
+    if not bed:
+        return None
+    u, n = np.asarray(bed["head_axis"], float), np.asarray(bed["down"], float)
+    return Frame3(np.asarray(bed["centre"], float), np.stack([u, np.cross(n, u), n])), tuple(bed["size"]), float(bed["thickness"])

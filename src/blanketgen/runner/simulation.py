@@ -12,7 +12,7 @@ import numpy as np
 
 from blanketgen.config import BlanketGenConfig
 from blanketgen.runner.context import SequenceContext, collider_samples
-from blanketgen.runner.scene import covered_end, segment_scene, sequence_cloth, sequence_qc
+from blanketgen.runner.scene import covered_end, segment_scene, sequence_cloth, sequence_qc, world_bed
 from blanketgen.runner.tasks import ALL
 from blanketgen.simulate.base import BlanketInit, ClothJob, ClothSimulator, Collider
 from blanketgen.simulate.contact import merge
@@ -41,10 +41,10 @@ def simulate_segment(ctx: SequenceContext, cfg: BlanketGenConfig, simulator: Clo
     sc = segment_scene(ctx, cfg, p, start, run_end)
     pin = sc.covered[0]
     sub = ctx.substeps
-    root = ctx.bodies[pin].joints[sc.frames, 0]
+    root = sc.root
     between = ctx.between_samples()
     mid = between[pin]
-    root_mid = mid.joints[sc.frames, 0] if mid is not None else root
+    root_mid = mid.joints[sc.frames, 0] if mid is not None and world_bed(ctx) is None else root
     colliders = [Collider(q, collider_samples(ctx.bodies[q], between[q], sc.frames, root, root_mid), f) for q, _, f in sc.bodies]
     plan = sc.plan
     named = [(f"person_{q}", v, f) for q, v, f in sc.bodies]

@@ -105,6 +105,14 @@ def plan_scene(vertices: np.ndarray, joints: np.ndarray, extrinsics: np.ndarray,
     return ScenePlan(n, bed, cfg.bed_size_m, cfg.bed_thickness_m, blanket, quads)
 
 
+def plan_on_bed(vertices: np.ndarray, joints: np.ndarray, bed: Frame3, size: tuple[float, float], thickness: float,
+                cfg: SceneConfig, grid_quads: int, bip: str = "full") -> ScenePlan:
+    """Place a blanket on a bed the scene already has (a synthetic scene's mattress, in the
+    pinned frame): gravity along the bed's normal, the blanket over the first frame's body."""
+    blanket, quads = blanket_grid(vertices[0], joints[0], bed.axes, cfg, grid_quads, bip)
+    return ScenePlan(bed.axes[2], bed, size, thickness, blanket, quads)
+
+
 BLANKET_POSITIONS = ("full", "half")  # BlanketSet's blanket initial positions with a blanket (its third: off)
 
 

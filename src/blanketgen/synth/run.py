@@ -6,7 +6,9 @@
 3. ``DIR/augmented``: the runner (tasks, resume, workers, Ray) adds each recording's blanket
    at its initial position with its preset's cloth and colour; recordings with BIP ``off``
    have no blanket and stay in the twin only.
-4. ``DIR/recordings.json``: every recording's protocol metadata and participant;
+4. ``DIR/augmented/depth``: the depth camera's 16-bit depth (mm) and IR-like frames
+   (synth.depth).
+5. ``DIR/recordings.json``: every recording's protocol metadata and participant;
    ``DIR/contact_sheet.png``: one frame per recording.
 """
 
@@ -71,6 +73,12 @@ def run_synth(out: Path, recordings: list[SynthRecording], cfg: BlanketGenConfig
         res.frames = result.frames
         res.seconds.update({f"augment {k}": v for k, v in result.times.seconds.items()})
     res.seconds["augment"] = time.perf_counter() - t
+    t = time.perf_counter()
+    if covered:
+        from blanketgen.synth.depth import write_depth
+
+        write_depth(out, cfg, body)
+    res.seconds["depth + ir"] = time.perf_counter() - t
     t = time.perf_counter()
     res.files = [contact_sheet(out, recordings, out / "contact_sheet.png"), out / "recordings.json"]
     res.seconds["contact sheet"] = time.perf_counter() - t

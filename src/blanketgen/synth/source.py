@@ -49,6 +49,14 @@ def bed_plan() -> ScenePlan:
     return ScenePlan(n, bed, BED_SIZE_M, BED_THICKNESS_M, np.zeros((0, 3)), np.zeros((0, 4), dtype=int))
 
 
+def lighting_render(bits: str) -> dict:
+    """The protocol's lighting (two bits: blinds up, lights on) as render settings: daylight
+    through the window is the sun (strong with the blinds up, a little through them down),
+    the room's light the uniform world (dim with the lights off)."""
+    blinds_up, lights_on = bits[0] == "1", bits[1] == "1"
+    return {"sun_strength": 3.0 if blinds_up else 0.6, "world_strength": 0.6 if lights_on else 0.2}
+
+
 def laid_on_bed(rec: SynthRecording, body: BodyModel) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(poses_60, trans_60, joints_60, vertices at 30 Hz): the motion on the participant's
     skeleton, its middle over the mattress's centre and its lowest vertex just above it."""
@@ -82,6 +90,11 @@ def write_recording(root: Path, rec: SynthRecording, body: BodyModel, cfg: Blank
              "blanket_preset": blanket.metadata()}
     if rec.bip == "half":  # the shins and feet are a few per cent of the silhouette seen from above
         scene["qc"] = {"min_blanket_coverage": HALF_MIN_COVERAGE}
+    plan = bed_plan()  # the cloth lies on the mattress the twin shows (runner.scene.world_bed)
+    scene["bed"] = {"centre": plan.bed.origin.tolist(), "head_axis": plan.bed.axes[0].tolist(), "down": plan.normal.tolist(),
+                    "size": list(plan.bed_size), "thickness": plan.bed_thickness}
+    scene["render"] = lighting_render(rec.lighting)
+    settings = cfg.render.model_copy(update=scene["render"])
     seq = {
         "sequence": rec.name, "betas": [np.zeros(10)], "poses": [poses], "trans": [trans], "poses_60Hz": [poses_60],
         "trans_60Hz": [trans_60], "img_frame_ids": 2 * np.arange(n), "betas_clothed": [np.zeros(10)], "v_template_clothed": [None],
@@ -90,7 +103,7 @@ def write_recording(root: Path, rec: SynthRecording, body: BodyModel, cfg: Blank
         "campose_valid": [np.ones(n, dtype=bool)], "cam_intrinsics": K.matrix, "blanketgen_scene": scene,
     }
     pkl = write_sequence(root, rec.split, seq)
-    job = RenderJob(K, [body_faces(body, rec)], bed_plan(), (), cfg.render, "source")
+    job = RenderJob(K, [body_faces(body, rec)], plan, (), settings, "source")
     img_dir = Path(root) / "imageFiles" / rec.name
     img_dir.mkdir(parents=True, exist_ok=True)
     for i, rgba in enumerate(renderer.render(job, (RenderFrame(E, [vertices[i]]) for i in range(n)))):
