@@ -92,6 +92,9 @@ def test_baseline_errors_name_what_is_missing(demo_out, tmp_path, capsys):
     assert "no imageFiles/" in capsys.readouterr().err
     assert main(["baseline", str(demo_out / "augmented"), "--out", str(tmp_path), "--model", "nowhere"]) == 2
     assert "MODULE:FUNC" in capsys.readouterr().err
+    assert main(["baseline", str(demo_out / "augmented"), "--out", str(tmp_path), "--model", "pose_stubs:sixteen_points"]) == 2
+    err = capsys.readouterr().err
+    assert "(17, 3)" in err and "image_00000.jpg" in err
 
 
 def test_crop_pads_outside_the_image_and_keeps_pixels_in_place():

@@ -48,3 +48,9 @@ def test_a_failed_export_leaves_the_earlier_shards_alone(demo_out, tmp_path, cap
     assert main(["export", "webdataset", str(out), "--out", str(shards), "--split", "test"]) == 2
     assert victim.name in capsys.readouterr().err
     assert {p.name: p.read_bytes() for p in shards.glob("*.tar")} == before
+    # A split without people writes nothing and keeps what is there.
+    from blanketgen.annotate.shards import Shards, write
+
+    assert write(shards / "test", Shards(iter([]), 2)) == 0
+    assert {p.name: p.read_bytes() for p in shards.glob("*.tar")} == before
+    assert sorted(p.name for p in shards.iterdir()) == sorted(before)  # no hidden folders left behind

@@ -33,6 +33,8 @@ def test_the_kinect_cameras_have_the_published_fields_of_view_and_look_down_on_t
     forward_c, forward_d = m.color[2, :3], m.depth[2, :3]  # optical axes in world
     assert forward_c @ [0, -1, 0] == pytest.approx(1.0)
     assert np.degrees(np.arccos(forward_c @ forward_d)) == pytest.approx(kinect.DEPTH_TILT_DEG)
+    in_colour = m.color[:3, :3] @ forward_d  # the depth camera's axis seen from the colour camera
+    assert in_colour[1] > 0.1 and abs(in_colour[0]) < 1e-9  # tilted downward (image +y), as the hardware
 
 
 def test_participants_follow_the_documented_distribution_and_splits_never_share_a_person():
@@ -48,8 +50,13 @@ def test_participants_follow_the_documented_distribution_and_splits_never_share_
     assert np.ptp(tall[:, 1]) > np.ptp(short[:, 1])  # the skeleton follows the height
     splits = [split_of(k, 20) for k in range(20)]
     assert splits.count("train") == 14 and splits.count("validation") == 3 and splits.count("test") == 3
+    for n in (3, 4, 5):
+        assert {split_of(k, n) for k in range(n)} == {"train", "validation", "test"}, n
     recs = balanced(5, [1, 2], ["full"], ["white_light"], (60, 60))
     assert len({r.participant.code for r in recs}) == 2  # two recordings, dealt to two people
+    recs = balanced(3, list(range(1, 9)), ["off", "full", "half"], ["white_light"], (60, 60))
+    for code in {r.participant.code for r in recs}:  # every person (so every split) gets every position
+        assert {r.bip for r in recs if r.participant.code == code} == {"off", "full", "half"}
 
 
 def test_a_protocol_plan_is_generated_exactly_and_the_blankets_are_five(tmp_path):
@@ -156,6 +163,7 @@ def test_depth_at_a_joint_s_pixel_is_what_a_ray_cast_against_the_meshes_finds(ti
     from blanketgen.runner.scene import segment_scene
     from blanketgen.scene.placement import quads_to_triangles
 
+    assert anny_body is not None
     cfg = load_config(tiny_synth / "cfg.yaml")
     seg = next(s for s in json.loads((tiny_synth / "augmented" / "segments.json").read_text())["segments"]
                if "_full_" in s["video"] and s["frames"])
@@ -163,25 +171,31 @@ def test_depth_at_a_joint_s_pixel_is_what_a_ray_cast_against_the_meshes_finds(ti
     ctx = build_context(cfg, anny_body, src / "sequenceFiles" / "test" / f"{seg['sequence']}.pkl", "test", src)
     sc = segment_scene(ctx, cfg, 0, seg["start"], ctx.n)
     blanket = np.load(tiny_synth / "augmented" / "work" / seg["task_id"] / "blanket.npy")
-    f = seg["start"]
-    root = ctx.bodies[0].joints[f, 0]
+    # The twin's mattress, as the sequence file describes it, in the world: not the runner's plan.
+    bed = read_sequence(src / "sequenceFiles" / "test" / f"{seg['sequence']}.pkl").extra["bed"]
+    u, n = np.array(bed["head_axis"]), np.array(bed["down"])
+    w = np.cross(n, u)
+    L, W = bed["size"]
+    top = [np.array(bed["centre"]) + a * L / 2 * u + b * W / 2 * w for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+    mattress = np.array([[top[0], top[1], top[2]], [top[0], top[2], top[3]]])
+    pelvis0 = ctx.bodies[0].joints[seg["start"], 0]  # the runner pins a synthetic segment at its first frame's pelvis
     body = ctx.bodies[0]
-    bed_v, bed_q = sc.plan.bed_box()
-    tris = np.concatenate([body.vertices[f][body.faces], (blanket[0] + root)[quads_to_triangles(sc.plan.blanket_quads)],
-                           (bed_v + root)[quads_to_triangles(bed_q)]]).astype(np.float64)
     E = kinect.mount(np.zeros(3)).depth  # the world's depth camera, not the runner's pinned one
     K = kinect.depth_intrinsics()
-    depth = np.asarray(Image.open(tiny_synth / "augmented" / "depth" / "test" / seg["sequence"] / seg["video"]
-                                  / f"depth_{f:05d}.png")).astype(float) / 1000.0
     centre = camera_center(E)
-    for j in (15, 4, 0):  # head (visible), a knee and the pelvis (under the blanket)
-        x, y = np.round(project(world_to_camera(body.joints[f, j][None], E), K)[0]).astype(int)
-        ray_cam = np.array([(x - K.cx) / K.fx, (y - K.cy) / K.fy, 1.0])
-        ray = E[:3, :3].T @ ray_cam
-        t = _first_hit(centre, ray, tris)  # ray_cam has z = 1: t is the camera z directly
-        assert depth[y, x] == pytest.approx(t, abs=0.0015), j
-        if j != 15:
-            assert t < world_to_camera(body.joints[f, j][None], E)[0, 2] - 0.02  # the blanket lies above the joint
+    for i in (0, seg["frames"] - 1):  # the first frame after settling and the last one written
+        f = seg["start"] + i
+        tris = np.concatenate([body.vertices[f][body.faces], (blanket[i] + pelvis0)[quads_to_triangles(sc.plan.blanket_quads)],
+                               mattress]).astype(np.float64)
+        depth = np.asarray(Image.open(tiny_synth / "augmented" / "depth" / "test" / seg["sequence"] / seg["video"]
+                                      / f"depth_{f:05d}.png")).astype(float) / 1000.0
+        for j in (15, 4, 0):  # head (visible), a knee and the pelvis (under the blanket)
+            x, y = np.round(project(world_to_camera(body.joints[f, j][None], E), K)[0]).astype(int)
+            ray_cam = np.array([(x - K.cx) / K.fx, (y - K.cy) / K.fy, 1.0])
+            t = _first_hit(centre, E[:3, :3].T @ ray_cam, tris)  # ray_cam has z = 1: t is the camera z directly
+            assert depth[y, x] == pytest.approx(t, abs=0.0015), (i, j)
+            if j != 15:
+                assert t < world_to_camera(body.joints[f, j][None], E)[0, 2] - 0.02  # the blanket lies above the joint
 
 
 @pytest.mark.slow

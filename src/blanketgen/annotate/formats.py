@@ -36,7 +36,7 @@ class Format:
     path: str  # relative to OUT; "{split}" is replaced for per-split formats
     per_split: bool
     build: Callable[[Any], Any]  # run: list[FrameRecord] (per split) or RunDocs -> document
-    write: Callable[[Path, Any], None]
+    write: Callable[[Path, Any], object]
     read: Callable[[Path], Any]
     stage: str = "run"  # run (assembled by the runner), baseline or export
 

@@ -5,8 +5,9 @@ them: ``jpg`` (the image file's bytes), ``hybrik.json`` ({"image", "annotation"}
 HybrIK json, the 3D trainer's view) and ``coco.json`` (the same from the COCO keypoints
 json). Its key, ``<video>_<frame>_p<person>``, has no dots (webdataset splits a member's
 name at the first dot). Shards are ``<split>-000000.tar``, ``shard_size`` samples each,
-written in a hidden folder and moved into place when the split is complete, so a failed
-export never leaves a short split behind nor touches an earlier one.
+written in a hidden folder and moved into place when the split is complete (the earlier
+ones moved aside first and put back if the move fails), so a failed export never leaves a
+short split behind; each split is replaced whole, on its own.
 """
 
 from __future__ import annotations
@@ -71,23 +72,46 @@ def samples(src: ShardSource) -> Shards:
     return Shards(gen(), src.shard_size)
 
 
-def write(prefix: Path, doc: Shards) -> None:
-    """Shards ``<prefix>-000000.tar``... (prefix = SHARDS/<split>); earlier ones replaced
-    only once every new one is written."""
+def write(prefix: Path, doc: Shards) -> int:
+    """Shards ``<prefix>-000000.tar``... (prefix = SHARDS/<split>) -> samples written. The
+    earlier shards are replaced only once every new one is written: they are moved aside,
+    the new ones moved in, and put back if that fails. A split without samples writes
+    nothing and leaves the earlier shards."""
     import webdataset as wds
 
     prefix = Path(prefix)
-    tmp = prefix.parent / f".{prefix.name}.partial"
+    tmp, aside = prefix.parent / f".{prefix.name}.partial", prefix.parent / f".{prefix.name}.previous"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
-    with wds.ShardWriter(str(tmp / SHARD_PATTERN.format(split=prefix.name)), maxcount=doc.shard_size, verbose=0) as sink:
-        for s in doc.samples:
-            sink.write(s)
-    for old in shard_files(prefix):
-        old.unlink()
-    for new in sorted(tmp.iterdir()):
-        os.replace(new, prefix.parent / new.name)
-    tmp.rmdir()
+    count = 0
+    try:
+        with wds.ShardWriter(str(tmp / SHARD_PATTERN.format(split=prefix.name)), maxcount=doc.shard_size, verbose=0) as sink:
+            for s in doc.samples:
+                sink.write(s)
+                count += 1
+        if count:
+            _swap(prefix, sorted(tmp.iterdir()), aside)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return count
+
+
+def _swap(prefix: Path, new: list[Path], aside: Path) -> None:
+    shutil.rmtree(aside, ignore_errors=True)
+    aside.mkdir()
+    old = shard_files(prefix)
+    for f in old:
+        os.replace(f, aside / f.name)
+    try:
+        for f in new:
+            os.replace(f, prefix.parent / f.name)
+    except OSError:
+        for f in shard_files(prefix):
+            f.unlink()
+        for f in old:
+            os.replace(aside / f.name, f)
+        raise
+    shutil.rmtree(aside)
 
 
 def shard_files(prefix: Path) -> list[Path]:

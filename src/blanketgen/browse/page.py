@@ -99,8 +99,10 @@ def _baseline(path: Path | None) -> dict | None:
     from blanketgen.hpe.baseline import table_rows
 
     data = read_json(path / "baseline.json")
-    if not isinstance(data, dict) or "results" not in data:
-        raise HtmlReportError(f"{path / 'baseline.json'}: not a baseline.json (no 'results')")
+    need = ("model", "split", "people", "miss_rate", "seconds_per_inference", "results")
+    if not isinstance(data, dict) or any(k not in data for k in need):
+        raise HtmlReportError(f"{path / 'baseline.json'}: not a baseline.json of this version (needs {', '.join(need)}); "
+                              "run blanketgen baseline again")
     return {k: data[k] for k in ("model", "split", "people", "miss_rate", "seconds_per_inference")} | {
         "rows": table_rows(data["results"]),
         "plot": _rel(path / "baseline.png", path) if (path / "baseline.png").exists() else None, "dir": str(path)}

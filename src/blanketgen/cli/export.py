@@ -36,11 +36,11 @@ def webdataset(
         fail(f"{out}: no split of {', '.join(names)} (no json/coco_keypoints_<split>.json there)")
     for s in present:
         try:
-            fmt.write(fmt.file(shards, s), fmt.build(ShardSource(out, s, shard_size)))
+            written = fmt.write(fmt.file(shards, s), fmt.build(ShardSource(out, s, shard_size)))
         except FormatError as err:
-            fail(str(err))
-        files = shard_files(fmt.file(shards, s))
-        if not files:
-            typer.echo(f"{s}: no annotated people, no shards")
+            fail(f"{err}; the '{s}' shards in {shards} were left as they were")
+        if not written:
+            typer.echo(f"{s}: no annotated people, no shards written")
             continue
+        files = shard_files(fmt.file(shards, s))
         typer.echo(f"{s}: {len(files)} shard{'s' if len(files) != 1 else ''} in {shards.resolve()} ({files[0].name} ...)")

@@ -23,8 +23,9 @@ def synth(
     timings: int = typer.Option(20, "--timings", min=1, max=1000, help="position changes per recording (the protocol's 20)"),
     size: str | None = typer.Option(None, "--size", help="WxH of the colour frames (default the Kinect's 1920x1080)"),
     config: Path | None = typer.Option(None, "--config", help="YAML config (see README); the preset's values go over it"),
-    backend: str = typer.Option("seed", "--backend", help="seed (Blender cloth + Cycles) or fast (Blender cloth + raster)"),
-    seed: int = typer.Option(0, "--seed", min=0, help="seed of participants, motion variation and timings"),
+    backend: str | None = typer.Option(None, "--backend", help="seed (Blender cloth + Cycles; the default) or fast (Blender "
+                                       "cloth + raster)"),
+    seed: int | None = typer.Option(None, "--seed", min=0, help="seed of participants, motion variation and timings (0)"),
     workers: int = typer.Option(1, "--workers", min=1, max=64, help="parallel worker processes"),
     preset: str | None = typer.Option(None, "--preset", help="demo: 8 movements x 3 BIPs, few timings, small frames"),
     quiet: bool = typer.Option(False, "--quiet"),
@@ -37,12 +38,13 @@ def synth(
     from blanketgen.synth import recordings as plans
     from blanketgen.synth.blankets import PRESETS
     from blanketgen.synth.run import DEMO, run_synth
+    from blanketgen.synth.subjects import sample_participants
 
-    if backend not in ("seed", "fast"):
+    if backend not in (None, "seed", "fast"):
         fail(f"--backend {backend}: allowed seed, fast")
     if preset not in (None, "demo"):
         fail(f"--preset {preset}: allowed demo")
-    overrides: dict = {"render.backend": "raster" if backend == "fast" else "cycles", "seed": seed}
+    overrides: dict = {"render.backend": None if backend is None else "raster" if backend == "fast" else "cycles", "seed": seed}
     wh = parse_size(size) or (DEMO.size if preset == "demo" else None)
     try:
         span = plans.parse_bpm(bpm) if preset != "demo" or bpm != "30-120" else DEMO.bpm
@@ -50,15 +52,19 @@ def synth(
         if preset == "demo":
             overrides.update(DEMO.overrides)
         cfg = load_config(config).with_overrides(**overrides)
+        if cfg.cover != "each":
+            raise ConfigError("cover: all is not for synth (one person per bed); leave cover at each")
+        seed = cfg.seed
         if plan is not None:
             recs = plans.from_plan(plan, seed, n_timings)
         else:
             moves = plans.parse_movements(movements)
             bips = [b.strip() for b in bip.split(",") if b.strip()]
             names = [b.strip() for b in blankets.split(",") if b.strip()]
-            if preset == "demo":  # a different blanket per movement, all five shown
+            if preset == "demo":  # a different blanket per movement, all five shown; the same participants throughout
+                people = sample_participants(subjects, seed)
                 recs = [r for k, m in enumerate(moves) for r in plans.balanced(subjects, [m], bips, [list(PRESETS)[k % len(PRESETS)]],
-                                                                                span, seed + 100 * k, n_timings)]
+                                                                                span, seed + 100 * k, n_timings, people)]
             else:
                 recs = plans.balanced(subjects, moves, bips, names, span, seed, n_timings)
     except (ConfigError, ValueError) as err:

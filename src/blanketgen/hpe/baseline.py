@@ -80,7 +80,7 @@ def _read_rgb(path: Path, size: tuple[int, int] | None = None) -> np.ndarray:
     except OSError as err:
         raise BaselineError(f"{path}: cannot read the frame ({err})") from None
     if size is not None and img.size != size:
-        img = img.resize(size, Image.Resampling.BILINEAR)  # the original at the augmented frame's size, as composited
+        img = img.resize(size, Image.Resampling.LANCZOS)  # the original at the augmented frame's size, as runner.context.load_frame
     return np.asarray(img)
 
 
@@ -112,7 +112,7 @@ def run_baseline(out: Path, dest: Path, split: str, model: PoseModel, model_name
                 if kp is None:
                     preds[variant][row] = np.full((17, 2), np.nan)
                     continue
-                kp = np.asarray(kp, dtype=np.float64).reshape(17, 3)
+                kp = _checked(kp, model_name, im["file_name"], variant)
                 found[variant].append(result_entry(im["id"], a.get("person_id", 0), kp))
                 preds[variant][row] = kp[:, :2]
         if progress is not None:
@@ -129,6 +129,17 @@ def run_baseline(out: Path, dest: Path, split: str, model: PoseModel, model_name
     write_json_atomic(dest / "baseline.json", run.summary())
     run.files += [dest / "baseline.json", plot(run, dest / "baseline.png")]
     return run
+
+
+def _checked(kp: object, model: str, image: str, variant: str) -> np.ndarray:
+    try:
+        a = np.asarray(kp, dtype=np.float64)
+    except (TypeError, ValueError):
+        a = np.zeros(0)
+    if a.shape != (17, 3) or not np.isfinite(a).all():
+        raise BaselineError(f"--model {model} on the {variant} frame of {image}: expected (17, 3) finite [x, y, score] "
+                            f"(COCO-17) or None, got shape {a.shape}" + ("" if a.shape != (17, 3) else " with NaN or inf"))
+    return a
 
 
 def _row(gt: GroundTruth, image_id: int, person_id: int) -> int:

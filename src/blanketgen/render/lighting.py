@@ -9,7 +9,6 @@ from scipy.spatial.transform import Rotation
 from blanketgen.camera import blender_camera_matrix
 
 WORLD_COLOR = (0.35, 0.38, 0.42)  # linear RGB
-WORLD_STRENGTH = 0.6
 SUN_ANGLE_DEG = 10.0
 SKIN = ((0.8, 0.6, 0.5), 0.6)  # base colour (linear), roughness
 SHEET = ((0.85, 0.85, 0.82), 0.9)

@@ -73,6 +73,9 @@ def plan_run(items: list[tuple[str, Path]], root: Path, worker: Worker, times: S
         t = time.perf_counter()
         ctx = worker.context(split, str(pkl), str(root))
         times.add("body", time.perf_counter() - t, ctx.n * ctx.seq.num_subjects)
+        if ctx.seq.extra.get("bip") == "off":  # a synthetic recording without a blanket: its twin is all there is
+            log.info("%s: blanket initial position 'off', nothing to simulate", ctx.seq.name)
+            continue
         digest = file_digest(Path(pkl))
         offsets = check_sequence(ctx, worker.cfg.qc)
         if worker.cfg.cover == "all":  # one chain over the frames where anybody can be covered

@@ -80,6 +80,6 @@ def mount(centre: np.ndarray, height_m: float = MOUNT_HEIGHT_M) -> KinectMount:
     # The depth camera: beside the colour one along its x, tilted 6 degrees "down" (toward
     # the colour image's +y) about its x axis.
     D = np.eye(4)
-    D[:3, :3] = _rot_x(-DEPTH_TILT_DEG) @ R
+    D[:3, :3] = _rot_x(DEPTH_TILT_DEG) @ R
     D[:3, 3] = -D[:3, :3] @ (c + DEPTH_OFFSET_M * R[0])
     return KinectMount(E, D)

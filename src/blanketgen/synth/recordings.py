@@ -78,20 +78,23 @@ def parse_bpm(value: str) -> tuple[int, int]:
 
 
 def balanced(subjects: int, movements: list[int], bips: list[str], blankets: list[str], bpm: tuple[int, int], seed: int = 0,
-             timings: int = TIMINGS_PER_RECORDING) -> list[SynthRecording]:
-    """Every movement x blanket position x blanket once, dealt to the participants in turn
-    (so each gets an even share); lighting, hand and timing drawn per recording."""
+             timings: int = TIMINGS_PER_RECORDING, people: list[Participant] | None = None) -> list[SynthRecording]:
+    """Every movement x blanket position x blanket once, dealt to the participants in turn,
+    the deal shifted by one person every round (a Latin-square order), so no participant
+    (and no split) gets one blanket position or blanket only; lighting, hand and timing
+    drawn per recording. ``people``: the participants (default: sampled from the seed)."""
     for b in bips:
         if b not in BIPS:
             raise ValueError(f"--bip {b!r}: allowed {', '.join(BIPS)}")
     for b in blankets:
         if b not in PRESETS:
             raise ValueError(f"--blankets {b!r}: allowed {', '.join(PRESETS)}")
-    people = sample_participants(subjects, seed)
+    people = people or sample_participants(subjects, seed)
+    subjects = len(people)
     rng = np.random.default_rng([seed, 13])
     out = []
     for k, (m, bip, blanket) in enumerate(itertools.product(movements, bips, blankets)):
-        q = k % subjects
+        q = (k + k // subjects) % subjects
         out.append(SynthRecording(people[q], split_of(q, subjects), m, bip, blanket, f"{rng.integers(0, 4):02b}",
                                   f"{rng.integers(0, 4):02b}", int(rng.integers(bpm[0], bpm[1] + 1)), timings, seed + k))
     return out

@@ -10,15 +10,15 @@ epilepsy monitoring unit; body shape uncontrolled):
 - weight: from a body-mass index normal around 26.5 +- 4 (cut to 18-40) and the height;
 - proportions: anny's ``proportions`` phenotype, uniform in 0.3-0.7 (legs against trunk).
 
-The subject's skeleton (SMPL's 24 joints) is SMPL's neutral one scaled to the height (the
-neutral template stands 1.70 m) with the legs lengthened or shortened by up to 6 % with the
-proportions; the sequence's ``jointPositions`` are its forward kinematics, so the runner
+The subject's skeleton (SMPL's 24 joints) is SMPL's neutral one with the legs (below the
+hips) lengthened or shortened by up to 6 % with the proportions, then scaled so that its
+head-to-ankle span is the neutral one's times height / 1.70 m (the neutral template's height); the sequence's ``jointPositions`` are its forward kinematics, so the runner
 fits anny's height and proportions to it (body.anny_model). Sex goes into the 3DPW field
 ``genders``; age and weight are recorded as metadata only: the runner's anny keeps its
 default age, weight and muscle (body.anny_model fits height and proportions alone).
 
-Splits are by participant (no person in two splits): 70 % train, 15 % validation, 15 % test,
-in order of the participant codes.
+Splits are by participant (no person in two splits): 15 % validation and 15 % test (at least
+one person each from 3 participants), the rest train, in order of the participant codes.
 """
 
 from __future__ import annotations
@@ -49,9 +49,16 @@ class Participant:
     def skeleton(self) -> np.ndarray:
         """(24, 3) rest joints, SMPL's axes, the pelvis where SMPL's neutral has it."""
         rest = SMPL_NEUTRAL_REST - SMPL_NEUTRAL_REST[0]
-        scaled = rest * (self.height_m / SMPL_NEUTRAL_HEIGHT_M)
-        scaled[list(LEG_JOINTS)] *= 1.0 + 0.12 * (self.proportions - 0.5)
-        return scaled + SMPL_NEUTRAL_REST[0]
+        shaped = rest.copy()
+        legs = list(LEG_JOINTS)
+        hips = rest[[1, 2]].mean(axis=0)
+        shaped[legs] = hips + (rest[legs] - hips) * (1.0 + 0.12 * (self.proportions - 0.5))  # the legs, from the hips down
+        return shaped * (self.height_m / SMPL_NEUTRAL_HEIGHT_M) * _span(rest) / _span(shaped) + SMPL_NEUTRAL_REST[0]
+
+
+def _span(joints: np.ndarray) -> float:
+    """Head joint to the ankles' middle, standing (SMPL's rest pose, Y up)."""
+    return float(joints[15, 1] - joints[[7, 8], 1].mean())
 
 
 def _normal(rng: np.random.Generator, mean: float, sd: float) -> float:
@@ -73,9 +80,11 @@ def sample_participants(n: int, seed: int = 0, first_code: str = "SY01") -> list
 
 
 def split_of(index: int, count: int) -> str:
-    """train / validation / test by participant: the first 70 %, the next 15 %, the rest
-    (with fewer than 3 participants every one is in test)."""
+    """train / validation / test by participant: 15 % (at least one person) in each of
+    validation and test, the first participants in train (with fewer than 3 participants
+    every one is in test)."""
     if count < 3:
         return "test"
-    train, val = round(0.7 * count), round(0.85 * count)
-    return "train" if index < train else "validation" if index < max(val, train + 1) else "test"
+    held = max(1, round(0.15 * count))
+    train = count - 2 * held
+    return "train" if index < train else "validation" if index < train + held else "test"
