@@ -3,27 +3,16 @@
 from __future__ import annotations
 
 import contextlib
-import os
-import sys
 
 import bpy
 import numpy as np
 
+from blanketgen.silence import fd_silenced
 
-@contextlib.contextmanager
-def quiet_stdout():
+
+def quiet_stdout() -> contextlib.AbstractContextManager[None]:
     """Blender's C code prints a line per saved frame; keep it off the user's terminal."""
-    sys.stdout.flush()
-    saved = os.dup(1)
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 1)
-        yield
-    finally:
-        sys.stdout.flush()
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(devnull)
+    return fd_silenced(1)
 
 
 def reset() -> bpy.types.Scene:

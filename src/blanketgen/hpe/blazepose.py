@@ -14,44 +14,15 @@ so the hips carry a systematic offset: read them per joint.
 
 from __future__ import annotations
 
-import os
-import sys
-from collections.abc import Iterator
-from contextlib import contextmanager
-
 import numpy as np
+
+from blanketgen.silence import fd_silenced
 
 # BlazePose landmark index of each COCO-17 keypoint, in COCO's order (nose, left eye, right
 # eye, left ear, right ear, left/right shoulder, elbow, wrist, hip, knee, ankle). Left and
 # right are the person's own in both.
 COCO17_FROM_BLAZEPOSE = (0, 2, 5, 7, 8, 11, 12, 13, 14, 15, 16, 23, 24, 25, 26, 27, 28)
-
-
-def _c_flush() -> None:
-    import ctypes
-
-    try:
-        ctypes.CDLL(None).fflush(None)
-    except (OSError, AttributeError):
-        pass
-
-
-@contextmanager
-def _start_up_lines_hidden() -> Iterator[None]:
-    """TFLite and MediaPipe's C++ log a screenful of start-up notices to fd 2 (not through
-    Python) when the graph is built and on the first image; hidden for those calls only,
-    so later errors still show."""
-    sys.stderr.flush()
-    saved = os.dup(2)
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 2)
-        yield
-    finally:
-        _c_flush()  # C's stderr may be buffered (bpy makes it so): flush into /dev/null first
-        os.dup2(saved, 2)
-        os.close(saved)
-        os.close(devnull)
+QUIET_CALLS = 3
 
 
 class BlazePose:
@@ -61,20 +32,20 @@ class BlazePose:
     def __init__(self, min_detection_confidence: float = 0.5) -> None:
         import mediapipe as mp
 
-        with _start_up_lines_hidden():
+        with fd_silenced(2):  # TFLite's and MediaPipe's start-up notices, printed from C
             self._pose = mp.solutions.pose.Pose(static_image_mode=True, model_complexity=1, smooth_landmarks=False,
                                                 enable_segmentation=False, min_detection_confidence=min_detection_confidence)
-        self._started = False
+        self._calls = 0  # the graph's threads log their start-up notices during the first few images
 
     def __call__(self, rgb: np.ndarray) -> np.ndarray | None:
         h, w = rgb.shape[:2]
         image = np.ascontiguousarray(rgb, dtype=np.uint8)
-        if self._started:
+        if self._calls >= QUIET_CALLS:
             result = self._pose.process(image)
         else:
-            with _start_up_lines_hidden():
+            with fd_silenced(2):
                 result = self._pose.process(image)
-            self._started = True
+            self._calls += 1
         if result.pose_landmarks is None:
             return None
         lm = result.pose_landmarks.landmark
