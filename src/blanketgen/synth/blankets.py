@@ -5,9 +5,10 @@ distinct (the two white light ones are alike).
 Each has the real blanket's rough mass and thickness (a hospital fleece or wool blanket of
 about 1.5 x 2 m: heavy ~2.5 kg, 6 mm; light ~0.8 kg, 2 mm), its colour, and what the cloth
 backend is given. The Blender cloth's own mass is per vertex and tuned on the run's default
-(config.ClothConfig: 0.01 kg a vertex drapes a 76 x 76 grid smoothly); a preset scales it
-by the blanket's mass relative to a 1.5 kg blanket and sets bending stiffness by thickness,
-so a heavy blanket hangs and folds less finely than a light one.
+(config.ClothConfig: 0.01 kg a vertex drapes a 76 x 76 grid smoothly); a preset scales it,
+and the tension stiffness with it, by the blanket's mass relative to a 1.5 kg blanket, and
+sets bending stiffness by thickness, so a heavy blanket folds less finely than a light one
+without stretching more.
 """
 
 from __future__ import annotations
@@ -25,9 +26,12 @@ class BlanketPreset:
     thickness_m: float
     bending_stiffness: float  # Blender cloth's
 
-    def cloth(self, default_vertex_mass_kg: float = 0.01) -> dict:
-        """ClothConfig fields for the Blender backend."""
-        return {"mass_kg": round(default_vertex_mass_kg * self.mass_kg / REFERENCE_MASS_KG, 5),
+    def cloth(self, default_vertex_mass_kg: float = 0.01, default_tension: float = 15.0) -> dict:
+        """ClothConfig fields for the Blender backend: vertex mass and tension stiffness both
+        scaled by the mass (a heavier, thicker weave is stiffer in proportion, so it sags
+        and stretches as the default blanket does), bending stiffness by thickness."""
+        ratio = self.mass_kg / REFERENCE_MASS_KG
+        return {"mass_kg": round(default_vertex_mass_kg * ratio, 5), "tension_stiffness": round(default_tension * ratio, 2),
                 "bending_stiffness": self.bending_stiffness}
 
     def metadata(self) -> dict:

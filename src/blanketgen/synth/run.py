@@ -35,7 +35,7 @@ class Preset:
 
 
 # --preset demo: few timings, small frames, a coarser blanket, short settling.
-DEMO = Preset(2, (110, 120), (256, 144), {"cloth.grid_quads": 40, "schedule.settle_frames": 12})
+DEMO = Preset(2, (110, 120), (256, 144), {"cloth.grid_quads": 30, "schedule.settle_frames": 12})
 
 
 @dataclass
