@@ -208,3 +208,29 @@ def test_every_image_records_its_recording_s_protocol_in_both_jsons(tiny_synth):
             assert {k: im["protocol"][k] for k in ("movement", "bip", "blanket", "bpm", "hand", "lighting")} == \
                 {k: want[k] for k in ("movement", "bip", "blanket", "bpm", "hand", "lighting")}
             assert im["protocol"]["participant"]["code"] == want["participant"]["code"]
+
+
+def test_a_half_pulled_blanket_starts_folded_over_the_shins_keeping_its_edge_lengths():
+    from blanketgen.config import SceneConfig
+    from blanketgen.scene.placement import FOLD_LAYER_M, blanket_grid
+    from blanketgen.synth.subjects import sample_participants
+
+    skel = sample_participants(1)[0].skeleton()
+    joints = (skel - skel[0]) @ np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]]).T  # lying face up: head toward -Z, front up
+    axes = np.array([[0.0, 0, -1], [-1.0, 0, 0], [0, -1.0, 0]])  # u toward the head, w, n down
+    body = joints + [0.0, 0.1, 0.0]
+    cfg = SceneConfig()
+    flat, quads = blanket_grid(body, joints, axes, cfg, 24, "full")
+    half, quads_h = blanket_grid(body, joints, axes, cfg, 24, "half")
+    assert np.array_equal(quads, quads_h)
+    edges = np.concatenate([quads[:, [0, 1]], quads[:, [1, 2]]])
+    same_layer = np.isclose((half[edges[:, 0]] - half[edges[:, 1]]) @ axes[2], 0.0)
+    lengths = lambda v: np.linalg.norm(v[edges[:, 0]] - v[edges[:, 1]], axis=1)
+    assert same_layer.mean() > 0.8
+    assert np.allclose(lengths(half)[same_layer], lengths(flat)[same_layer])  # folding keeps every in-layer edge
+    u = half @ axes[0]
+    shins = 0.375 * (joints[4] + joints[5]) + 0.125 * (joints[7] + joints[8])
+    toes = 0.5 * (joints[10] + joints[11])
+    assert u.max() == pytest.approx(shins @ axes[0]) and u.min() > toes @ axes[0] - 0.13  # from the shins to past the toes
+    heights = np.unique(np.round(-(half @ axes[2]) / FOLD_LAYER_M, 6))
+    assert len(heights) >= 3  # several layers, each above the one below

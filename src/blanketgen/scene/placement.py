@@ -122,7 +122,7 @@ def blanket_grid(vertices: np.ndarray, joints: np.ndarray, axes: np.ndarray, cfg
     (``axes`` rows u, w, n): centred across the body at the pelvis, a short distance in
     front of its nearest vertex, its top edge a margin below the head (``bip`` full, the
     seed's placement) or a quarter of the way down the shins (half: BlanketSet's blanket pulled
-    down to the feet and lower legs; the rest hangs over the bed's foot end)."""
+    down to the feet and lower legs, folded back and forth over them, ``_folded``)."""
     if bip not in BLANKET_POSITIONS:
         raise ValueError(f"blanket position must be one of {', '.join(BLANKET_POSITIONS)}, got {bip!r}")
     u, n = axes[0], axes[2]
@@ -135,7 +135,29 @@ def blanket_grid(vertices: np.ndarray, joints: np.ndarray, axes: np.ndarray, cfg
         top_u = (head - root) @ u - cfg.blanket_top_margin_m
     centre = root + (top_u - L / 2) * u - (root @ n) * n + (near - cfg.blanket_offset_m) * n
     local, quads = grid((L, W), grid_quads)
+    if bip == "half":  # pulled down and bunched: folded back and forth over the shins and feet
+        toes_u = (0.5 * (joints[10] + joints[11]) - root) @ u
+        local = _folded(local, L, max(top_u - toes_u + HALF_OVERHANG_M, 0.2))
     return Frame3(centre, axes).to_world(local), quads
+
+
+HALF_OVERHANG_M = 0.12  # a half-pulled blanket's folds reach this far past the toes
+FOLD_LAYER_M = 0.015  # each folded layer starts this much above the one below
+
+
+def _folded(local: np.ndarray, length: float, panel: float) -> np.ndarray:
+    """The flat grid (local u from -L/2 to L/2, the top edge at +L/2) folded like an
+    accordion into panels of ``panel`` metres from the top edge down, each layer a little
+    nearer the camera (local -n) than the one under it. Edge lengths are kept within a
+    layer; the rest shape the cloth is given is this folded one."""
+    d = length / 2 - local[:, 0]  # distance from the top edge along the blanket
+    k = np.floor(d / panel)
+    t = d - k * panel
+    along = np.where(k % 2 == 0, t, panel - t)
+    out = local.copy()
+    out[:, 0] = length / 2 - along
+    out[:, 2] = -k * FOLD_LAYER_M
+    return out
 
 
 def plan_scene_all(people: list[tuple[np.ndarray, np.ndarray]], extrinsics: np.ndarray, cfg: SceneConfig,
