@@ -92,6 +92,8 @@ def test_belly_down_spread_facing_down_arms_and_legs_out_every_other_timing():
     left = j[:, 1] - j[:, 2]
     front = np.cross(left, chest)  # the body's front (SMPL +Z)
     assert (front[:, 1] < -0.5 * np.linalg.norm(front, axis=1)).all()  # facing the mattress
+    up_rest = joints(recording_motion(2, BPM, seed=3))
+    assert ((j[:, 15] - j[:, 0]) @ (up_rest[0, 15] - up_rest[0, 0]) > 0).all()  # the head at the bed's head, as lying face up
     feet_apart = np.linalg.norm(j[b, 7] - j[b, 8], axis=1)
     hands_apart = np.linalg.norm(j[b, 20] - j[b, 21], axis=1)
     spread = np.arange(21) % 2 == 1

@@ -33,7 +33,7 @@ def _root(*turns: tuple[str, float]) -> tuple[float, float, float]:
 
 
 FACE_UP = _root(("x", -np.pi / 2))
-FACE_DOWN = _root(("x", np.pi / 2))
+FACE_DOWN = _root(("x", -np.pi / 2), ("y", np.pi))  # face up turned over about the body's long axis: the head stays at the bed's head
 ON_SIDE = _root(("x", -np.pi / 2), ("y", np.pi / 2))
 ARMS_DOWN: Key = {16: (0.0, 0.0, -1.25), 17: (0.0, 0.0, 1.25), 18: (0.0, -0.15, 0.0), 19: (0.0, 0.15, 0.0)}
 REST: Key = {0: FACE_UP, **ARMS_DOWN}
