@@ -32,6 +32,7 @@ def test_the_page_is_self_contained_and_links_only_existing_frames(page_path):
     assert not re.search(r"""(src|href)=["']?(https?:)?//""", html)
     data = json.loads(re.search(r'id="blanketgen-data">(.*?)</script>', html, re.DOTALL).group(1))
     assert len(data["frames"]) == 3 and data["baseline"] is not None
+    assert (page_path.parent / data["baseline"]["plot"]).exists()  # the baseline's plot, linked relatively
     for v in data["videos"]:
         frames = [f for f in data["frames"] if data["videos"][f[0]] is v]
         for f in frames:

@@ -92,7 +92,7 @@ def _sequences(report: dict, segments: list) -> list[dict]:
     return rows
 
 
-def _baseline(path: Path | None) -> dict | None:
+def _baseline(path: Path | None, page_dir: Path) -> dict | None:
     if path is None or not (path / "baseline.json").exists():
         return None
     from blanketgen.annotate.people import read_json
@@ -105,7 +105,7 @@ def _baseline(path: Path | None) -> dict | None:
                               "run blanketgen baseline again")
     return {k: data[k] for k in ("model", "split", "people", "miss_rate", "seconds_per_inference")} | {
         "rows": table_rows(data["results"]),
-        "plot": _rel(path / "baseline.png", path) if (path / "baseline.png").exists() else None, "dir": str(path)}
+        "plot": _rel(path / "baseline.png", page_dir) if (path / "baseline.png").exists() else None}
 
 
 def write_html_report(out: Path, baseline: Path | None = None) -> Path:
@@ -121,9 +121,7 @@ def write_html_report(out: Path, baseline: Path | None = None) -> Path:
     source = Path(seg.pw3d_root) if seg.pw3d_root and Path(seg.pw3d_root, "imageFiles").is_dir() else None
     videos, frames, coverages = _frames(out, page_dir, source)
     counts, edges = np.histogram(coverages, bins=HISTOGRAM_BINS, range=(0.0, 1.0))
-    base = _baseline(baseline if baseline is not None else out / "baseline")
-    if base is not None and base.get("plot"):
-        base["plot"] = _rel(Path(base["dir"]) / "baseline.png", page_dir)
+    base = _baseline(baseline if baseline is not None else out / "baseline", page_dir)
     data = {
         "title": f"BlanketGen output: {out.resolve().name}", "made": time.strftime("%Y-%m-%d %H:%M"),
         "out": str(out.resolve()), "source": str(source) if source else None,

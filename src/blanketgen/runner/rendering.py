@@ -26,7 +26,7 @@ from blanketgen.datasets.pw3d import IMAGE_NAME, Pw3dSequence
 from blanketgen.render.base import BlanketLook, Renderer, RenderFrame, RenderJob
 from blanketgen.runner.context import SequenceContext, load_frame
 from blanketgen.runner.output import video_name
-from blanketgen.runner.scene import blanket_colors, segment_scene, sequence_render
+from blanketgen.runner.scene import blanket_colors, segment_scene, sequence_settings
 from blanketgen.runner.tasks import ALL
 from blanketgen.scene.placement import quads_to_triangles
 
@@ -67,7 +67,7 @@ def render_chunk(ctx: SequenceContext, cfg: BlanketGenConfig, renderer: Renderer
     colors = blanket_colors(cfg, seq.name, p, start, len(sc.covered), seq.extra.get("blanket_color"))
     a, b = chunk
     looks = tuple(BlanketLook(q, sc.plan.blanket_quads, c) for q, c in zip(sc.covered, colors, strict=True))
-    settings = sequence_render(ctx, cfg)
+    settings = sequence_settings(ctx, cfg.render, "render")
     job = RenderJob(K, [f for _, _, f in sc.bodies], sc.plan, looks, settings, "blanket")
     frames = [RenderFrame(sc.E[i], [v[i] for _, v, _ in sc.bodies], list(blankets[i])) for i in range(a, b)]
     seconds = {"render": 0.0, "composite": 0.0, "labels": 0.0}

@@ -15,11 +15,14 @@ from __future__ import annotations
 
 import zlib
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
+from pydantic import ValidationError
 
 from blanketgen.camera import pin_extrinsics
 from blanketgen.config import BlanketGenConfig, ClothConfig, QcConfig, RenderConfig
+from blanketgen.datasets.pw3d import DatasetError
 from blanketgen.runner.context import SequenceContext
 from blanketgen.runner.tasks import ALL
 from blanketgen.scene.placement import Frame3, ScenePlan, plan_on_bed, plan_scene, plan_scene_all
@@ -31,28 +34,21 @@ def segment_rng(seed: int, seq: str, subject: int, start: int, config_hash: str 
     return np.random.default_rng([seed, zlib.crc32(seq.encode()), tag, start, int(config_hash[:8] or "0", 16)])
 
 
-def sequence_cloth(ctx: SequenceContext, cfg: BlanketGenConfig) -> ClothConfig:
-    """The cloth settings of this sequence: the run's, with a synthetic sequence's blanket
-    preset (``blanketgen_scene["cloth"]``) over them."""
-    preset = ctx.seq.extra.get("cloth")
-    if not preset:
-        return cfg.cloth
-    return ClothConfig.model_validate({**cfg.cloth.model_dump(), **preset})
+Section = TypeVar("Section", ClothConfig, QcConfig, RenderConfig)
 
 
-def sequence_qc(ctx: SequenceContext, cfg: BlanketGenConfig) -> QcConfig:
-    """Quality control for this sequence: the run's, with a synthetic sequence's own
-    thresholds (``blanketgen_scene["qc"]``: a blanket pulled down to the shins covers a few
-    per cent of the silhouette by design) over them."""
-    own = ctx.seq.extra.get("qc")
-    return QcConfig.model_validate({**cfg.qc.model_dump(), **own}) if own else cfg.qc
-
-
-def sequence_render(ctx: SequenceContext, cfg: BlanketGenConfig) -> RenderConfig:
-    """Render settings for this sequence: the run's, with a synthetic sequence's lighting
-    (``blanketgen_scene["render"]``, synth.source.lighting_render) over them."""
-    own = ctx.seq.extra.get("render")
-    return RenderConfig.model_validate({**cfg.render.model_dump(), **own}) if own else cfg.render
+def sequence_settings(ctx: SequenceContext, section: Section, name: str) -> Section:
+    """A config section as this sequence uses it: the run's, with a synthetic sequence's own
+    values over them (``blanketgen_scene[name]``: a blanket preset's ``cloth``, BIP half's
+    ``qc`` coverage floor, the lighting's ``render``)."""
+    own = ctx.seq.extra.get(name)
+    if not own:
+        return section
+    try:
+        return type(section).model_validate({**section.model_dump(), **own})
+    except ValidationError as err:
+        raise DatasetError(f"{ctx.seq.path}: blanketgen_scene['{name}'] is not a valid {name} section ({err.errors()[0]['msg']})") \
+            from None
 
 
 def blanket_colors(cfg: BlanketGenConfig, seq: str, subject: int, start: int, count: int,

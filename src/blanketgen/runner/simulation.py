@@ -12,7 +12,7 @@ import numpy as np
 
 from blanketgen.config import BlanketGenConfig
 from blanketgen.runner.context import SequenceContext, collider_samples
-from blanketgen.runner.scene import covered_end, segment_scene, sequence_cloth, sequence_qc, world_bed
+from blanketgen.runner.scene import covered_end, segment_scene, sequence_settings, world_bed
 from blanketgen.runner.tasks import ALL
 from blanketgen.simulate.base import BlanketInit, ClothJob, ClothSimulator, Collider
 from blanketgen.simulate.contact import merge
@@ -48,7 +48,7 @@ def simulate_segment(ctx: SequenceContext, cfg: BlanketGenConfig, simulator: Clo
     colliders = [Collider(q, collider_samples(ctx.bodies[q], between[q], sc.frames, root, root_mid), f) for q, _, f in sc.bodies]
     plan = sc.plan
     named = [(f"person_{q}", v, f) for q, v, f in sc.bodies]
-    qc = sequence_qc(ctx, cfg)
+    qc = sequence_settings(ctx, cfg.qc, "qc")
     checks = [FrameQC(qc, cfg.cloth.collision_distance_m, plan, [named[k]] + named[:k] + named[k + 1:], K=ctx.K, cameras=sc.E,
                       render_levels=cfg.render.subdivision_levels) for k in range(len(sc.covered))]
     resolved: list[np.ndarray] = []  # blankets per kept frame, pushed out of the bodies and the bed where needed
@@ -70,7 +70,7 @@ def simulate_segment(ctx: SequenceContext, cfg: BlanketGenConfig, simulator: Clo
 
     t = time.perf_counter()
     inits = tuple(BlanketInit(q, rest, plan.blanket_quads) for q, rest in zip(sc.covered, sc.blankets, strict=True))
-    job = ClothJob(tuple(colliders), inits, plan, sequence_cloth(ctx, cfg), cfg.schedule.settle_frames, ctx.fps, substeps=sub)
+    job = ClothJob(tuple(colliders), inits, plan, sequence_settings(ctx, cfg.cloth, "cloth"), cfg.schedule.settle_frames, ctx.fps, substeps=sub)
     simulator.simulate(job, on_frame)
     m = len(resolved)
     shape = (0,) + ((len(sc.covered),) if p == ALL else ()) + plan.blanket_vertices.shape

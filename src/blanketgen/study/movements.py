@@ -94,19 +94,39 @@ def _array(key: Key) -> np.ndarray:
     return out
 
 
-def movement_poses(movement: int, frames: int, fps: float = 30.0, timing_s: float = 1.0) -> np.ndarray:
-    """(frames, 72) SMPL poses of BlanketSet movement ``movement`` (1-8), the cycle repeated."""
+def check_movement(movement: int) -> None:
     if movement not in MOVEMENT_KEYS:
         raise ValueError(f"movement must be one of 1-8 ({', '.join(f'{k} {v}' for k, v in MOVEMENTS.items())}), got {movement!r}")
+
+
+def min_jerk(s: np.ndarray) -> np.ndarray:
+    """0 -> 1 over s in [0, 1] with zero velocity and acceleration at both ends: the
+    profile of a human reach, used for every position change."""
+    s = np.clip(s, 0.0, 1.0)
+    return s**3 * (10.0 - 15.0 * s + 6.0 * s**2)
+
+
+def key_track(targets: np.ndarray, t: np.ndarray, move: float = 1.0) -> np.ndarray:
+    """(n, 72) poses at times ``t`` (in timings) through key poses ``targets`` (K + 1, 24, 3),
+    arriving at targets[k] on beat k: each change takes the last ``move`` of its timing
+    (1: the whole timing) and the pose is held before it."""
+    i = np.minimum(np.floor(t).astype(int), len(targets) - 2)
+    s = min_jerk((t - i - (1.0 - move)) / move)[:, None, None]
+    a, b = targets[i], targets[i + 1]
+    return (a + s * (b - a)).reshape(len(t), 72)
+
+
+def movement_poses(movement: int, frames: int, fps: float = 30.0, timing_s: float = 1.0) -> np.ndarray:
+    """(frames, 72) SMPL poses of BlanketSet movement ``movement`` (1-8), the cycle repeated,
+    each change over a whole timing (synth.motion makes whole recordings, with holds and
+    per-repetition variation)."""
+    check_movement(movement)
     if not 0.1 <= timing_s <= 10.0:
         raise ValueError(f"timing_s must be within 0.1-10 s, got {timing_s!r}")
     keys = [_array(k) for k in MOVEMENT_KEYS[movement]]
     t = np.arange(frames) / (fps * timing_s)  # in timings
-    i = np.floor(t).astype(int)
-    ease = 0.5 - 0.5 * np.cos(np.pi * (t - i))
-    a = np.stack([keys[k % len(keys)] for k in i])
-    b = np.stack([keys[(k + 1) % len(keys)] for k in i])
-    return (a + ease[:, None, None] * (b - a)).reshape(frames, 72)
+    targets = np.stack([keys[k % len(keys)] for k in range(int(np.floor(t[-1])) + 2)]) if frames else np.zeros((2, 24, 3))
+    return key_track(targets, t)
 
 
 def sampled_poses(n: int, seed: int = 0) -> np.ndarray:

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from blanketgen.study.movements import MOVEMENT_KEYS, REST, _array
-from blanketgen.study.protocol import MOVEMENTS, TIMINGS_PER_RECORDING
+from blanketgen.study.movements import MOVEMENT_KEYS, REST, _array, check_movement, key_track
+from blanketgen.study.protocol import TIMINGS_PER_RECORDING
 
 MOVE_S = 0.6  # how long one position change takes when the timing allows it
 BPM_RANGE = (30, 120)  # 2 s to 0.5 s per timing
@@ -60,12 +60,6 @@ def mirror(pose: np.ndarray) -> np.ndarray:
     return out
 
 
-def min_jerk(s: np.ndarray) -> np.ndarray:
-    """0 -> 1 over s in [0, 1] with zero velocity and acceleration at both ends."""
-    s = np.clip(s, 0.0, 1.0)
-    return s**3 * (10.0 - 15.0 * s + 6.0 * s**2)
-
-
 def _varied(key: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """A key as one repetition performs it: its departure from the resting pose (with the
     key's own root) scaled by ~N(1, 0.03), every joint it moves nudged by ~1.5 degrees; the
@@ -82,8 +76,7 @@ def _varied(key: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 def recording_motion(movement: int, bpm: int, seed: int = 0, timings: int = TIMINGS_PER_RECORDING,
                      side: str | None = None) -> Motion:
     """The 60 Hz poses of one recording of ``movement`` (1-8) at ``bpm``."""
-    if movement not in MOVEMENT_KEYS:
-        raise ValueError(f"movement must be one of 1-8 ({', '.join(f'{k} {v}' for k, v in MOVEMENTS.items())}), got {movement!r}")
+    check_movement(movement)
     if not BPM_RANGE[0] <= bpm <= BPM_RANGE[1]:
         raise ValueError(f"bpm must be in {BPM_RANGE[0]}-{BPM_RANGE[1]} (0.5-2 s per timing), got {bpm}")
     if not 1 <= timings <= 1000:
@@ -102,9 +95,4 @@ def recording_motion(movement: int, bpm: int, seed: int = 0, timings: int = TIMI
     timing = 60.0 / bpm
     fps = 60.0
     t = np.arange(round(timings * timing * fps) + 1) / (fps * timing)  # in timings, beat 0 to beat `timings`
-    i = np.minimum(np.floor(t).astype(int), timings - 1)
-    move = min(MOVE_S / timing, 0.8)
-    s = min_jerk((t - i - (1.0 - move)) / move)[:, None, None]
-    a, b = targets[i], targets[i + 1]
-    poses = a + s * (b - a)
-    return Motion(poses.reshape(len(t), 72), movement, bpm, timings, side)
+    return Motion(key_track(targets, t, min(MOVE_S / timing, 0.8)), movement, bpm, timings, side)

@@ -57,8 +57,8 @@ def lighting_render(bits: str) -> dict:
     return {"sun_strength": 3.0 if blinds_up else 0.6, "world_strength": 0.6 if lights_on else 0.2}
 
 
-def laid_on_bed(rec: SynthRecording, body: BodyModel) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(poses_60, trans_60, joints_60, vertices at 30 Hz): the motion on the participant's
+def laid_on_bed(rec: SynthRecording, body: BodyModel) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(poses_60, trans_60, joints_60, vertices at 30 Hz, faces): the motion on the participant's
     skeleton, its middle over the mattress's centre and its lowest vertex just above it."""
     motion = recording_motion(rec.movement, rec.bpm, rec.seed, rec.timings)
     poses_60 = motion.poses_60
@@ -73,13 +73,13 @@ def laid_on_bed(rec: SynthRecording, body: BodyModel) -> tuple[np.ndarray, np.nd
     trans_60 = shift + np.stack([np.zeros_like(lift_60), lift_60, np.zeros_like(lift_60)], axis=1)
     joints_60 = j0 + trans_60[:, None]
     vertices = posed.vertices + np.array([0.0, 1.0, 0.0], np.float32) * lift[:, None, None].astype(np.float32)
-    return poses_60, trans_60, joints_60, vertices
+    return poses_60, trans_60, joints_60, vertices, posed.faces
 
 
 def write_recording(root: Path, rec: SynthRecording, body: BodyModel, cfg: BlanketGenConfig, size: tuple[int, int],
                     renderer: Renderer) -> Path:
     """The recording's sequence pickle and its twin's frames under the 3DPW root ``root``."""
-    poses_60, trans_60, joints_60, vertices = laid_on_bed(rec, body)
+    poses_60, trans_60, joints_60, vertices, faces = laid_on_bed(rec, body)
     poses, trans, joints = poses_60[::2], trans_60[::2], joints_60[::2]
     n = len(poses)
     K = kinect.color_intrinsics(size)
@@ -103,17 +103,9 @@ def write_recording(root: Path, rec: SynthRecording, body: BodyModel, cfg: Blank
         "campose_valid": [np.ones(n, dtype=bool)], "cam_intrinsics": K.matrix, "blanketgen_scene": scene,
     }
     pkl = write_sequence(root, rec.split, seq)
-    job = RenderJob(K, [body_faces(body, rec)], plan, (), settings, "source")
+    job = RenderJob(K, [faces], plan, (), settings, "source")
     img_dir = Path(root) / "imageFiles" / rec.name
     img_dir.mkdir(parents=True, exist_ok=True)
     for i, rgba in enumerate(renderer.render(job, (RenderFrame(E, [vertices[i]]) for i in range(n)))):
         Image.fromarray((np.clip(rgba[..., :3], 0, 1) * 255).round().astype(np.uint8)).save(img_dir / IMAGE_NAME.format(i), quality=95)
     return pkl
-
-
-def body_faces(body: BodyModel, rec: SynthRecording) -> np.ndarray:
-    """The body model's triangles (the same for every pose)."""
-    faces = getattr(body, "faces", None)
-    if faces is None:
-        faces = body.pose(np.zeros((1, 72)), np.zeros(10), np.zeros((1, 3))).faces
-    return np.asarray(faces)
