@@ -16,7 +16,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "blanketgen"
 BLOCK = """
 import sys
 class Block:
-    blocked = ("bpy", "torch", "anny", "smplx", "ray", "warp", "mathutils", "moderngl", "mediapipe", "cv2", "webdataset")
+    blocked = ("bpy", "torch", "anny", "smplx", "ray", "warp", "newton", "mathutils", "moderngl", "mediapipe", "cv2", "webdataset")
     def find_spec(self, name, path=None, target=None):
         if name.split(".")[0] in self.blocked:
             raise ImportError(f"blocked for the test: {name}")
@@ -65,7 +65,7 @@ def test_augment_without_the_groups_names_the_extra_on_one_line(tmp_path):
     assert len(errors) == 1 and "'body' extra" in errors[0] and "pip install 'blanketgen[body]'" in errors[0], r.stderr
 
 
-def test_every_module_is_at_most_300_lines_and_only_blender_imports_bpy():
+def test_every_module_is_at_most_300_lines_and_each_engine_is_imported_in_its_own_package():
     for path in SRC.rglob("*.py"):
         text = path.read_text()
         assert text.count("\n") <= 300, f"{path.relative_to(SRC)}: {text.count(chr(10))} lines"
@@ -75,6 +75,8 @@ def test_every_module_is_at_most_300_lines_and_only_blender_imports_bpy():
             assert "import moderngl" not in text, path
         if path.relative_to(SRC).as_posix() != "hpe/blazepose.py":
             assert "import mediapipe" not in text, path
+        if path.parent.name != "vbd":
+            assert "import newton" not in text, path
 
 
 def test_baseline_and_export_name_their_extra_and_the_html_report_needs_none(tmp_path, demo_out):

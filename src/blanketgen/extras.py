@@ -4,7 +4,7 @@ command gives when it needs a group that is not installed.
 ``survey``, ``protocol``, ``evaluate``, ``report`` and ``preview`` need only the core;
 simulating and rendering need ``blender``, the default body needs ``body`` (torch, anny),
 ``--body-model smpl`` needs ``smpl`` (torch, smplx), ``--executor ray`` needs ``ray``,
-``render.backend: raster`` needs ``raster`` (moderngl), ``baseline --model blazepose`` needs
+``render.backend: raster`` needs ``raster`` (moderngl), ``cloth.backend: newton`` needs ``newton``, ``baseline --model blazepose`` needs
 ``hpe`` (mediapipe), ``export webdataset`` needs ``webdataset``. ``make demo`` / ``make test``
 install ``all``.
 """
@@ -21,6 +21,7 @@ EXTRA_MODULES: dict[str, tuple[str, ...]] = {
     "smpl": ("torch", "smplx"),
     "ray": ("ray",),
     "raster": ("moderngl",),
+    "newton": ("newton", "warp"),
     "hpe": ("mediapipe",),
     "webdataset": ("webdataset",),
 }

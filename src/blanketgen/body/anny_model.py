@@ -38,6 +38,7 @@ from blanketgen.body.retarget import (
     segment_offsets,
 )
 from blanketgen.body.skeleton import SMPL_NEUTRAL_J0, SMPL_NEUTRAL_REST, rest_skeleton
+from blanketgen.silence import fd_silenced
 
 log = logging.getLogger(__name__)
 
@@ -65,10 +66,12 @@ class AnnyBody:
     def __init__(self, batch: int = 32) -> None:
         import torch
 
-        try:  # anny skins with warp, which prints a banner and a CUDA note on stdout by default
+        try:  # anny skins with warp, which prints a banner (stdout) and, without a GPU, a CUDA note (stderr)
             import warp
 
             warp.config.log_level = warp.LOG_ERROR
+            with fd_silenced(1), fd_silenced(2):
+                warp.init()
         except (ImportError, AttributeError):
             pass
         import anny

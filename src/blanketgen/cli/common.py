@@ -50,3 +50,22 @@ def fail(message: str, code: int = 2) -> NoReturn:
 def wide_console() -> Console:
     """For tables printed on stdout."""
     return Console(width=max(Console().width, 130))
+
+
+# --backend: the seed's path (Blender cloth + Cycles) or the fast one (newton's VBD cloth on
+# warp + the OpenGL raster renderer). Each sets both backends; a config file's other
+# settings stay.
+BACKEND_PRESETS: dict[str, dict[str, str]] = {
+    "seed": {"cloth.backend": "blender", "render.backend": "cycles"},
+    "fast": {"cloth.backend": "newton", "render.backend": "raster"},
+}
+BACKEND_HELP = "seed (Blender cloth + Cycles) or fast (newton VBD cloth + raster): sets cloth.backend and render.backend"
+
+
+def backend_overrides(backend: str | None) -> dict[str, str]:
+    """The config overrides of ``--backend`` (none without it)."""
+    if backend is None:
+        return {}
+    if backend not in BACKEND_PRESETS:
+        fail(f"--backend {backend}: allowed {', '.join(BACKEND_PRESETS)}")
+    return dict(BACKEND_PRESETS[backend])

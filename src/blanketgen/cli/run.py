@@ -9,7 +9,7 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from blanketgen.cli.common import app, console, fail, log, parse_size, setup_logging
+from blanketgen.cli.common import BACKEND_HELP, app, backend_overrides, console, fail, log, parse_size, setup_logging
 from blanketgen.config import ConfigError, load_config
 from blanketgen.datasets.pw3d import SPLITS, DatasetError
 from blanketgen.extras import MissingExtra
@@ -44,6 +44,7 @@ def augment(
     ray_address: str | None = typer.Option(None, "--ray-address", help="an existing Ray cluster (default: start a local one)"),
     render_gpus: float = typer.Option(0.0, "--render-gpus", min=0.0, max=8.0, help="GPUs each Ray render task asks for"),
     device: str | None = typer.Option(None, "--device", help="cpu (default), cuda or cuda:N: where the backends run"),
+    backend: str | None = typer.Option(None, "--backend", help=BACKEND_HELP + " (default: the config's, seed)"),
     cover: str | None = typer.Option(None, "--cover", help="each (a video per subject) or all (every subject under its own "
                                      "blanket)"),
     reference_json: Path | None = typer.Option(None, "--reference-json", help="HybrIK's 3DPW json folder (or one file for one "
@@ -61,7 +62,7 @@ def augment(
         cfg = load_config(config).with_overrides(**{
             "body_model": body_model, "smpl_dir": str(smpl_dir) if smpl_dir else None, "max_frames": max_frames,
             "output.size": parse_size(size), "render.samples": samples, "seed": seed, "device": device,
-            "reference_json": str(reference_json) if reference_json else None, "cover": cover,
+            "reference_json": str(reference_json) if reference_json else None, "cover": cover, **backend_overrides(backend),
         })
     except ConfigError as err:
         fail(str(err))
@@ -100,8 +101,9 @@ def demo(
     seed: int = typer.Option(0, "--seed", min=0, help="seed of the blanket colour"),
     workers: int = typer.Option(1, "--workers", min=1, max=64, help="parallel worker processes, one renderer each"),
     device: str = typer.Option("cpu", "--device", help="cpu, cuda or cuda:N: where the backends run"),
-    renderer: str = typer.Option("cycles", "--renderer", help="render.backend for the source video and the blanket layer: "
-                                 "cycles (Blender) or raster (OpenGL, ~10x faster)"),
+    backend: str = typer.Option("seed", "--backend", help=BACKEND_HELP),
+    renderer: str | None = typer.Option(None, "--renderer", help="render.backend for the source video and the blanket layer, "
+                                        "over --backend's: cycles (Blender) or raster (OpenGL, ~10x faster)"),
     baseline: bool = typer.Option(True, "--baseline/--no-baseline", help="score BlazePose on the original and augmented "
                                   "frames, and write the HTML report"),
     quiet: bool = typer.Option(False, "--quiet"),
@@ -120,7 +122,7 @@ def demo(
     t = time.perf_counter()
     try:
         cfg = load_config(None).with_overrides(**{"render.samples": samples, "seed": seed, "device": device,
-                                                  "render.backend": renderer})
+                                                  **backend_overrides(backend), "render.backend": renderer})
         body = make_body_model(cfg.body_model, cfg.smpl_dir)
         log.info("writing the knee-bend source sequence (%d frames, %dx%d)", frames, *wh)
         src = make_demo_source(out / "source", frames, wh, cfg, body=body)

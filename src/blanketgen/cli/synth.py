@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from blanketgen.cli.common import app, console, fail, parse_size, setup_logging
+from blanketgen.cli.common import BACKEND_HELP, app, backend_overrides, console, fail, parse_size, setup_logging
 
 
 @app.command()
@@ -23,8 +23,7 @@ def synth(
     timings: int = typer.Option(20, "--timings", min=1, max=1000, help="position changes per recording (the protocol's 20)"),
     size: str | None = typer.Option(None, "--size", help="WxH of the colour frames (default the Kinect's 1920x1080)"),
     config: Path | None = typer.Option(None, "--config", help="YAML config (see README); the preset's values go over it"),
-    backend: str | None = typer.Option(None, "--backend", help="seed (Blender cloth + Cycles; the default) or fast (Blender "
-                                       "cloth + raster)"),
+    backend: str | None = typer.Option(None, "--backend", help=BACKEND_HELP + " (default: the config's, seed)"),
     seed: int | None = typer.Option(None, "--seed", min=0, help="seed of participants, motion variation and timings (0)"),
     workers: int = typer.Option(1, "--workers", min=1, max=64, help="parallel worker processes"),
     preset: str | None = typer.Option(None, "--preset", help="demo: 8 movements x 3 BIPs, few timings, small frames"),
@@ -40,11 +39,9 @@ def synth(
     from blanketgen.synth.run import DEMO, run_synth
     from blanketgen.synth.subjects import sample_participants
 
-    if backend not in (None, "seed", "fast"):
-        fail(f"--backend {backend}: allowed seed, fast")
     if preset not in (None, "demo"):
         fail(f"--preset {preset}: allowed demo")
-    overrides: dict = {"render.backend": None if backend is None else "raster" if backend == "fast" else "cycles", "seed": seed}
+    overrides: dict = {**backend_overrides(backend), "seed": seed}
     wh = parse_size(size) or (DEMO.size if preset == "demo" else None)
     try:
         span = plans.parse_bpm(bpm) if preset != "demo" or bpm != "30-120" else DEMO.bpm

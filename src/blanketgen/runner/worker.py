@@ -67,7 +67,7 @@ class Worker:
         if self._simulator is None:
             from blanketgen.simulate.registry import make_cloth
 
-            self._simulator = make_cloth(self.cfg.cloth.backend)
+            self._simulator = make_cloth(self.cfg.cloth.backend, self.cfg.device)
         return self._simulator
 
     @property

@@ -1,0 +1,108 @@
+"""One contract for every registered cloth backend (simulate.registry): the same small job
+through each, judged by checks that share no code with the solvers' contact handling:
+the winding-number inside test (simulate.inside), nearest body vertices from scipy's KD
+tree, and the bed's cuboid written out here from its corners."""
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from blanketgen.config import BlanketGenConfig
+from blanketgen.runner.demo import knee_bend_poses, look_at
+from blanketgen.scene.placement import plan_scene
+from blanketgen.simulate.base import BlanketInit, ClothJob, Collider
+from blanketgen.simulate.inside import inside
+from blanketgen.simulate.registry import CLOTH_BACKENDS, make_cloth
+
+pytestmark = pytest.mark.slow
+
+FRAMES = 4
+
+
+@pytest.fixture(scope="module")
+def job(anny_body):
+    poses = knee_bend_poses(32)[10:10 + FRAMES]
+    body = anny_body.pose(poses, np.zeros(10), None, root_world=np.zeros((FRAMES, 3)))
+    E = np.tile(look_at(np.array([0.0, 2.0, 0.45]), np.zeros(3), np.array([0.0, 0.0, 1.0])), (FRAMES, 1, 1))
+    # A 45 x 45 grid (vertices 3-4 cm apart), 40 settling frames: Blender's blanket, held up by
+    # the body's friction, needs that long for its lowest vertices to reach the bed.
+    cfg = BlanketGenConfig().with_overrides(**{"cloth.grid_quads": 45, "schedule.settle_frames": 40})
+    plan = plan_scene(body.vertices, body.joints, E, cfg.scene, cfg.cloth.grid_quads)
+    return ClothJob((Collider(0, body.vertices, body.faces),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads),),
+                    plan, cfg.cloth, cfg.schedule.settle_frames, fps=30.0), cfg
+
+
+@pytest.fixture(scope="module", params=sorted(CLOTH_BACKENDS))
+def draped(request, job):
+    j, _ = job
+    return request.param, make_cloth(request.param).simulate(j)
+
+
+def _bed_local(points, plan):
+    """Coordinates along the bed's length, width and normal, from its top face's centre."""
+    return (np.asarray(points) - plan.bed.origin) @ np.asarray(plan.bed.axes).T
+
+
+def test_every_video_frame_comes_back_finite(draped, job):
+    name, out = draped
+    j, _ = job
+    assert out.shape == (FRAMES, 1, len(j.blankets[0].rest_vertices), 3), name
+    assert np.isfinite(out).all(), name
+
+
+def test_the_blanket_rests_on_the_body_and_never_inside_it_beyond_the_tolerance(draped, job):
+    name, out = draped
+    j, cfg = job
+    c = j.colliders[0]
+    for k in range(FRAMES):
+        body = c.vertices[(k + 1) * j.substeps - 1]
+        b = out[k, 0]
+        ins = inside(b, body, c.faces)
+        gap = cKDTree(body).query(b)[0]
+        # A toe's worth of vertices may poke in; quality control projects those out.
+        assert ins.sum() <= 10, f"{name} frame {k}: {ins.sum()} vertices inside the body"
+        assert gap[ins].max(initial=0.0) < cfg.qc.max_penetration_m, f"{name} frame {k}: a vertex deeper than the QC cut"
+        # Resting on it: vertices within the collider shell (+ 1 cm, the body's vertex spacing).
+        near = gap < cfg.cloth.collider_thickness_m + 0.01
+        assert near.sum() >= 3, f"{name} frame {k}: only {near.sum()} vertices touch the body"
+
+
+def test_the_blanket_reaches_the_bed_and_never_enters_it_beyond_the_tolerance(draped, job):
+    name, out = draped
+    j, cfg = job
+    plan = j.plan
+    L, W = plan.bed_size
+    for k in range(FRAMES):
+        u, w, n = _bed_local(out[k, 0], plan).T
+        depth = np.minimum.reduce([n, plan.bed_thickness - n, L / 2 - np.abs(u), W / 2 - np.abs(w)])  # to the nearest face
+        # Draped over the mattress's square edge, a row of vertices may sink into the corner
+        # (Blender's: 64 vertices, up to 11 mm, after 40 settling frames); none may pass the
+        # shell the solver keeps around colliders, and QC projects them out.
+        assert depth.max() < cfg.cloth.collider_thickness_m, f"{name} frame {k}: a vertex {depth.max() * 1000:.1f} mm inside the bed"
+        over = (np.abs(u) < L / 2) & (np.abs(w) < W / 2)
+        on_bed = over & (n > -(cfg.cloth.collider_thickness_m + 0.01))
+        assert on_bed.sum() >= 1, f"{name} frame {k}: the blanket does not reach the bed ({on_bed.sum()} vertices on it)"
+
+
+def test_the_solver_stops_when_the_callback_says_so(job):
+    j, _ = job
+    for name in sorted(CLOTH_BACKENDS):
+        seen: list[int] = []
+
+        def on_frame(i: int, blankets: np.ndarray, seen=seen) -> bool:
+            seen.append(i)
+            assert blankets.shape == (1, len(j.blankets[0].rest_vertices), 3)
+            return i < 1
+
+        short = ClothJob(j.colliders, j.blankets, j.plan, j.settings, settle_frames=2, fps=j.fps)
+        out = make_cloth(name).simulate(short, on_frame)
+        assert seen == [0, 1], f"{name}: called for {seen}"
+        assert len(out) == 1, f"{name}: returned {len(out)} frames, the stopping one included"
+
+
+def test_the_same_job_on_cpu_gives_the_same_bytes(job):
+    j, _ = job
+    short = ClothJob(j.colliders, j.blankets, j.plan, j.settings, settle_frames=3, fps=j.fps)
+    for name in sorted(CLOTH_BACKENDS):
+        first, again = (make_cloth(name).simulate(short) for _ in range(2))
+        assert again.tobytes() == first.tobytes(), f"{name}: max difference {np.abs(again - first).max()} m"
