@@ -115,15 +115,16 @@ def opencv_project(points_world: np.ndarray, K: np.ndarray, E: np.ndarray) -> np
 
 
 def write_fixture(root: Path, n_frames: int = 6, size=(64, 96), subjects: int = 1, valid=None, name: str = "fixture_seq",
-                  split: str = "train", limb_flick: float = 0.0, spacing: float = 1.8) -> Path:
+                  split: str = "train", limb_flick: float = 0.0, spacing: float = 1.8, focal: float = 80.0) -> Path:
     """A 3DPW-format sequence: walking-camera extrinsics, joints in front of it, gray frames.
 
     With ``limb_flick`` (radians) it also has 60 Hz poses in which the left knee flicks by
     that angle on every in-between sample, a motion the 30 Hz poses do not show at all.
+    ``focal`` is in pixels (80 frames the people small in the tests' 64 x 96 images).
     """
     rng = np.random.default_rng(0)
     W, H = size
-    K = np.array([[80.0, 0, W / 2 - 0.3], [0, 80.0, H / 2 + 0.7], [0, 0, 1]])
+    K = np.array([[focal, 0, W / 2 - 0.3], [0, focal, H / 2 + 0.7], [0, 0, 1]])
     cams = []
     for i in range(n_frames):
         R = Rotation.from_euler("y", 5 * i, degrees=True).as_matrix() @ np.diag([1, -1, -1])

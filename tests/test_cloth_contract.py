@@ -106,3 +106,22 @@ def test_the_same_job_on_cpu_gives_the_same_bytes(job):
     for name in sorted(CLOTH_BACKENDS):
         first, again = (make_cloth(name).simulate(short) for _ in range(2))
         assert again.tobytes() == first.tobytes(), f"{name}: max difference {np.abs(again - first).max()} m"
+
+
+def test_batched_segments_each_come_out_as_if_simulated_alone(job):
+    """cloth.backend newton batches segments as worlds of one model (for GPUs): every world
+    gives its segment's own bytes, and one stopping early stops only itself."""
+    pytest.importorskip("newton")
+    from blanketgen.vbd.cloth import NewtonCloth
+
+    j, _ = job
+    short = ClothJob(j.colliders, j.blankets, j.plan, j.settings, settle_frames=3, fps=j.fps)
+    shifted = ClothJob(tuple(Collider(c.subject, c.vertices + np.float32(0.3), c.faces) for c in j.colliders),
+                       tuple(BlanketInit(b.subject, b.rest_vertices + 0.3, b.quads) for b in j.blankets),
+                       j.plan, j.settings, settle_frames=2, fps=j.fps)
+    sim = NewtonCloth()
+    alone = [sim.simulate(short), sim.simulate(shifted, lambda i, v: i < 1)]
+    batched = sim.simulate_batch([short, shifted], [None, lambda i, v: i < 1])
+    assert [len(b) for b in batched] == [FRAMES, 1]
+    for a, b in zip(alone, batched, strict=True):
+        assert a.tobytes() == b.tobytes(), f"max difference {np.abs(a - b).max()} m"

@@ -109,3 +109,27 @@ def test_asking_for_an_egl_device_that_is_not_there_is_a_device_error():
 
     with pytest.raises(DeviceError, match="--device cuda:7"):
         RasterRenderer("cuda:7")
+
+
+def test_gl_depth_maps_are_the_numpy_rasteriser_s_to_float32(raster, anny_body):
+    """The labels' depth maps drawn by OpenGL (raster.depth) against annotate.raster's numpy
+    z-buffer on a posed body at a size where the two can be compared pixel by pixel: the
+    same pixels covered (but for centres on an edge) and the same depths there."""
+    from blanketgen.annotate.raster import rasterize_depth
+
+    body = anny_body.pose(np.zeros((1, 72)), np.zeros(10), None, root_world=np.zeros((1, 3)))
+    E = look_at(np.array([0.3, 0.4, 2.2]), np.array([0.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
+    K = Intrinsics(300.0, 300.0, 95.3, 160.8, 192, 320)  # principal point off centre
+    v = world_to_camera(body.vertices[0], E)
+    a = rasterize_depth(v, body.faces, K)
+    b, empty = raster.depth_maps(K, [(v, body.faces), (v[:0], body.faces[:0])])
+    assert np.isinf(empty).all()
+    ca, cb = np.isfinite(a), np.isfinite(b)
+    assert 0.05 < ca.mean() < 0.6  # the body fills part of the frame
+    assert (ca != cb).sum() <= 0.002 * ca.sum(), f"{(ca != cb).sum()} of {ca.sum()} pixels differ in coverage"
+    both = ca & cb
+    d = np.abs(a[both] - b[both])
+    assert np.percentile(d, 99.9) < 1e-5, np.percentile(d, 99.9)  # float32 at ~2 m
+    # A centre on the edge between a nearer and a farther triangle may take either (here and on
+    # the demo's body at 1080 x 1920: 1 pixel in 10^4-10^5, up to 8 mm).
+    assert (d > 1e-4).sum() <= 0.001 * both.sum(), f"{(d > 1e-4).sum()} pixels differ by more than 0.1 mm"

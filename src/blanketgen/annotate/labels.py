@@ -58,15 +58,19 @@ class SubjectLabels:
 
 def label_frame(K: Intrinsics, bodies_cam: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray | None]], joints_cam: list[np.ndarray],
                 landmarks_cam: list[np.ndarray], alpha: np.ndarray, blanket_cam: np.ndarray | None,
-                blanket_triangles: np.ndarray | None, threshold: float = 0.5) -> list[SubjectLabels]:
+                blanket_triangles: np.ndarray | None, threshold: float = 0.5,
+                depths: list[np.ndarray] | None = None) -> list[SubjectLabels]:
     """Labels for every subject of one frame.
 
     bodies_cam: per subject (vertices (V, 3), faces (F, 3), face_parts (F,) or None) in the camera
     frame (with parts, joints must be SMPL's 24); joints_cam: per subject (J, 3) joints inside the body; landmarks_cam: per subject (L, 3)
     points on the skin (may be empty); alpha (H, W): the blanket render's alpha;
-    blanket_cam/blanket_triangles: the blanket mesh in the camera frame (None: no blanket).
+    blanket_cam/blanket_triangles: the blanket mesh in the camera frame (None: no blanket);
+    depths: per subject its rasterised depth map, when a renderer drew them (raster.depth);
+    by default annotate.raster draws them.
     """
-    depths = [rasterize_depth(v, f, K) for v, f, _ in bodies_cam]
+    if depths is None:
+        depths = [rasterize_depth(v, f, K) for v, f, _ in bodies_cam]
     owner, nearest = owner_map(depths)
     blanket = alpha > threshold
     out = []

@@ -13,12 +13,13 @@ Cycles' "Standard" view).
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
 
 import numpy as np
 
-from blanketgen.camera import camera_center, gl_projection
+from blanketgen.camera import Intrinsics, camera_center, gl_projection
+from blanketgen.raster.depth import GlDepthMaps
 from blanketgen.render.base import RenderFrame, RenderJob
 from blanketgen.render.lighting import SHEET, SKIN, WORLD_COLOR, sun_direction
 from blanketgen.render.registry import DeviceError, check_mode
@@ -164,6 +165,13 @@ class RasterRenderer:
         # Any: moderngl types program[name] as a union that only a Uniform satisfies.
         self._shade: Any = self.ctx.program(vertex_shader=_VERTEX, fragment_shader=_FRAGMENT)
         self._depth: Any = self.ctx.program(vertex_shader=_DEPTH_VERTEX, fragment_shader=_DEPTH_FRAGMENT)
+        self._depth_maps: GlDepthMaps | None = None
+
+    def depth_maps(self, K: Intrinsics, meshes: Sequence[tuple[np.ndarray, np.ndarray]]) -> list[np.ndarray]:
+        """Per camera-frame mesh, its depth map for the labels (raster.depth), drawn here."""
+        if self._depth_maps is None:
+            self._depth_maps = GlDepthMaps(self.ctx)
+        return self._depth_maps(K, meshes)
 
     def _mesh(self, program: Any, vertices: np.ndarray, faces: np.ndarray, normals: bool) -> tuple[Any, list[Any]]:
         """A vertex array and the buffers it holds (released with it after the frame)."""

@@ -6,6 +6,7 @@ labelled (visibility, masks, HybrIK and COCO annotations; HybrIK's own annotatio
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -94,23 +95,26 @@ def render_chunk(ctx: SequenceContext, cfg: BlanketGenConfig, renderer: Renderer
     triangles = np.concatenate([tri + k * m for k in range(blankets.shape[1])])  # every blanket as one mesh
     name = video_name(seq.name, p, start)
     pin = sc.covered[0]
+    depth_maps = getattr(renderer, "depth_maps", None)  # a renderer that draws the labels' depth maps faster than numpy
     records = [_frame_record(ctx, cfg, sc.covered if p == ALL else None, pin, start, a + k, rgba, blankets[a + k].reshape(-1, 3),
-                             sc.E[a + k], triangles, name) for k, rgba in enumerate(renders)]
+                             sc.E[a + k], triangles, name, depth_maps) for k, rgba in enumerate(renders)]
     seconds["labels"] = time.perf_counter() - t
     return records, seconds
 
 
 def _frame_record(ctx: SequenceContext, cfg: BlanketGenConfig, all_covered: list[int] | None, pin: int, start: int, i: int,
-                  rgba: np.ndarray, blanket: np.ndarray, E: np.ndarray, triangles: np.ndarray, name: str) -> FrameRecord:
+                  rgba: np.ndarray, blanket: np.ndarray, E: np.ndarray, triangles: np.ndarray, name: str,
+                  depth_maps: Callable | None = None) -> FrameRecord:
     """One frame's image entry and labels; ``all_covered``: the subjects of a --cover all video."""
     seq, K = ctx.seq, ctx.K
     covered = all_covered or [pin]
     f = start + i
     cam = ctx.tracks[pin].extrinsics[f]
-    labels = label_frame(K, [(world_to_camera(bd.vertices[f], cam), bd.faces, bd.face_parts) for bd in ctx.bodies],
-                         [world_to_camera(bd.joints[f], cam) for bd in ctx.bodies],
+    bodies = [(world_to_camera(bd.vertices[f], cam), bd.faces, bd.face_parts) for bd in ctx.bodies]
+    labels = label_frame(K, bodies, [world_to_camera(bd.joints[f], cam) for bd in ctx.bodies],
                          [world_to_camera(_landmarks(bd, f), cam) for bd in ctx.bodies],
-                         rgba[..., 3], world_to_camera(blanket, E), triangles)
+                         rgba[..., 3], world_to_camera(blanket, E), triangles,
+                         depths=depth_maps(K, [(v, fc) for v, fc, _ in bodies]) if depth_maps is not None else None)
     covs = [labels[q].coverage for q in covered if not np.isnan(labels[q].coverage)]
     cov = float(np.mean(covs)) if covs else float("nan")
     hybrik, coco = [], []

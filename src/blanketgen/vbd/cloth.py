@@ -27,7 +27,6 @@ import math
 
 import numpy as np
 
-from blanketgen.config import ClothConfig
 from blanketgen.scene.placement import ScenePlan, quads_to_triangles
 from blanketgen.silence import fd_silenced
 from blanketgen.simulate.base import ClothJob, FrameCallback
@@ -61,105 +60,164 @@ class NewtonCloth:
         self.device = device
 
     def simulate(self, job: ClothJob, on_frame: FrameCallback | None = None) -> np.ndarray:
+        return self.simulate_batch([job], [on_frame])[0]
+
+    def simulate_batch(self, jobs: list[ClothJob], callbacks: list[FrameCallback | None] | None = None) -> list[np.ndarray]:
+        """Several segments as separate worlds of one model, stepped together (what fills a
+        GPU). They must share the body sample rate and the VBD settings, and each holds one
+        blanket (VBD's blanket-blanket contact does not separate worlds). A segment whose
+        callback stops it, or whose motion ends, stays in the model and is no longer read."""
         wp, newton = _warp(self.device)
-        cfg = job.settings
+        calls: list[FrameCallback | None] = list(callbacks) if callbacks is not None else [None] * len(jobs)
+        if len(jobs) > 1:
+            _check_batch(jobs)
         dev = "cuda:0" if self.device == "cuda" else self.device
         with wp.ScopedDevice(dev):
-            world = _World(wp, newton, job, cfg)
-            return world.run(job, on_frame)
+            return _Worlds(wp, newton, jobs).run(calls)
 
 
-class _World:
-    """One segment's model, solver and state, built once and stepped to the end."""
+def _check_batch(jobs: list[ClothJob]) -> None:
+    first = jobs[0]
+    for k, j in enumerate(jobs):
+        if len(j.blankets) != 1:
+            raise ValueError(f"batched segment {k}: {len(j.blankets)} blankets; batch only one-blanket segments")
+        same = (j.fps * j.substeps, j.substeps, j.settings.vbd_steps_per_frame, j.settings.vbd_iterations)
+        if same != (first.fps * first.substeps, first.substeps, first.settings.vbd_steps_per_frame, first.settings.vbd_iterations):
+            raise ValueError(f"batched segment {k}: its sample rate or VBD settings differ from segment 0's")
 
-    def __init__(self, wp, newton, job: ClothJob, cfg: ClothConfig) -> None:
-        self.wp = wp
-        g = cfg.gravity_m_s2 * np.asarray(job.plan.normal, dtype=np.float64)
-        b = newton.ModelBuilder(gravity=tuple(float(x) for x in g))
-        mu = cfg.friction * FRICTION_MU
-        shape = newton.ModelBuilder.ShapeConfig(ke=cfg.vbd_contact_ke, kd=0.0, mu=mu, has_shape_collision=False)
-        self.meshes = []
-        for c in job.colliders:
-            mesh = newton.Mesh(np.asarray(c.vertices[0], np.float32), np.asarray(c.faces, np.int32).ravel(),
-                               compute_inertia=False, is_solid=True)
-            b.add_shape_mesh(body=-1, mesh=mesh, cfg=shape)
-            self.meshes.append(mesh)
-        _add_bed(wp, b, job.plan, shape)
-        self.ranges = []
-        for init in job.blankets:
-            first = b.particle_count
-            b.add_cloth_mesh(pos=wp.vec3(0.0, 0.0, 0.0), rot=wp.quat_identity(), scale=1.0, vel=wp.vec3(0.0, 0.0, 0.0),
-                             vertices=[wp.vec3(*map(float, v)) for v in init.rest_vertices],
-                             indices=quads_to_triangles(init.quads).ravel().tolist(), density=1.0,
-                             tri_ke=cfg.tension_stiffness * TENSION_KE, tri_ka=cfg.tension_stiffness * TENSION_KE, tri_kd=1e-4,
-                             edge_ke=cfg.bending_stiffness * BENDING_KE, edge_kd=1e-3, particle_radius=cfg.collider_thickness_m)
-            self.ranges.append((first, b.particle_count))
+
+class _Worlds:
+    """The segments' model (a world each), solver and state, built once and stepped to the end."""
+
+    def __init__(self, wp, newton, jobs: list[ClothJob]) -> None:
+        self.jobs = jobs
+        cfg = jobs[0].settings
+        b = newton.ModelBuilder(gravity=(0.0, 0.0, 0.0))
+        self.meshes: list[list] = []  # per world, its bodies' meshes
+        self.body_shapes: list[list[int]] = []
+        self.ranges: list[list[tuple[int, int]]] = []  # per world, each blanket's particles
+        for job in jobs:
+            c = job.settings
+            g = c.gravity_m_s2 * np.asarray(job.plan.normal, dtype=np.float64)
+            b.begin_world(gravity=tuple(float(x) for x in g))
+            shape = newton.ModelBuilder.ShapeConfig(ke=c.vbd_contact_ke, kd=0.0, mu=c.friction * FRICTION_MU, has_shape_collision=False)
+            meshes, shapes = [], []
+            for col in job.colliders:
+                mesh = newton.Mesh(np.asarray(col.vertices[0], np.float32), np.asarray(col.faces, np.int32).ravel(),
+                                   compute_inertia=False, is_solid=True)
+                shapes.append(b.add_shape_mesh(body=-1, mesh=mesh, cfg=shape))
+                meshes.append(mesh)
+            _add_bed(wp, b, job.plan, shape)
+            ranges = []
+            for init in job.blankets:
+                first = b.particle_count
+                ke = c.tension_stiffness * TENSION_KE
+                b.add_cloth_mesh(pos=wp.vec3(0.0, 0.0, 0.0), rot=wp.quat_identity(), scale=1.0, vel=wp.vec3(0.0, 0.0, 0.0),
+                                 vertices=[wp.vec3(*map(float, v)) for v in init.rest_vertices],
+                                 indices=quads_to_triangles(init.quads).ravel().tolist(), density=1.0, tri_ke=ke, tri_ka=ke,
+                                 tri_kd=1e-4, edge_ke=c.bending_stiffness * BENDING_KE, edge_kd=1e-3,
+                                 particle_radius=c.collider_thickness_m)
+                ranges.append((first, b.particle_count))
+            b.end_world()
+            self.meshes.append(meshes)
+            self.body_shapes.append(shapes)
+            self.ranges.append(ranges)
         b.color(include_bending=True)
         model = b.finalize()
-        n = model.particle_count
-        model.particle_mass.assign(np.full(n, cfg.mass_kg, np.float32))  # Blender's vertex mass, whatever the grid's area
-        model.particle_inv_mass.assign(np.full(n, 1.0 / cfg.mass_kg, np.float32))
-        model.soft_contact_ke, model.soft_contact_kd, model.soft_contact_mu = cfg.vbd_contact_ke, 0.0, mu
-        self._widen_body_boxes(model, job)
+        mass = np.zeros(model.particle_count, np.float32)
+        for job, ranges in zip(jobs, self.ranges, strict=True):
+            for lo, hi in ranges:
+                mass[lo:hi] = job.settings.mass_kg  # Blender's vertex mass, whatever the grid's area
+        model.particle_mass.assign(mass)
+        model.particle_inv_mass.assign(1.0 / mass)
+        model.soft_contact_ke, model.soft_contact_kd, model.soft_contact_mu = cfg.vbd_contact_ke, 0.0, cfg.friction * FRICTION_MU
+        self._widen_body_boxes(model)
+        self._own_body_meshes(wp, model)
         pipeline = newton.CollisionPipeline(model, broad_phase="nxn", soft_contact_gap=cfg.collider_thickness_m)
-        self_contact = len(job.blankets) > 1  # blankets rest on one another
+        self_contact = len(jobs) == 1 and len(jobs[0].blankets) > 1  # blankets rest on one another
         self.solver = newton.solvers.SolverVBD(model, iterations=cfg.vbd_iterations, collision_pipeline=pipeline,
                                                particle_enable_tile_solve=False, particle_enable_self_contact=self_contact,
                                                particle_self_contact_margin=cfg.collider_thickness_m,
                                                particle_self_contact_gap=cfg.collider_thickness_m)
-        self.model = model
         self.state, self.next = model.state(), model.state()
         self.control = model.control()
+        self.model = model
 
-    @staticmethod
-    def _widen_body_boxes(model, job: ClothJob) -> None:
+    def _widen_body_boxes(self, model) -> None:
         """newton fixes each shape's broad-phase box at finalize() from the first pose: the
         bodies move, so their boxes cover the whole segment."""
         lo, hi = model.shape_collision_aabb_lower.numpy(), model.shape_collision_aabb_upper.numpy()
-        for k, c in enumerate(job.colliders):
-            v = np.asarray(c.vertices).reshape(-1, 3)
-            lo[k], hi[k] = v.min(0) - AABB_MARGIN_M, v.max(0) + AABB_MARGIN_M
+        for job, shapes in zip(self.jobs, self.body_shapes, strict=True):
+            for k, c in zip(shapes, job.colliders, strict=True):
+                v = np.asarray(c.vertices).reshape(-1, 3)
+                lo[k], hi[k] = v.min(0) - AABB_MARGIN_M, v.max(0) + AABB_MARGIN_M
         model.shape_collision_aabb_lower.assign(lo)
         model.shape_collision_aabb_upper.assign(hi)
 
-    def _move_bodies(self, job: ClothJob, i0: int, i1: int, a: float, rate: float) -> None:
-        for mesh, c in zip(self.meshes, job.colliders, strict=True):
-            v0, v1 = c.vertices[i0], c.vertices[i1]
-            mesh.mesh.points.assign((v0 + a * (v1 - v0)).astype(np.float32))
-            mesh.mesh.velocities.assign(((v1 - v0) * rate).astype(np.float32))
-            mesh.mesh.refit()
+    def _own_body_meshes(self, wp, model) -> None:
+        """A warp mesh of its own for every body shape: finalize() shares one between shapes
+        of equal content (the same subject in two batched worlds), and each must move alone."""
+        ptr = model.shape_source_ptr.numpy()
+        self.warp_meshes: list[list] = []
+        for meshes, shapes in zip(self.meshes, self.body_shapes, strict=True):
+            own = []
+            for mesh, k in zip(meshes, shapes, strict=True):
+                points = wp.array(np.asarray(mesh.vertices, np.float32), dtype=wp.vec3)
+                m = wp.Mesh(points=points, velocities=wp.zeros_like(points), indices=wp.array(np.asarray(mesh.indices, np.int32).ravel(), dtype=wp.int32))
+                ptr[k] = m.id
+                own.append(m)
+            self.warp_meshes.append(own)
+        model.shape_source_ptr.assign(ptr)
 
-    def run(self, job: ClothJob, on_frame: FrameCallback | None) -> np.ndarray:
-        cfg = job.settings
-        sub = job.substeps
-        steps = max(1, math.ceil(cfg.vbd_steps_per_frame / sub))  # solver steps per body sample
-        rate = job.fps * sub  # body samples per second
+    def run(self, callbacks: list[FrameCallback | None]) -> list[np.ndarray]:
+        first = self.jobs[0]
+        sub = first.substeps
+        steps = max(1, math.ceil(first.settings.vbd_steps_per_frame / sub))  # solver steps per body sample
+        rate = first.fps * sub  # body samples per second
         dt = 1.0 / (rate * steps)
-        settle = job.settle_frames * sub
-        samples = len(job.colliders[0].vertices)
-        out = []
-        for f in range(settle + samples):
-            i = max(0, f - settle)
-            prev = max(0, i - 1) if f >= settle else 0
+        settle = [j.settle_frames * sub for j in self.jobs]
+        samples = [len(j.colliders[0].vertices) for j in self.jobs]
+        out: list[list[np.ndarray]] = [[] for _ in self.jobs]
+        live = [True] * len(self.jobs)
+        for f in range(max(s + n for s, n in zip(settle, samples, strict=True))):
+            frame = [(max(0, min(f - s, n - 1)), f > s and f - s < n) for s, n in zip(settle, samples, strict=True)]
             for s in range(steps):
-                self._move_bodies(job, prev, i, (s + 1) / steps, rate if f > settle else 0.0)
+                for w, (i, moving) in enumerate(frame):
+                    prev = i - 1 if moving else i
+                    self._move_bodies(w, prev, i, (s + 1) / steps, rate if moving else 0.0)
                 self.state.clear_forces()
                 self.solver.step(self.state, self.next, self.control, None, dt)
                 self.state, self.next = self.next, self.state
-            if f < settle or (i + 1) % sub:
-                continue  # settling, or a sample between two video frames
-            q = self.state.particle_q.numpy()
-            v = np.stack([q[a:b] for a, b in self.ranges])
-            k = i // sub
-            if on_frame is not None:
-                if not on_frame(k, v):
-                    break
-            elif not np.isfinite(v).all():
-                log.warning("cloth produced NaN at video frame %d; stopping the segment", k)
+            q = None
+            for w in range(len(self.jobs)):
+                i = f - settle[w]
+                if not live[w] or i < 0 or i >= samples[w] or (i + 1) % sub:
+                    continue  # stopped, settling, ended, or a sample between two video frames
+                q = self.state.particle_q.numpy() if q is None else q
+                v = np.stack([q[a:b] for a, b in self.ranges[w]])
+                live[w] = self._keep(callbacks[w], i // sub, v)
+                if live[w]:
+                    out[w].append(v)
+            if not any(live):
                 break
-            out.append(v)
-        shape = (0, len(job.blankets), len(job.blankets[0].rest_vertices), 3)
-        return np.stack(out) if out else np.zeros(shape, dtype=np.float32)
+        return [np.stack(o) if o else np.zeros((0, len(j.blankets), len(j.blankets[0].rest_vertices), 3), np.float32)
+                for o, j in zip(out, self.jobs, strict=True)]
+
+    @staticmethod
+    def _keep(on_frame: FrameCallback | None, k: int, v: np.ndarray) -> bool:
+        if on_frame is not None:
+            return on_frame(k, v)
+        if not np.isfinite(v).all():
+            log.warning("cloth produced NaN at video frame %d; stopping the segment", k)
+            return False
+        return True
+
+    def _move_bodies(self, w: int, i0: int, i1: int, a: float, rate: float) -> None:
+        for mesh, c in zip(self.warp_meshes[w], self.jobs[w].colliders, strict=True):
+            v0, v1 = c.vertices[i0], c.vertices[i1]
+            mesh.points.assign((v0 + a * (v1 - v0)).astype(np.float32))
+            mesh.velocities.assign(((v1 - v0) * rate).astype(np.float32))
+            mesh.refit()
 
 
 def _add_bed(wp, builder, plan: ScenePlan, shape) -> None:
