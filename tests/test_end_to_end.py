@@ -134,6 +134,19 @@ def test_augment_rejects_bad_config_naming_the_field(tmp_path, fixture_root, cap
     assert rc == 2 and "cloth.quality" in capsys.readouterr().err
 
 
+def test_backend_fast_runs_newton_cloth_and_the_raster_renderer(tmp_path, fixture_root, capsys):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("cloth:\n  grid_quads: 12\nschedule:\n  settle_frames: 4\n")
+    out = tmp_path / "o"
+    assert main(["augment", "--pw3d-root", str(fixture_root), "--out", str(out), "--config", str(cfg), "--backend", "fast",
+                 "--max-frames", "2", "--quiet"]) == 0
+    config = json.loads((out / "segments.json").read_text())["config"]
+    assert (config["cloth"]["backend"], config["render"]["backend"]) == ("newton", "raster")
+    assert json.loads((out / "json" / "3DPW_train.json").read_text())["images"]
+    assert main(["demo", "--out", str(tmp_path / "d"), "--backend", "quick"]) == 2
+    assert "--backend quick: allowed seed, fast" in capsys.readouterr().err
+
+
 def test_augment_interpolates_short_camera_gaps_and_cuts_long_ones(tmp_path):
     from conftest import write_fixture
 

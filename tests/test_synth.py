@@ -87,6 +87,8 @@ def tiny_synth(tmp_path_factory):
 def test_the_twin_has_the_augmented_poses_frame_by_frame_and_the_metadata(tiny_synth):
     meta = json.loads((tiny_synth / "recordings.json").read_text())
     assert {m["bip"] for m in meta.values()} == {"off", "full", "half"}
+    config = json.loads((tiny_synth / "augmented" / "segments.json").read_text())["config"]
+    assert (config["cloth"]["backend"], config["render"]["backend"]) == ("newton", "raster")  # what --backend fast means
     hyb = json.loads((tiny_synth / "augmented" / "json" / "3DPW_test.json").read_text())
     by_image = {im["id"]: im for im in hyb["images"]}
     checked = 0

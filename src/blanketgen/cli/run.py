@@ -122,7 +122,7 @@ def demo(
     t = time.perf_counter()
     try:
         cfg = load_config(None).with_overrides(**{"render.samples": samples, "seed": seed, "device": device,
-                                                  **backend_overrides(backend), "render.backend": renderer})
+                                                  **backend_overrides(backend), **({"render.backend": renderer} if renderer else {})})
         body = make_body_model(cfg.body_model, cfg.smpl_dir)
         log.info("writing the knee-bend source sequence (%d frames, %dx%d)", frames, *wh)
         src = make_demo_source(out / "source", frames, wh, cfg, body=body)
