@@ -200,5 +200,5 @@ def test_backends_named_by_import_path_run_in_worker_processes(tmp_path):
     assert result.frames == 8 and {s.reason for s in result.segments} == {"end_of_valid_frames"}
     from blanketgen.config import ConfigError
 
-    with pytest.raises(ConfigError, match=r"cloth\.backend 'nope' is not registered; allowed: blender, or package\.module:Class"):
+    with pytest.raises(ConfigError, match=r"cloth\.backend 'nope' is not registered; allowed: blender, newton, or package\.module:Class"):
         BlanketGenConfig().with_overrides(**{"cloth.backend": "nope"})
