@@ -125,3 +125,16 @@ def test_batched_segments_each_come_out_as_if_simulated_alone(job):
     assert [len(b) for b in batched] == [FRAMES, 1]
     for a, b in zip(alone, batched, strict=True):
         assert a.tobytes() == b.tobytes(), f"max difference {np.abs(a - b).max()} m"
+
+
+def test_asking_newton_for_a_gpu_that_is_not_there_is_a_device_error():
+    pytest.importorskip("newton")
+    import warp
+
+    from blanketgen.render.registry import DeviceError
+    from blanketgen.vbd.cloth import NewtonCloth
+
+    if warp.is_cuda_available():
+        pytest.skip("this machine has a CUDA GPU")
+    with pytest.raises(DeviceError, match=r"--device cuda:0: warp sees no CUDA GPU here; use --device cpu"):
+        NewtonCloth("cuda:0").simulate_batch([])

@@ -27,6 +27,7 @@ import math
 
 import numpy as np
 
+from blanketgen.render.registry import DeviceError
 from blanketgen.scene.placement import ScenePlan, quads_to_triangles
 from blanketgen.silence import fd_silenced
 from blanketgen.simulate.base import ClothJob, FrameCallback
@@ -52,7 +53,7 @@ def _warp(device: str):
         wp.config.log_level = wp.LOG_ERROR
         wp.init()
         if device != "cpu" and not wp.is_cuda_available():
-            raise RuntimeError(f"--device {device}: warp sees no CUDA GPU here; use --device cpu")
+            raise DeviceError(f"--device {device}: warp sees no CUDA GPU here; use --device cpu")
     return wp, newton
 
 
