@@ -1,0 +1,64 @@
+"""How far `fast` labels agree with `seed` ones, per newton friction (issue 12's label gate).
+
+    .venv/bin/python benchmarks/fast_labels.py BENCH [--scenes knee,standing] [--mu 2,0.5,0.25] [--size 270x480]
+
+BENCH is a finished ``benchmarks/backends.py`` folder: its ``<scene>/source`` and
+``<scene>/seed`` runs are reused. Each scene is augmented again through `fast` with
+vbd.cloth.FRICTION_MU set so that Blender's friction 5 becomes the Coulomb mu given, into
+``BENCH/<scene>/fast_mu<mu>``, and compared joint by joint with the seed run's
+hidden-by-blanket labels (joints in the image only). Also printed: the mean blanket
+coverage of the covered people, the seed's beside it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import blanketgen.vbd.cloth as vbd
+from backends import PATHS, _labels
+from blanketgen.body.factory import make_body_model
+from blanketgen.config import BlanketGenConfig
+from blanketgen.runner.augment import Augmenter
+
+
+def coverage(out: Path) -> float:
+    covs = [im["blanket_coverage"] for f in (out / "json").glob("3DPW_*.json")
+            for im in json.loads(f.read_text())["images"] if im["blanket_coverage"] is not None]
+    return float(np.mean(covs)) if covs else float("nan")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("bench", type=Path)
+    ap.add_argument("--scenes", default="knee,standing")
+    ap.add_argument("--mu", default="2,0.5,0.25", help="Coulomb friction values to try")
+    ap.add_argument("--size", default="270x480", help="output WxH of the fast runs")
+    args = ap.parse_args()
+    W, H = (int(v) for v in args.size.split("x"))
+    base = BlanketGenConfig().with_overrides(**{"output.size": [W, H], **PATHS["fast"]})
+    body = make_body_model(base.body_model, base.smpl_dir)
+    print(f"{'scene':10s} {'mu':>6s} {'agree':>7s} {'joints':>7s} {'coverage':>9s} {'seed coverage':>14s}")
+    for scene in args.scenes.split(","):
+        seed = args.bench / scene / "seed"
+        split = json.loads((seed / "segments.json").read_text())["segments"][0]["split"]
+        want = _labels(seed)
+        for mu in (float(v) for v in args.mu.split(",")):
+            vbd.FRICTION_MU = mu / 5.0  # Blender's cloth_friction is 5 in the default config
+            out = args.bench / scene / f"fast_mu{mu:g}"
+            Augmenter(base, body=body, workers=1).run(args.bench / scene / "source", out, (split,))
+            got = _labels(out)
+            agree = np.concatenate([(want[k][0] == got[k][0])[want[k][1].astype(bool)] for k in set(want) & set(got)])
+            print(f"{scene:10s} {mu:6g} {agree.mean():7.3f} {len(agree):7d} {coverage(out):9.3f} {coverage(seed):14.3f}",
+                  flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
