@@ -11,8 +11,8 @@ one worker. Printed per scene and path: seconds per written frame by stage and e
 end, peak resident memory while the path ran, and the gate figures: the distance between
 the two paths' blankets (after settling, and over the motion), agreement of the
 hidden-by-blanket labels, the 99th-percentile raw depth of blanket vertices inside a body
-or the bed (segments.json's histograms, counted by the winding-number test), and the QC
-reasons. The renderer gates (alpha IoU, colour difference on the same blanket vertices)
+or the bed (segments.json's histograms: winding numbers for the bodies, the cuboid for the
+bed), and the QC reasons. The renderer gates (alpha IoU, colour difference on the same blanket vertices)
 come from render_backends.compare_renderers. The machine is noisy: read the ratios.
 """
 
@@ -116,6 +116,13 @@ def _labels(out: Path) -> dict:
     return labels
 
 
+def label_agreement(want: dict, got: dict) -> np.ndarray:
+    """Per joint in the image (as ``want`` has it), whether the two runs' hidden-by-blanket
+    labels agree, over the people and frames both runs wrote."""
+    parts = [(want[k][0] == got[k][0])[want[k][1].astype(bool)] for k in sorted(set(want) & set(got))]
+    return np.concatenate(parts) if parts else np.zeros(0, bool)
+
+
 def compare(seed: Path, fast: Path) -> dict:
     a, b = _segments(seed), _segments(fast)
     settled, motion = [], []
@@ -127,9 +134,7 @@ def compare(seed: Path, fast: Path) -> dict:
             d = np.linalg.norm(x[:n] - y[:n], axis=-1)
             settled.append(d[0].ravel())
             motion.append(d.ravel())
-    la, lb = _labels(seed), _labels(fast)
-    agree = [((la[k][0] == lb[k][0]) & la[k][1].astype(bool))[la[k][1].astype(bool)] for k in set(la) & set(lb)]
-    joined = np.concatenate(agree) if agree else np.zeros(0)
+    joined = label_agreement(_labels(seed), _labels(fast))
     out = {"distance_cm": {}, "labels_agree": float(joined.mean()) if len(joined) else None, "joints_compared": len(joined)}
     for name, ds in (("after_settling", settled), ("over_motion", motion)):
         if ds:

@@ -22,7 +22,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import blanketgen.vbd.cloth as vbd
-from backends import PATHS, _labels
+from backends import PATHS, _labels, label_agreement
 from blanketgen.body.factory import make_body_model
 from blanketgen.config import BlanketGenConfig
 from blanketgen.runner.augment import Augmenter
@@ -53,8 +53,7 @@ def main() -> int:
             vbd.FRICTION_MU = mu / 5.0  # Blender's cloth_friction is 5 in the default config
             out = args.bench / scene / f"fast_mu{mu:g}"
             Augmenter(base, body=body, workers=1).run(args.bench / scene / "source", out, (split,))
-            got = _labels(out)
-            agree = np.concatenate([(want[k][0] == got[k][0])[want[k][1].astype(bool)] for k in set(want) & set(got)])
+            agree = label_agreement(want, _labels(out))
             print(f"{scene:10s} {mu:6g} {agree.mean():7.3f} {len(agree):7d} {coverage(out):9.3f} {coverage(seed):14.3f}",
                   flush=True)
     return 0

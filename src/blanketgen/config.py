@@ -87,7 +87,7 @@ class ClothConfig(_Strict):
     vbd_steps_per_frame: int = Field(20, ge=1, le=1000, description="newton VBD solver steps per video frame (the bodies move every step)")
     vbd_iterations: int = Field(1, ge=1, le=100, description="newton VBD iterations per step")
     vbd_contact_ke: float = Field(1e5, gt=0.0, le=1e9, description="newton contact stiffness of body and bed (N/m): at 1e4 "
-                                  "the blanket sank up to 30 mm into the body on the knee bend, at 1e5 none did")
+                                  "the knee bend's blanket sank up to 23-47 mm into the body, at 1e5 no vertex did")
 
     @field_validator("backend")
     @classmethod

@@ -13,8 +13,9 @@ vertex mass is ``mass_kg`` exactly; membrane stiffness (tri_ke = tri_ka) is
 Coulomb friction ``friction`` x FRICTION_MU; the particle radius is
 ``collider_thickness_m``, so the blanket rests that far off skin and bed as Blender's
 outer collider thickness keeps it. VBD converges per step, so the solver runs many short
-steps of one iteration each (``vbd_steps_per_frame``): on the knee bend 20 steps x 1
-iteration stretched the grid less (p99 1.10-1.27) than 5 x 5 (1.18-1.37) for less time.
+steps of one iteration each (``vbd_steps_per_frame``): on the knee bend (45 x 45 grid,
+contact ke 1e5) 20 steps x 1 iteration stretched the grid less (p99 edge 1.10-1.30) than
+10 x 2 (1.18-1.37) or 5 x 5 (1.27-1.46), in about the same time.
 
 warp compiles its kernels once per machine (cached under ~/.cache/warp); on CPU they run
 on one thread, and the same input gives the same bytes.
@@ -146,7 +147,6 @@ class _Worlds:
                                                particle_self_contact_gap=cfg.collider_thickness_m)
         self.state, self.next = model.state(), model.state()
         self.control = model.control()
-        self.model = model
 
     def _widen_body_boxes(self, model) -> None:
         """newton fixes each shape's broad-phase box at finalize() from the first pose: the
