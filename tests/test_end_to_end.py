@@ -147,6 +147,32 @@ def test_backend_fast_runs_newton_cloth_and_the_raster_renderer(tmp_path, fixtur
     assert "--backend quick: allowed seed, fast" in capsys.readouterr().err
 
 
+def test_batched_newton_segments_give_the_frames_of_segments_simulated_alone(tmp_path, monkeypatch):
+    from blanketgen.vbd.cloth import NewtonCloth
+
+    from conftest import snapshot, write_fixture
+
+    root = tmp_path / "pw3d"
+    write_fixture(root, n_frames=3, size=(48, 64), subjects=2)
+    sizes = []
+    real = NewtonCloth.simulate_batch
+
+    def spy(self, jobs, callbacks=None):
+        sizes.append(len(jobs))
+        return real(self, jobs, callbacks)
+
+    monkeypatch.setattr(NewtonCloth, "simulate_batch", spy)
+    outs = {}
+    for k in (1, 2):
+        cfg = tmp_path / f"c{k}.yaml"
+        cfg.write_text(f"cloth:\n  grid_quads: 10\n  batch_segments: {k}\nschedule:\n  settle_frames: 3\n")
+        outs[k] = tmp_path / f"o{k}"
+        assert main(["augment", "--pw3d-root", str(root), "--out", str(outs[k]), "--config", str(cfg), "--backend", "fast",
+                     "--quiet"]) == 0
+    assert sizes == [1, 1, 2]  # alone: a call per subject's segment; batched: both in one model
+    assert snapshot(outs[1]) == snapshot(outs[2])
+
+
 def test_augment_interpolates_short_camera_gaps_and_cuts_long_ones(tmp_path):
     from conftest import write_fixture
 

@@ -47,7 +47,7 @@ def smpl_body(tmp_path):
     return SmplBody(tmp_path / "smpl")
 
 
-def _run(tmp_path, smpl_body, sim, overrides=None, **fixture):
+def _run(tmp_path, smpl_body, sim, overrides=None, out="out", **fixture):
     from conftest import write_fixture
 
     root = tmp_path / "pw3d"
@@ -55,8 +55,36 @@ def _run(tmp_path, smpl_body, sim, overrides=None, **fixture):
     cfg = BlanketGenConfig().with_overrides(**{"body_model": "smpl", "smpl_dir": str(tmp_path / "smpl"),
                                                "qc.falloff_distance_m": 5.0, "schedule.min_segment_stride": 2,
                                                **(overrides or {})})
-    result = Augmenter(cfg, body=smpl_body, simulator=sim, renderer=Blank()).run(root, tmp_path / "out", ("train",))
+    result = Augmenter(cfg, body=smpl_body, simulator=sim, renderer=Blank()).run(root, tmp_path / out, ("train",))
     return result
+
+
+class Batcher(Recorder):
+    """A backend that batches (simulate.base.BatchClothSimulator): records each call's size."""
+
+    def __init__(self):
+        super().__init__()
+        self.batches = []
+
+    def batch_conflict(self, jobs):
+        return None
+
+    def simulate_batch(self, jobs, callbacks=None):
+        self.batches.append(len(jobs))
+        return [self.simulate(j, c) for j, c in zip(jobs, callbacks, strict=True)]
+
+
+def test_batch_segments_hands_several_subjects_segments_to_the_backend_at_once_with_the_same_output(tmp_path, smpl_body):
+    alone, batched = Recorder(), Batcher()
+    a = _run(tmp_path, smpl_body, alone, n_frames=6, subjects=2, out="alone")
+    b = _run(tmp_path, smpl_body, batched, {"cloth.batch_segments": 3}, n_frames=6, subjects=2, out="batched")
+    # Two subjects' chains, one segment of each at a time: pairs, never three.
+    assert batched.batches and set(batched.batches) == {2}
+    assert len(batched.jobs) == len(alone.jobs) == 2 * len(batched.batches)
+    assert [s.task_id for s in a.segments] == [s.task_id for s in b.segments]  # the same config hash
+    for name in ("segments.json", "json/3DPW_train.json"):
+        x, y = (json.loads((tmp_path / d / name).read_text()) for d in ("alone", "batched"))
+        assert x == y, name
 
 
 def test_60hz_poses_move_the_collider_between_frames(tmp_path, smpl_body):

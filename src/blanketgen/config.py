@@ -86,6 +86,9 @@ class ClothConfig(_Strict):
     # newton's VBD (cloth.backend: newton; vbd.cloth maps the settings above onto it).
     vbd_steps_per_frame: int = Field(20, ge=1, le=1000, description="newton VBD solver steps per video frame (the bodies move every step)")
     vbd_iterations: int = Field(1, ge=1, le=100, description="newton VBD iterations per step")
+    batch_segments: int = Field(1, ge=1, le=4096, description="segments handed to the cloth backend at once, simulated as "
+                                "separate worlds of one model where the backend batches (newton: fills a GPU; on CPU it "
+                                "saves nothing); the output is the same")
     vbd_contact_ke: float = Field(1e5, gt=0.0, le=1e9, description="newton contact stiffness of body and bed (N/m): at 1e4 "
                                   "the knee bend's blanket sank up to 23-47 mm into the body, at 1e5 no vertex did")
 

@@ -75,8 +75,9 @@ LEGACY_KEYS: dict[str, str] = {old: new for old, new, _ in V1_LAYOUT if old != n
 # Fields added later that change speed, not content, and so never enter the hash: the
 # device (a GPU renders the same scene with other sampling noise; a run may resume on
 # another machine).
-# The 2D self-check's threshold decides whether a run starts, not what it writes.
-UNHASHED = frozenset({"device", "qc.max_pose2d_offset_px"})
+# The 2D self-check's threshold decides whether a run starts, not what it writes. Batching
+# segments gives each the bytes it has alone (tests/test_cloth_contract.py).
+UNHASHED = frozenset({"device", "qc.max_pose2d_offset_px", "cloth.batch_segments"})
 
 
 def _get(data: dict, key: str) -> Any:

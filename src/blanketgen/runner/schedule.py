@@ -29,7 +29,9 @@ from blanketgen.runner.tasks import (
     Result,
     SegmentRecord,
     SegmentRef,
+    SimBatchResult,
     SimResult,
+    SimulateBatchTask,
     SimulateTask,
     Task,
     as_dict,
@@ -78,7 +80,7 @@ class Scheduler:
             while self.queue or running:
                 self.queue.sort(key=lambda t: t.kind != "render")
                 while self.queue and len(running) < self.executor.capacity:
-                    task = self.queue.pop(0)
+                    task = self._take()
                     running[self.executor.submit(task)] = task
                 finished = self.executor.wait(list(running))
                 for seg in self.pending.values():  # chunks a running simulation has finished
@@ -96,6 +98,19 @@ class Scheduler:
                 for seg in self.pending.values():
                     shutil.rmtree(self._partial(seg.ref), ignore_errors=True)
         return self.skipped
+
+    def _take(self) -> Task:
+        """The next task; a simulation takes up to cloth.batch_segments - 1 queued others along."""
+        task = self.queue.pop(0)
+        k = self.cfg.cloth.batch_segments
+        if k <= 1 or not isinstance(task, SimulateTask):
+            return task
+        more = [t for t in self.queue if isinstance(t, SimulateTask)][:k - 1]
+        if not more:
+            return task
+        for t in more:
+            self.queue.remove(t)
+        return SimulateBatchTask((task.segment, *(t.segment for t in more)))
 
     # -- walking the chains -------------------------------------------------------------
     def _next(self, chain: Chain, start: int, end: int) -> int:
@@ -155,6 +170,11 @@ class Scheduler:
                                  f"details in {self.out / 'logs' / 'blanketgen.log'}") from err
 
     def _done(self, task: Task, res: Result) -> None:
+        if isinstance(res, SimBatchResult):
+            assert isinstance(task, SimulateBatchTask)
+            for ref, one in zip(task.segments, res.results, strict=True):
+                self._done(SimulateTask(ref), one)
+            return
         ref = task.segment
         chain = self.chains[ref.chain]
         if isinstance(res, SimResult):

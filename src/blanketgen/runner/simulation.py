@@ -4,6 +4,7 @@ blankets (runner.scene), run the cloth backend with quality control on every fra
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -14,9 +15,11 @@ from blanketgen.config import BlanketGenConfig
 from blanketgen.runner.context import SequenceContext, collider_samples
 from blanketgen.runner.scene import covered_end, segment_scene, sequence_settings, world_bed
 from blanketgen.runner.tasks import ALL
-from blanketgen.simulate.base import BlanketInit, ClothJob, ClothSimulator, Collider
+from blanketgen.simulate.base import BatchClothSimulator, BlanketInit, ClothJob, ClothSimulator, Collider, FrameCallback
 from blanketgen.simulate.contact import merge
 from blanketgen.simulate.qc import FrameQC
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -34,8 +37,18 @@ class SimOutcome:
     inside_rendered: int = 0  # vertex-frames of the render-time surface inside a body or the bed
 
 
-def simulate_segment(ctx: SequenceContext, cfg: BlanketGenConfig, simulator: ClothSimulator, p: int, start: int, run_end: int,
-                     on_chunk: Callable[[int, np.ndarray], None] | None = None) -> SimOutcome:
+@dataclass
+class PreparedSegment:
+    """A segment's cloth job with its quality-control callback, before any solver ran; the
+    callback keeps the frames that pass, ``outcome`` reads them when the solver is done."""
+
+    job: ClothJob
+    on_frame: FrameCallback
+    outcome: Callable[[float], SimOutcome]  # the solver's seconds -> the segment's outcome
+
+
+def prepare_segment(ctx: SequenceContext, cfg: BlanketGenConfig, p: int, start: int, run_end: int,
+                    on_chunk: Callable[[int, np.ndarray], None] | None = None) -> PreparedSegment:
     """on_chunk(first, blankets) is called each time schedule.chunk_frames more frames have
     passed quality control, so their rendering can start while the cloth goes on."""
     sc = segment_scene(ctx, cfg, p, start, run_end)
@@ -68,19 +81,53 @@ def simulate_segment(ctx: SequenceContext, cfg: BlanketGenConfig, simulator: Clo
             on_chunk(len(resolved) - size, np.stack(resolved[-size:]))
         return True
 
-    t = time.perf_counter()
+    def outcome(seconds: float) -> SimOutcome:
+        m = len(resolved)
+        shape = (0,) + ((len(sc.covered),) if p == ALL else ()) + plan.blanket_vertices.shape
+        blanket = np.stack(resolved) if m else np.zeros(shape, np.float32)
+        failed = [c.reason for c in checks if c.reason != "end_of_valid_frames"]
+        reason = failed[0] if m < len(sc.frames) and failed else "end_of_valid_frames"
+        reasons = {}
+        for q, c in zip(sc.covered, checks, strict=True):
+            own_end = start + m == covered_end(ctx, [q], start, run_end)
+            reasons[q] = c.reason if c.reason != "end_of_valid_frames" else "end_of_valid_frames" if own_end else "another_subject_ended"
+        return SimOutcome(start + m, reason, sum(c.projected for c in checks), max(c.deepest_m for c in checks), blanket,
+                          seconds, merge([c.tally.summary() for c in checks]), sum(c.inside_after for c in checks),
+                          sc.covered, reasons, sum(c.inside_rendered for c in checks))
+
     inits = tuple(BlanketInit(q, rest, plan.blanket_quads) for q, rest in zip(sc.covered, sc.blankets, strict=True))
     job = ClothJob(tuple(colliders), inits, plan, sequence_settings(ctx, cfg.cloth, "cloth"), cfg.schedule.settle_frames, ctx.fps, substeps=sub)
-    simulator.simulate(job, on_frame)
-    m = len(resolved)
-    shape = (0,) + ((len(sc.covered),) if p == ALL else ()) + plan.blanket_vertices.shape
-    blanket = np.stack(resolved) if m else np.zeros(shape, np.float32)
-    failed = [c.reason for c in checks if c.reason != "end_of_valid_frames"]
-    reason = failed[0] if m < len(sc.frames) and failed else "end_of_valid_frames"
-    reasons = {}
-    for q, c in zip(sc.covered, checks, strict=True):
-        own_end = start + m == covered_end(ctx, [q], start, run_end)
-        reasons[q] = c.reason if c.reason != "end_of_valid_frames" else "end_of_valid_frames" if own_end else "another_subject_ended"
-    return SimOutcome(start + m, reason, sum(c.projected for c in checks), max(c.deepest_m for c in checks), blanket,
-                      time.perf_counter() - t, merge([c.tally.summary() for c in checks]), sum(c.inside_after for c in checks),
-                      sc.covered, reasons, sum(c.inside_rendered for c in checks))
+    return PreparedSegment(job, on_frame, outcome)
+
+
+def simulate_segment(ctx: SequenceContext, cfg: BlanketGenConfig, simulator: ClothSimulator, p: int, start: int, run_end: int,
+                     on_chunk: Callable[[int, np.ndarray], None] | None = None) -> SimOutcome:
+    """One segment through the cloth backend (prepare_segment's on_chunk)."""
+    seg = prepare_segment(ctx, cfg, p, start, run_end, on_chunk)
+    t = time.perf_counter()
+    simulator.simulate(seg.job, seg.on_frame)
+    return seg.outcome(time.perf_counter() - t)
+
+
+def simulate_together(segments: list[PreparedSegment], simulator: ClothSimulator) -> list[SimOutcome]:
+    """Several segments in one call of a backend that batches them (each a world of one
+    model; the same bytes as alone), else one after the other. A batch's wall time is
+    shared equally among its segments in the stage times."""
+    jobs = [s.job for s in segments]
+    why = "one segment" if len(jobs) == 1 else "the backend does not batch"
+    if len(jobs) > 1 and isinstance(simulator, BatchClothSimulator):
+        why = simulator.batch_conflict(jobs) or ""
+        if not why:
+            t = time.perf_counter()
+            simulator.simulate_batch(jobs, [s.on_frame for s in segments])
+            share = (time.perf_counter() - t) / len(jobs)
+            log.info("simulated %d segments together in %.1f s", len(jobs), share * len(jobs))
+            return [s.outcome(share) for s in segments]
+    if len(jobs) > 1:
+        log.info("simulating %d segments one after the other: %s", len(jobs), why)
+    out = []
+    for s in segments:
+        t = time.perf_counter()
+        simulator.simulate(s.job, s.on_frame)
+        out.append(s.outcome(time.perf_counter() - t))
+    return out

@@ -39,6 +39,20 @@ class SimulateTask:
 
 
 @dataclass(frozen=True)
+class SimulateBatchTask:
+    """Simulate several segments together (``cloth.batch_segments``): worlds of one model
+    on a backend that batches, one after the other on one that does not."""
+
+    kind: ClassVar[str] = "simulate"
+    segments: tuple[SegmentRef, ...]
+
+    @property
+    def segment(self) -> SegmentRef:
+        """The first (what an error message names)."""
+        return self.segments[0]
+
+
+@dataclass(frozen=True)
 class RenderTask:
     """Render frames [chunk[0], chunk[1]) of the segment into ``video_dir``."""
 
@@ -65,6 +79,13 @@ class SimResult:
     covered: tuple[int, ...] = ()  # the subjects under a blanket (one, or all with --cover all)
     reasons: dict = field(default_factory=dict)  # str(subject) -> why its blanket's video ended
     inside_rendered: int = 0  # render-time surface vertex-frames inside a body or the bed
+
+
+@dataclass(frozen=True)
+class SimBatchResult:
+    """A SimulateBatchTask's results, in its segments' order."""
+
+    results: tuple[SimResult, ...]
 
 
 @dataclass(frozen=True)
@@ -99,9 +120,11 @@ class SegmentRecord:
     inside_rendered: int = 0
 
 
-Task = SimulateTask | RenderTask
-Result = SimResult | RenderResult
-_TYPES: dict[str, type] = {c.__name__: c for c in (SegmentRef, SimulateTask, RenderTask, SimResult, RenderResult, SegmentRecord)}
+Task = SimulateTask | SimulateBatchTask | RenderTask
+Result = SimResult | SimBatchResult | RenderResult
+_TYPES: dict[str, type] = {c.__name__: c for c in (SegmentRef, SimulateTask, SimulateBatchTask, RenderTask, SimResult,
+                                                   SimBatchResult, RenderResult, SegmentRecord)}
+_NESTED: dict[str, type] = {"segment": SegmentRef, "segments": SegmentRef, "results": SimResult}  # fields holding records
 
 
 def as_dict(record: Any) -> dict:
@@ -116,8 +139,11 @@ def from_dict(cls: type, data: dict) -> Any:
         if f.name not in data and (f.default is not MISSING or f.default_factory is not MISSING):
             continue  # a field newer than the record: its default
         value = data[f.name]
-        if f.name == "segment":
-            value = value if isinstance(value, SegmentRef) else from_dict(SegmentRef, value)
+        nested = _NESTED.get(f.name)
+        if nested is not None and isinstance(value, list | tuple):
+            value = tuple(v if isinstance(v, nested) else from_dict(nested, v) for v in value)
+        elif nested is not None:
+            value = value if isinstance(value, nested) else from_dict(nested, value)
         elif isinstance(value, list):
             value = tuple(value)
         kwargs[f.name] = value

@@ -28,7 +28,9 @@ from blanketgen.runner.tasks import (
     RenderTask,
     Result,
     SegmentRef,
+    SimBatchResult,
     SimResult,
+    SimulateBatchTask,
     SimulateTask,
     Task,
     from_wire,
@@ -52,6 +54,7 @@ class Worker:
         self.cfg = cfg
         self._body, self._simulator, self._renderer = body, simulator, renderer
         self._contexts: OrderedDict[tuple[str, str], SequenceContext] = OrderedDict()
+        self._cache_size = max(_CACHE_SEQUENCES, cfg.cloth.batch_segments)  # a batch's sequences stay posed
         self.name = f"{socket.gethostname()}:{os.getpid()}"
 
     @property
@@ -84,7 +87,7 @@ class Worker:
         key = (split, pkl)
         if key not in self._contexts:
             self._contexts[key] = build_context(self.cfg, self.body, Path(pkl), split, Path(root))
-            while len(self._contexts) > _CACHE_SEQUENCES:
+            while len(self._contexts) > self._cache_size:
                 self._contexts.popitem(last=False)
         self._contexts.move_to_end(key)
         return self._contexts[key]
@@ -94,22 +97,28 @@ class Worker:
 
     def run(self, task: Task) -> Result:
         if isinstance(task, SimulateTask):
-            return self._simulate(task)
+            return self._simulate((task.segment,)).results[0]
+        if isinstance(task, SimulateBatchTask):
+            return self._simulate(task.segments)
         return self._render(task)
 
-    def _simulate(self, task: SimulateTask) -> SimResult:
-        from blanketgen.runner.simulation import simulate_segment
+    def _simulate(self, refs: tuple[SegmentRef, ...]) -> SimBatchResult:
+        """The segments' cloth, batched when the backend can (runner.simulation.simulate_together)."""
+        from blanketgen.runner.simulation import prepare_segment, simulate_together
 
-        seg = task.segment
-        ctx = self._segment_context(seg)
-        wd = work_dir(seg.out, seg.id)
-        sim = simulate_segment(ctx, self.cfg, self.simulator, seg.subject, seg.start, seg.run_end,
-                               on_chunk=lambda a, frames: save_npy_atomic(wd / f"blanket_{a:05d}.npy", frames))
-        save_npy_atomic(wd / "blanket.npy", sim.blanket)
-        return SimResult(sim.end, sim.reason, sim.projected_vertices, round(1000 * sim.max_penetration_m, 2),
-                         {"simulate": sim.seconds}, (sim.end - seg.start) + self.cfg.schedule.settle_frames, self.name,
-                         sim.penetration, sim.inside_after_projection, tuple(sim.covered),
-                         {str(q): r for q, r in sim.reasons.items()}, sim.inside_rendered)
+        def streamer(wd: Path):
+            return lambda a, frames: save_npy_atomic(wd / f"blanket_{a:05d}.npy", frames)
+
+        prepared = [prepare_segment(self._segment_context(seg), self.cfg, seg.subject, seg.start, seg.run_end,
+                                    on_chunk=streamer(work_dir(seg.out, seg.id))) for seg in refs]
+        results = []
+        for seg, sim in zip(refs, simulate_together(prepared, self.simulator), strict=True):
+            save_npy_atomic(work_dir(seg.out, seg.id) / "blanket.npy", sim.blanket)
+            results.append(SimResult(sim.end, sim.reason, sim.projected_vertices, round(1000 * sim.max_penetration_m, 2),
+                                     {"simulate": sim.seconds}, (sim.end - seg.start) + self.cfg.schedule.settle_frames,
+                                     self.name, sim.penetration, sim.inside_after_projection, tuple(sim.covered),
+                                     {str(q): r for q, r in sim.reasons.items()}, sim.inside_rendered))
+        return SimBatchResult(tuple(results))
 
     def _render(self, task: RenderTask) -> RenderResult:
         from blanketgen.runner.rendering import render_chunk

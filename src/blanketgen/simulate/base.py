@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -69,4 +69,18 @@ class ClothSimulator(Protocol):
     def simulate(self, job: ClothJob, on_frame: FrameCallback | None = None) -> np.ndarray:
         """Blanket vertices (T', B, M, 3) for video frames 0..T'-1, T' <= T (stopped early
         when on_frame returns False; the frame that stopped it is not included)."""
+        ...
+
+
+@runtime_checkable
+class BatchClothSimulator(ClothSimulator, Protocol):
+    """A backend that can step several segments together as separate worlds of one model
+    (``cloth.batch_segments``: on a GPU one segment leaves most of it idle)."""
+
+    def simulate_batch(self, jobs: list[ClothJob], callbacks: list[FrameCallback | None] | None = None) -> list[np.ndarray]:
+        """Each job's ``simulate`` result, the same bytes as simulated alone."""
+        ...
+
+    def batch_conflict(self, jobs: list[ClothJob]) -> str | None:
+        """Why these jobs cannot be batched (None when they can)."""
         ...

@@ -75,21 +75,23 @@ class NewtonCloth:
         callback stops it, or whose motion ends, stays in the model and is no longer read."""
         wp, newton = _warp(self.device)
         calls: list[FrameCallback | None] = list(callbacks) if callbacks is not None else [None] * len(jobs)
-        if len(jobs) > 1:
-            _check_batch(jobs)
+        if len(jobs) > 1 and (why := self.batch_conflict(jobs)) is not None:
+            raise ValueError(why)
         dev = "cuda:0" if self.device == "cuda" else self.device
         with wp.ScopedDevice(dev):
             return _Worlds(wp, newton, jobs).run(calls)
 
-
-def _check_batch(jobs: list[ClothJob]) -> None:
-    first = jobs[0]
-    for k, j in enumerate(jobs):
-        if len(j.blankets) != 1:
-            raise ValueError(f"batched segment {k}: {len(j.blankets)} blankets; batch only one-blanket segments")
-        same = (j.fps * j.substeps, j.substeps, j.settings.vbd_steps_per_frame, j.settings.vbd_iterations)
-        if same != (first.fps * first.substeps, first.substeps, first.settings.vbd_steps_per_frame, first.settings.vbd_iterations):
-            raise ValueError(f"batched segment {k}: its sample rate or VBD settings differ from segment 0's")
+    @staticmethod
+    def batch_conflict(jobs: list[ClothJob]) -> str | None:
+        """Why these segments cannot be one model's worlds (None when they can)."""
+        first = jobs[0]
+        for k, j in enumerate(jobs):
+            if len(j.blankets) != 1:
+                return f"batched segment {k}: {len(j.blankets)} blankets; batch only one-blanket segments"
+            same = (j.fps * j.substeps, j.substeps, j.settings.vbd_steps_per_frame, j.settings.vbd_iterations)
+            if same != (first.fps * first.substeps, first.substeps, first.settings.vbd_steps_per_frame, first.settings.vbd_iterations):
+                return f"batched segment {k}: its sample rate or VBD settings differ from segment 0's"
+        return None
 
 
 class _Worlds:
