@@ -1,7 +1,10 @@
 """One contract for every registered cloth backend (simulate.registry): the same small job
 through each, judged by checks that share no code with the solvers' contact handling:
 the winding-number inside test (simulate.inside), nearest body vertices from scipy's KD
-tree, and the bed's cuboid written out here from its corners."""
+tree, and the bed's cuboid written out here from its corners; a pillow (a static prop)
+checked by the winding-number test and brute-force triangle distances."""
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -9,9 +12,10 @@ from scipy.spatial import cKDTree
 
 from blanketgen.config import BlanketGenConfig
 from blanketgen.runner.demo import knee_bend_poses, look_at
-from blanketgen.scene.placement import plan_scene
+from blanketgen.scene.placement import grid, plan_scene
+from blanketgen.scene.props import pillow
 from blanketgen.simulate.base import BlanketInit, ClothJob, Collider
-from blanketgen.simulate.inside import inside
+from blanketgen.simulate.inside import distance_to_mesh, inside
 from blanketgen.simulate.registry import CLOTH_BACKENDS, make_cloth
 
 pytestmark = pytest.mark.slow
@@ -82,6 +86,27 @@ def test_the_blanket_reaches_the_bed_and_never_enters_it_beyond_the_tolerance(dr
         over = (np.abs(u) < L / 2) & (np.abs(w) < W / 2)
         on_bed = over & (n > -(cfg.cloth.collider_thickness_m + 0.01))
         assert on_bed.sum() >= 1, f"{name} frame {k}: the blanket does not reach the bed ({on_bed.sum()} vertices on it)"
+
+
+@pytest.mark.parametrize("name", sorted(CLOTH_BACKENDS))
+def test_the_blanket_lies_on_a_pillow_and_never_enters_it(name, job):
+    """A 0.8 m square of cloth dropped on a pillow in the middle of the bed (a static prop,
+    as a synthetic scene's pillow is); the body lies 5 m away."""
+    j, cfg = job
+    plan = j.plan
+    cushion = pillow(plan.bed.origin, plan.bed.axes[0], -plan.normal, (0.35, 0.6, 0.1))
+    local, quads = grid((0.8, 0.8), 16)
+    rest = plan.bed.to_world(local + np.array([0.0, 0.0, -0.15]))  # 5 cm over the pillow's top
+    far = tuple(Collider(c.subject, c.vertices + np.float32(5.0) * plan.bed.axes[1].astype(np.float32), c.faces) for c in j.colliders)
+    drop = ClothJob(far, (BlanketInit(0, rest, quads),), replace(plan, props=(cushion,)), j.settings, settle_frames=20, fps=j.fps)
+    out = make_cloth(name).simulate(drop)
+    for k in range(FRAMES):
+        b = out[k, 0]
+        ins = inside(b, cushion.vertices, cushion.triangles)
+        assert not ins.any(), f"{name} frame {k}: {ins.sum()} vertices inside the pillow"
+        gap = distance_to_mesh(b, cushion.vertices, cushion.triangles)
+        on = gap < cfg.cloth.collider_thickness_m + 0.01
+        assert on.sum() >= 3, f"{name} frame {k}: only {on.sum()} vertices on the pillow (nearest {gap.min() * 1000:.0f} mm)"
 
 
 def test_the_solver_stops_when_the_callback_says_so(job):

@@ -139,6 +139,69 @@ def test_a_sequence_s_scene_fields_are_read_and_malformed_ones_refused(tmp_path)
         read_sequence(path)
 
 
+def test_a_pillow_is_a_closed_outward_cushion_of_the_size_asked():
+    from collections import Counter
+
+    from blanketgen.scene.props import pillow
+    from blanketgen.simulate.inside import winding_number
+
+    centre, along, up = np.array([0.1, 0.0, -0.7]), np.array([0.0, 0.0, -1.0]), np.array([0.0, 1.0, 0.0])
+    p = pillow(centre, along, up, (0.35, 0.6, 0.1))
+    edges = Counter(tuple(sorted(e)) for t in p.triangles.tolist() for e in ((t[0], t[1]), (t[1], t[2]), (t[2], t[0])))
+    assert set(edges.values()) == {2}  # closed: every edge between two triangles
+    lo, hi = p.vertices.min(0), p.vertices.max(0)
+    assert np.allclose(hi - lo, [0.6, 0.1, 0.35]) and np.allclose(lo[1], 0.0)  # across x, up y, along z; on the mattress
+    # Off the mesh's grid lines: a ray along an edge is the crossing count's degenerate case.
+    probe = centre + np.array([[0.013, 0.05, 0.007], [0.013, 0.12, 0.007], [0.35, 0.02, 0.007], [0.013, 0.05, -0.15]])
+    assert winding_number(probe, p.vertices, p.triangles).tolist() == [1, 0, 0, 1]  # outward: +1 inside
+    with pytest.raises(ValueError, match="size"):
+        pillow(centre, along, up, (0.35, 0.0, 0.1))
+
+
+def test_a_malformed_pillow_in_a_sequence_is_a_one_line_error_naming_it():
+    from types import SimpleNamespace
+
+    from blanketgen.datasets.pw3d import DatasetError
+    from blanketgen.runner.scene import world_props
+
+    bed = {"head_axis": [0.0, 0.0, -1.0], "down": [0.0, -1.0, 0.0]}
+    ok = SimpleNamespace(seq=SimpleNamespace(name="s1", extra={"bed": bed, "pillow": {"centre": [0, 0, -0.7], "size": [0.35, 0.6, 0.1]}}))
+    assert [p.name for p in world_props(ok)] == ["pillow"]
+    for spec in ({"centre": [0, 0], "size": [0.35, 0.6, 0.1]}, {"size": [0.35, 0.6, 0.1]}, {"centre": [0, 0, 0], "size": [0.3, -1, 0.1]}):
+        bad = SimpleNamespace(seq=SimpleNamespace(name="s1", extra={"bed": bed, "pillow": spec}))
+        with pytest.raises(DatasetError, match="s1: blanketgen_scene 'pillow'"):
+            world_props(bad)
+
+
+@pytest.mark.slow
+def test_the_pillow_lies_under_the_first_frame_s_head_and_the_depth_camera_sees_it(tiny_synth, anny_body):
+    from PIL import Image
+
+    from blanketgen.camera import camera_center
+
+    for pkl in sorted((tiny_synth / "source" / "sequenceFiles" / "test").glob("*.pkl")):
+        seq = read_sequence(pkl)
+        spec = seq.extra["pillow"]
+        u = np.array(seq.extra["bed"]["head_axis"])
+        w = np.cross(np.array(seq.extra["bed"]["down"]), u)
+        head = seq.joints_world[0][0, 15]
+        along, across = (head - spec["centre"]) @ u, (head - spec["centre"]) @ w
+        assert abs(along) < spec["size"][0] / 2 and abs(across) < spec["size"][1] / 2, pkl.name  # the head is on it
+        assert 0.05 <= spec["size"][2] <= 0.12
+        if seq.extra["bip"] == "off":
+            continue
+        video = next((tiny_synth / "augmented" / "depth" / "test" / seq.name).iterdir())
+        depth = np.asarray(Image.open(min(video.glob("depth_*.png")))).astype(float) / 1000.0
+        E, K = kinect.mount(np.zeros(3)).depth, kinect.depth_intrinsics()
+        # The pillow's top beside the head, 20 cm across from its middle: raised above the mattress plane (y = 0).
+        point = np.array(spec["centre"]) + 0.2 * w + np.array([0.0, 0.5 * spec["size"][2], 0.0])
+        x, y = np.round(project(world_to_camera(point[None], E), K)[0]).astype(int)
+        ray = E[:3, :3].T @ np.array([(x - K.cx) / K.fx, (y - K.cy) / K.fy, 1.0])
+        c = camera_center(E)
+        mattress_z = -c[1] / ray[1]  # the ray's camera z (ray_cam has z = 1) where it meets y = 0
+        assert depth[y, x] < mattress_z - 0.03, (pkl.name, depth[y, x], mattress_z)
+
+
 def _first_hit(origin: np.ndarray, direction: np.ndarray, tris: np.ndarray) -> float:
     """Möller-Trumbore against every triangle (T, 3, 3): the nearest positive ray parameter."""
     e1, e2 = tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
@@ -164,6 +227,7 @@ def test_depth_at_a_joint_s_pixel_is_what_a_ray_cast_against_the_meshes_finds(ti
     from blanketgen.runner.context import build_context
     from blanketgen.runner.scene import segment_scene
     from blanketgen.scene.placement import quads_to_triangles
+    from blanketgen.scene.props import pillow_from_spec
 
     assert anny_body is not None
     cfg = load_config(tiny_synth / "cfg.yaml")
@@ -180,6 +244,8 @@ def test_depth_at_a_joint_s_pixel_is_what_a_ray_cast_against_the_meshes_finds(ti
     L, W = bed["size"]
     top = [np.array(bed["centre"]) + a * L / 2 * u + b * W / 2 * w for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
     mattress = np.array([[top[0], top[1], top[2]], [top[0], top[2], top[3]]])
+    cushion = pillow_from_spec(read_sequence(src / "sequenceFiles" / "test" / f"{seg['sequence']}.pkl").extra["pillow"], u, -n)
+    mattress = np.concatenate([mattress, cushion.vertices[cushion.triangles]])  # what the head lies on
     pelvis0 = ctx.bodies[0].joints[seg["start"], 0]  # the runner pins a synthetic segment at its first frame's pelvis
     body = ctx.bodies[0]
     E = kinect.mount(np.zeros(3)).depth  # the world's depth camera, not the runner's pinned one

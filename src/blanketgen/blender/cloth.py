@@ -43,6 +43,8 @@ class BlenderCloth:
         bed_v, bed_q = job.plan.bed_box()
         bed = bs.mesh_object("bed", bed_v, bed_q)
         bs.collider(bed, cfg.collider_thickness_m, cfg.friction)
+        for prop in job.plan.props:  # static furniture (a synthetic scene's pillow)
+            bs.collider(bs.mesh_object(prop.name, prop.vertices, prop.triangles), cfg.collider_thickness_m, cfg.friction)
         blankets = [self._blanket("blanket" if k == 0 else f"blanket_{k}", b, cfg, total) for k, b in enumerate(job.blankets)]
         if len(blankets) > 1:  # blankets rest on one another: each is a collider for the others too
             for o in blankets:

@@ -112,6 +112,12 @@ class CyclesRenderer:
         bed = bs.mesh_object("bed", bed_v, bed_q)
         bed.is_holdout = job.mode == "blanket"
         bed.data.materials.append(sheet)
+        for prop in job.plan.props:
+            o = bs.mesh_object(prop.name, prop.vertices, prop.triangles)
+            o.is_holdout = job.mode == "blanket"
+            o.data.materials.append(_principled(prop.name, prop.color, SHEET[1]))
+            for poly in o.data.polygons:
+                poly.use_smooth = True
 
         blankets = []
         if job.mode in ("blanket", "scene"):

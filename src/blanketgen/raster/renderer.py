@@ -213,6 +213,7 @@ class RasterRenderer:
             (np.asarray(v, np.float64), f, None if holdout else (*SKIN, 0.0)) for v, f in zip(frame.bodies, job.body_faces, strict=False)]
         bed_v, bed_q = job.plan.bed_box()
         items.append((bed_v, np.concatenate([bed_q[:, [0, 1, 2]], bed_q[:, [0, 2, 3]]]), None if holdout else (*SHEET, 0.0)))
+        items += [(p.vertices, p.triangles, None if holdout else (p.color, SHEET[1], 0.0)) for p in job.plan.props]
         if job.mode in ("blanket", "scene"):
             rc, levels = job.settings, job.settings.subdivision_levels
             for look, v in zip(job.blankets, frame.blankets, strict=False):

@@ -14,7 +14,7 @@ end): each worker recomputes the same scene.
 from __future__ import annotations
 
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TypeVar
 
 import numpy as np
@@ -26,6 +26,7 @@ from blanketgen.datasets.pw3d import DatasetError
 from blanketgen.runner.context import SequenceContext
 from blanketgen.runner.tasks import ALL
 from blanketgen.scene.placement import Frame3, ScenePlan, plan_on_bed, plan_scene, plan_scene_all
+from blanketgen.scene.props import Prop, pillow_from_spec
 
 
 def segment_rng(seed: int, seq: str, subject: int, start: int, config_hash: str = "") -> np.random.Generator:
@@ -117,12 +118,27 @@ def segment_scene(ctx: SequenceContext, cfg: BlanketGenConfig, p: int, start: in
         frame, size, thickness = bed
         plan = plan_on_bed(bodies[0][1], joints[p], Frame3(frame.origin - root[0], frame.axes), size, thickness, cfg.scene,
                            cfg.cloth.grid_quads, bip)
+        plan = replace(plan, props=tuple(prop.shifted(-root[0]) for prop in world_props(ctx)))
         return SegmentScene(frames, covered, bodies, E, plan, [plan.blanket_vertices], root)
     if p != ALL:
         plan = plan_scene(bodies[0][1], joints[p], E, cfg.scene, cfg.cloth.grid_quads, bip)
         return SegmentScene(frames, covered, bodies, E, plan, [plan.blanket_vertices], root)
     plan, grids = plan_scene_all([(bodies[k][1], joints[q]) for k, q in enumerate(covered)], E, cfg.scene, cfg.cloth.grid_quads)
     return SegmentScene(frames, covered, bodies, E, plan, grids, root)
+
+
+def world_props(ctx: SequenceContext) -> list[Prop]:
+    """A synthetic sequence's furniture on its bed, in world coordinates:
+    ``blanketgen_scene["pillow"]`` (its bottom's centre and size along, across, up), oriented
+    by ``blanketgen_scene["bed"]``."""
+    spec, bed = ctx.seq.extra.get("pillow"), ctx.seq.extra.get("bed")
+    if not spec:
+        return []
+    try:
+        return [pillow_from_spec(spec, np.asarray(bed["head_axis"], float), -np.asarray(bed["down"], float))]
+    except (KeyError, TypeError, ValueError) as err:
+        raise DatasetError(f"{ctx.seq.name}: blanketgen_scene 'pillow' is malformed or has no 'bed' ({err}); expected "
+                           "{'centre': [x, y, z], 'size': [along, across, height]}") from None
 
 
 def world_bed(ctx: SequenceContext) -> tuple[Frame3, tuple[float, float], float] | None:

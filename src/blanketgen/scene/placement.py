@@ -15,6 +15,7 @@ import numpy as np
 
 from blanketgen.camera import camera_center
 from blanketgen.config import SceneConfig
+from blanketgen.scene.props import Prop
 
 
 @dataclass(frozen=True)
@@ -43,6 +44,7 @@ class ScenePlan:
     bed_thickness: float
     blanket_vertices: np.ndarray
     blanket_quads: np.ndarray
+    props: tuple[Prop, ...] = ()  # static furniture on the bed (a synthetic scene's pillow)
 
     def bed_box(self) -> tuple[np.ndarray, np.ndarray]:
         """The bed cuboid as 8 vertices and 6 quads (top face first, facing the camera)."""

@@ -76,6 +76,7 @@ def write_depth(out: Path, cfg: BlanketGenConfig, body: BodyModel) -> list[Path]
             E = relative @ sc.E[i]
             meshes = [(v[i], f, "body") for _, v, f in sc.bodies] + [(blanket[i], tris, "blanket"),
                                                                      (bed_v, quads_to_triangles(bed_q), "bed")]
+            meshes += [(prop.vertices, prop.triangles, "bed") for prop in sc.plan.props]  # the pillow: cloth like the sheet
             depths = [rasterize_depth(world_to_camera(np.asarray(v, np.float64), E), f, Kd) for v, f, _ in meshes]
             owner, nearest = owner_map(depths)
             albedo = np.array([ALBEDO[kind] for _, _, kind in meshes])[np.maximum(owner, 0)]

@@ -9,12 +9,14 @@ cloth settings and colour) and the protocol metadata travel in the pickle's
 ``blanketgen_scene`` dict, so the task ids (which hash the sequence file) follow them.
 
 The bed: a hospital mattress (``BED_SIZE_M``, 0.15 m thick) centred under the camera, its
-top at y = 0; the body is laid on it frame by frame, its lowest vertex 5 mm above the top.
+top at y = 0, and a pillow under the head (``pillow_spec``, scene.props); the body is laid on
+the mattress frame by frame, its lowest vertex 5 mm above the top.
 """
 
 from __future__ import annotations
 
 import logging
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +30,7 @@ from blanketgen.datasets.pw3d import IMAGE_NAME, write_sequence
 from blanketgen.render.base import Renderer, RenderFrame, RenderJob
 from blanketgen.runner.demo import detections
 from blanketgen.scene.placement import Frame3, ScenePlan
+from blanketgen.scene.props import pillow_from_spec
 from blanketgen.synth import kinect
 from blanketgen.synth.blankets import preset
 from blanketgen.synth.motion import recording_motion
@@ -39,6 +42,15 @@ BED_SIZE_M = (2.0, 0.9)  # a hospital mattress
 BED_THICKNESS_M = 0.15
 CLEARANCE_M = 0.005
 HALF_MIN_COVERAGE = 0.005  # BIP half's quality-control floor (the run's default is 5 %)
+# The pillow: a standard 50 x 70 cm pillow lies across the bed; lain on, it is ~35 cm along
+# the bed. It sits under the first frame's head (its middle PILLOW_BEYOND_HEAD_M past the head
+# joint toward the bed's head end, inside the mattress), and its height follows the head's:
+# PILLOW_SINK_M below the head joint, within PILLOW_HEIGHT_M (lying on the back the head
+# sinks ~5 cm into a soft pillow; on the side the pillow fills the gap under it).
+PILLOW_SIZE_M = (0.35, 0.6)
+PILLOW_BEYOND_HEAD_M = 0.05
+PILLOW_SINK_M = 0.03
+PILLOW_HEIGHT_M = (0.05, 0.12)
 
 
 def bed_plan() -> ScenePlan:
@@ -47,6 +59,21 @@ def bed_plan() -> ScenePlan:
     u = np.array([0.0, 0.0, -1.0])  # toward the head
     bed = Frame3(np.zeros(3), np.stack([u, np.cross(n, u), n]))
     return ScenePlan(n, bed, BED_SIZE_M, BED_THICKNESS_M, np.zeros((0, 3)), np.zeros((0, 4), dtype=int))
+
+
+def pillow_spec(head: np.ndarray, plan: ScenePlan) -> dict:
+    """Where the pillow goes (``blanketgen_scene["pillow"]``, runner.scene.world_props):
+    its bottom's centre on the mattress and (along, across, height), from the first frame's
+    head joint (world, the mattress top at y = 0)."""
+    u = plan.bed.axes[0]  # toward the bed's head end
+    reach = plan.bed_size[0] / 2 - PILLOW_SIZE_M[0] / 2 - 0.02
+    along = float(np.clip((head - plan.bed.origin) @ u + PILLOW_BEYOND_HEAD_M, -reach, reach))
+    height = float(np.clip(head[1] - PILLOW_SINK_M, *PILLOW_HEIGHT_M))
+    return {"centre": (plan.bed.origin + along * u).tolist(), "size": [*PILLOW_SIZE_M, height]}
+
+
+def with_pillow(plan: ScenePlan, spec: dict) -> ScenePlan:
+    return replace(plan, props=(pillow_from_spec(spec, plan.bed.axes[0], -plan.normal),))
 
 
 def lighting_render(bits: str) -> dict:
@@ -90,9 +117,11 @@ def write_recording(root: Path, rec: SynthRecording, body: BodyModel, cfg: Blank
              "blanket_preset": blanket.metadata()}
     if rec.bip == "half":  # the shins and feet are a few per cent of the silhouette seen from above
         scene["qc"] = {"min_blanket_coverage": HALF_MIN_COVERAGE}
-    plan = bed_plan()  # the cloth lies on the mattress the twin shows (runner.scene.world_bed)
+    plan = bed_plan()  # the cloth lies on the mattress and pillow the twin shows (runner.scene.world_bed)
     scene["bed"] = {"centre": plan.bed.origin.tolist(), "head_axis": plan.bed.axes[0].tolist(), "down": plan.normal.tolist(),
                     "size": list(plan.bed_size), "thickness": plan.bed_thickness}
+    scene["pillow"] = pillow_spec(joints[0, 15], plan)
+    plan = with_pillow(plan, scene["pillow"])
     scene["render"] = lighting_render(rec.lighting)
     settings = cfg.render.model_copy(update=scene["render"])
     seq = {

@@ -3,7 +3,7 @@
 The same job as Blender's cloth (simulate.base.ClothJob): every subject's deforming body
 is a triangle-mesh collider whose vertices move at every solver step (linearly between
 the job's body samples, with their velocities, so friction carries the blanket along),
-the bed is a box, gravity points along the plan's normal, and the blankets start from
+the bed is a box, the plan's props (a pillow) static meshes, gravity points along the plan's normal, and the blankets start from
 their rest grids and settle for ``settle_frames`` frames over the first pose.
 
 Blender's settings map onto VBD's as follows (the constants below, chosen on the demo's
@@ -116,6 +116,9 @@ class _Worlds:
                 shapes.append(b.add_shape_mesh(body=-1, mesh=mesh, cfg=shape))
                 meshes.append(mesh)
             _add_bed(wp, b, job.plan, shape)
+            for prop in job.plan.props:  # static: finalize() may share one mesh between worlds
+                b.add_shape_mesh(body=-1, mesh=newton.Mesh(np.asarray(prop.vertices, np.float32), np.asarray(prop.triangles, np.int32).ravel(),
+                                                           compute_inertia=False, is_solid=True), cfg=shape)
             ranges = []
             for init in job.blankets:
                 first = b.particle_count
