@@ -93,16 +93,23 @@ def test_anny_limb_mesh_lies_along_the_subjects_bones(anny_body):
     pose = pose.reshape(1, 72)
     joints = smpl_fk(pose, np.zeros((1, 3)), SMPL_NEUTRAL_REST * 0.95)
     out = anny_body.pose(pose, np.zeros(10), np.zeros((1, 3)), joints_world=joints)
-    for part, (a, b), radius in ((1, (1, 4), 0.09), (4, (4, 7), 0.06), (16, (16, 18), 0.08), (18, (18, 20), 0.07)):
+    # part, its bone, the median distance of its vertices from the bone's line, where along it they centre
+    limbs = ((1, (1, 4), 0.09, 0.42), (4, (4, 7), 0.06, 0.42), (16, (16, 18), 0.05, 0.30), (18, (18, 20), 0.035, 0.42),
+             (20, (20, 22), 0.05, None))
+    for part, (a, b), radius, centre in limbs:
         tri = out.faces[out.face_parts == part]
         v = out.vertices[0][np.unique(tri)].astype(np.float64)
         seg = joints[0, b] - joints[0, a]
         t = (v - joints[0, a]) @ seg / (seg @ seg)
         off = np.linalg.norm(v - joints[0, a] - t[:, None] * seg, axis=-1)
+        # Around the bone: the upper arm and forearm 4.3 and 2.6 cm (a limb's radius), the hand
+        # 4.0 cm, measured; 6.3, 5.4 and 7.7 cm when the arm's mesh did not move with its bones.
         assert np.median(off) < radius, (part, np.median(off))
-        # Centred on the bone: anny's unmoved mesh has its thigh, shin and upper arm a
-        # third of the way up (medians 0.34, 0.41, 0.33 measured), toward its own hip and shoulder.
-        assert 0.42 < np.median(t) < 0.62, (part, np.median(t))
+        # Centred on the bone: anny's unmoved mesh has its thigh, shin and upper arm toward
+        # its own hip and shoulder (upper arm median 0.19 measured); the fitted upper arm's is
+        # 0.36, its deltoid's bulk past the shoulder joint (from 11 % before it to 94 % along).
+        if centre is not None:
+            assert centre < np.median(t) < 0.62, (part, np.median(t))
 
 
 def test_anny_phenotype_follows_the_subjects_size(anny_body):
@@ -150,3 +157,39 @@ def test_smpl_path_names_the_missing_folder(tmp_path):
 
     with pytest.raises(FileNotFoundError, match="no such folder"):
         SmplBody(tmp_path / "missing")
+
+
+def test_anny_shows_the_protocol_s_hand_positions_on_its_fingers_and_keeps_the_24_joints(anny_body):
+    from blanketgen.body.hands import HAND_POSITIONS
+    from blanketgen.synth.recordings import HANDS
+
+    assert set(HANDS) == set(HAND_POSITIONS)  # every position a plan can name has a pose
+    zero = np.zeros((1, 72))
+    rest = anny_body.pose(zero, np.zeros(10), np.zeros((1, 3)))
+    posed = {h: anny_body.pose(zero, np.zeros(10), np.zeros((1, 3)), hand=h) for h in HAND_POSITIONS}
+    w = anny_body.model.vertex_bone_weights.cpu().numpy()
+    idx = anny_body.model.vertex_bone_indices.cpu().numpy()
+
+    def tips(finger: int, side: str = "L") -> np.ndarray:
+        """Vertices skinned mostly to the finger's last segment."""
+        b = anny_body.labels.index(f"finger{finger}-3.{side}")
+        return ((idx == b) * w).sum(1) > 0.8
+
+    def reach(p, finger: int, side: str = "L", joint: int = 20) -> float:  # tip distance from the wrist joint
+        return float(np.linalg.norm(p.vertices[0][tips(finger, side)] - p.joints[0, joint], axis=1).mean())
+
+    def gap(p, a: int, b: int) -> float:  # between two finger tips
+        return float(np.linalg.norm(p.vertices[0][tips(a)].mean(0) - p.vertices[0][tips(b)].mean(0)))
+
+    for h, p in posed.items():
+        assert np.allclose(p.joints, rest.joints, atol=1e-9), h  # the ground truth does not move
+    for side, joint in (("L", 20), ("R", 21)):
+        straight = reach(rest, 3, side, joint)
+        assert reach(posed["closed fist"], 3, side, joint) < 0.8 * straight, side  # curled toward the wrist
+        assert reach(posed["fingers spread"], 3, side, joint) > 0.98 * straight, side  # straight
+        assert 0.8 * straight < reach(posed["relaxed"], 3, side, joint) < 0.99 * straight, side  # a little curled
+    assert gap(posed["fingers spread"], 2, 5) > 1.3 * gap(rest, 2, 5)  # index and little finger apart
+    assert gap(posed["fingers stretched touching"], 2, 5) < gap(rest, 2, 5)
+    assert np.abs(posed["fingers spread"].vertices[0] - rest.vertices[0]).max() > 0.01  # it is the mesh that moves
+    with pytest.raises(ValueError, match="hand position 'wave'"):
+        anny_body.pose(zero, np.zeros(10), np.zeros((1, 3)), hand="wave")

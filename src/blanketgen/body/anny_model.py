@@ -26,15 +26,16 @@ import numpy as np
 from scipy.optimize import minimize
 
 from blanketgen.body.base import PosedBodies, face_parts_from_weights
+from blanketgen.body.hands import apply_hand, check_hand, finger_rotations
 from blanketgen.body.joints import COCO17
 from blanketgen.body.retarget import (
     A_SMPL_TO_ANNY,
-    EXTREMITIES,
     SMPL_JOINT_BONES,
     TORSO,
     aligned_joints,
     anny_world_orientations,
     conformed_heads,
+    driver_joint,
     segment_offsets,
 )
 from blanketgen.body.skeleton import SMPL_NEUTRAL_J0, SMPL_NEUTRAL_REST, rest_skeleton
@@ -86,6 +87,7 @@ class AnnyBody:
         self._parents = list(self.model.bone_parents)
         self._fits: dict[bytes, AnnyFit] = {}
         self._joint_index = [self.labels.index(b) for b in SMPL_JOINT_BONES]
+        self._torso_bones = [i for i, b in enumerate(self.labels) if driver_joint(b) in TORSO]
         self.face_parts = face_parts_from_weights(self.faces, self._smpl_part_weights())
         idx = self.model.vertex_bone_indices.cpu().numpy()
         self._weights = np.zeros((idx.shape[0], len(self.labels)))  # (V, B) skinning weights
@@ -145,8 +147,11 @@ class AnnyBody:
         rest = self._rest_model(phenotype)
         C, moved, residual = self._residual(rest, skeleton)
         heads = rest["rest_bone_heads"][0].cpu().numpy()
-        mesh_heads = conformed_heads(self.labels, self._parents, heads, C, skeleton, keep=EXTREMITIES + TORSO)
-        shift = self._weights @ (mesh_heads - heads)  # (V, 3): each vertex by its bones' moves
+        # The mesh moves with its bones (each vertex by its bones' moves, so that posed it lies
+        # around them), except the torso's (retarget.TORSO), whose mesh stays.
+        move = moved - heads
+        move[self._torso_bones] = 0.0
+        shift = self._weights @ move  # (V, 3)
         torch = self._torch
         poses = rest["rest_bone_poses"].clone()
         poses[0, :, :3, 3] = torch.from_numpy(moved).to(poses.dtype)
@@ -155,7 +160,7 @@ class AnnyBody:
         edges = np.concatenate([self.faces[:, [0, 1]], self.faces[:, [1, 2]], self.faces[:, [2, 0]]])
         before = np.linalg.norm(v0[edges[:, 0]] - v0[edges[:, 1]], axis=-1)
         after = np.linalg.norm((v0 + shift)[edges[:, 0]] - (v0 + shift)[edges[:, 1]], axis=-1)
-        common = (mesh_heads - heads)[self._joint_index].mean(0)  # see _residual
+        common = move[self._joint_index].mean(0)  # see _residual
         fit = AnnyFit(phenotype, C, rest["rest_bone_poses"][0, :, :3, :3].cpu().numpy(), poses, vertices,
                       residual, np.linalg.norm(shift - common, axis=-1), after / np.maximum(before, 1e-9) - 1.0)
         log.info("anny fitted to the subject's skeleton: %s; its own joints were %.1f mm off on average (at most %.1f mm) "
@@ -178,7 +183,8 @@ class AnnyBody:
         return SMPL_NEUTRAL_J0.copy()
 
     def pose(self, poses: np.ndarray, betas: np.ndarray, trans: np.ndarray, gender: str = "neutral",
-             root_world: np.ndarray | None = None, joints_world: np.ndarray | None = None) -> PosedBodies:
+             root_world: np.ndarray | None = None, joints_world: np.ndarray | None = None, hand: str | None = None) -> PosedBodies:
+        check_hand(hand)
         poses = np.asarray(poses, dtype=np.float64).reshape(-1, 72)
         if joints_world is not None:
             joints_world = np.asarray(joints_world, dtype=np.float64).reshape(-1, 24, 3)
@@ -189,14 +195,17 @@ class AnnyBody:
             skeleton = SMPL_NEUTRAL_REST
         if root_world is None:
             root_world = np.asarray(trans, dtype=np.float64) + SMPL_NEUTRAL_J0
-        return self.pose_fitted(self.fit(skeleton), poses, root_world)
+        return self.pose_fitted(self.fit(skeleton), poses, root_world, hand)
 
-    def pose_fitted(self, fit: AnnyFit, poses: np.ndarray, root_world: np.ndarray) -> PosedBodies:
-        """``poses`` on anny as ``fit`` shaped it, the root bone at ``root_world`` (N, 3)."""
+    def pose_fitted(self, fit: AnnyFit, poses: np.ndarray, root_world: np.ndarray, hand: str | None = None) -> PosedBodies:
+        """``poses`` on anny as ``fit`` shaped it, the root bone at ``root_world`` (N, 3), the
+        fingers in ``hand`` position (body.hands; None: anny's rest hand, fingers straight)."""
         torch = self._torch
         poses = np.asarray(poses, dtype=np.float64).reshape(-1, 72)
         n = poses.shape[0]
         D = anny_world_orientations(poses, self.labels, fit.rest_rotations, fit.offsets)
+        if hand is not None:
+            D = apply_hand(D, fit.rest_rotations, self._parents, finger_rotations(hand, self.labels))
         A = A_SMPL_TO_ANNY
         verts, joints, face = [], [], []
         for s in range(0, n, self.batch):

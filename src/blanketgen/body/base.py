@@ -33,10 +33,12 @@ class BodyModel(Protocol):
     name: str
 
     def pose(self, poses: np.ndarray, betas: np.ndarray, trans: np.ndarray, gender: str = "neutral",
-             root_world: np.ndarray | None = None, joints_world: np.ndarray | None = None) -> PosedBodies:
+             root_world: np.ndarray | None = None, joints_world: np.ndarray | None = None, hand: str | None = None) -> PosedBodies:
         """poses (N, 72) axis-angle, betas (10,), trans (N, 3). A model that cannot read
         betas (anny) uses the dataset's joint positions instead: root_world (N, 3) places
-        the pelvis, joints_world (N, 24, 3) sizes the body. SMPL ignores both."""
+        the pelvis, joints_world (N, 24, 3) sizes the body. SMPL ignores both. ``hand``
+        names a hand position (body.hands) for a model with finger bones; SMPL, whose
+        joints end at the hand, ignores it, as it leaves the 24 joints unchanged."""
         ...
 
     def root_rest(self, betas: np.ndarray, gender: str = "neutral") -> np.ndarray:

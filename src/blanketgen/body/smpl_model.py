@@ -74,7 +74,7 @@ class SmplBody:
         return out.joints[0, 0].detach().numpy().astype(np.float64)
 
     def pose(self, poses: np.ndarray, betas: np.ndarray, trans: np.ndarray, gender: str = "neutral",
-             root_world: np.ndarray | None = None, joints_world: np.ndarray | None = None) -> PosedBodies:
+             root_world: np.ndarray | None = None, joints_world: np.ndarray | None = None, hand: str | None = None) -> PosedBodies:
         import torch
 
         m = self._model(gender)

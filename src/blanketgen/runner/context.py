@@ -14,6 +14,7 @@ from PIL import Image
 
 from blanketgen.body.base import BodyModel, PosedBodies
 from blanketgen.body.checks import skeleton_problem
+from blanketgen.body.hands import check_hand
 from blanketgen.body.skeleton import forward_kinematics, rest_skeleton
 from blanketgen.camera import Intrinsics, interpolate_gaps
 from blanketgen.config import BlanketGenConfig
@@ -116,9 +117,19 @@ def load_frame(seq: Pw3dSequence, frame: int, size: tuple[int, int]) -> np.ndarr
         raise DatasetError(f"{path}: unreadable frame {frame} of sequence {seq.name} ({type(err).__name__}: {err})") from None
 
 
+def _hand(seq: Pw3dSequence) -> str | None:
+    """A synthetic sequence's hand position (``blanketgen_scene["hand"]``, body.hands), or None."""
+    hand = seq.extra.get("hand")
+    try:
+        check_hand(hand)
+    except ValueError as err:
+        raise DatasetError(f"{seq.path}: blanketgen_scene {err}") from None
+    return hand
+
+
 def _pose(body: BodyModel, seq: Pw3dSequence, p: int, n: int) -> PosedBodies:
     joints = seq.joints_world[p][:n] if seq.joints_world is not None else None
-    posed = body.pose(seq.poses[p][:n], seq.betas[p], seq.trans[p][:n], seq.genders[p], joints_world=joints)
+    posed = body.pose(seq.poses[p][:n], seq.betas[p], seq.trans[p][:n], seq.genders[p], joints_world=joints, hand=_hand(seq))
     if seq.joints_world is not None and body.name != "smpl":
         posed.joints = seq.joints_world[p][:n]  # the dataset's own joints are the ground truth
     return posed
@@ -149,7 +160,7 @@ def _pose_between(cfg: BlanketGenConfig, body: BodyModel, seq: Pw3dSequence, p: 
         skeleton = rest_skeleton(seq.poses[p][:n], seq.joints_world[p][:n])
         joints = forward_kinematics(seq.poses_60hz[p][j], root - skeleton[0], skeleton)
     return body.pose(seq.poses_60hz[p][j], seq.betas[p], seq.trans_60hz[p][j], seq.genders[p], root_world=root,
-                     joints_world=joints)
+                     joints_world=joints, hand=_hand(seq))
 
 
 def collider_samples(body: PosedBodies, between: PosedBodies | None, frames: np.ndarray, root: np.ndarray, root_mid: np.ndarray) -> np.ndarray:

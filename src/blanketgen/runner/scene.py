@@ -131,11 +131,11 @@ def world_props(ctx: SequenceContext) -> list[Prop]:
     """A synthetic sequence's furniture on its bed, in world coordinates:
     ``blanketgen_scene["pillow"]`` (its bottom's centre and size along, across, up), oriented
     by ``blanketgen_scene["bed"]``."""
-    spec, bed = ctx.seq.extra.get("pillow"), ctx.seq.extra.get("bed")
+    spec, bed = ctx.seq.extra.get("pillow"), ctx.seq.extra.get("bed") or {}
     if not spec:
         return []
     try:
-        return [pillow_from_spec(spec, np.asarray(bed["head_axis"], float), -np.asarray(bed["down"], float))]
+        return [pillow_from_spec(spec, np.asarray(bed["head_axis"], dtype=np.float64), -np.asarray(bed["down"], dtype=np.float64))]
     except (KeyError, TypeError, ValueError) as err:
         raise DatasetError(f"{ctx.seq.name}: blanketgen_scene 'pillow' is malformed or has no 'bed' ({err}); expected "
                            "{'centre': [x, y, z], 'size': [along, across, height]}") from None

@@ -94,7 +94,8 @@ def laid_on_bed(rec: SynthRecording, body: BodyModel) -> tuple[np.ndarray, np.nd
     first = j0[0]
     centre = 0.5 * (first[15] + 0.5 * (first[7] + first[8]))
     shift = np.array([-centre[0], 0.0, -centre[2]])
-    posed = body.pose(poses_60[::2], np.zeros(10), np.zeros((len(poses_60[::2]), 3)) + shift, joints_world=j0[::2] + shift)
+    posed = body.pose(poses_60[::2], np.zeros(10), np.zeros((len(poses_60[::2]), 3)) + shift, joints_world=j0[::2] + shift,
+                      hand=rec.metadata()["hand"])
     lift = CLEARANCE_M - posed.vertices[:, :, 1].min(axis=1).astype(np.float64)  # per 30 Hz frame
     lift_60 = np.interp(np.arange(len(poses_60)) / 2.0, np.arange(len(lift)), lift)
     trans_60 = shift + np.stack([np.zeros_like(lift_60), lift_60, np.zeros_like(lift_60)], axis=1)
