@@ -98,7 +98,19 @@ def test_belly_down_spread_facing_down_arms_and_legs_out_every_other_timing():
     hands_apart = np.linalg.norm(j[b, 20] - j[b, 21], axis=1)
     spread = np.arange(21) % 2 == 1
     assert feet_apart[spread].min() > feet_apart[~spread].max() + 0.15
-    assert hands_apart[spread].min() > hands_apart[~spread].max() + 0.2
+    assert hands_apart[spread].min() > hands_apart[~spread].max()  # out from the sides, a little
+    assert hands_apart[spread].mean() > hands_apart[~spread].mean() + 0.05
+    # "to the edges of the bed": the synthetic scene's 0.9 m mattress (synth.source), centred
+    # on the body's long axis; wrists and ankles reach within 15 cm of its edges, never past.
+    for seed in range(4):
+        j, b = joints(recording_motion(5, BPM, seed=seed)), beats(m)
+        axis = j[0, 15] - 0.5 * (j[0, 7] + j[0, 8])
+        axis /= np.linalg.norm(axis)
+        side = np.cross(axis, [0.0, 1.0, 0.0])
+        centre = 0.5 * (j[0, 15] + 0.5 * (j[0, 7] + j[0, 8]))
+        lateral = np.abs((j[:, [7, 8, 20, 21]] - centre) @ side)
+        assert lateral.max() < 0.45, seed
+        assert lateral[b][spread].min() > 0.30, seed
 
 
 def test_torso_lean_switches_sides_every_timing():
