@@ -1,17 +1,27 @@
-"""Do the cloth backends' blankets fail quality control the same way? A QC-firing scene
+"""Do the cloth backends' blankets fail quality control the same way? QC-firing scenes
 through every registered backend (issue 12's "same QC reasons" gate).
 
-    .venv/bin/python benchmarks/qc_reasons.py [STEP_M]
+    .venv/bin/python benchmarks/qc_reasons.py [--scenes slide,sink,kick,lift] [--step 0.15]
 
-The demo's knee-bend body, held still for the 24 settling frames, then slid sideways along
-the bed's width by STEP_M (0.15) metres per frame for 13 frames, out from under its
-blanket (20 x 20 grid). Each backend's frames go through simulate.qc.FrameQC as the runner
-does; printed: frames kept and the reason the segment ended.
+Every scene starts from the demo's knee-bend body, held still for the 24 settling frames
+under a 20 x 20 blanket, then moves it for 13 frames:
+
+- ``slide``: sideways along the bed's width by STEP metres per frame, out from under the
+  blanket (the blanket's draped side is in the body's way, so a solver may carry it along);
+- ``sink``: down through the mattress by 0.1 m per frame, leaving the blanket on the bed
+  (nothing holds the blanket up: it must fall off);
+- ``kick``: the raised knee flexes the hip by a further 100 degrees in 4 frames (the knee
+  up through the blanket at ~4 m/s, below the collider's speed limit);
+- ``lift``: the whole body rises 0.1 m per frame toward the camera, pushing into the
+  blanket from below (the blanket rests on it and is carried, or caught inside).
+
+Each backend's frames go through simulate.qc.FrameQC as the runner does; printed: frames
+kept and the reason the segment ended, per scene and backend.
 """
 
 from __future__ import annotations
 
-import sys
+import argparse
 
 import numpy as np
 
@@ -22,6 +32,9 @@ from blanketgen.scene.placement import plan_scene
 from blanketgen.simulate.base import BlanketInit, ClothJob, Collider
 from blanketgen.simulate.qc import FrameQC
 from blanketgen.simulate.registry import CLOTH_BACKENDS, make_cloth
+
+FRAMES = 14
+SCENES = ("slide", "sink", "kick", "lift")
 
 
 def reason_of(name: str, job: ClothJob, check: FrameQC) -> tuple[int, str]:
@@ -36,21 +49,46 @@ def reason_of(name: str, job: ClothJob, check: FrameQC) -> tuple[int, str]:
     return len(make_cloth(name).simulate(job, on_frame)), check.reason
 
 
+def scene_bodies(body_model: AnnyBody, scene: str, step: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(FRAMES, V, 3) vertices, faces, and the first frame's joints of a scene's body."""
+    poses = knee_bend_poses(32)[10:11].repeat(FRAMES, 0)
+    moving = np.maximum(np.arange(FRAMES) - 1, 0)  # frame 0 is the settled pose
+    if scene == "kick":
+        raised = 1 if poses[0, 3] < poses[0, 6] else 2  # the hip flexed more (more negative about X)
+        poses[:, raised * 3] -= np.deg2rad(100.0) * np.clip(moving / 4.0, 0.0, 1.0)
+    body = body_model.pose(poses, np.zeros(10), None, root_world=np.zeros((FRAMES, 3)))
+    return body.vertices, body.faces, body.joints
+
+
 def main() -> int:
-    step = float(sys.argv[1]) if len(sys.argv) > 1 else 0.15
-    n = 14
-    body = AnnyBody().pose(knee_bend_poses(32)[10:11].repeat(n, 0), np.zeros(10), None, root_world=np.zeros((n, 3)))
-    E = np.tile(look_at(np.array([0.0, 2.0, 0.45]), np.zeros(3), np.array([0.0, 0.0, 1.0])), (n, 1, 1))
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scenes", default=",".join(SCENES))
+    ap.add_argument("--step", type=float, default=0.15, help="slide: metres per frame")
+    a = ap.parse_args()
+    body_model = AnnyBody()
     cfg = BlanketGenConfig().with_overrides(**{"cloth.grid_quads": 20, "schedule.settle_frames": 24})
-    plan = plan_scene(body.vertices, body.joints, E, cfg.scene, 20)
-    shift = np.maximum(np.arange(n) - 1, 0)[:, None, None] * step * plan.bed.axes[1][None, None, :]
-    verts = (body.vertices + shift).astype(np.float32)
-    job = ClothJob((Collider(0, verts, body.faces),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads),), plan,
-                   cfg.cloth, cfg.schedule.settle_frames, fps=30.0)
-    print(f"body slid sideways {step} m per frame after settling, {n} frames")
-    for name in sorted(CLOTH_BACKENDS):
-        kept, reason = reason_of(name, job, FrameQC(cfg.qc, cfg.cloth.collision_distance_m, plan, [("person_0", verts, body.faces)]))
-        print(f"{name:10s} kept {kept:3d} frames, ended: {reason}")
+    E = np.tile(look_at(np.array([0.0, 2.0, 0.45]), np.zeros(3), np.array([0.0, 0.0, 1.0])), (FRAMES, 1, 1))
+    moving = np.maximum(np.arange(FRAMES) - 1, 0)[:, None, None]
+    rows = []
+    for scene in a.scenes.split(","):
+        verts, faces, joints = scene_bodies(body_model, scene, a.step)
+        plan = plan_scene(verts[:1], joints[:1], E[:1], cfg.scene, 20)
+        direction = {"slide": a.step * plan.bed.axes[1], "sink": 0.1 * plan.normal, "lift": -0.1 * plan.normal}.get(scene)
+        if direction is not None:
+            verts = verts + moving * direction[None, None, :]
+        verts = verts.astype(np.float32)
+        job = ClothJob((Collider(0, verts, faces),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads),), plan,
+                       cfg.cloth, cfg.schedule.settle_frames, fps=30.0)
+        for name in sorted(CLOTH_BACKENDS):
+            check = FrameQC(cfg.qc, cfg.cloth.collision_distance_m, plan, [("person_0", verts, faces)])
+            kept, reason = reason_of(name, job, check)
+            rows.append((scene, name, kept, reason))
+            print(f"{scene:6s} {name:8s} kept {kept:3d} of {FRAMES} frames, ended: {reason}", flush=True)
+    print("\n| scene | " + " | ".join(sorted(CLOTH_BACKENDS)) + " | same reason |\n|---|" + "---|" * (len(CLOTH_BACKENDS) + 1))
+    for scene in dict.fromkeys(r[0] for r in rows):
+        got = [(kept, reason) for s, _, kept, reason in rows if s == scene]
+        cells = " | ".join(f"{reason} ({kept})" for kept, reason in got)
+        print(f"| {scene} | {cells} | {'yes' if len({r for _, r in got}) == 1 else 'no'} |")
     return 0
 
 

@@ -115,12 +115,16 @@ def opencv_project(points_world: np.ndarray, K: np.ndarray, E: np.ndarray) -> np
 
 
 def write_fixture(root: Path, n_frames: int = 6, size=(64, 96), subjects: int = 1, valid=None, name: str = "fixture_seq",
-                  split: str = "train", limb_flick: float = 0.0, spacing: float = 1.8, focal: float = 80.0) -> Path:
+                  split: str = "train", limb_flick: float = 0.0, spacing: float = 1.8, focal: float = 80.0,
+                  swing: float = 0.0) -> Path:
     """A 3DPW-format sequence: walking-camera extrinsics, joints in front of it, gray frames.
 
     With ``limb_flick`` (radians) it also has 60 Hz poses in which the left knee flicks by
     that angle on every in-between sample, a motion the 30 Hz poses do not show at all.
     ``focal`` is in pixels (80 frames the people small in the tests' 64 x 96 images).
+    With ``swing`` (radians) the subjects stand in a T-pose and walk on the spot: the hips
+    swing by that much in antiphase at 1 Hz, the knees bend on the forward swing, the
+    elbows flex and extend (the standing scene of issue 11's yield item).
     """
     rng = np.random.default_rng(0)
     W, H = size
@@ -141,6 +145,14 @@ def write_fixture(root: Path, n_frames: int = 6, size=(64, 96), subjects: int = 
         pose[:, :3] = 0.0
         pose[:, 4 * 3] += 0.02 * np.arange(n_frames)
         pose[:, 18 * 3 + 1] -= 0.02 * np.arange(n_frames)
+        if swing:
+            phase = 2 * np.pi * np.arange(n_frames) / 30.0 + np.pi * s
+            pose[:, 16 * 3:18 * 3] = 0.0  # T-pose arms
+            pose[:, 1 * 3], pose[:, 2 * 3] = -swing * np.sin(phase), swing * np.sin(phase)  # hips, antiphase
+            pose[:, 4 * 3] = swing * np.clip(np.sin(phase), 0, None) * 1.5  # knee bends as its leg swings forward
+            pose[:, 5 * 3] = swing * np.clip(-np.sin(phase), 0, None) * 1.5
+            pose[:, 18 * 3 + 1] = -0.5 * swing * (1 - np.cos(phase))  # elbows
+            pose[:, 19 * 3 + 1] = 0.5 * swing * (1 - np.cos(phase))
         jp = smpl_fk(pose, t)  # what 3DPW's jointPositions are: SMPL's joints of the poses
         uv = np.stack([opencv_project(jp[i], K, cams[i]) for i in range(n_frames)])
         op = realistic_poses2d(uv, rng, noise_px=DETECTION_NOISE_PX_AT_1920 * max(W, H) / 1920)

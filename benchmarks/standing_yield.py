@@ -1,0 +1,71 @@
+"""Yield on standing subjects (issue 11, item 7): how many subject-frames with a valid camera
+each cloth backend keeps, and why the others were cut.
+
+    .venv/bin/python benchmarks/standing_yield.py OUT [--frames 40] [--swing 0.5] [--backends seed,fast]
+
+The scene: the tests' 3DPW-format fixture with two subjects in a T-pose walking on the spot
+(hips swinging +-swing rad at 1 Hz in antiphase, knees and elbows bending; conftest's
+``swing``), 3 m from the camera, at 270 x 480. The seed's share on 3DPW was 72 % of frames
+with a valid camera. Each backend augments the same source in this process, one after the
+other; the report's reasons and the raw penetration are printed per backend.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+
+from blanketgen.cli import main as cli
+
+from conftest import write_fixture
+
+SEED_SHARE = 0.72
+
+
+def run(out: Path, frames: int, swing: float, backends: list[str]) -> int:
+    src = out / "source"
+    write_fixture(src, n_frames=frames, size=(270, 480), subjects=2, focal=80.0 * 480 / 96, swing=swing, name="standing")
+    total = 2 * frames
+    rows = []
+    for backend in backends:
+        dst = out / backend
+        t = time.perf_counter()
+        rc = cli(["augment", "--pw3d-root", str(src), "--out", str(dst), "--backend", backend, "--quiet"])
+        wall = time.perf_counter() - t
+        if rc != 0:
+            print(f"{backend}: augment failed ({rc})")
+            return rc
+        rep = json.loads((dst / "report.json").read_text())
+        segs = json.loads((dst / "segments.json").read_text())["segments"]
+        kept = sum(s["frames"] for s in segs)
+        ended = {k: v for k, v in rep["totals"].get("ended_by", {}).items() if v}
+        dropped = {k: v for k, v in rep["totals"].get("dropped", {}).items() if v}
+        pen = [s.get("penetration", {}) for s in segs]
+        worst = max((c.get("max_mm", 0.0) for p in pen for c in p.values() if isinstance(c, dict)), default=0.0)
+        rows.append((backend, kept, ended, dropped, worst, wall))
+    print(f"\nstanding scene: 2 subjects x {frames} frames = {total} subject-frames with a valid camera; seed's share {SEED_SHARE:.0%}")
+    for backend, kept, ended, dropped, worst, wall in rows:
+        print(f"{backend:>5}: kept {kept}/{total} ({kept / total:.0%}, goal >= {SEED_SHARE:.0%}: {'met' if kept / total >= SEED_SHARE else 'not met'}); "
+              f"segments ended by {ended}; frames dropped {dropped}; raw penetration max {worst:.1f} mm; {wall:.0f} s")
+    return 0
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("out", type=Path)
+    ap.add_argument("--frames", type=int, default=40)
+    ap.add_argument("--swing", type=float, default=0.5)
+    ap.add_argument("--backends", default="seed,fast")
+    a = ap.parse_args()
+    if a.out.exists() and any(a.out.iterdir()):
+        sys.exit(f"{a.out} is not empty; give an empty or new folder")
+    return run(a.out, a.frames, a.swing, a.backends.split(","))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
