@@ -1,11 +1,12 @@
 """Yield on standing subjects (issue 11, item 7): how many subject-frames with a valid camera
 each cloth backend keeps, and why the others were cut.
 
-    .venv/bin/python benchmarks/standing_yield.py OUT [--frames 40] [--swing 0.5] [--backends seed,fast]
+    .venv/bin/python benchmarks/standing_yield.py OUT [--frames 40] [--swing 0.5] [--backends seed,fast] [--config C]
 
 The scene: the tests' 3DPW-format fixture with two subjects in a T-pose walking on the spot
 (hips swinging +-swing rad at 1 Hz in antiphase, knees and elbows bending; conftest's
-``swing``), 3 m from the camera, at 270 x 480. The seed's share on 3DPW was 72 % of frames
+``swing``), 1.8 m apart and 3 m from a camera that follows them, both in view throughout,
+at 480 x 270. The seed's share on 3DPW was 72 % of frames
 with a valid camera. Each backend augments the same source in this process, one after the
 other; the report's reasons and the raw penetration are printed per backend.
 """
@@ -27,15 +28,20 @@ from conftest import write_fixture
 SEED_SHARE = 0.72
 
 
-def run(out: Path, frames: int, swing: float, backends: list[str]) -> int:
+def run(out: Path, frames: int, swing: float, backends: list[str], extra: list[str]) -> int:
     src = out / "source"
-    write_fixture(src, n_frames=frames, size=(270, 480), subjects=2, focal=80.0 * 480 / 96, swing=swing, name="standing")
+    if not src.exists():  # a second run over the same folder reuses the source (and resumes finished backends)
+        # Both people in view throughout: 1.8 m apart (T-posed arms span 1.7 m), the camera
+        # following their 2 cm a frame drift (the tests' fixture turns 5 degrees a frame, which
+        # takes them out of a 40-frame video), a landscape 480 x 270 frame at 180 px focal (head to feet in view).
+        write_fixture(src, n_frames=frames, size=(480, 270), subjects=2, focal=180.0, swing=swing, name="standing",
+                      spacing=1.8, pan_deg=0.0, walk_m=-0.02, cam_x0=-0.9)
     total = 2 * frames
     rows = []
     for backend in backends:
         dst = out / backend
         t = time.perf_counter()
-        rc = cli(["augment", "--pw3d-root", str(src), "--out", str(dst), "--backend", backend, "--quiet"])
+        rc = cli(["augment", "--pw3d-root", str(src), "--out", str(dst), "--backend", backend, "--quiet", *extra])
         wall = time.perf_counter() - t
         if rc != 0:
             print(f"{backend}: augment failed ({rc})")
@@ -46,7 +52,7 @@ def run(out: Path, frames: int, swing: float, backends: list[str]) -> int:
         ended = {k: v for k, v in rep["totals"].get("ended_by", {}).items() if v}
         dropped = {k: v for k, v in rep["totals"].get("dropped", {}).items() if v}
         pen = [s.get("penetration", {}) for s in segs]
-        worst = max((c.get("max_mm", 0.0) for p in pen for c in p.values() if isinstance(c, dict)), default=0.0)
+        worst = max((c.get("max_mm") or 0.0 for p in pen for c in p.values() if isinstance(c, dict)), default=0.0)
         rows.append((backend, kept, ended, dropped, worst, wall))
     print(f"\nstanding scene: 2 subjects x {frames} frames = {total} subject-frames with a valid camera; seed's share {SEED_SHARE:.0%}")
     for backend, kept, ended, dropped, worst, wall in rows:
@@ -61,10 +67,9 @@ def main() -> int:
     ap.add_argument("--frames", type=int, default=40)
     ap.add_argument("--swing", type=float, default=0.5)
     ap.add_argument("--backends", default="seed,fast")
+    ap.add_argument("--config", type=Path, help="a config for every backend's augment (for example qc thresholds)")
     a = ap.parse_args()
-    if a.out.exists() and any(a.out.iterdir()):
-        sys.exit(f"{a.out} is not empty; give an empty or new folder")
-    return run(a.out, a.frames, a.swing, a.backends.split(","))
+    return run(a.out, a.frames, a.swing, a.backends.split(","), ["--config", str(a.config)] if a.config else [])
 
 
 if __name__ == "__main__":

@@ -116,7 +116,7 @@ def opencv_project(points_world: np.ndarray, K: np.ndarray, E: np.ndarray) -> np
 
 def write_fixture(root: Path, n_frames: int = 6, size=(64, 96), subjects: int = 1, valid=None, name: str = "fixture_seq",
                   split: str = "train", limb_flick: float = 0.0, spacing: float = 1.8, focal: float = 80.0,
-                  swing: float = 0.0) -> Path:
+                  swing: float = 0.0, pan_deg: float = 5.0, walk_m: float = 0.1, cam_x0: float = 0.0) -> Path:
     """A 3DPW-format sequence: walking-camera extrinsics, joints in front of it, gray frames.
 
     With ``limb_flick`` (radians) it also has 60 Hz poses in which the left knee flicks by
@@ -124,17 +124,19 @@ def write_fixture(root: Path, n_frames: int = 6, size=(64, 96), subjects: int = 
     ``focal`` is in pixels (80 frames the people small in the tests' 64 x 96 images).
     With ``swing`` (radians) the subjects stand in a T-pose and walk on the spot: the hips
     swing by that much in antiphase at 1 Hz, the knees bend on the forward swing, the
-    elbows flex and extend (the standing scene of issue 11's yield item).
+    elbows flex and extend (the standing scene of issue 11's yield item). The camera turns
+    by ``pan_deg`` and steps sideways by ``walk_m`` per frame from ``cam_x0`` (the x of its
+    world-to-camera translation).
     """
     rng = np.random.default_rng(0)
     W, H = size
     K = np.array([[focal, 0, W / 2 - 0.3], [0, focal, H / 2 + 0.7], [0, 0, 1]])
     cams = []
     for i in range(n_frames):
-        R = Rotation.from_euler("y", 5 * i, degrees=True).as_matrix() @ np.diag([1, -1, -1])
+        R = Rotation.from_euler("y", pan_deg * i, degrees=True).as_matrix() @ np.diag([1, -1, -1])
         E = np.eye(4)
         E[:3, :3] = R
-        E[:3, 3] = [0.1 * i, 0.9, 3.0]
+        E[:3, 3] = [cam_x0 + walk_m * i, 0.9, 3.0]
         cams.append(E)
     cams = np.stack(cams)
     poses, trans, joints, p2d = [], [], [], []
