@@ -73,8 +73,12 @@ def test_torso_lean_lowers_the_side_of_the_bent_elbow_and_swaps():
 def test_belly_down_spread_faces_the_bed_and_spreads_arms_and_legs():
     j = _joints(5, 2)
     rest, spread = _at(j, 0), _at(j, 1)
-    assert np.linalg.norm(spread[20] - spread[21]) > np.linalg.norm(rest[20] - rest[21]) + 0.4
+    # "to the edges of the bed" (5.3.5), a 0.9 m hospital mattress: the arms, along the sides
+    # at rest, open a little; the legs open wide; no wrist or ankle passes 0.45 m from the middle.
+    assert np.linalg.norm(spread[20] - spread[21]) > np.linalg.norm(rest[20] - rest[21]) + 0.05
     assert np.linalg.norm(spread[7] - spread[8]) > np.linalg.norm(rest[7] - rest[8]) + 0.4
+    middle = 0.5 * (spread[15] + 0.5 * (spread[7] + spread[8]))
+    assert np.abs(spread[[7, 8, 20, 21], 0] - middle[0]).max() < 0.45
     # Face down: the toes (in front of the ankles) point into the bed.
     assert (rest[10, 1] - rest[7, 1]) < -0.05
 

@@ -62,9 +62,10 @@ _LEFT_IN_FRONT = {16: (0.0, -2.16, 0.49), 17: (0.0, 2.3, 0.1), 18: (0.0, -1.44, 
 _ARMS_UP = {16: (0.0, -np.pi / 2, 0.0), 17: (0.0, np.pi / 2, 0.0)}
 _T_POSE_ARMS = {16: (0.0, 0.0, 0.0), 17: (0.0, 0.0, 0.0)}
 # Belly-down spread: "arms and legs to the edges of the bed" (5.3.5). On SMPL's neutral
-# skeleton these angles put the wrists and ankles 0.40 and 0.38 m from the body's middle,
-# inside a 0.9 m mattress's edges (0.45 m). The arms, at the sides (wrists at 0.33 m), can
-# only open by 6 degrees to get there: raised any higher they would reach past the edge.
+# skeleton these angles put the wrists and ankles 0.37 m from the body's middle, inside a
+# 0.9 m mattress's edges (0.45 m) with room for each repetition's variation. The arms, at the
+# sides (wrists at 0.33 m), open by 4 degrees to get there: raised any higher they would
+# reach past the edge.
 _SPREAD = {16: (0.0, 0.0, -1.18), 17: (0.0, 0.0, 1.18), 1: (0.0, 0.0, 0.4), 2: (0.0, 0.0, -0.4)}
 
 
