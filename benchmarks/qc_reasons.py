@@ -10,8 +10,8 @@ under a 20 x 20 blanket, then moves it for 13 frames:
   blanket (the blanket's draped side is in the body's way, so a solver may carry it along);
 - ``sink``: down through the mattress by 0.1 m per frame, leaving the blanket on the bed
   (nothing holds the blanket up: it must fall off);
-- ``kick``: the raised knee flexes the hip by a further 100 degrees in 4 frames (the knee
-  up through the blanket at ~4 m/s, below the collider's speed limit);
+- ``kick``: the raised knee flexes the hip by a further 100 degrees in 4 frames (the knee,
+  ~0.4 m from the hip, up through the blanket at ~5 m/s, below the collider's 6.75 m/s limit);
 - ``lift``: the whole body rises 0.1 m per frame toward the camera, pushing into the
   blanket from below (the blanket rests on it and is carried, or caught inside).
 
@@ -49,7 +49,7 @@ def reason_of(name: str, job: ClothJob, check: FrameQC) -> tuple[int, str]:
     return len(make_cloth(name).simulate(job, on_frame)), check.reason
 
 
-def scene_bodies(body_model: AnnyBody, scene: str, step: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def scene_bodies(body_model: AnnyBody, scene: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(FRAMES, V, 3) vertices, faces, and the first frame's joints of a scene's body."""
     poses = knee_bend_poses(32)[10:11].repeat(FRAMES, 0)
     moving = np.maximum(np.arange(FRAMES) - 1, 0)  # frame 0 is the settled pose
@@ -65,13 +65,16 @@ def main() -> int:
     ap.add_argument("--scenes", default=",".join(SCENES))
     ap.add_argument("--step", type=float, default=0.15, help="slide: metres per frame")
     a = ap.parse_args()
+    unknown = set(a.scenes.split(",")) - set(SCENES)
+    if unknown:
+        ap.error(f"--scenes: unknown {', '.join(sorted(unknown))}; allowed {', '.join(SCENES)}")
     body_model = AnnyBody()
     cfg = BlanketGenConfig().with_overrides(**{"cloth.grid_quads": 20, "schedule.settle_frames": 24})
     E = np.tile(look_at(np.array([0.0, 2.0, 0.45]), np.zeros(3), np.array([0.0, 0.0, 1.0])), (FRAMES, 1, 1))
     moving = np.maximum(np.arange(FRAMES) - 1, 0)[:, None, None]
     rows = []
     for scene in a.scenes.split(","):
-        verts, faces, joints = scene_bodies(body_model, scene, a.step)
+        verts, faces, joints = scene_bodies(body_model, scene)
         plan = plan_scene(verts[:1], joints[:1], E[:1], cfg.scene, 20)
         direction = {"slide": a.step * plan.bed.axes[1], "sink": 0.1 * plan.normal, "lift": -0.1 * plan.normal}.get(scene)
         if direction is not None:

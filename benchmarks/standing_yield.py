@@ -30,12 +30,18 @@ SEED_SHARE = 0.72
 
 def run(out: Path, frames: int, swing: float, backends: list[str], extra: list[str]) -> int:
     src = out / "source"
-    if not src.exists():  # a second run over the same folder reuses the source (and resumes finished backends)
+    params = {"frames": frames, "swing": swing}
+    if src.exists():  # a second run over the same folder reuses the source (and resumes finished backends)
+        made = json.loads((src / "params.json").read_text()) if (src / "params.json").exists() else None
+        if made != params:
+            sys.exit(f"{src} was made with {made}, not {params}: give another OUT")
+    else:
         # Both people in view throughout: 1.8 m apart (T-posed arms span 1.7 m), the camera
         # following their 2 cm a frame drift (the tests' fixture turns 5 degrees a frame, which
         # takes them out of a 40-frame video), a landscape 480 x 270 frame at 180 px focal (head to feet in view).
         write_fixture(src, n_frames=frames, size=(480, 270), subjects=2, focal=180.0, swing=swing, name="standing",
                       spacing=1.8, pan_deg=0.0, walk_m=-0.02, cam_x0=-0.9)
+        (src / "params.json").write_text(json.dumps(params))
     total = 2 * frames
     rows = []
     for backend in backends:

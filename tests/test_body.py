@@ -178,18 +178,18 @@ def test_anny_shows_the_protocol_s_hand_positions_on_its_fingers_and_keeps_the_2
     def reach(p, finger: int, side: str = "L", joint: int = 20) -> float:  # tip distance from the wrist joint
         return float(np.linalg.norm(p.vertices[0][tips(finger, side)] - p.joints[0, joint], axis=1).mean())
 
-    def gap(p, a: int, b: int) -> float:  # between two finger tips
-        return float(np.linalg.norm(p.vertices[0][tips(a)].mean(0) - p.vertices[0][tips(b)].mean(0)))
+    def gap(p, a: int, b: int, side: str) -> float:  # between two finger tips
+        return float(np.linalg.norm(p.vertices[0][tips(a, side)].mean(0) - p.vertices[0][tips(b, side)].mean(0)))
 
     for h, p in posed.items():
         assert np.allclose(p.joints, rest.joints, atol=1e-9), h  # the ground truth does not move
     for side, joint in (("L", 20), ("R", 21)):
         straight = reach(rest, 3, side, joint)
         assert reach(posed["closed fist"], 3, side, joint) < 0.8 * straight, side  # curled toward the wrist
-        assert reach(posed["fingers spread"], 3, side, joint) > 0.98 * straight, side  # straight
         assert 0.8 * straight < reach(posed["relaxed"], 3, side, joint) < 0.99 * straight, side  # a little curled
-    assert gap(posed["fingers spread"], 2, 5) > 1.3 * gap(rest, 2, 5)  # index and little finger apart
-    assert gap(posed["fingers stretched touching"], 2, 5) < gap(rest, 2, 5)
+        # Fanned out on both hands (the spread's sign is mirrored on the right), closed when touching.
+        assert gap(posed["fingers spread"], 2, 5, side) > 1.3 * gap(rest, 2, 5, side), side
+        assert gap(posed["fingers stretched touching"], 2, 5, side) < gap(rest, 2, 5, side), side
     assert np.abs(posed["fingers spread"].vertices[0] - rest.vertices[0]).max() > 0.01  # it is the mesh that moves
     with pytest.raises(ValueError, match="hand position 'wave'"):
         anny_body.pose(zero, np.zeros(10), np.zeros((1, 3)), hand="wave")

@@ -163,3 +163,23 @@ def test_asking_newton_for_a_gpu_that_is_not_there_is_a_device_error():
         pytest.skip("this machine has a CUDA GPU")
     with pytest.raises(DeviceError, match=r"--device cuda:0: warp sees no CUDA GPU here; use --device cpu"):
         NewtonCloth("cuda:0").simulate_batch([])
+
+
+def test_segments_whose_model_wide_settings_differ_are_not_batched(job):
+    """A newton model takes its contact, friction and step settings from its first world:
+    segments that differ there are named, not silently given segment 0's."""
+    pytest.importorskip("newton")
+    from blanketgen.vbd.cloth import NewtonCloth
+
+    j, _ = job
+    assert NewtonCloth.batch_conflict([j, j]) is None
+    heavier = ClothJob(j.colliders, j.blankets, j.plan, j.settings.model_copy(update={"mass_kg": 0.05}), j.settle_frames, fps=j.fps)
+    assert NewtonCloth.batch_conflict([j, heavier]) is None  # vertex mass is per world
+    for field, value in (("friction", 1.0), ("vbd_contact_ke", 1e4), ("collider_thickness_m", 0.01), ("vbd_iterations", 2)):
+        other = ClothJob(j.colliders, j.blankets, j.plan, j.settings.model_copy(update={field: value}), j.settle_frames, fps=j.fps)
+        assert f"cloth.{field}" in (NewtonCloth.batch_conflict([j, other]) or ""), field
+    faster = ClothJob(j.colliders, j.blankets, j.plan, j.settings, j.settle_frames, fps=60.0)
+    assert "sample rate" in (NewtonCloth.batch_conflict([j, faster]) or "")
+    with pytest.raises(ValueError, match="cloth.friction"):
+        NewtonCloth().simulate_batch([j, ClothJob(j.colliders, j.blankets, j.plan, j.settings.model_copy(update={"friction": 1.0}),
+                                                  j.settle_frames, fps=j.fps)])

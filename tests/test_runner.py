@@ -168,3 +168,28 @@ def test_a_blanket_over_none_of_its_subject_is_not_an_augmentation(tmp_path, smp
     assert all(s.frames == 0 for s in result.segments) and result.frames == 0
     kept = _run(tmp_path / "covered", smpl_body, Recorder(), n_frames=3)  # the blanket at rest, in front: kept
     assert kept.segments[0].reason == "end_of_valid_frames" and kept.frames == 3
+
+
+def test_a_batch_takes_no_more_than_its_share_when_other_workers_wait():
+    from types import SimpleNamespace
+
+    from blanketgen.runner.schedule import Scheduler
+    from blanketgen.runner.tasks import RenderTask, SegmentRef, SimulateBatchTask, SimulateTask
+
+    def sim(k):
+        return SimulateTask(SegmentRef(f"s{k}", "o", "r", "p", "train", k, 0, 4, k))
+
+    cfg = BlanketGenConfig().with_overrides(**{"cloth.batch_segments": 4})
+    sched = Scheduler(cfg, "h", None, SimpleNamespace(capacity=2), None, None, None, None)
+    render = RenderTask(sim(9).segment, (0, 2), "v")
+    sched.queue = [sim(0), render, sim(1), sim(2), sim(3), sim(4)]
+    first = sched._take(free=2)  # 5 simulations for 2 free workers: 3 and 2, not 4 and 1
+    assert isinstance(first, SimulateBatchTask) and [r.id for r in first.segments] == ["s0", "s1", "s2"]
+    assert sched.queue == [render, sim(3), sim(4)]  # a render task is never taken along
+    assert sched._take(free=1) == render
+    second = sched._take(free=1)
+    assert [r.id for r in second.segments] == ["s3", "s4"] and sched.queue == []
+    one = BlanketGenConfig()  # batch_segments 1: one task, one segment
+    sched = Scheduler(one, "h", None, SimpleNamespace(capacity=1), None, None, None, None)
+    sched.queue = [sim(0), sim(1)]
+    assert sched._take(free=1) == sim(0)

@@ -165,12 +165,15 @@ def test_a_malformed_pillow_in_a_sequence_is_a_one_line_error_naming_it():
     from blanketgen.runner.scene import world_props
 
     bed = {"head_axis": [0.0, 0.0, -1.0], "down": [0.0, -1.0, 0.0]}
-    ok = SimpleNamespace(seq=SimpleNamespace(name="s1", extra={"bed": bed, "pillow": {"centre": [0, 0, -0.7], "size": [0.35, 0.6, 0.1]}}))
+    good = {"centre": [0, 0, -0.7], "size": [0.35, 0.6, 0.1]}
+    ok = SimpleNamespace(seq=SimpleNamespace(path="s1.pkl", extra={"bed": bed, "pillow": good}))
     assert [p.name for p in world_props(ok)] == ["pillow"]
     for spec in ({"centre": [0, 0], "size": [0.35, 0.6, 0.1]}, {"size": [0.35, 0.6, 0.1]}, {"centre": [0, 0, 0], "size": [0.3, -1, 0.1]}):
-        bad = SimpleNamespace(seq=SimpleNamespace(name="s1", extra={"bed": bed, "pillow": spec}))
-        with pytest.raises(DatasetError, match="s1: blanketgen_scene 'pillow'"):
+        bad = SimpleNamespace(seq=SimpleNamespace(path="s1.pkl", extra={"bed": bed, "pillow": spec}))
+        with pytest.raises(DatasetError, match="s1.pkl: blanketgen_scene 'pillow' is malformed"):
             world_props(bad)
+    with pytest.raises(DatasetError, match="s1.pkl: blanketgen_scene has a 'pillow' but no 'bed'"):
+        world_props(SimpleNamespace(seq=SimpleNamespace(path="s1.pkl", extra={"pillow": good})))
 
 
 @pytest.mark.slow

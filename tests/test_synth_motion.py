@@ -103,7 +103,8 @@ def test_belly_down_spread_facing_down_arms_and_legs_out_every_other_timing():
     # "to the edges of the bed": the synthetic scene's 0.9 m mattress (synth.source), centred
     # on the body's long axis; wrists and ankles reach within 15 cm of its edges, never past.
     for seed in range(4):
-        j, b = joints(recording_motion(5, BPM, seed=seed)), beats(m)
+        other = recording_motion(5, BPM, seed=seed)
+        j, b = joints(other), beats(other)
         axis = j[0, 15] - 0.5 * (j[0, 7] + j[0, 8])
         axis /= np.linalg.norm(axis)
         side = np.cross(axis, [0.0, 1.0, 0.0])

@@ -83,12 +83,12 @@ class ClothConfig(_Strict):
     air_damping: float = Field(0.5, ge=0.0, le=10.0)
     friction: float = Field(5.0, ge=0.0, le=80.0, description="friction of body and bed colliders on the cloth (their cloth_friction)")
     gravity_m_s2: float = Field(9.81, ge=0.0, le=50.0, description="gravity magnitude, pointing from the camera toward the bed")
+    batch_segments: int = Field(1, ge=1, le=4096, description="most segments one simulation task takes: a backend that "
+                                "batches (newton) steps them as worlds of one model, which fills a GPU (on a CPU it is no "
+                                "faster); others run them one after the other. The output is the same")
     # newton's VBD (cloth.backend: newton; vbd.cloth maps the settings above onto it).
     vbd_steps_per_frame: int = Field(20, ge=1, le=1000, description="newton VBD solver steps per video frame (the bodies move every step)")
     vbd_iterations: int = Field(1, ge=1, le=100, description="newton VBD iterations per step")
-    batch_segments: int = Field(1, ge=1, le=4096, description="segments handed to the cloth backend at once, simulated as "
-                                "separate worlds of one model where the backend batches (newton: fills a GPU; on CPU it "
-                                "saves nothing); the output is the same")
     vbd_contact_ke: float = Field(1e5, gt=0.0, le=1e9, description="newton contact stiffness of body and bed (N/m): at 1e4 "
                                   "the knee bend's blanket sank up to 23-47 mm into the body, at 1e5 no vertex did")
 

@@ -76,7 +76,8 @@ LEGACY_KEYS: dict[str, str] = {old: new for old, new, _ in V1_LAYOUT if old != n
 # device (a GPU renders the same scene with other sampling noise; a run may resume on
 # another machine).
 # The 2D self-check's threshold decides whether a run starts, not what it writes. Batching
-# segments gives each the bytes it has alone (tests/test_cloth_contract.py).
+# segments gives each the bytes it has alone (tests/test_cloth_contract.py, the end-to-end
+# newton test; on CPU: a GPU's own determinism is untested here).
 UNHASHED = frozenset({"device", "qc.max_pose2d_offset_px", "cloth.batch_segments"})
 
 

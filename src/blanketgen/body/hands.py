@@ -31,8 +31,8 @@ HAND_POSITIONS: dict[str, dict[int, tuple[float, float, float, float]]] = {
 }
 
 
-def check_hand(position: str | None) -> None:
-    if position is not None and position not in HAND_POSITIONS:
+def check_hand(position: object) -> None:
+    if position is not None and (not isinstance(position, str) or position not in HAND_POSITIONS):
         raise ValueError(f"hand position {position!r}: allowed {', '.join(HAND_POSITIONS)}")
 
 

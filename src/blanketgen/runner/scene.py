@@ -106,6 +106,7 @@ def segment_scene(ctx: SequenceContext, cfg: BlanketGenConfig, p: int, start: in
     frames = np.arange(start, end)
     pin = covered[0]
     bed = world_bed(ctx)
+    props = world_props(ctx)
     # The subject's pelvis each frame; with a bed of its own (a synthetic scene) the first
     # frame's, so that the bed, fixed in the world, stays fixed in the pinned frame too.
     root = ctx.bodies[pin].joints[frames, 0] if bed is None else np.repeat(ctx.bodies[pin].joints[frames[:1], 0], len(frames), 0)
@@ -118,7 +119,7 @@ def segment_scene(ctx: SequenceContext, cfg: BlanketGenConfig, p: int, start: in
         frame, size, thickness = bed
         plan = plan_on_bed(bodies[0][1], joints[p], Frame3(frame.origin - root[0], frame.axes), size, thickness, cfg.scene,
                            cfg.cloth.grid_quads, bip)
-        plan = replace(plan, props=tuple(prop.shifted(-root[0]) for prop in world_props(ctx)))
+        plan = replace(plan, props=tuple(prop.shifted(-root[0]) for prop in props))
         return SegmentScene(frames, covered, bodies, E, plan, [plan.blanket_vertices], root)
     if p != ALL:
         plan = plan_scene(bodies[0][1], joints[p], E, cfg.scene, cfg.cloth.grid_quads, bip)
@@ -131,13 +132,15 @@ def world_props(ctx: SequenceContext) -> list[Prop]:
     """A synthetic sequence's furniture on its bed, in world coordinates:
     ``blanketgen_scene["pillow"]`` (its bottom's centre and size along, across, up), oriented
     by ``blanketgen_scene["bed"]``."""
-    spec, bed = ctx.seq.extra.get("pillow"), ctx.seq.extra.get("bed") or {}
+    spec, bed = ctx.seq.extra.get("pillow"), ctx.seq.extra.get("bed")
     if not spec:
         return []
+    if not bed:
+        raise DatasetError(f"{ctx.seq.path}: blanketgen_scene has a 'pillow' but no 'bed' to lay it on")
     try:
         return [pillow_from_spec(spec, np.asarray(bed["head_axis"], dtype=np.float64), -np.asarray(bed["down"], dtype=np.float64))]
     except (KeyError, TypeError, ValueError) as err:
-        raise DatasetError(f"{ctx.seq.name}: blanketgen_scene 'pillow' is malformed or has no 'bed' ({err}); expected "
+        raise DatasetError(f"{ctx.seq.path}: blanketgen_scene 'pillow' is malformed ({err}); expected "
                            "{'centre': [x, y, z], 'size': [along, across, height]}") from None
 
 

@@ -80,7 +80,7 @@ class Scheduler:
             while self.queue or running:
                 self.queue.sort(key=lambda t: t.kind != "render")
                 while self.queue and len(running) < self.executor.capacity:
-                    task = self._take()
+                    task = self._take(self.executor.capacity - len(running))
                     running[self.executor.submit(task)] = task
                 finished = self.executor.wait(list(running))
                 for seg in self.pending.values():  # chunks a running simulation has finished
@@ -99,13 +99,15 @@ class Scheduler:
                     shutil.rmtree(self._partial(seg.ref), ignore_errors=True)
         return self.skipped
 
-    def _take(self) -> Task:
-        """The next task; a simulation takes up to cloth.batch_segments - 1 queued others along."""
+    def _take(self, free: int) -> Task:
+        """The next task; a simulation takes queued others along, up to cloth.batch_segments
+        in all, and no more than its share when ``free`` slots wait for work."""
         task = self.queue.pop(0)
-        k = self.cfg.cloth.batch_segments
-        if k <= 1 or not isinstance(task, SimulateTask):
+        if self.cfg.cloth.batch_segments <= 1 or not isinstance(task, SimulateTask):
             return task
-        more = [t for t in self.queue if isinstance(t, SimulateTask)][:k - 1]
+        queued = [t for t in self.queue if isinstance(t, SimulateTask)]
+        k = min(self.cfg.cloth.batch_segments, -(-(len(queued) + 1) // max(1, free)))
+        more = queued[:k - 1]
         if not more:
             return task
         for t in more:
@@ -164,8 +166,9 @@ class Scheduler:
             raise disk_error(err, self.out) from None
         except Exception as err:  # a worker died or Blender failed: name the task, keep the rest
             log.exception("task %s failed", task)
-            ref = task.segment
-            what = video_name(self.chains[ref.chain].seq, ref.subject, ref.start)
+            refs = task.segments if isinstance(task, SimulateBatchTask) else (task.segment,)
+            what = ", ".join(video_name(self.chains[r.chain].seq, r.subject, r.start) for r in refs)
+            what += " (simulated together)" if len(refs) > 1 else ""
             raise RunInterrupted(f"{task.kind} task of {what} failed ({type(err).__name__}: {err}); "
                                  f"details in {self.out / 'logs' / 'blanketgen.log'}") from err
 

@@ -124,7 +124,9 @@ Task = SimulateTask | SimulateBatchTask | RenderTask
 Result = SimResult | SimBatchResult | RenderResult
 _TYPES: dict[str, type] = {c.__name__: c for c in (SegmentRef, SimulateTask, SimulateBatchTask, RenderTask, SimResult,
                                                    SimBatchResult, RenderResult, SegmentRecord)}
-_NESTED: dict[str, type] = {"segment": SegmentRef, "segments": SegmentRef, "results": SimResult}  # fields holding records
+# (record, field) -> the record type that field holds (one, or a tuple of them)
+_NESTED: dict[tuple[type, str], type] = {(SimulateTask, "segment"): SegmentRef, (RenderTask, "segment"): SegmentRef,
+                                         (SimulateBatchTask, "segments"): SegmentRef, (SimBatchResult, "results"): SimResult}
 
 
 def as_dict(record: Any) -> dict:
@@ -139,7 +141,7 @@ def from_dict(cls: type, data: dict) -> Any:
         if f.name not in data and (f.default is not MISSING or f.default_factory is not MISSING):
             continue  # a field newer than the record: its default
         value = data[f.name]
-        nested = _NESTED.get(f.name)
+        nested = _NESTED.get((cls, f.name))
         if nested is not None and isinstance(value, list | tuple):
             value = tuple(v if isinstance(v, nested) else from_dict(nested, v) for v in value)
         elif nested is not None:

@@ -54,7 +54,9 @@ class Worker:
         self.cfg = cfg
         self._body, self._simulator, self._renderer = body, simulator, renderer
         self._contexts: OrderedDict[tuple[str, str], SequenceContext] = OrderedDict()
-        self._cache_size = max(_CACHE_SEQUENCES, cfg.cloth.batch_segments)  # a batch's sequences stay posed
+        # A batch's segments hold their own contexts while they run; keeping up to 8 of them
+        # posed saves rebuilding them for the next batch of the same sequences.
+        self._cache_size = max(_CACHE_SEQUENCES, min(cfg.cloth.batch_segments, 8))
         self.name = f"{socket.gethostname()}:{os.getpid()}"
 
     @property

@@ -1,7 +1,7 @@
 """Static furniture on the bed besides the mattress: today the pillow of a synthetic
 in-bed scene (blanketgen.synth). A prop is a closed triangle mesh fixed in the scene's
 frame; cloth backends collide the blanket with it, renderers draw it like the bed (a
-holdout in blanket mode, a sheet-coloured surface otherwise), and the synthetic depth
+holdout in blanket mode, its own colour otherwise), and the synthetic depth
 camera sees it.
 
 The pillow is rigid. Where the head lies on it the head sinks in (the two meshes

@@ -42,8 +42,8 @@ BED_SIZE_M = (2.0, 0.9)  # a hospital mattress
 BED_THICKNESS_M = 0.15
 CLEARANCE_M = 0.005
 HALF_MIN_COVERAGE = 0.005  # BIP half's quality-control floor (the run's default is 5 %)
-# The pillow: a standard 50 x 70 cm pillow lies across the bed; lain on, it is ~35 cm along
-# the bed. It sits under the first frame's head (its middle PILLOW_BEYOND_HEAD_M past the head
+# The pillow: a hospital pillow (~50 x 70 cm flat) lies across the bed; filled and lain on, it
+# covers ~35 x 60 cm of the mattress. It sits under the first frame's head (its middle PILLOW_BEYOND_HEAD_M past the head
 # joint toward the bed's head end, inside the mattress), and its height follows the head's:
 # PILLOW_SINK_M below the head joint, within PILLOW_HEIGHT_M (lying on the back the head
 # sinks ~5 cm into a soft pillow; on the side the pillow fills the gap under it).

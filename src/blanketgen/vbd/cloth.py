@@ -42,6 +42,9 @@ BENDING_KE = 2.0  # Blender's bending 0.5 -> edge_ke 1
 # where it landed (0.74 / 0.95 of joints agreed), 0.5 (0.82 / -), 0.25 (0.86 / 0.975); 0.1 let
 # it slide off the hips (coverage 0.50 against Blender's 0.62 on the knee bend).
 FRICTION_MU = 0.05
+# Settings the whole model takes from its first world (a batch's segments must share them);
+# mass, stiffness, bending and gravity are per world.
+MODEL_WIDE = ("vbd_steps_per_frame", "vbd_iterations", "vbd_contact_ke", "friction", "collider_thickness_m")
 AABB_MARGIN_M = 0.1  # a moving body's broad-phase box: its extent over the whole segment, widened by this
 
 
@@ -83,14 +86,17 @@ class NewtonCloth:
 
     @staticmethod
     def batch_conflict(jobs: list[ClothJob]) -> str | None:
-        """Why these segments cannot be one model's worlds (None when they can)."""
+        """Why these segments cannot be one model's worlds (None when they can): the model's
+        step, contact and gap settings (MODEL_WIDE) are segment 0's for every world."""
         first = jobs[0]
         for k, j in enumerate(jobs):
             if len(j.blankets) != 1:
                 return f"batched segment {k}: {len(j.blankets)} blankets; batch only one-blanket segments"
-            same = (j.fps * j.substeps, j.substeps, j.settings.vbd_steps_per_frame, j.settings.vbd_iterations)
-            if same != (first.fps * first.substeps, first.substeps, first.settings.vbd_steps_per_frame, first.settings.vbd_iterations):
-                return f"batched segment {k}: its sample rate or VBD settings differ from segment 0's"
+            if (j.fps * j.substeps, j.substeps) != (first.fps * first.substeps, first.substeps):
+                return f"batched segment {k}: its body sample rate differs from segment 0's"
+            differ = [f for f in MODEL_WIDE if getattr(j.settings, f) != getattr(first.settings, f)]
+            if differ:
+                return f"batched segment {k}: cloth.{', cloth.'.join(differ)} differ from segment 0's"
         return None
 
 
