@@ -174,6 +174,14 @@ def test_a_malformed_pillow_in_a_sequence_is_a_one_line_error_naming_it():
             world_props(bad)
     with pytest.raises(DatasetError, match="s1.pkl: blanketgen_scene has a 'pillow' but no 'bed'"):
         world_props(SimpleNamespace(seq=SimpleNamespace(path="s1.pkl", extra={"pillow": good})))
+    from blanketgen.runner.scene import world_bed
+
+    flat = {"centre": [0, 0, 0], "head_axis": [0, 0, -1], "down": [0, -1, 0], "size": [2.0, 0.9], "thickness": 0.15}
+    frame, size, thickness = world_bed(SimpleNamespace(seq=SimpleNamespace(path="s1.pkl", extra={"bed": flat})))
+    assert size == (2.0, 0.9) and thickness == 0.15 and np.allclose(frame.axes[1], [1, 0, 0])  # down x head: the bed width axis
+    for broken in ({**flat, "down": [0, 0, -1]}, {k: v for k, v in flat.items() if k != "size"}, {**flat, "centre": [0, 0]}):
+        with pytest.raises(DatasetError, match="s1.pkl: blanketgen_scene 'bed' is malformed"):
+            world_bed(SimpleNamespace(seq=SimpleNamespace(path="s1.pkl", extra={"bed": broken})))
 
 
 @pytest.mark.slow

@@ -151,5 +151,12 @@ def world_bed(ctx: SequenceContext) -> tuple[Frame3, tuple[float, float], float]
     bed = ctx.seq.extra.get("bed")
     if not bed:
         return None
-    u, n = np.asarray(bed["head_axis"], float), np.asarray(bed["down"], float)
-    return Frame3(np.asarray(bed["centre"], float), np.stack([u, np.cross(n, u), n])), tuple(bed["size"]), float(bed["thickness"])
+    try:
+        u, n = np.asarray(bed["head_axis"], dtype=np.float64), np.asarray(bed["down"], dtype=np.float64)
+        centre, size, thickness = np.asarray(bed["centre"], dtype=np.float64), tuple(float(x) for x in bed["size"]), float(bed["thickness"])
+        if u.shape != (3,) or n.shape != (3,) or centre.shape != (3,) or len(size) != 2 or abs(float(u @ n)) > 1e-6:
+            raise ValueError("centre, head_axis and down must be 3 numbers each, head_axis across down, size 2 numbers")
+    except (KeyError, TypeError, ValueError) as err:
+        raise DatasetError(f"{ctx.seq.path}: blanketgen_scene 'bed' is malformed ({err}); expected {{'centre': [x, y, z], "
+                           "'head_axis': [...], 'down': [...], 'size': [length, width], 'thickness': t}") from None
+    return Frame3(centre, np.stack([u, np.cross(n, u), n])), (size[0], size[1]), thickness
