@@ -12,6 +12,7 @@ from scipy.spatial import cKDTree
 
 from blanketgen.config import BlanketGenConfig
 from blanketgen.runner.demo import knee_bend_poses, look_at
+from blanketgen.runner.simulation import extremities
 from blanketgen.scene.placement import grid, plan_scene
 from blanketgen.scene.props import pillow
 from blanketgen.simulate.base import BlanketInit, ClothJob, Collider
@@ -32,7 +33,8 @@ def job(anny_body):
     # the body's friction, needs that long for its lowest vertices to reach the bed.
     cfg = BlanketGenConfig().with_overrides(**{"cloth.grid_quads": 45, "schedule.settle_frames": 40})
     plan = plan_scene(body.vertices, body.joints, E, cfg.scene, cfg.cloth.grid_quads)
-    return ClothJob((Collider(0, body.vertices, body.faces),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads),),
+    thin = extremities(body.face_parts)  # the hands and feet, as the runner marks them
+    return ClothJob((Collider(0, body.vertices, body.faces, thin),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads),),
                     plan, cfg.cloth, cfg.schedule.settle_frames, fps=30.0), cfg
 
 
@@ -86,6 +88,21 @@ def test_the_blanket_reaches_the_bed_and_never_enters_it_beyond_the_tolerance(dr
         over = (np.abs(u) < L / 2) & (np.abs(w) < W / 2)
         on_bed = over & (n > -(cfg.cloth.collider_thickness_m + 0.01))
         assert on_bed.sum() >= 1, f"{name} frame {k}: the blanket does not reach the bed ({on_bed.sum()} vertices on it)"
+
+
+def test_newton_keeps_the_blanket_off_the_hands_and_feet_that_poked_through_it(draped, job):
+    """VBD keeps the blanket's vertices, not its triangles, off the body: toes thinner than the
+    vertex spacing poked through between them. The hands and feet are a second, inflated
+    shape (vbd.cloth.EXTREMITY_MARGIN_M): every vertex stays 20 mm or more from them, by
+    brute-force triangle distance (22.7 mm measured; 7.1 mm without the second shape)."""
+    name, out = draped
+    if name != "newton":
+        pytest.skip("only newton's contact is vertex-only")
+    j, _ = job
+    c = j.colliders[0]
+    for k in range(FRAMES):
+        gap = distance_to_mesh(out[k, 0], c.vertices[(k + 1) * j.substeps - 1], c.faces[c.thin])
+        assert gap.min() > 0.020, f"frame {k}: a vertex {gap.min() * 1000:.1f} mm from a hand or foot"
 
 
 @pytest.mark.parametrize("name", sorted(CLOTH_BACKENDS))

@@ -15,7 +15,15 @@ from blanketgen.config import BlanketGenConfig
 from blanketgen.runner.context import SequenceContext, collider_samples
 from blanketgen.runner.scene import covered_end, segment_scene, sequence_settings, world_bed
 from blanketgen.runner.tasks import ALL
-from blanketgen.simulate.base import BatchClothSimulator, BlanketInit, ClothJob, ClothSimulator, Collider, FrameCallback
+from blanketgen.simulate.base import (
+    EXTREMITY_PARTS,
+    BatchClothSimulator,
+    BlanketInit,
+    ClothJob,
+    ClothSimulator,
+    Collider,
+    FrameCallback,
+)
 from blanketgen.simulate.contact import merge
 from blanketgen.simulate.qc import FrameQC
 
@@ -35,6 +43,11 @@ class SimOutcome:
     covered: list[int]
     reasons: dict[int, str]  # per covered subject: why its blanket's video ended
     inside_rendered: int = 0  # vertex-frames of the render-time surface inside a body or the bed
+
+
+def extremities(face_parts: np.ndarray | None) -> np.ndarray | None:
+    """(F,) bool: the faces of the hands and feet, from the body's face parts."""
+    return None if face_parts is None else np.isin(face_parts, EXTREMITY_PARTS)
 
 
 @dataclass
@@ -58,7 +71,8 @@ def prepare_segment(ctx: SequenceContext, cfg: BlanketGenConfig, p: int, start: 
     between = ctx.between_samples()
     mid = between[pin]
     root_mid = mid.joints[sc.frames, 0] if mid is not None and world_bed(ctx) is None else root
-    colliders = [Collider(q, collider_samples(ctx.bodies[q], between[q], sc.frames, root, root_mid), f) for q, _, f in sc.bodies]
+    colliders = [Collider(q, collider_samples(ctx.bodies[q], between[q], sc.frames, root, root_mid), f, extremities(ctx.bodies[q].face_parts))
+                 for q, _, f in sc.bodies]
     plan = sc.plan
     named = [(f"person_{q}", v, f) for q, v, f in sc.bodies]
     qc = sequence_settings(ctx, cfg.qc, "qc")

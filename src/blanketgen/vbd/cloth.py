@@ -45,7 +45,12 @@ FRICTION_MU = 0.05
 # Settings the whole model takes from its first world (a batch's segments must share them);
 # mass, stiffness, bending and gravity are per world.
 MODEL_WIDE = ("vbd_steps_per_frame", "vbd_iterations", "vbd_contact_ke", "friction", "collider_thickness_m")
-AABB_MARGIN_M = 0.1  # a moving body's broad-phase box: its extent over the whole segment, widened by this
+AABB_MARGIN_M = 0.1
+# The hands and feet (Collider.thin) are a second shape whose surface is inflated by this much:
+# VBD keeps the blanket's vertices, not its triangles, off a body, so a toe or finger thinner
+# than the vertex spacing (2.5 cm at 75 x 75, 6 cm at the synth preset's 30 x 30) poked through
+# between them; 15 mm more keeps vertices 3 cm from them.
+EXTREMITY_MARGIN_M = 0.015  # a moving body's broad-phase box: its extent over the whole segment, widened by this
 
 
 def _warp(device: str):
@@ -109,18 +114,26 @@ class _Worlds:
         b = newton.ModelBuilder(gravity=(0.0, 0.0, 0.0))
         self.meshes: list[list] = []  # per world, its bodies' meshes
         self.body_shapes: list[list[int]] = []
+        self.owners: list[list[int]] = []  # per world, the collider each body mesh follows
         self.ranges: list[list[tuple[int, int]]] = []  # per world, each blanket's particles
         for job in jobs:
             c = job.settings
             g = c.gravity_m_s2 * np.asarray(job.plan.normal, dtype=np.float64)
             b.begin_world(gravity=tuple(float(x) for x in g))
             shape = newton.ModelBuilder.ShapeConfig(ke=c.vbd_contact_ke, kd=0.0, mu=c.friction * FRICTION_MU, has_shape_collision=False)
-            meshes, shapes = [], []
-            for col in job.colliders:
-                mesh = newton.Mesh(np.asarray(col.vertices[0], np.float32), np.asarray(col.faces, np.int32).ravel(),
-                                   compute_inertia=False, is_solid=True)
-                shapes.append(b.add_shape_mesh(body=-1, mesh=mesh, cfg=shape))
-                meshes.append(mesh)
+            thin = newton.ModelBuilder.ShapeConfig(ke=c.vbd_contact_ke, kd=0.0, mu=c.friction * FRICTION_MU,
+                                                   has_shape_collision=False, margin=EXTREMITY_MARGIN_M)
+            meshes, shapes, owners = [], [], []
+            for k, col in enumerate(job.colliders):
+                parts = [(np.asarray(col.faces), shape)]
+                if col.thin is not None and np.any(col.thin):  # the hands and feet again, inflated
+                    parts.append((np.asarray(col.faces)[np.asarray(col.thin, bool)], thin))
+                for faces, config in parts:
+                    mesh = newton.Mesh(np.asarray(col.vertices[0], np.float32), faces.astype(np.int32).ravel(),
+                                       compute_inertia=False, is_solid=True)
+                    shapes.append(b.add_shape_mesh(body=-1, mesh=mesh, cfg=config))
+                    meshes.append(mesh)
+                    owners.append(k)
             _add_bed(wp, b, job.plan, shape)
             for prop in job.plan.props:  # static: finalize() may share one mesh between worlds
                 b.add_shape_mesh(body=-1, mesh=newton.Mesh(np.asarray(prop.vertices, np.float32), np.asarray(prop.triangles, np.int32).ravel(),
@@ -138,6 +151,7 @@ class _Worlds:
             b.end_world()
             self.meshes.append(meshes)
             self.body_shapes.append(shapes)
+            self.owners.append(owners)
             self.ranges.append(ranges)
         b.color(include_bending=True)
         model = b.finalize()
@@ -163,9 +177,9 @@ class _Worlds:
         """newton fixes each shape's broad-phase box at finalize() from the first pose: the
         bodies move, so their boxes cover the whole segment."""
         lo, hi = model.shape_collision_aabb_lower.numpy(), model.shape_collision_aabb_upper.numpy()
-        for job, shapes in zip(self.jobs, self.body_shapes, strict=True):
-            for k, c in zip(shapes, job.colliders, strict=True):
-                v = np.asarray(c.vertices).reshape(-1, 3)
+        for job, shapes, owners in zip(self.jobs, self.body_shapes, self.owners, strict=True):
+            for k, owner in zip(shapes, owners, strict=True):
+                v = np.asarray(job.colliders[owner].vertices).reshape(-1, 3)
                 lo[k], hi[k] = v.min(0) - AABB_MARGIN_M, v.max(0) + AABB_MARGIN_M
         model.shape_collision_aabb_lower.assign(lo)
         model.shape_collision_aabb_upper.assign(hi)
@@ -229,7 +243,8 @@ class _Worlds:
         return True
 
     def _move_bodies(self, w: int, i0: int, i1: int, a: float, rate: float) -> None:
-        for mesh, c in zip(self.warp_meshes[w], self.jobs[w].colliders, strict=True):
+        for mesh, owner in zip(self.warp_meshes[w], self.owners[w], strict=True):
+            c = self.jobs[w].colliders[owner]
             v0, v1 = c.vertices[i0], c.vertices[i1]
             mesh.points.assign((v0 + a * (v1 - v0)).astype(np.float32))
             mesh.velocities.assign(((v1 - v0) * rate).astype(np.float32))
