@@ -128,9 +128,9 @@ def aligned_joints(bone_labels: list[str], rest_heads: np.ndarray, offsets: np.n
 
 
 def conformed_heads(bone_labels: list[str], bone_parents: list[int], rest_heads: np.ndarray, offsets: np.ndarray,
-                    skeleton: np.ndarray, keep: tuple[int, ...] = EXTREMITIES) -> np.ndarray:
+                    skeleton: np.ndarray) -> np.ndarray:
     """(B, 3) anny rest bone heads moved so that, posed through ``offsets`` at SMPL's zero
-    pose, each joint bone not in ``keep`` sits where ``skeleton`` ((24, 3), SMPL axes) has
+    pose, each joint bone not in EXTREMITIES sits where ``skeleton`` ((24, 3), SMPL axes) has
     that joint relative to the pelvis; posed, such a joint then follows SMPL's kinematics
     exactly as long as its parents are moved too (a kept parent pivots at anny's place).
 
@@ -147,7 +147,7 @@ def conformed_heads(bone_labels: list[str], bone_parents: list[int], rest_heads:
         if p < 0:
             continue
         bj, bp = index[SMPL_JOINT_BONES[j]], index[SMPL_JOINT_BONES[p]]
-        if j in keep:
+        if j in EXTREMITIES:
             local = rest_heads[bj] - rest_heads[bp]
         else:
             target = pos[0] + A_SMPL_TO_ANNY @ (skeleton[j] - skeleton[0])

@@ -1,6 +1,7 @@
-"""Simulating one segment: pin the first covered subject at the origin, place bed and
-blankets (runner.scene), run the cloth backend with quality control on every frame
-(simulate.qc: the first failing check ends the segment there)."""
+"""Simulating segments: pin each one's first covered subject at the origin, place bed and
+blankets (runner.scene), run the cloth backend (several segments at once where it batches)
+with quality control on every frame (simulate.qc: the first failing check ends the segment
+there)."""
 
 from __future__ import annotations
 
@@ -112,15 +113,6 @@ def prepare_segment(ctx: SequenceContext, cfg: BlanketGenConfig, p: int, start: 
     inits = tuple(BlanketInit(q, rest, plan.blanket_quads) for q, rest in zip(sc.covered, sc.blankets, strict=True))
     job = ClothJob(tuple(colliders), inits, plan, sequence_settings(ctx, cfg.cloth, "cloth"), cfg.schedule.settle_frames, ctx.fps, substeps=sub)
     return PreparedSegment(job, on_frame, outcome)
-
-
-def simulate_segment(ctx: SequenceContext, cfg: BlanketGenConfig, simulator: ClothSimulator, p: int, start: int, run_end: int,
-                     on_chunk: Callable[[int, np.ndarray], None] | None = None) -> SimOutcome:
-    """One segment through the cloth backend (prepare_segment's on_chunk)."""
-    seg = prepare_segment(ctx, cfg, p, start, run_end, on_chunk)
-    t = time.perf_counter()
-    simulator.simulate(seg.job, seg.on_frame)
-    return seg.outcome(time.perf_counter() - t)
 
 
 def simulate_together(segments: list[PreparedSegment], simulator: ClothSimulator) -> list[SimOutcome]:
