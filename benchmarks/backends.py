@@ -3,9 +3,10 @@
     .venv/bin/python benchmarks/backends.py OUT [--frames 6] [--size 1080x1920] [--scenes knee,standing]
         [--render-frames 2] [--samples 64]
 
-Scenes: the demo's knee bend (anny, 60 Hz poses), and a two-subject standing scene made
-like the tests' fixture (upright SMPL people side by side 3 m from a walking camera, a
-slowly bending knee and elbow, focal scaled to the image). Each is augmented through
+Scenes: the demo's knee bend (anny, 60 Hz poses), and the two-subject standing scene of
+standing_yield.py (upright SMPL people walking on the spot 1.8 m apart, 3 m from a camera
+that follows them, both in view; landscape, as wide as --size is tall, 1920 x 1080 at the
+default size). Each is augmented through
 `--backend seed` (Blender cloth + Cycles) and `--backend fast` (newton VBD + raster) with
 one worker. Printed per scene and path: seconds per written frame by stage and end to
 end, peak resident memory while the path ran, and the gate figures: the distance between
@@ -36,8 +37,7 @@ from blanketgen.config import BlanketGenConfig
 from blanketgen.runner.augment import Augmenter
 from blanketgen.runner.demo import DEMO_SPLIT, make_demo_source
 from render_backends import compare_renderers
-
-from conftest import write_fixture
+from standing_yield import write_standing
 
 PATHS = {"seed": {"cloth.backend": "blender", "render.backend": "cycles"},
          "fast": {"cloth.backend": "newton", "render.backend": "raster"}}
@@ -70,7 +70,7 @@ def make_scenes(out: Path, frames: int, wh: tuple[int, int], cfg: BlanketGenConf
         make_demo_source(out / "knee" / "source", frames, wh, cfg.with_overrides(**{"render.backend": "raster"}), body=body)
         scenes["knee"] = (out / "knee" / "source", DEMO_SPLIT)
     if "standing" in names:
-        write_fixture(out / "standing" / "source", n_frames=frames, size=wh, subjects=2, focal=80.0 * wh[1] / 96, split="train")
+        write_standing(out / "standing" / "source", frames, max(wh), split="train")
         scenes["standing"] = (out / "standing" / "source", "train")
     return scenes
 

@@ -1,6 +1,6 @@
 """How far `fast` labels agree with `seed` ones, per newton friction (issue 12's label gate).
 
-    .venv/bin/python benchmarks/fast_labels.py BENCH [--scenes knee,standing] [--mu 2,0.5,0.25] [--size 270x480]
+    .venv/bin/python benchmarks/fast_labels.py BENCH [--scenes knee,standing] [--mu 2,0.5,0.25]
 
 BENCH is a finished ``benchmarks/backends.py`` folder: its ``<scene>/source`` and
 ``<scene>/seed`` runs are reused. Each scene is augmented again through `fast` with
@@ -39,10 +39,8 @@ def main() -> int:
     ap.add_argument("bench", type=Path)
     ap.add_argument("--scenes", default="knee,standing")
     ap.add_argument("--mu", default="2,0.5,0.25", help="Coulomb friction values to try")
-    ap.add_argument("--size", default="270x480", help="output WxH of the fast runs")
     args = ap.parse_args()
-    W, H = (int(v) for v in args.size.split("x"))
-    base = BlanketGenConfig().with_overrides(**{"output.size": [W, H], **PATHS["fast"]})
+    base = BlanketGenConfig().with_overrides(**PATHS["fast"])  # at the sources' own size, as backends.py ran the seed
     body = make_body_model(base.body_model, base.smpl_dir)
     print(f"{'scene':10s} {'mu':>6s} {'agree':>7s} {'joints':>7s} {'coverage':>9s} {'seed coverage':>14s}")
     for scene in args.scenes.split(","):

@@ -28,6 +28,15 @@ from conftest import write_fixture
 SEED_SHARE = 0.72
 
 
+def write_standing(root: Path, frames: int, width: int, swing: float = 0.5, split: str = "train", name: str = "standing") -> None:
+    """The standing scene as a 3DPW-format root: both people in view throughout, 1.8 m apart
+    (T-posed arms span 1.7 m), the camera following their 2 cm a frame drift (the tests'
+    fixture turns 5 degrees a frame, which takes them out of a 40-frame video), a landscape
+    16:9 frame ``width`` px wide at 180 px focal per 480 px (head to feet in view)."""
+    write_fixture(root, n_frames=frames, size=(width, round(width * 9 / 16)), subjects=2, focal=180.0 * width / 480,
+                  swing=swing, name=name, split=split, spacing=1.8, pan_deg=0.0, walk_m=-0.02, cam_x0=-0.9)
+
+
 def run(out: Path, frames: int, swing: float, backends: list[str], extra: list[str]) -> int:
     src = out / "source"
     params = {"frames": frames, "swing": swing}
@@ -36,11 +45,7 @@ def run(out: Path, frames: int, swing: float, backends: list[str], extra: list[s
         if made != params:
             sys.exit(f"{src} was made with {made}, not {params}: give another OUT")
     else:
-        # Both people in view throughout: 1.8 m apart (T-posed arms span 1.7 m), the camera
-        # following their 2 cm a frame drift (the tests' fixture turns 5 degrees a frame, which
-        # takes them out of a 40-frame video), a landscape 480 x 270 frame at 180 px focal (head to feet in view).
-        write_fixture(src, n_frames=frames, size=(480, 270), subjects=2, focal=180.0, swing=swing, name="standing",
-                      spacing=1.8, pan_deg=0.0, walk_m=-0.02, cam_x0=-0.9)
+        write_standing(src, frames, 480, swing)
         (src / "params.json").write_text(json.dumps(params))
     total = 2 * frames
     rows = []

@@ -11,6 +11,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from blanketgen.config import BlanketGenConfig
+from blanketgen.render.subdivision import grid_size, grid_triangles, subdivide_grid
 from blanketgen.runner.demo import knee_bend_poses, look_at
 from blanketgen.runner.simulation import extremities
 from blanketgen.scene.placement import grid, plan_scene
@@ -24,18 +25,22 @@ pytestmark = pytest.mark.slow
 FRAMES = 4
 
 
-@pytest.fixture(scope="module")
-def job(anny_body):
+def knee_job(anny_body, grid_quads: int) -> tuple[ClothJob, BlanketGenConfig]:
     poses = knee_bend_poses(32)[10:10 + FRAMES]
     body = anny_body.pose(poses, np.zeros(10), None, root_world=np.zeros((FRAMES, 3)))
     E = np.tile(look_at(np.array([0.0, 2.0, 0.45]), np.zeros(3), np.array([0.0, 0.0, 1.0])), (FRAMES, 1, 1))
-    # A 45 x 45 grid (vertices 3-4 cm apart), 40 settling frames: Blender's blanket, held up by
-    # the body's friction, needs that long for its lowest vertices to reach the bed.
-    cfg = BlanketGenConfig().with_overrides(**{"cloth.grid_quads": 45, "schedule.settle_frames": 40})
+    cfg = BlanketGenConfig().with_overrides(**{"cloth.grid_quads": grid_quads, "schedule.settle_frames": 40})
     plan = plan_scene(body.vertices, body.joints, E, cfg.scene, cfg.cloth.grid_quads)
     thin = extremities(body.face_parts)  # the hands and feet, as the runner marks them
     return ClothJob((Collider(0, body.vertices, body.faces, thin),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads),),
                     plan, cfg.cloth, cfg.schedule.settle_frames, fps=30.0), cfg
+
+
+@pytest.fixture(scope="module")
+def job(anny_body):
+    # A 45 x 45 grid (vertices 3-4 cm apart), 40 settling frames: Blender's blanket, held up by
+    # the body's friction, needs that long for its lowest vertices to reach the bed.
+    return knee_job(anny_body, 45)
 
 
 @pytest.fixture(scope="module", params=sorted(CLOTH_BACKENDS))
@@ -103,6 +108,59 @@ def test_newton_keeps_the_blanket_off_the_hands_and_feet_that_poked_through_it(d
     for k in range(FRAMES):
         gap = distance_to_mesh(out[k, 0], c.vertices[(k + 1) * j.substeps - 1], c.faces[c.thin])
         assert gap.min() > 0.020, f"frame {k}: a vertex {gap.min() * 1000:.1f} mm from a hand or foot"
+
+
+def _surface_along(points: np.ndarray, triangles: np.ndarray, axes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where the line through each point along the bed's normal (axes' third row) crosses the
+    triangles: per point, the nearest crossing's normal coordinate toward the camera (smaller)
+    and toward the bed (larger), NaN where there is none. Barycentric tests in the bed's plane,
+    candidates from a KD tree of triangle centres, written out here: no product code casts rays."""
+    pts, tri = np.asarray(points) @ axes.T, np.asarray(triangles) @ axes.T  # (u, w, n)
+    centre = tri[:, :, :2].mean(1)
+    reach = float(np.linalg.norm(tri[:, :, :2] - centre[:, None], axis=-1).max())
+    cand = cKDTree(centre).query_ball_point(pts[:, :2], reach)
+    pi = np.repeat(np.arange(len(pts)), [len(c) for c in cand])
+    ti = np.concatenate([np.asarray(c, dtype=np.int64) for c in cand]) if len(pi) else np.zeros(0, np.int64)
+    a, b, c = tri[ti, 0], tri[ti, 1], tri[ti, 2]
+    e1, e2, d = b[:, :2] - a[:, :2], c[:, :2] - a[:, :2], pts[pi, :2] - a[:, :2]
+    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    ok = np.abs(det) > 1e-14
+    safe = np.where(ok, det, 1.0)
+    s1 = (d[:, 0] * e2[:, 1] - d[:, 1] * e2[:, 0]) / safe
+    s2 = (e1[:, 0] * d[:, 1] - e1[:, 1] * d[:, 0]) / safe
+    hit = ok & (s1 >= 0) & (s2 >= 0) & (s1 + s2 <= 1)
+    depth = a[:, 2] + s1 * (b[:, 2] - a[:, 2]) + s2 * (c[:, 2] - a[:, 2])
+    above, below = np.full(len(pts), np.nan), np.full(len(pts), np.nan)
+    toward_camera = hit & (depth < pts[pi, 2])
+    toward_bed = hit & (depth > pts[pi, 2])
+    np.fmin.at(above, pi[toward_camera], depth[toward_camera])  # any crossing will do; fmin ignores the NaN start
+    np.fmin.at(below, pi[toward_bed], depth[toward_bed])
+    return above, below
+
+
+@pytest.mark.parametrize("name", sorted(CLOTH_BACKENDS))
+def test_no_toe_or_finger_stands_out_through_a_coarse_blanket(name, anny_body):
+    """On the synth preset's 30 x 30 grid (cells 6.3 x 5 cm, wider than a toe), every hand or
+    foot vertex that has the blanket beneath it (toward the bed) has it above it too (toward
+    the camera), on the render-time subdivided surface: none sticks out through it. newton's toes stood out through the
+    middle of a triangle on 798-1031 vertices a frame with a fixed 15 mm inflation; the
+    inflation now follows the cell size (vbd.cloth.extremity_margin)."""
+    j, cfg = knee_job(anny_body, 30)
+    out = make_cloth(name).simulate(j)
+    c = j.colliders[0]
+    ends = np.unique(c.faces[c.thin].ravel())
+    axes = np.asarray(j.plan.bed.axes, dtype=np.float64)  # its normal points from the camera toward the bed
+    g = grid_size(out.shape[2])
+    levels = cfg.render.subdivision_levels
+    for k in range(FRAMES):
+        tips = c.vertices[(k + 1) * j.substeps - 1][ends].astype(np.float64)
+        surface = subdivide_grid(out[k, 0], g, levels)[grid_triangles(g * 2**levels)]
+        over, under = _surface_along(tips, surface, axes)
+        above, below = ~np.isnan(over), ~np.isnan(under)
+        out_through = below & ~above
+        # The knee bend's blanket is drawn over both feet and hands: most lie under it.
+        assert above.mean() > 0.5, f"{name} frame {k}: the blanket covers only {above.mean():.0%} of the hands and feet"
+        assert not out_through.any(), f"{name} frame {k}: {out_through.sum()} hand or foot vertices stand out through the blanket"
 
 
 @pytest.mark.parametrize("name", sorted(CLOTH_BACKENDS))

@@ -45,12 +45,24 @@ FRICTION_MU = 0.05
 # Settings the whole model takes from its first world (a batch's segments must share them);
 # mass, stiffness, bending and gravity are per world.
 MODEL_WIDE = ("vbd_steps_per_frame", "vbd_iterations", "vbd_contact_ke", "friction", "collider_thickness_m")
-AABB_MARGIN_M = 0.1
-# The hands and feet (Collider.thin) are a second shape whose surface is inflated by this much:
-# VBD keeps the blanket's vertices, not its triangles, off a body, so a toe or finger thinner
-# than the vertex spacing (2.5 cm at 75 x 75, 6 cm at the synth preset's 30 x 30) poked through
-# between them; 15 mm more keeps vertices 3 cm from them.
-EXTREMITY_MARGIN_M = 0.015  # a moving body's broad-phase box: its extent over the whole segment, widened by this
+AABB_MARGIN_M = 0.1  # a moving body's broad-phase box: its extent over the whole segment, widened by this
+# The hands and feet (Collider.thin) are a second shape whose surface is inflated: VBD keeps the
+# blanket's vertices, not its triangles, off a body, so a toe or finger thinner than the vertex
+# spacing (2.5 cm at 75 x 75, 6 cm at the synth preset's 30 x 30) poked through the middle of a
+# triangle. The inflation is at least EXTREMITY_MARGIN_M (vertices then keep 3 cm from them,
+# the collider shell included), and with the shell at least half the grid's widest cell
+# diagonal, so that no triangle spans a toe tip with all three corners clear of it.
+EXTREMITY_MARGIN_M = 0.015
+
+
+def extremity_margin(job: ClothJob) -> float:
+    """The hands' and feet's inflation for this job's blankets (see EXTREMITY_MARGIN_M)."""
+    widest = 0.0
+    for init in job.blankets:
+        v = np.asarray(init.rest_vertices, dtype=np.float64)[np.asarray(init.quads)]  # (Q, 4, 3)
+        diagonals = np.linalg.norm(v[:, [0, 1]] - v[:, [2, 3]], axis=-1)
+        widest = max(widest, float(diagonals.max(initial=0.0)))
+    return max(EXTREMITY_MARGIN_M, 0.5 * widest - job.settings.collider_thickness_m)
 
 
 def _warp(device: str):
@@ -122,7 +134,7 @@ class _Worlds:
             b.begin_world(gravity=tuple(float(x) for x in g))
             shape = newton.ModelBuilder.ShapeConfig(ke=c.vbd_contact_ke, kd=0.0, mu=c.friction * FRICTION_MU, has_shape_collision=False)
             thin = newton.ModelBuilder.ShapeConfig(ke=c.vbd_contact_ke, kd=0.0, mu=c.friction * FRICTION_MU,
-                                                   has_shape_collision=False, margin=EXTREMITY_MARGIN_M)
+                                                   has_shape_collision=False, margin=extremity_margin(job))
             meshes, shapes, owners = [], [], []
             for k, col in enumerate(job.colliders):
                 parts = [(np.asarray(col.faces), shape)]
