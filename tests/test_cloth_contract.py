@@ -140,11 +140,12 @@ def _surface_along(points: np.ndarray, triangles: np.ndarray, axes: np.ndarray) 
 
 @pytest.mark.parametrize("name", sorted(CLOTH_BACKENDS))
 def test_no_toe_or_finger_stands_out_through_a_coarse_blanket(name, anny_body):
-    """On the synth preset's 30 x 30 grid (cells 6.3 x 5 cm, wider than a toe), every hand or
-    foot vertex that has the blanket beneath it (toward the bed) has it above it too (toward
-    the camera), on the render-time subdivided surface: none sticks out through it. newton's toes stood out through the
-    middle of a triangle on 798-1031 vertices a frame with a fixed 15 mm inflation; the
-    inflation now follows the cell size (vbd.cloth.extremity_margin)."""
+    """On the synth preset's coarse 30 x 30 grid (cells 6.3 x 5 cm, wider than a toe), every
+    hand or foot vertex that has the blanket beneath it (toward the bed) has it above it too
+    (toward the camera), on the render-time subdivided surface: none sticks out through it.
+    newton's toes stood out through the middle of a triangle on 798-1031 vertices a frame
+    with a fixed 15 mm inflation; the inflation now follows the cell size
+    (vbd.cloth.extremity_margin)."""
     j, cfg = knee_job(anny_body, 30)
     out = make_cloth(name).simulate(j)
     c = j.colliders[0]
