@@ -38,9 +38,11 @@ log = logging.getLogger(__name__)
 TENSION_KE = 1e4 / 15.0  # Blender's default tension 15 -> VBD membrane stiffness 1e4 (N/m)
 BENDING_KE = 2.0  # Blender's bending 0.5 -> edge_ke 1
 # Blender's cloth_friction 5 -> Coulomb mu 0.25. Chosen by the hidden-by-blanket labels' agreement
-# with Blender's on benchmarks/backends.py's scenes (knee bend / standing): mu 2 held the blanket
-# where it landed (0.74 / 0.95 of joints agreed), 0.5 (0.82 / -), 0.25 (0.86 / 0.975); 0.1 let
-# it slide off the hips (coverage 0.50 against Blender's 0.62 on the knee bend).
+# with Blender's on benchmarks/backends.py's scenes (benchmarks/fast_labels.py; knee bend /
+# standing, both people in view): 0.25 (1.000 / 0.944 of joints agreed), 0.35-0.5 (0.875 / 0.969),
+# 1 (0.833 / 0.988). The standing people are seen 16 degrees from above, and at mu 0.25 newton's
+# blanket slides down them where Blender's stays; a higher mu holds it there but keeps the knee
+# bend's blanket too high. 0.1 let it slide off the knee bend's hips.
 FRICTION_MU = 0.05
 # Settings the whole model takes from its first world (a batch's segments must share them);
 # mass, stiffness, bending and gravity are per world.
