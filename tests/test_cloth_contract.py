@@ -31,8 +31,8 @@ def knee_job(anny_body, grid_quads: int) -> tuple[ClothJob, BlanketGenConfig]:
     E = np.tile(look_at(np.array([0.0, 2.0, 0.45]), np.zeros(3), np.array([0.0, 0.0, 1.0])), (FRAMES, 1, 1))
     cfg = BlanketGenConfig().with_overrides(**{"cloth.grid_quads": grid_quads, "schedule.settle_frames": 40})
     plan = plan_scene(body.vertices, body.joints, E, cfg.scene, cfg.cloth.grid_quads)
-    thin = extremities(body.face_parts)  # the hands and feet, as the runner marks them
-    return ClothJob((Collider(0, body.vertices, body.faces, thin),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads),),
+    thin, feet = extremities(body.face_parts)  # the hands and feet, as the runner marks them
+    return ClothJob((Collider(0, body.vertices, body.faces, thin, feet),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads),),
                     plan, cfg.cloth, cfg.schedule.settle_frames, fps=30.0), cfg
 
 
@@ -144,8 +144,8 @@ def test_no_toe_or_finger_stands_out_through_a_coarse_blanket(name, anny_body):
     hand or foot vertex that has the blanket beneath it (toward the bed) has it above it too
     (toward the camera), on the render-time subdivided surface: none sticks out through it.
     newton's toes stood out through the middle of a triangle on 798-1031 vertices a frame
-    with a fixed 15 mm inflation; the inflation now follows the cell size
-    (vbd.cloth.extremity_margin)."""
+    with a fixed 15 mm inflation; the feet's inflation now follows the cell size
+    (vbd.cloth.feet_margin)."""
     j, cfg = knee_job(anny_body, 30)
     out = make_cloth(name).simulate(j)
     c = j.colliders[0]

@@ -17,21 +17,24 @@ import numpy as np
 from blanketgen.config import ClothConfig
 from blanketgen.scene.placement import ScenePlan
 
-# SMPL parts of the hands and feet (ankles, toes, wrists, hands): thin parts a blanket's
-# vertices can straddle.
-EXTREMITY_PARTS = (7, 8, 10, 11, 20, 21, 22, 23)
+# SMPL parts of the feet (ankles, toes) and of the hands and feet (wrists, hands too): thin
+# parts a blanket's vertices can straddle.
+FOOT_PARTS = (7, 8, 10, 11)
+EXTREMITY_PARTS = (*FOOT_PARTS, 20, 21, 22, 23)
 
 
 @dataclass(frozen=True)
 class Collider:
     """One subject's body over the segment: vertices (T * substeps, V, 3), faces (F, 3);
     ``thin`` (F,) marks the hands' and feet's faces (EXTREMITY_PARTS), where a backend that
-    keeps only the blanket's vertices off the body widens its contact (vbd.cloth)."""
+    keeps only the blanket's vertices off the body widens its contact (vbd.cloth); ``feet``
+    (F,) the feet's among them (FOOT_PARTS), whose widening also grows with a coarse grid."""
 
     subject: int
     vertices: np.ndarray
     faces: np.ndarray
     thin: np.ndarray | None = None
+    feet: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

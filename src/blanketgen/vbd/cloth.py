@@ -51,14 +51,16 @@ AABB_MARGIN_M = 0.1  # a moving body's broad-phase box: its extent over the whol
 # The hands and feet (Collider.thin) are a second shape whose surface is inflated: VBD keeps the
 # blanket's vertices, not its triangles, off a body, so a toe or finger thinner than the vertex
 # spacing (2.5 cm at 75 x 75, 6 cm at the synth preset's 30 x 30) poked through the middle of a
-# triangle. The inflation is at least EXTREMITY_MARGIN_M (vertices then keep 3 cm from them,
-# the collider shell included), and with the shell at least half the grid's widest cell
-# diagonal, so that no triangle spans a toe tip with all three corners clear of it.
+# triangle. The inflation is EXTREMITY_MARGIN_M (vertices then keep 3 cm from them, the
+# collider shell included); the feet's (Collider.feet) is also, with the shell, at least half
+# the grid's widest cell diagonal, so that no triangle spans a toe tip with all three corners
+# clear of it. The hands keep 15 mm: inflated as wide on the synth preset's grid, they caught
+# the heavy blanket in hands-to-shoulders and threw it off the bed.
 EXTREMITY_MARGIN_M = 0.015
 
 
-def extremity_margin(job: ClothJob) -> float:
-    """The hands' and feet's inflation for this job's blankets (see EXTREMITY_MARGIN_M)."""
+def feet_margin(job: ClothJob) -> float:
+    """The feet's inflation for this job's blankets (see EXTREMITY_MARGIN_M)."""
     widest = 0.0
     for init in job.blankets:
         v = np.asarray(init.rest_vertices, dtype=np.float64)[np.asarray(init.quads)]  # (Q, 4, 3)
@@ -135,15 +137,20 @@ class _Worlds:
             g = c.gravity_m_s2 * np.asarray(job.plan.normal, dtype=np.float64)
             b.begin_world(gravity=tuple(float(x) for x in g))
             shape = newton.ModelBuilder.ShapeConfig(ke=c.vbd_contact_ke, kd=0.0, mu=c.friction * FRICTION_MU, has_shape_collision=False)
-            thin = newton.ModelBuilder.ShapeConfig(ke=c.vbd_contact_ke, kd=0.0, mu=c.friction * FRICTION_MU,
-                                                   has_shape_collision=False, margin=extremity_margin(job))
+            hands, feet = (newton.ModelBuilder.ShapeConfig(ke=c.vbd_contact_ke, kd=0.0, mu=c.friction * FRICTION_MU,
+                                                           has_shape_collision=False, margin=m)
+                           for m in (EXTREMITY_MARGIN_M, feet_margin(job)))
             meshes, shapes, owners = [], [], []
             for k, col in enumerate(job.colliders):
-                parts = [(np.asarray(col.faces), shape)]
-                if col.thin is not None and np.any(col.thin):  # the hands and feet again, inflated
-                    parts.append((np.asarray(col.faces)[np.asarray(col.thin, bool)], thin))
-                for faces, config in parts:
-                    mesh = newton.Mesh(np.asarray(col.vertices[0], np.float32), faces.astype(np.int32).ravel(),
+                faces = np.asarray(col.faces)
+                parts = [(faces, shape)]
+                thin = np.zeros(len(faces), bool) if col.thin is None else np.asarray(col.thin, bool)
+                toes = thin & (np.zeros(len(faces), bool) if col.feet is None else np.asarray(col.feet, bool))
+                for mask, config in ((thin & ~toes, hands), (toes, feet)):  # the hands and feet again, inflated
+                    if mask.any():
+                        parts.append((faces[mask], config))
+                for tris, config in parts:
+                    mesh = newton.Mesh(np.asarray(col.vertices[0], np.float32), tris.astype(np.int32).ravel(),
                                        compute_inertia=False, is_solid=True)
                     shapes.append(b.add_shape_mesh(body=-1, mesh=mesh, cfg=config))
                     meshes.append(mesh)
