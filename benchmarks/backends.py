@@ -5,8 +5,8 @@
 
 Scenes: the demo's knee bend (anny, 60 Hz poses), and the two-subject standing scene of
 standing_yield.py (upright SMPL people walking on the spot 1.8 m apart, 3 m from a camera
-that follows them, both in view; landscape, as wide as --size is tall, 1920 x 1080 at the
-default size). Each is augmented through
+that follows them, both in view; landscape 16:9 as wide as --size's longer side, 1920 x 1080
+at the default size). Each is augmented through
 `--backend seed` (Blender cloth + Cycles) and `--backend fast` (newton VBD + raster) with
 one worker. Printed per scene and path: seconds per written frame by stage and end to
 end, peak resident memory while the path ran, and the gate figures: the distance between

@@ -112,8 +112,8 @@ def test_newton_keeps_the_blanket_off_the_hands_and_feet_that_poked_through_it(d
 
 def _surface_along(points: np.ndarray, triangles: np.ndarray, axes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Where the line through each point along the bed's normal (axes' third row) crosses the
-    triangles: per point, the nearest crossing's normal coordinate toward the camera (smaller)
-    and toward the bed (larger), NaN where there is none. Barycentric tests in the bed's plane,
+    triangles: per point, the normal coordinate of a crossing toward the camera (smaller) and
+    of one toward the bed (larger), NaN where there is none. Barycentric tests in the bed's plane,
     candidates from a KD tree of triangle centres, written out here: no product code casts rays."""
     pts, tri = np.asarray(points) @ axes.T, np.asarray(triangles) @ axes.T  # (u, w, n)
     centre = tri[:, :, :2].mean(1)

@@ -57,6 +57,9 @@ AABB_MARGIN_M = 0.1  # a moving body's broad-phase box: its extent over the whol
 # clear of it. The hands keep 15 mm: inflated as wide on the synth preset's grid, they caught
 # the heavy blanket in hands-to-shoulders and threw it off the bed.
 EXTREMITY_MARGIN_M = 0.015
+# The feet's inflation stops here (reached below ~20 x 20): wider feet would stand far off
+# the body, and the inflated shape must stay inside the body's broad-phase box (AABB_MARGIN_M).
+FEET_MARGIN_MAX_M = 0.05
 
 
 def feet_margin(job: ClothJob) -> float:
@@ -66,7 +69,7 @@ def feet_margin(job: ClothJob) -> float:
         v = np.asarray(init.rest_vertices, dtype=np.float64)[np.asarray(init.quads)]  # (Q, 4, 3)
         diagonals = np.linalg.norm(v[:, [0, 1]] - v[:, [2, 3]], axis=-1)
         widest = max(widest, float(diagonals.max(initial=0.0)))
-    return max(EXTREMITY_MARGIN_M, 0.5 * widest - job.settings.collider_thickness_m)
+    return min(max(EXTREMITY_MARGIN_M, 0.5 * widest - job.settings.collider_thickness_m), FEET_MARGIN_MAX_M)
 
 
 def _warp(device: str):
