@@ -13,7 +13,6 @@ from scipy.spatial import cKDTree
 from blanketgen.config import BlanketGenConfig
 from blanketgen.render.subdivision import grid_size, grid_triangles, subdivide_grid
 from blanketgen.runner.demo import knee_bend_poses, look_at
-from blanketgen.runner.simulation import extremities
 from blanketgen.scene.placement import grid, plan_scene
 from blanketgen.scene.props import pillow
 from blanketgen.simulate.base import BlanketInit, ClothJob, Collider
@@ -31,8 +30,8 @@ def knee_job(anny_body, grid_quads: int) -> tuple[ClothJob, BlanketGenConfig]:
     E = np.tile(look_at(np.array([0.0, 2.0, 0.45]), np.zeros(3), np.array([0.0, 0.0, 1.0])), (FRAMES, 1, 1))
     cfg = BlanketGenConfig().with_overrides(**{"cloth.grid_quads": grid_quads, "schedule.settle_frames": 40})
     plan = plan_scene(body.vertices, body.joints, E, cfg.scene, cfg.cloth.grid_quads)
-    thin, feet = extremities(body.face_parts)  # the hands and feet, as the runner marks them
-    return ClothJob((Collider(0, body.vertices, body.faces, thin, feet),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads),),
+    # the body's face parts, as the runner hands them on: they mark the hands and feet
+    return ClothJob((Collider(0, body.vertices, body.faces, body.face_parts),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads),),
                     plan, cfg.cloth, cfg.schedule.settle_frames, fps=30.0), cfg
 
 

@@ -17,8 +17,6 @@ from blanketgen.runner.context import SequenceContext, collider_samples
 from blanketgen.runner.scene import covered_end, segment_scene, sequence_settings, world_bed
 from blanketgen.runner.tasks import ALL
 from blanketgen.simulate.base import (
-    EXTREMITY_PARTS,
-    FOOT_PARTS,
     BatchClothSimulator,
     BlanketInit,
     ClothJob,
@@ -47,14 +45,6 @@ class SimOutcome:
     inside_rendered: int = 0  # vertex-frames of the render-time surface inside a body or the bed
 
 
-def extremities(face_parts: np.ndarray | None) -> tuple[np.ndarray | None, np.ndarray | None]:
-    """(F,) bool each: the faces of the hands and feet, and of the feet, from the body's face
-    parts (Collider.thin, Collider.feet)."""
-    if face_parts is None:
-        return None, None
-    return np.isin(face_parts, EXTREMITY_PARTS), np.isin(face_parts, FOOT_PARTS)
-
-
 @dataclass
 class PreparedSegment:
     """A segment's cloth job with its quality-control callback, before any solver ran; the
@@ -76,7 +66,7 @@ def prepare_segment(ctx: SequenceContext, cfg: BlanketGenConfig, p: int, start: 
     between = ctx.between_samples()
     mid = between[pin]
     root_mid = mid.joints[sc.frames, 0] if mid is not None and world_bed(ctx) is None else root
-    colliders = [Collider(q, collider_samples(ctx.bodies[q], between[q], sc.frames, root, root_mid), f, *extremities(ctx.bodies[q].face_parts))
+    colliders = [Collider(q, collider_samples(ctx.bodies[q], between[q], sc.frames, root, root_mid), f, ctx.bodies[q].face_parts)
                  for q, _, f in sc.bodies]
     plan = sc.plan
     named = [(f"person_{q}", v, f) for q, v, f in sc.bodies]

@@ -25,16 +25,30 @@ EXTREMITY_PARTS = (*FOOT_PARTS, 20, 21, 22, 23)
 
 @dataclass(frozen=True)
 class Collider:
-    """One subject's body over the segment: vertices (T * substeps, V, 3), faces (F, 3);
-    ``thin`` (F,) marks the hands' and feet's faces (EXTREMITY_PARTS), where a backend that
-    keeps only the blanket's vertices off the body widens its contact (vbd.cloth); ``feet``
-    (F,) the feet's among them (FOOT_PARTS), whose widening also grows with a coarse grid."""
+    """One subject's body over the segment: vertices (T * substeps, V, 3), faces (F, 3), and
+    ``parts`` (F,) each face's SMPL part (the body's face parts; None: unknown), from which
+    a backend that keeps only the blanket's vertices off the body finds the thin hands and
+    feet to widen its contact at (vbd.cloth)."""
 
     subject: int
     vertices: np.ndarray
     faces: np.ndarray
-    thin: np.ndarray | None = None
-    feet: np.ndarray | None = None
+    parts: np.ndarray | None = None
+
+    @property
+    def thin(self) -> np.ndarray:
+        """(F,) bool: the hands' and feet's faces (EXTREMITY_PARTS); none when parts is None."""
+        return self._in(EXTREMITY_PARTS)
+
+    @property
+    def feet(self) -> np.ndarray:
+        """(F,) bool: the feet's faces (FOOT_PARTS), whose widening also grows with a coarse grid."""
+        return self._in(FOOT_PARTS)
+
+    def _in(self, parts: tuple[int, ...]) -> np.ndarray:
+        if self.parts is None:
+            return np.zeros(len(self.faces), dtype=bool)
+        return np.isin(self.parts, parts)
 
 
 @dataclass(frozen=True)

@@ -147,9 +147,7 @@ class _Worlds:
             for k, col in enumerate(job.colliders):
                 faces = np.asarray(col.faces)
                 parts = [(faces, shape)]
-                thin = np.zeros(len(faces), bool) if col.thin is None else np.asarray(col.thin, bool)
-                toes = thin & (np.zeros(len(faces), bool) if col.feet is None else np.asarray(col.feet, bool))
-                for mask, config in ((thin & ~toes, hands), (toes, feet)):  # the hands and feet again, inflated
+                for mask, config in ((col.thin & ~col.feet, hands), (col.feet, feet)):  # the hands and feet again, inflated
                     if mask.any():
                         parts.append((faces[mask], config))
                 for tris, config in parts:
