@@ -11,6 +11,9 @@ def test_next_start_is_max_of_end_and_stride():
     assert next_start(0, 100, 48) == 100  # long video: continue where it ended
     assert next_start(0, 10, 48) == 48  # fell off early: skip ahead, never stall
     assert next_start(48, 48, 48) == 96  # fell off while settling
+    assert next_start(0, 10, 48, "view_turned") == 10  # no cloth failure: the next bed faces the new view at once
+    assert next_start(5, 5, 48, "view_turned") == 53  # but never stall on a segment that kept nothing
+    assert next_start(0, 10, 48, "cloth_overstretched") == 48
 
 
 def test_schedule_never_overlaps_and_the_seeds_rule_did():

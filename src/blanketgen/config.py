@@ -107,6 +107,9 @@ class QcConfig(_Strict):
     max_stretch: float = Field(1.5, gt=1.0, le=100.0, description="99th-percentile grid edge over its rest length before the segment is cut")
     min_blanket_coverage: float = Field(0.05, ge=0.0, le=1.0, description="share of the covered person's silhouette under "
                                         "the blanket below which a frame is not an augmentation (the segment is cut there)")
+    max_view_turn_deg: float = Field(60.0, gt=0.0, le=180.0, description="turn of the camera's line of sight to the covered "
+                                     "person since the segment's first frame (where the bed was placed facing the camera) "
+                                     "above which the segment ends there and the next starts at once; 180 = never")
     max_pose2d_offset_px: float = Field(30.0, gt=0.0, le=2000.0, description="median distance of our projected joints from the "
                                         "sequence's poses2d (px at a 1920 px longer side) above which the run stops before simulating")
 

@@ -115,8 +115,8 @@ class Scheduler:
         return SimulateBatchTask((task.segment, *(t.segment for t in more)))
 
     # -- walking the chains -------------------------------------------------------------
-    def _next(self, chain: Chain, start: int, end: int) -> int:
-        return min(next_start(start, end, self.cfg.schedule.min_segment_stride), chain.run_end)
+    def _next(self, chain: Chain, start: int, end: int, reason: str) -> int:
+        return min(next_start(start, end, self.cfg.schedule.min_segment_stride, reason), chain.run_end)
 
     def _advance(self, chain: Chain, start: int) -> None:
         """Walk a chain from ``start``, skipping what is finished, up to the first task to run."""
@@ -127,7 +127,7 @@ class Scheduler:
                 rec = from_dict(SegmentRecord, done)
                 if not rec.frames or (self.out / "imageFiles" / chain.split / chain.seq / rec.video).exists():
                     self.skipped += 1
-                    after = self._next(chain, start, rec.end)
+                    after = self._next(chain, start, rec.end, rec.reason)
                     self._tick(after - start, None)
                     start = after
                     continue
@@ -137,7 +137,7 @@ class Scheduler:
                 result = from_dict(SimResult, sim)
                 self.reused_simulations += 1
                 self._simulated(seg, result)
-                start = self._next(chain, start, result.end)
+                start = self._next(chain, start, result.end, result.reason)
                 continue
             self.queue.append(SimulateTask(seg.ref))
             return
@@ -185,7 +185,7 @@ class Scheduler:
             self.manifest.done(ref.id + ":sim", "simulate", chain.split, chain.seq, chain.subject, ref.start, as_dict(res),
                                chain.digest)
             self._simulated(self.pending[ref.id], res)
-            after = self._next(chain, ref.start, res.end)
+            after = self._next(chain, ref.start, res.end, res.reason)
             self._tick(after - res.end, None)
             self._advance(chain, after)
             return
@@ -231,7 +231,7 @@ class Scheduler:
             if final.exists():
                 shutil.rmtree(final)
             os.replace(self._partial(ref), final)
-        after = self._next(chain, ref.start, sim.end)
+        after = self._next(chain, ref.start, sim.end, sim.reason)
         # What quality control measured passes on by name (end, reason, contact figures...).
         measured = {f.name: getattr(sim, f.name) for f in fields(SimResult) if f.name in _RECORD_FIELDS}
         record = SegmentRecord(**{

@@ -72,7 +72,8 @@ def prepare_segment(ctx: SequenceContext, cfg: BlanketGenConfig, p: int, start: 
     named = [(f"person_{q}", v, f) for q, v, f in sc.bodies]
     qc = sequence_settings(ctx, cfg.qc, "qc")
     checks = [FrameQC(qc, cfg.cloth.collision_distance_m, plan, [named[k]] + named[:k] + named[k + 1:], K=ctx.K, cameras=sc.E,
-                      render_levels=cfg.render.subdivision_levels) for k in range(len(sc.covered))]
+                      roots=ctx.bodies[q].joints[sc.frames, 0] - root, render_levels=cfg.render.subdivision_levels)
+              for k, q in enumerate(sc.covered)]
     resolved: list[np.ndarray] = []  # blankets per kept frame, pushed out of the bodies and the bed where needed
 
     def on_frame(i: int, blankets: np.ndarray) -> bool:

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from blanketgen.annotate.raster import owner_map, rasterize_depth
-from blanketgen.camera import Intrinsics, project, world_to_camera
+from blanketgen.camera import Intrinsics, camera_center, project, world_to_camera
 from blanketgen.config import QcConfig
 from blanketgen.render.subdivision import grid_size, subdivide_grid
 from blanketgen.scene.placement import ScenePlan, quads_to_triangles
@@ -63,6 +63,8 @@ class FrameQC:
     tally: ContactTally = field(default_factory=ContactTally)
     K: Intrinsics | None = None  # the output camera, for the coverage check (None: not checked)
     cameras: np.ndarray | None = None  # (T, 4, 4) pinned extrinsics
+    # (T, 3) the covered person's pelvis in the pinned frame, for the view-turn check (None: not checked)
+    roots: np.ndarray | None = None
     _pending: tuple = field(default=(), repr=False)
 
     def coverage(self, i: int, blanket: np.ndarray) -> float:
@@ -82,9 +84,22 @@ class FrameQC:
         cloth = rasterize_depth(world_to_camera(blanket, E), quads_to_triangles(self.plan.blanket_quads), K)
         return float((cloth[mine] < nearest[mine]).mean())
 
+    def view_turn_deg(self, i: int) -> float:
+        """Degrees the camera's line of sight to the covered person's pelvis has turned since
+        the segment's first frame, when the bed was placed across it (scene.placement)."""
+        assert self.cameras is not None and self.roots is not None
+        sight = [self.roots[k] - camera_center(self.cameras[k]) for k in (0, i)]
+        cos = float(sight[0] @ sight[1]) / float(np.linalg.norm(sight[0]) * np.linalg.norm(sight[1]))
+        return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+
     def check(self, i: int, blanket: np.ndarray) -> np.ndarray | None:
         """The frame's blanket as kept, or None when a check fails (``reason`` says which)."""
         qc, plan = self.qc, self.plan
+        # First, as it does not depend on the cloth: a camera that has moved round to the
+        # person's side sees the bed edge on, and from behind it sees no blanket at all.
+        if self.roots is not None and qc.max_view_turn_deg < 180.0 and self.view_turn_deg(i) > qc.max_view_turn_deg:
+            self.reason = "view_turned"
+            return None
         if not np.isfinite(blanket).all():
             self.reason = "cloth_nan"
             return None

@@ -11,9 +11,17 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+# Reasons that are no failure of the cloth: the next segment starts where this one ended,
+# with a bed placed for the new view, rather than a stride later (the stride keeps a
+# blanket from being dropped again and again onto the motion that just threw it off).
+RESTART_AT_END = ("view_turned",)
 
-def next_start(start: int, end: int, min_stride: int) -> int:
-    """The seed's restart rule, max(end, start + stride)."""
+
+def next_start(start: int, end: int, min_stride: int, reason: str = "") -> int:
+    """The seed's restart rule, max(end, start + stride); at ``end`` itself when the segment
+    ended for a reason in RESTART_AT_END after at least one frame."""
+    if reason in RESTART_AT_END and end > start:
+        return end
     return max(end, start + min_stride)
 
 
