@@ -194,14 +194,13 @@ def test_a_batch_takes_no_more_than_its_share_when_other_workers_wait():
     assert sched._take(free=1) == sim(0)
 
 
-def _sight_turns(pkl, start):
-    """Degrees the line of sight from the camera centre (inverted extrinsics) to subject 0's
-    pelvis (the sequence's jointPositions) has turned at each frame since ``start``."""
+def _sights(pkl):
+    """Per frame, the unit line of sight from the camera centre (the extrinsics inverted) to
+    subject 0's pelvis (the sequence's jointPositions), as written in the sequence file."""
     seq = pickle.loads(pkl.read_bytes(), encoding="latin1")
     centres = np.stack([np.linalg.inv(E)[:3, 3] for E in np.asarray(seq["cam_poses"])])
     sight = np.asarray(seq["jointPositions"][0]).reshape(len(centres), 24, 3)[:, 0] - centres
-    sight /= np.linalg.norm(sight, axis=1, keepdims=True)
-    return np.degrees(np.arccos(np.clip(sight @ sight[start], -1, 1)))
+    return sight / np.linalg.norm(sight, axis=1, keepdims=True)
 
 
 def test_a_camera_circling_the_subject_ends_the_segment_and_the_next_starts_at_once_facing_it(tmp_path, smpl_body):
@@ -212,9 +211,11 @@ def test_a_camera_circling_the_subject_ends_the_segment_and_the_next_starts_at_o
     sim = Recorder()
     result = _run(tmp_path, smpl_body, sim, over, n_frames=12, pan_deg=10.0)
     pkl = tmp_path / "pw3d" / "sequenceFiles" / "train" / "fixture_seq.pkl"
+    sights = _sights(pkl)
     expected, start = [], 0
     while start < 12:  # the segments the limit makes, walked here from the raw cameras
-        beyond = np.nonzero(_sight_turns(pkl, start)[start:] > limit)[0]
+        turned = np.degrees(np.arccos(np.clip(sights @ sights[start], -1, 1)))
+        beyond = np.nonzero(turned[start:] > limit)[0]
         end = start + int(beyond[0]) if len(beyond) else 12
         expected.append((start, end))
         start = end
@@ -223,10 +224,8 @@ def test_a_camera_circling_the_subject_ends_the_segment_and_the_next_starts_at_o
     assert [s.reason for s in result.segments] == ["view_turned"] * (len(expected) - 1) + ["end_of_valid_frames"]
     assert result.frames == 12  # not a frame lost to the restart stride (48 here)
     # Each new segment's bed faces its own first frame's camera: gravity along that line of sight.
-    seq = pickle.loads(pkl.read_bytes(), encoding="latin1")
     for job, (a, _) in zip(sim.jobs, expected, strict=True):
-        sight = np.asarray(seq["jointPositions"][0]).reshape(12, 24, 3)[a, 0] - np.linalg.inv(seq["cam_poses"][a])[:3, 3]
-        assert np.degrees(np.arccos(job.plan.normal @ sight / np.linalg.norm(sight))) < 1.0
+        assert np.degrees(np.arccos(np.clip(job.plan.normal @ sights[a], -1, 1))) < 1.0
     always = _run(tmp_path / "never", smpl_body, Recorder(), {**over, "qc.max_view_turn_deg": 180.0}, n_frames=12, pan_deg=10.0)
     # Without the limit the first blanket goes on until it covers (almost) none of the person
     # (~80 degrees round), and the frames after are lost to the stride.

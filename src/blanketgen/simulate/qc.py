@@ -86,7 +86,8 @@ class FrameQC:
 
     def view_turn_deg(self, i: int) -> float:
         """Degrees the camera's line of sight to the covered person's pelvis has turned since
-        the segment's first frame, when the bed was placed across it (scene.placement)."""
+        the segment's first frame, when scene.placement put the bed across it (a synthetic
+        scene's own bed is not placed so, but its camera is fixed: the turn stays small)."""
         assert self.cameras is not None and self.roots is not None
         sight = [self.roots[k] - camera_center(self.cameras[k]) for k in (0, i)]
         cos = float(sight[0] @ sight[1]) / float(np.linalg.norm(sight[0]) * np.linalg.norm(sight[1]))
