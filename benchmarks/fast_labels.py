@@ -1,11 +1,13 @@
 """How far `fast` labels agree with `seed` ones, per newton friction (issue 12's label gate).
 
     .venv/bin/python benchmarks/fast_labels.py BENCH [--scenes knee,standing] [--mu 2,0.5,0.25]
+        [--set cloth.vbd_contact_ke=2e5 ...]
 
 BENCH is a finished ``benchmarks/backends.py`` folder: its ``<scene>/source`` and
 ``<scene>/seed`` runs are reused. Each scene is augmented again through `fast` with
 vbd.cloth.FRICTION_MU set so that Blender's friction 5 becomes the Coulomb mu given, into
-``BENCH/<scene>/fast_mu<mu>``, and compared joint by joint with the seed run's
+``BENCH/<scene>/fast_mu<mu>`` (emptied first: FRICTION_MU is not in the config hash, so a
+run there would otherwise resume another friction's segments), and compared joint by joint with the seed run's
 hidden-by-blanket labels (joints in the image only). Also printed: the mean blanket
 coverage of the covered people, the seed's beside it.
 """
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import sys
 from pathlib import Path
 
@@ -39,8 +42,12 @@ def main() -> int:
     ap.add_argument("bench", type=Path)
     ap.add_argument("--scenes", default="knee,standing")
     ap.add_argument("--mu", default="2,0.5,0.25", help="Coulomb friction values to try")
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="a config override for every fast run (repeatable), e.g. cloth.vbd_contact_ke=2e5")
     args = ap.parse_args()
-    base = BlanketGenConfig().with_overrides(**PATHS["fast"])  # at the sources' own size, as backends.py ran the seed
+    sets = dict(kv.split("=", 1) for kv in args.set)
+    base = BlanketGenConfig().with_overrides(**PATHS["fast"], **sets)  # at the sources' own size, as backends.py ran the seed
+    tag = "".join(f"_{k.rsplit('.', 1)[-1]}{v}" for k, v in sets.items())
     body = make_body_model(base.body_model, base.smpl_dir)
     print(f"{'scene':10s} {'mu':>6s} {'agree':>7s} {'joints':>7s} {'coverage':>9s} {'seed coverage':>14s}")
     for scene in args.scenes.split(","):
@@ -49,7 +56,8 @@ def main() -> int:
         want = _labels(seed)
         for mu in (float(v) for v in args.mu.split(",")):
             vbd.FRICTION_MU = mu / 5.0  # Blender's cloth_friction is 5 in the default config
-            out = args.bench / scene / f"fast_mu{mu:g}"
+            out = args.bench / scene / f"fast_mu{mu:g}{tag}"
+            shutil.rmtree(out, ignore_errors=True)
             Augmenter(base, body=body, workers=1).run(args.bench / scene / "source", out, (split,))
             agree = label_agreement(want, _labels(out))
             print(f"{scene:10s} {mu:6g} {agree.mean():7.3f} {len(agree):7d} {coverage(out):9.3f} {coverage(seed):14.3f}",

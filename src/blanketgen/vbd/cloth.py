@@ -15,7 +15,9 @@ Coulomb friction ``friction`` x FRICTION_MU; the particle radius is
 outer collider thickness keeps it. VBD converges per step, so the solver runs many short
 steps of one iteration each (``vbd_steps_per_frame``): on the knee bend (45 x 45 grid,
 contact ke 1e5) 20 steps x 1 iteration stretched the grid less (p99 edge 1.10-1.30) than
-10 x 2 (1.18-1.37) or 5 x 5 (1.27-1.46), in about the same time.
+10 x 2 (1.18-1.37) or 5 x 5 (1.27-1.46), in about the same time. The defaults are now 24
+steps at contact ke 2e5: together, and not either alone, they bring the standing scene's
+labels up to Blender's without a vertex inside a body (config.ClothConfig says by how much).
 
 warp compiles its kernels once per machine (cached under ~/.cache/warp); on CPU they run
 on one thread, and the same input gives the same bytes.
@@ -39,10 +41,13 @@ TENSION_KE = 1e4 / 15.0  # Blender's default tension 15 -> VBD membrane stiffnes
 BENDING_KE = 2.0  # Blender's bending 0.5 -> edge_ke 1
 # Blender's cloth_friction 5 -> Coulomb mu 0.25. Chosen by the hidden-by-blanket labels' agreement
 # with Blender's on benchmarks/backends.py's scenes (benchmarks/fast_labels.py; knee bend /
-# standing, both people in view): 0.25 (1.000 / 0.944 of joints agreed), 0.35-0.5 (0.875 / 0.969),
-# 1 (0.833 / 0.988). The standing people are seen 16 degrees from above, and at mu 0.25 newton's
-# blanket slides down them where Blender's stays; a higher mu holds it there but keeps the knee
-# bend's blanket too high. 0.1 let it slide off the knee bend's hips.
+# standing, both people in view), first at contact ke 1e5 and 20 steps a frame: 0.25 (1.000 /
+# 0.944 of joints agreed), 0.28 (1.000 / 0.948), 0.29 (1.000 / 0.950, 547 of 576), 0.30 (0.958 /
+# 0.955, one vertex 2 mm inside a shin), 0.32 (0.917 / 0.964), 0.35-0.5 (0.875 / 0.969), 1 (0.833 /
+# 0.988). The standing people are seen 16 degrees from above (tan 16 = 0.29), and below that mu
+# newton's blanket slides down them where Blender's stays; a higher mu holds it there but keeps
+# the knee bend's blanket too high. 0.1 let it slide off the knee bend's hips. At the present
+# defaults (ke 2e5, 24 steps) 0.25 gives 1.000 / 0.962; at ke 2e5 and 20 steps 0.27 gave 0.917.
 FRICTION_MU = 0.05
 # Settings the whole model takes from its first world (a batch's segments must share them);
 # mass, stiffness, bending and gravity are per world.
