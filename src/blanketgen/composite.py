@@ -14,6 +14,20 @@ def alpha_over(background: np.ndarray, render_rgba: np.ndarray) -> np.ndarray:
     bg = np.asarray(background)
     if bg.shape[:2] != render_rgba.shape[:2]:
         raise ValueError(f"render is {render_rgba.shape[1]}x{render_rgba.shape[0]} but the frame is {bg.shape[1]}x{bg.shape[0]}")
+    if bg.dtype != np.uint8:
+        return _mix(bg, render_rgba)
+    # Only the rows and columns the blanket reaches are mixed (at 1080 x 1920 the blend of
+    # the whole frame took most of the composite's time); the rest is the photo, copied.
+    alpha = render_rgba[..., 3]
+    rows, cols = np.flatnonzero(alpha.any(axis=1)), np.flatnonzero(alpha.any(axis=0))
+    out = np.array(bg, dtype=np.uint8, order="C")
+    if rows.size:
+        box = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
+        out[box] = _mix(bg[box], render_rgba[box])
+    return out
+
+
+def _mix(bg: np.ndarray, render_rgba: np.ndarray) -> np.ndarray:
     a = render_rgba[..., 3:4].astype(np.float32)
     mixed = a * render_rgba[..., :3] * 255.0 + (1.0 - a) * bg.astype(np.float32)
     # With a = 0 this is exactly the photo's value (0 * x + 1 * bg in float32).

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from blanketgen.annotate.raster import owner_map, rasterize_depth
-from blanketgen.annotate.visibility import hidden_by_blanket, occluder_thickness
+from blanketgen.annotate.visibility import hidden_by_blanket, occluder_thickness, projected_near
 from blanketgen.body.joints import SMPL_PARENTS
 from blanketgen.camera import Intrinsics, project
 
@@ -94,7 +94,7 @@ def label_frame(K: Intrinsics, bodies_cam: Sequence[tuple[np.ndarray, np.ndarray
         margin = np.r_[np.zeros(nj), np.full(len(marks), _SURFACE_MARGIN_M)]
         thick = np.zeros(len(pts))
         if len(px):
-            near = _faces_near_rays(tri, pts[px], K)
+            near = _faces_near_rays(v, np.asarray(f), pts[px], K)
             own = [_own_parts(int(k)) if (k < nj and parts is not None and nj == 24) else set() for k in px]
             thick[px] = occluder_thickness(pts[px], tri[near], margin[px], px >= nj,
                                            triangle_parts=None if parts is None else np.asarray(parts)[near], own_parts=own)
@@ -116,13 +116,9 @@ def _own_parts(j: int) -> set[int]:
     return {j, SMPL_PARENTS[j]} | {c for c, par in enumerate(SMPL_PARENTS) if par == j}
 
 
-def _faces_near_rays(tri: np.ndarray, pts: np.ndarray, K: Intrinsics) -> np.ndarray:
-    """Indices of the triangles whose image bounding box holds some keypoint's pixel: the
-    only ones a camera ray to a keypoint can cross. On the demo (270x480) this keeps 4.7 % of anny's
-    27,420 faces."""
-    front = (tri[..., 2] > 1e-3).all(axis=1)
-    uv = project(tri, K)
-    lo, hi = uv.min(axis=1), uv.max(axis=1)
-    p = project(pts, K)
-    near = ((lo[None] <= p[:, None] + 1) & (hi[None] >= p[:, None] - 1)).all(axis=2).any(axis=0)
+def _faces_near_rays(vertices: np.ndarray, faces: np.ndarray, pts: np.ndarray, K: Intrinsics) -> np.ndarray:
+    """Indices of the triangles in front of the camera whose image bounding box holds some
+    keypoint's pixel: the only ones a camera ray to a keypoint can cross. On the demo
+    (270x480) this keeps 4.7 % of anny's 27,420 faces."""
+    front, near = projected_near(vertices, faces, pts, K)
     return np.where(front & near)[0]

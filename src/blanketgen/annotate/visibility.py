@@ -80,8 +80,34 @@ def hidden_by_blanket(joints_cam: np.ndarray, blanket_cam: np.ndarray, blanket_t
     j = np.asarray(joints_cam, dtype=np.float64)
     uv = np.rint(project(j, K)).astype(int)
     in_image = (j[:, 2] > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < K.width) & (uv[:, 1] >= 0) & (uv[:, 1] < K.height)
-    t = first_hit(j, np.asarray(blanket_cam)[np.asarray(blanket_triangles)])
-    in_front = t < 1.0 - 1e-9  # the ray meets the blanket before the joint
     shown = np.zeros(len(j), dtype=bool)
     shown[in_image] = alpha[uv[in_image, 1], uv[in_image, 0]] > threshold
-    return in_front & shown & in_image, in_image
+    # Rays are cast only to the joints whose pixel shows blanket, and only at the triangles
+    # they can cross (a triangle wholly in front of the camera that a ray meets holds the
+    # joint's projection; the others are all kept): the same hits, a fraction of the work.
+    rows = np.flatnonzero(shown)
+    t = np.full(len(j), np.inf)
+    if rows.size:
+        front, near = projected_near(blanket_cam, np.asarray(blanket_triangles), j[rows], K)
+        crossed = np.asarray(blanket_triangles)[~front | near]
+        if len(crossed):
+            t[rows] = first_hit(j[rows], np.asarray(blanket_cam)[crossed])
+    in_front = t < 1.0 - 1e-9  # the ray meets the blanket before the joint
+    return in_front & shown, in_image
+
+
+def projected_near(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray, K: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
+    """(front (F,), near (F,)): the triangles wholly in front of the camera (z > 1 mm), and
+    those whose image bounding box holds some point's projection, a pixel's margin around
+    it. A camera ray to a point can cross a triangle in front only if it is near. Each vertex
+    is projected once, and the points are taken one at a time (no (P, F, 2) temporaries)."""
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces)
+    front = (v[:, 2] > 1e-3)[f].all(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):  # vertices behind the camera: not front anyway
+        uv = project(v, K)[f]
+    lo, hi = uv.min(axis=1), uv.max(axis=1)
+    near = np.zeros(len(f), dtype=bool)
+    for x, y in project(np.asarray(points, dtype=np.float64), K):
+        near |= (lo[:, 0] <= x + 1) & (hi[:, 0] >= x - 1) & (lo[:, 1] <= y + 1) & (hi[:, 1] >= y - 1)
+    return front, near
