@@ -87,14 +87,16 @@ class ClothConfig(_Strict):
                                 "batches (newton) steps them as worlds of one model, which fills a GPU (on a CPU it is no "
                                 "faster); others run them one after the other. The output is the same")
     # newton's VBD (cloth.backend: newton; vbd.cloth maps the settings above onto it).
-    # 24 steps and 2e5 N/m (were 20 and 1e5): on benchmarks/backends.py's standing scene 20 steps at 1e5
+    # 24 steps and 2e5 N/m (were 20 and 1e5): on benchmarks/backends.py's standing scene (270 x 480) 20 steps at 1e5
     # left 0.944 of the hidden-by-blanket labels as Blender's (the gate is 0.95), 2e5 alone 0.958 with
     # 2 blanket vertices 0.2-0.6 mm inside a shin, 24 steps alone 0.946; both: 0.962 and none inside,
-    # the knee bend at 1.000 throughout (benchmarks/fast_labels.py --set ...). The cost: 20 % more cloth time.
+    # the knee bend at 1.000 throughout (benchmarks/fast_labels.py --set ...); at 1080 x 1920 both: 0.962 and
+    # 1.000 (benchmarks/backends.py). The cost: 20 % more cloth time.
     vbd_steps_per_frame: int = Field(24, ge=1, le=1000, description="newton VBD solver steps per video frame (the bodies move every step)")
     vbd_iterations: int = Field(1, ge=1, le=100, description="newton VBD iterations per step")
     vbd_contact_ke: float = Field(2e5, gt=0.0, le=1e9, description="newton contact stiffness of body and bed (N/m): at 1e4 "
-                                  "the knee bend's blanket sank up to 23-47 mm into the body, at 1e5 no vertex did")
+                                  "the knee bend's blanket sank up to 23-47 mm into the body, at 1e5 no vertex did; 2e5 holds the "
+                                  "standing scene's blanket as Blender's (see above)")
 
     @field_validator("backend")
     @classmethod

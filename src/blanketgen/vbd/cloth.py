@@ -41,8 +41,8 @@ TENSION_KE = 1e4 / 15.0  # Blender's default tension 15 -> VBD membrane stiffnes
 BENDING_KE = 2.0  # Blender's bending 0.5 -> edge_ke 1
 # Blender's cloth_friction 5 -> Coulomb mu 0.25. Chosen by the hidden-by-blanket labels' agreement
 # with Blender's on benchmarks/backends.py's scenes (benchmarks/fast_labels.py; knee bend /
-# standing, both people in view), first at contact ke 1e5 and 20 steps a frame: 0.25 (1.000 /
-# 0.944 of joints agreed), 0.28 (1.000 / 0.948), 0.29 (1.000 / 0.950, 547 of 576), 0.30 (0.958 /
+# standing, both people in view; 270 x 480), first at contact ke 1e5 and 20 steps a frame: 0.25
+# (1.000 / 0.944 of joints agreed), 0.28 (1.000 / 0.948), 0.29 (1.000 / 0.9497), 0.30 (0.958 /
 # 0.955, one vertex 2 mm inside a shin), 0.32 (0.917 / 0.964), 0.35-0.5 (0.875 / 0.969), 1 (0.833 /
 # 0.988). The standing people are seen 16 degrees from above (tan 16 = 0.29), and below that mu
 # newton's blanket slides down them where Blender's stays; a higher mu holds it there but keeps
