@@ -91,7 +91,8 @@ class ClothConfig(_Strict):
     # left 0.944 of the hidden-by-blanket labels as Blender's (the gate is 0.95), 2e5 alone 0.958 with
     # 2 blanket vertices 0.2-0.6 mm inside a shin, 24 steps alone 0.946; both: 0.962 and none inside,
     # the knee bend at 1.000 throughout (benchmarks/fast_labels.py --set ...); at 1080 x 1920 both: 0.962 and
-    # 1.000 (benchmarks/backends.py). The cost: 20 % more cloth time.
+    # 1.000 (benchmarks/backends.py). The cost: 1.18-1.53x the cloth time in 5 runs of
+    # benchmarks/cloth_settings.py (the same config against itself: 0.91-1.20x).
     vbd_steps_per_frame: int = Field(24, ge=1, le=1000, description="newton VBD solver steps per video frame (the bodies move every step)")
     vbd_iterations: int = Field(1, ge=1, le=100, description="newton VBD iterations per step")
     vbd_contact_ke: float = Field(2e5, gt=0.0, le=1e9, description="newton contact stiffness of body and bed (N/m): at 1e4 "

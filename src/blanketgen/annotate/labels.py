@@ -94,7 +94,7 @@ def label_frame(K: Intrinsics, bodies_cam: Sequence[tuple[np.ndarray, np.ndarray
         margin = np.r_[np.zeros(nj), np.full(len(marks), _SURFACE_MARGIN_M)]
         thick = np.zeros(len(pts))
         if len(px):
-            near = _faces_near_rays(v, np.asarray(f), pts[px], K)
+            near = _faces_near_rays(v, f, pts[px], K)
             own = [_own_parts(int(k)) if (k < nj and parts is not None and nj == 24) else set() for k in px]
             thick[px] = occluder_thickness(pts[px], tri[near], margin[px], px >= nj,
                                            triangle_parts=None if parts is None else np.asarray(parts)[near], own_parts=own)

@@ -88,10 +88,11 @@ def hidden_by_blanket(joints_cam: np.ndarray, blanket_cam: np.ndarray, blanket_t
     rows = np.flatnonzero(shown)
     t = np.full(len(j), np.inf)
     if rows.size:
-        front, near = projected_near(blanket_cam, np.asarray(blanket_triangles), j[rows], K)
-        crossed = np.asarray(blanket_triangles)[~front | near]
+        vertices, faces = np.asarray(blanket_cam), np.asarray(blanket_triangles)
+        front, near = projected_near(vertices, faces, j[rows], K)
+        crossed = faces[~front | near]
         if len(crossed):
-            t[rows] = first_hit(j[rows], np.asarray(blanket_cam)[crossed])
+            t[rows] = first_hit(j[rows], vertices[crossed])
     in_front = t < 1.0 - 1e-9  # the ray meets the blanket before the joint
     return in_front & shown, in_image
 
