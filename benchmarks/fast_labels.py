@@ -5,7 +5,7 @@
 
 BENCH is a finished ``benchmarks/backends.py`` folder: its ``<scene>/source`` and
 ``<scene>/seed`` runs are reused. Each scene is augmented again through `fast` with
-vbd.cloth.FRICTION_MU set so that Blender's friction 5 becomes the Coulomb mu given, into
+vbd.settings.FRICTION_MU set so that Blender's friction 5 becomes the Coulomb mu given, into
 ``BENCH/<scene>/fast_mu<mu>`` (emptied first: FRICTION_MU is not in the config hash, so a
 run there would otherwise resume another friction's segments), and compared joint by joint with the seed run's
 hidden-by-blanket labels (joints in the image only). Also printed: the mean blanket
@@ -24,7 +24,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import blanketgen.vbd.cloth as vbd
+import blanketgen.vbd.settings as vbd
 from backends import PATHS, _labels, label_agreement
 from blanketgen.body.factory import make_body_model
 from blanketgen.config import BlanketGenConfig

@@ -97,7 +97,7 @@ def test_the_blanket_reaches_the_bed_and_never_enters_it_beyond_the_tolerance(dr
 def test_newton_keeps_the_blanket_off_the_hands_and_feet_that_poked_through_it(draped, job):
     """VBD keeps the blanket's vertices, not its triangles, off the body: toes thinner than the
     vertex spacing poked through between them. The hands and feet are a second, inflated
-    shape (vbd.cloth.EXTREMITY_MARGIN_M): every vertex stays 20 mm or more from them, by
+    shape (vbd.settings.EXTREMITY_MARGIN_M): every vertex stays 20 mm or more from them, by
     brute-force triangle distance (22.7 mm measured; 7.1 mm without the second shape)."""
     name, out = draped
     if name != "newton":
@@ -144,7 +144,7 @@ def test_no_toe_or_finger_stands_out_through_a_coarse_blanket(name, anny_body):
     (toward the camera), on the render-time subdivided surface: none sticks out through it.
     newton's toes stood out through the middle of a triangle on 798-1031 vertices a frame
     with a fixed 15 mm inflation; the feet's inflation now follows the cell size
-    (vbd.cloth.feet_margin)."""
+    (vbd.settings.feet_margin)."""
     j, cfg = knee_job(anny_body, 30)
     out = make_cloth(name).simulate(j)
     c = j.colliders[0]
@@ -258,3 +258,31 @@ def test_segments_whose_model_wide_settings_differ_are_not_batched(job):
     with pytest.raises(ValueError, match="cloth.friction"):
         NewtonCloth().simulate_batch([j, ClothJob(j.colliders, j.blankets, j.plan, j.settings.model_copy(update={"friction": 1.0}),
                                                   j.settle_frames, fps=j.fps)])
+
+
+def test_newton_takes_a_multiple_of_its_steps_when_a_body_moves_further_than_its_step_limit(job):
+    """A walking foot moves ~100 mm a frame: 24 steps of one iteration let it drag the blanket
+    to twice its length (config.ClothConfig.vbd_max_body_step_m), so such a segment takes
+    a whole multiple of the steps, and is not batched with a slower one."""
+    pytest.importorskip("newton")
+    from blanketgen.vbd.cloth import NewtonCloth, steps_per_sample
+
+    j, _ = job
+    c = j.colliders[0]
+    along = np.asarray(j.plan.bed.axes[0], dtype=np.float32)
+    sliding = Collider(c.subject, c.vertices + (0.1 * np.arange(len(c.vertices), dtype=np.float32))[:, None, None] * along,
+                       c.faces, c.parts)  # the whole body, 100 mm further along the bed each frame
+
+    def with_(collider, **update):
+        return ClothJob((collider,), j.blankets, j.plan, j.settings.model_copy(update=update), settle_frames=2, fps=j.fps)
+
+    assert j.settings.vbd_steps_per_frame == 24 and j.settings.vbd_max_body_step_m == 0.0025
+    assert steps_per_sample(with_(c)) == 24  # the knee bend's own knee moves less than 24 x 2.5 mm a frame
+    assert steps_per_sample(with_(sliding)) == 48  # 100 mm at 2.5 mm a step: 40 steps, made a multiple of 24
+    assert steps_per_sample(with_(sliding, vbd_max_body_step_m=0.001)) == 120
+    assert steps_per_sample(with_(sliding, vbd_max_body_step_m=0.0)) == 24  # the limit off
+    sim = NewtonCloth()
+    adaptive = sim.simulate(with_(sliding))
+    assert adaptive.tobytes() == sim.simulate(with_(sliding, vbd_steps_per_frame=48, vbd_max_body_step_m=0.0)).tobytes()
+    assert adaptive.tobytes() != sim.simulate(with_(sliding, vbd_max_body_step_m=0.0)).tobytes()
+    assert "48 solver steps" in (NewtonCloth.batch_conflict([with_(c), with_(sliding)]) or "")

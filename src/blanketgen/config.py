@@ -86,7 +86,7 @@ class ClothConfig(_Strict):
     batch_segments: int = Field(1, ge=1, le=4096, description="most segments one simulation task takes: a backend that "
                                 "batches (newton) steps them as worlds of one model, which fills a GPU (on a CPU it is no "
                                 "faster); others run them one after the other. The output is the same")
-    # newton's VBD (cloth.backend: newton; vbd.cloth maps the settings above onto it).
+    # newton's VBD (cloth.backend: newton; vbd.settings maps the settings above onto it).
     # 24 steps and 2e5 N/m (were 20 and 1e5): on benchmarks/backends.py's standing scene (270 x 480) 20 steps at 1e5
     # left 0.944 of the hidden-by-blanket labels as Blender's (the gate is 0.95), 2e5 alone 0.958 with
     # 2 blanket vertices 0.2-0.6 mm inside a shin, 24 steps alone 0.946; both: 0.962 and none inside,
@@ -94,6 +94,14 @@ class ClothConfig(_Strict):
     # 1.000 (benchmarks/backends.py). The cost: 1.18-1.53x the cloth time in 5 runs of
     # benchmarks/cloth_settings.py (the same config against itself: 0.91-1.20x).
     vbd_steps_per_frame: int = Field(24, ge=1, le=1000, description="newton VBD solver steps per video frame (the bodies move every step)")
+    # A fast limb drags the blanket further each step than one iteration can follow: on two people walking
+    # briskly (benchmarks/standing_yield.py --swing 0.65: feet up to 121 mm a frame at 30 Hz) 24 steps (5 mm a
+    # step) stretched the grid's p99 edge to 1.59x and cut the second person at frame 3 as cloth_overstretched;
+    # 48 steps gave 1.27x, this limit's 72 steps 1.15x. So a segment whose bodies move faster takes a whole
+    # multiple of the steps above (the same for all its frames, so that segments of one speed still batch).
+    vbd_max_body_step_m: float = Field(0.0025, ge=0.0, le=0.1, description="newton: the furthest any body vertex may move in "
+                                       "one solver step; a segment whose bodies move further takes a whole multiple of "
+                                       "vbd_steps_per_frame (0: always vbd_steps_per_frame)")
     vbd_iterations: int = Field(1, ge=1, le=100, description="newton VBD iterations per step")
     vbd_contact_ke: float = Field(2e5, gt=0.0, le=1e9, description="newton contact stiffness of body and bed (N/m): at 1e4 "
                                   "the knee bend's blanket sank up to 23-47 mm into the body, at 1e5 no vertex did; 2e5 holds the "

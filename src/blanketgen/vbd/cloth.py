@@ -6,11 +6,11 @@ the job's body samples, with their velocities, so friction carries the blanket a
 the bed is a box, the plan's props (a pillow) static meshes, gravity points along the plan's normal, and the blankets start from
 their rest grids and settle for ``settle_frames`` frames over the first pose.
 
-Blender's settings map onto VBD's as follows (the constants below, chosen on the demo's
+Blender's settings map onto VBD's as follows (vbd.settings' constants, chosen on the demo's
 knee bend against Blender in one run; benchmarks/backends.py measures the result):
 vertex mass is ``mass_kg`` exactly; membrane stiffness (tri_ke = tri_ka) is
 ``tension_stiffness`` x TENSION_KE; bending (edge_ke) ``bending_stiffness`` x BENDING_KE;
-Coulomb friction ``friction`` x FRICTION_MU; the particle radius is
+Coulomb friction ``friction`` x FRICTION_MU (those in vbd.settings); the particle radius is
 ``collider_thickness_m``, so the blanket rests that far off skin and bed as Blender's
 outer collider thickness keeps it. VBD converges per step, so the solver runs many short
 steps of one iteration each (``vbd_steps_per_frame``): on the knee bend (45 x 45 grid,
@@ -18,6 +18,8 @@ contact ke 1e5) 20 steps x 1 iteration stretched the grid less (p99 edge 1.10-1.
 10 x 2 (1.18-1.37) or 5 x 5 (1.27-1.46), in about the same time. The defaults are now 24
 steps at contact ke 2e5: together, and not either alone, they bring the standing scene's
 labels up to Blender's without a vertex inside a body (config.ClothConfig says by how much).
+A segment whose bodies move further than ``vbd_max_body_step_m`` a step (a walking foot)
+takes a whole multiple of those steps (``steps_per_sample``).
 
 warp compiles its kernels once per machine (cached under ~/.cache/warp); on CPU they run
 on one thread, and the same input gives the same bytes.
@@ -34,48 +36,10 @@ from blanketgen.render.registry import DeviceError
 from blanketgen.scene.placement import ScenePlan, quads_to_triangles
 from blanketgen.silence import fd_silenced
 from blanketgen.simulate.base import ClothJob, FrameCallback
+from blanketgen.vbd import settings as vs
+from blanketgen.vbd.settings import batch_conflict, feet_margin, steps_per_sample
 
 log = logging.getLogger(__name__)
-
-TENSION_KE = 1e4 / 15.0  # Blender's default tension 15 -> VBD membrane stiffness 1e4 (N/m)
-BENDING_KE = 2.0  # Blender's bending 0.5 -> edge_ke 1
-# Blender's cloth_friction 5 -> Coulomb mu 0.25. Chosen by the hidden-by-blanket labels' agreement
-# with Blender's on benchmarks/backends.py's scenes (benchmarks/fast_labels.py; knee bend /
-# standing, both people in view; 270 x 480), first at contact ke 1e5 and 20 steps a frame: 0.25
-# (1.000 / 0.944 of joints agreed), 0.28 (1.000 / 0.948), 0.29 (1.000 / 0.9497), 0.30 (0.958 /
-# 0.955, one vertex 2 mm inside a shin), 0.32 (0.917 / 0.964), 0.35-0.5 (0.875 / 0.969), 1 (0.833 /
-# 0.988). The standing people are seen 16 degrees from above (tan 16 = 0.29), and below that mu
-# newton's blanket slides down them where Blender's stays; a higher mu holds it there but keeps
-# the knee bend's blanket too high. 0.1 let it slide off the knee bend's hips. At the present
-# defaults (ke 2e5, 24 steps) 0.25 gives 1.000 / 0.962; at ke 2e5 and 20 steps 0.27 gave 0.917.
-FRICTION_MU = 0.05
-# Settings the whole model takes from its first world (a batch's segments must share them);
-# mass, stiffness, bending and gravity are per world.
-MODEL_WIDE = ("vbd_steps_per_frame", "vbd_iterations", "vbd_contact_ke", "friction", "collider_thickness_m")
-AABB_MARGIN_M = 0.1  # a moving body's broad-phase box: its extent over the whole segment, widened by this
-# The hands and feet (Collider.thin) are a second shape whose surface is inflated: VBD keeps the
-# blanket's vertices, not its triangles, off a body, so a toe or finger thinner than the vertex
-# spacing (2.5 cm at 75 x 75, 6 cm at the synth preset's 30 x 30) poked through the middle of a
-# triangle. The inflation is EXTREMITY_MARGIN_M (vertices then keep 3 cm from them, the
-# collider shell included); the feet's (Collider.feet) is also, with the shell, at least half
-# the grid's widest cell diagonal, so that no triangle spans a toe tip with all three corners
-# clear of it. The hands keep 15 mm: inflated as wide on the synth preset's grid, they caught
-# the heavy blanket in hands-to-shoulders and threw it off the bed.
-EXTREMITY_MARGIN_M = 0.015
-# The feet's inflation stops here (reached below ~20 x 20): wider feet would stand far off
-# the body, and the inflated shape must stay inside the body's broad-phase box (AABB_MARGIN_M).
-FEET_MARGIN_MAX_M = 0.05
-
-
-def feet_margin(job: ClothJob) -> float:
-    """The feet's inflation for this job's blankets (see EXTREMITY_MARGIN_M)."""
-    widest = 0.0
-    for init in job.blankets:
-        v = np.asarray(init.rest_vertices, dtype=np.float64)[np.asarray(init.quads)]  # (Q, 4, 3)
-        diagonals = np.linalg.norm(v[:, [0, 1]] - v[:, [2, 3]], axis=-1)
-        widest = max(widest, float(diagonals.max(initial=0.0)))
-    return min(max(EXTREMITY_MARGIN_M, 0.5 * widest - job.settings.collider_thickness_m), FEET_MARGIN_MAX_M)
-
 
 def _warp(device: str):
     """warp and newton, imported quietly (warp prints a banner and compiles on first use)."""
@@ -115,18 +79,8 @@ class NewtonCloth:
 
     @staticmethod
     def batch_conflict(jobs: list[ClothJob]) -> str | None:
-        """Why these segments cannot be one model's worlds (None when they can): the model's
-        step, contact and gap settings (MODEL_WIDE) are segment 0's for every world."""
-        first = jobs[0]
-        for k, j in enumerate(jobs):
-            if len(j.blankets) != 1:
-                return f"batched segment {k}: {len(j.blankets)} blankets; batch only one-blanket segments"
-            if (j.fps * j.substeps, j.substeps) != (first.fps * first.substeps, first.substeps):
-                return f"batched segment {k}: its body sample rate differs from segment 0's"
-            differ = [f for f in MODEL_WIDE if getattr(j.settings, f) != getattr(first.settings, f)]
-            if differ:
-                return f"batched segment {k}: cloth.{', cloth.'.join(differ)} differ from segment 0's"
-        return None
+        """Why these segments cannot be one model's worlds (None when they can)."""
+        return batch_conflict(jobs)
 
 
 class _Worlds:
@@ -144,10 +98,10 @@ class _Worlds:
             c = job.settings
             g = c.gravity_m_s2 * np.asarray(job.plan.normal, dtype=np.float64)
             b.begin_world(gravity=tuple(float(x) for x in g))
-            shape = newton.ModelBuilder.ShapeConfig(ke=c.vbd_contact_ke, kd=0.0, mu=c.friction * FRICTION_MU, has_shape_collision=False)
-            hands, feet = (newton.ModelBuilder.ShapeConfig(ke=c.vbd_contact_ke, kd=0.0, mu=c.friction * FRICTION_MU,
+            shape = newton.ModelBuilder.ShapeConfig(ke=c.vbd_contact_ke, kd=0.0, mu=c.friction * vs.FRICTION_MU, has_shape_collision=False)
+            hands, feet = (newton.ModelBuilder.ShapeConfig(ke=c.vbd_contact_ke, kd=0.0, mu=c.friction * vs.FRICTION_MU,
                                                            has_shape_collision=False, margin=m)
-                           for m in (EXTREMITY_MARGIN_M, feet_margin(job)))
+                           for m in (vs.EXTREMITY_MARGIN_M, feet_margin(job)))
             meshes, shapes, owners = [], [], []
             for k, col in enumerate(job.colliders):
                 faces = np.asarray(col.faces)
@@ -168,11 +122,11 @@ class _Worlds:
             ranges = []
             for init in job.blankets:
                 first = b.particle_count
-                ke = c.tension_stiffness * TENSION_KE
+                ke = c.tension_stiffness * vs.TENSION_KE
                 b.add_cloth_mesh(pos=wp.vec3(0.0, 0.0, 0.0), rot=wp.quat_identity(), scale=1.0, vel=wp.vec3(0.0, 0.0, 0.0),
                                  vertices=[wp.vec3(*map(float, v)) for v in init.rest_vertices],
                                  indices=quads_to_triangles(init.quads).ravel().tolist(), density=1.0, tri_ke=ke, tri_ka=ke,
-                                 tri_kd=1e-4, edge_ke=c.bending_stiffness * BENDING_KE, edge_kd=1e-3,
+                                 tri_kd=1e-4, edge_ke=c.bending_stiffness * vs.BENDING_KE, edge_kd=1e-3,
                                  particle_radius=c.collider_thickness_m)
                 ranges.append((first, b.particle_count))
             b.end_world()
@@ -188,7 +142,7 @@ class _Worlds:
                 mass[lo:hi] = job.settings.mass_kg  # Blender's vertex mass, whatever the grid's area
         model.particle_mass.assign(mass)
         model.particle_inv_mass.assign(1.0 / mass)
-        model.soft_contact_ke, model.soft_contact_kd, model.soft_contact_mu = cfg.vbd_contact_ke, 0.0, cfg.friction * FRICTION_MU
+        model.soft_contact_ke, model.soft_contact_kd, model.soft_contact_mu = cfg.vbd_contact_ke, 0.0, cfg.friction * vs.FRICTION_MU
         self._widen_body_boxes(model)
         self._own_body_meshes(wp, model)
         pipeline = newton.CollisionPipeline(model, broad_phase="nxn", soft_contact_gap=cfg.collider_thickness_m)
@@ -207,7 +161,7 @@ class _Worlds:
         for job, shapes, owners in zip(self.jobs, self.body_shapes, self.owners, strict=True):
             for k, owner in zip(shapes, owners, strict=True):
                 v = np.asarray(job.colliders[owner].vertices).reshape(-1, 3)
-                lo[k], hi[k] = v.min(0) - AABB_MARGIN_M, v.max(0) + AABB_MARGIN_M
+                lo[k], hi[k] = v.min(0) - vs.AABB_MARGIN_M, v.max(0) + vs.AABB_MARGIN_M
         model.shape_collision_aabb_lower.assign(lo)
         model.shape_collision_aabb_upper.assign(hi)
 
@@ -229,7 +183,11 @@ class _Worlds:
     def run(self, callbacks: list[FrameCallback | None]) -> list[np.ndarray]:
         first = self.jobs[0]
         sub = first.substeps
-        steps = max(1, math.ceil(first.settings.vbd_steps_per_frame / sub))  # solver steps per body sample
+        steps = steps_per_sample(first)  # the batch's, checked equal by batch_conflict
+        base = max(1, math.ceil(first.settings.vbd_steps_per_frame / sub))
+        if steps > base:
+            log.info("the bodies move more than %.1f mm a step at %d steps a body sample: %d steps (cloth.vbd_max_body_step_m)",
+                     1000 * first.settings.vbd_max_body_step_m, base, steps)
         rate = first.fps * sub  # body samples per second
         dt = 1.0 / (rate * steps)
         settle = [j.settle_frames * sub for j in self.jobs]

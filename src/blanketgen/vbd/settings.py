@@ -1,0 +1,83 @@
+"""How a ClothJob's Blender-style settings become newton VBD's (plain numpy, no warp): the
+scale constants, the inflated hands and feet, the solver steps, and which segments can share
+one model. vbd.cloth builds the model from these."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from blanketgen.simulate.base import ClothJob
+from blanketgen.simulate.quality import max_body_speed
+
+TENSION_KE = 1e4 / 15.0  # Blender's default tension 15 -> VBD membrane stiffness 1e4 (N/m)
+BENDING_KE = 2.0  # Blender's bending 0.5 -> edge_ke 1
+# Blender's cloth_friction 5 -> Coulomb mu 0.25. Chosen by the hidden-by-blanket labels' agreement
+# with Blender's on benchmarks/backends.py's scenes (benchmarks/fast_labels.py; knee bend /
+# standing, both people in view; 270 x 480), first at contact ke 1e5 and 20 steps a frame: 0.25
+# (1.000 / 0.944 of joints agreed), 0.28 (1.000 / 0.948), 0.29 (1.000 / 0.9497), 0.30 (0.958 /
+# 0.955, one vertex 2 mm inside a shin), 0.32 (0.917 / 0.964), 0.35-0.5 (0.875 / 0.969), 1 (0.833 /
+# 0.988). The standing people are seen 16 degrees from above (tan 16 = 0.29), and below that mu
+# newton's blanket slides down them where Blender's stays; a higher mu holds it there but keeps
+# the knee bend's blanket too high. 0.1 let it slide off the knee bend's hips. At the present
+# defaults (ke 2e5, 24 steps) 0.25 gives 1.000 / 0.962; at ke 2e5 and 20 steps 0.27 gave 0.917.
+FRICTION_MU = 0.05
+# Settings the whole model takes from its first world (a batch's segments must share them);
+# mass, stiffness, bending and gravity are per world.
+MODEL_WIDE = ("vbd_steps_per_frame", "vbd_max_body_step_m", "vbd_iterations", "vbd_contact_ke", "friction", "collider_thickness_m")
+AABB_MARGIN_M = 0.1  # a moving body's broad-phase box: its extent over the whole segment, widened by this
+# The hands and feet (Collider.thin) are a second shape whose surface is inflated: VBD keeps the
+# blanket's vertices, not its triangles, off a body, so a toe or finger thinner than the vertex
+# spacing (2.5 cm at 75 x 75, 6 cm at the synth preset's 30 x 30) poked through the middle of a
+# triangle. The inflation is EXTREMITY_MARGIN_M (vertices then keep 3 cm from them, the
+# collider shell included); the feet's (Collider.feet) is also, with the shell, at least half
+# the grid's widest cell diagonal, so that no triangle spans a toe tip with all three corners
+# clear of it. The hands keep 15 mm: inflated as wide on the synth preset's grid, they caught
+# the heavy blanket in hands-to-shoulders and threw it off the bed.
+EXTREMITY_MARGIN_M = 0.015
+# The feet's inflation stops here (reached below ~20 x 20): wider feet would stand far off
+# the body, and the inflated shape must stay inside the body's broad-phase box (AABB_MARGIN_M).
+FEET_MARGIN_MAX_M = 0.05
+
+
+def feet_margin(job: ClothJob) -> float:
+    """The feet's inflation for this job's blankets (see EXTREMITY_MARGIN_M)."""
+    widest = 0.0
+    for init in job.blankets:
+        v = np.asarray(init.rest_vertices, dtype=np.float64)[np.asarray(init.quads)]  # (Q, 4, 3)
+        diagonals = np.linalg.norm(v[:, [0, 1]] - v[:, [2, 3]], axis=-1)
+        widest = max(widest, float(diagonals.max(initial=0.0)))
+    return min(max(EXTREMITY_MARGIN_M, 0.5 * widest - job.settings.collider_thickness_m), FEET_MARGIN_MAX_M)
+
+
+def steps_per_sample(job: ClothJob) -> int:
+    """Solver steps between two body samples: ``vbd_steps_per_frame``'s share, times the
+    smallest whole number that keeps the job's fastest body vertex within
+    ``vbd_max_body_step_m`` a step (config.ClothConfig gives the measurements behind it)."""
+    c = job.settings
+    base = max(1, math.ceil(c.vbd_steps_per_frame / job.substeps))
+    if c.vbd_max_body_step_m <= 0.0:
+        return base
+    furthest = max((float(max_body_speed(col.vertices, 1.0).max()) for col in job.colliders), default=0.0)  # m a sample
+    return base * max(1, math.ceil(furthest / (base * c.vbd_max_body_step_m)))
+
+
+def batch_conflict(jobs: list[ClothJob]) -> str | None:
+    """Why these segments cannot be one model's worlds (None when they can): the model's
+    step, contact and gap settings (MODEL_WIDE) are segment 0's for every world."""
+    first = jobs[0]
+    for k, j in enumerate(jobs):
+        if len(j.blankets) != 1:
+            return f"batched segment {k}: {len(j.blankets)} blankets; batch only one-blanket segments"
+        if (j.fps * j.substeps, j.substeps) != (first.fps * first.substeps, first.substeps):
+            return f"batched segment {k}: its body sample rate differs from segment 0's"
+        differ = [f for f in MODEL_WIDE if getattr(j.settings, f) != getattr(first.settings, f)]
+        if differ:
+            return f"batched segment {k}: cloth.{', cloth.'.join(differ)} differ from segment 0's"
+    steps = [steps_per_sample(j) for j in jobs]
+    for k, n in enumerate(steps):
+        if n != steps[0]:
+            return (f"batched segment {k}: its bodies' speed takes {n} solver steps a body sample, segment 0's "
+                    f"{steps[0]} (cloth.vbd_max_body_step_m)")
+    return None
