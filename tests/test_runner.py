@@ -227,6 +227,8 @@ def test_a_camera_circling_the_subject_ends_the_segment_and_the_next_starts_at_o
     for job, (a, _) in zip(sim.jobs, expected, strict=True):
         assert np.degrees(np.arccos(np.clip(job.plan.normal @ sights[a], -1, 1))) < 1.0
     always = _run(tmp_path / "never", smpl_body, Recorder(), {**over, "qc.max_view_turn_deg": 180.0}, n_frames=12, pan_deg=10.0)
-    # Without the limit the first blanket goes on until it covers (almost) none of the person
-    # (~80 degrees round), and the frames after are lost to the stride.
-    assert [s.reason for s in always.segments] == ["blanket_not_over_subject"] and always.frames < 12
+    # Without the limit the first blanket goes on, seen ever more edge on, until it covers
+    # (almost) none of the person (~80 degrees round); the next starts there, facing that view.
+    first = always.segments[0]
+    assert first.reason == "blanket_not_over_subject" and first.end > expected[0][1]
+    assert always.segments[1].start == first.end
