@@ -260,29 +260,47 @@ def test_segments_whose_model_wide_settings_differ_are_not_batched(job):
                                                   j.settle_frames, fps=j.fps)])
 
 
-def test_newton_takes_a_multiple_of_its_steps_when_a_body_moves_further_than_its_step_limit(job):
-    """A walking foot moves ~100 mm a frame: 24 steps of one iteration let it drag the blanket
-    to twice its length (config.ClothConfig.vbd_max_body_step_m), so such a segment takes
-    a whole multiple of the steps, and is not batched with a slower one."""
-    pytest.importorskip("newton")
-    from blanketgen.vbd.cloth import NewtonCloth, steps_per_sample
-
-    j, _ = job
+def _sliding(j, samples: int = FRAMES, step_m: float = 0.1):
+    """The job's first pose held still and slid ``step_m`` further along the bed each sample
+    (0.1 m a frame: a walking foot's speed)."""
     c = j.colliders[0]
     along = np.asarray(j.plan.bed.axes[0], dtype=np.float32)
-    sliding = Collider(c.subject, c.vertices + (0.1 * np.arange(len(c.vertices), dtype=np.float32))[:, None, None] * along,
-                       c.faces, c.parts)  # the whole body, 100 mm further along the bed each frame
+    moved = c.vertices[:1] + (step_m * np.arange(samples, dtype=np.float32))[:, None, None] * along
+    return Collider(c.subject, moved.astype(np.float32), c.faces, c.parts)
 
-    def with_(collider, **update):
-        return ClothJob((collider,), j.blankets, j.plan, j.settings.model_copy(update=update), settle_frames=2, fps=j.fps)
 
+def _with(j, collider, **update):
+    return ClothJob((collider,), j.blankets, j.plan, j.settings.model_copy(update=update), settle_frames=2, fps=j.fps)
+
+
+def test_newton_steps_follow_the_fastest_body_and_only_equal_steps_batch(job):
+    """A walking foot moves ~100 mm a frame: 24 steps of one iteration let it drag the blanket
+    to 1.6x its length (config.ClothConfig.vbd_max_body_step_m), so such a segment takes a
+    whole multiple of the steps, capped at 4x; and it is not batched with a slower one."""
+    from blanketgen.vbd.settings import MAX_STEP_MULTIPLE, batch_conflict, steps_per_sample
+
+    j, _ = job
+    c, sliding = j.colliders[0], _sliding(j)
     assert j.settings.vbd_steps_per_frame == 24 and j.settings.vbd_max_body_step_m == 0.0025
-    assert steps_per_sample(with_(c)) == 24  # the knee bend's own knee moves less than 24 x 2.5 mm a frame
-    assert steps_per_sample(with_(sliding)) == 48  # 100 mm at 2.5 mm a step: 40 steps, made a multiple of 24
-    assert steps_per_sample(with_(sliding, vbd_max_body_step_m=0.001)) == 120
-    assert steps_per_sample(with_(sliding, vbd_max_body_step_m=0.0)) == 24  # the limit off
+    assert steps_per_sample(_with(j, c)) == 24  # the knee bend's own knee moves less than 24 x 2.5 mm a frame
+    assert steps_per_sample(_with(j, sliding)) == 48  # 100 mm at 2.5 mm a step: 40 steps, made a multiple of 24
+    assert steps_per_sample(_with(j, sliding, vbd_max_body_step_m=0.0015)) == 72
+    assert steps_per_sample(_with(j, sliding, vbd_max_body_step_m=0.0001)) == 24 * MAX_STEP_MULTIPLE == 96  # capped
+    assert steps_per_sample(_with(j, sliding, vbd_max_body_step_m=0.0)) == 24  # the limit off
+    # Two samples a frame (60 Hz poses), 50 mm apart: 12 base steps a sample, 2 x 12 to keep 2.5 mm.
+    sixty = ClothJob((_sliding(j, 2 * FRAMES, 0.05),), j.blankets, j.plan, j.settings, settle_frames=2, fps=j.fps, substeps=2)
+    assert steps_per_sample(sixty) == 24
+    assert batch_conflict([_with(j, sliding), _with(j, sliding)]) is None
+    assert "48 solver steps" in (batch_conflict([_with(j, c), _with(j, sliding)]) or "")
+
+
+def test_newton_simulates_with_the_steps_the_bodies_speed_asks_for(job):
+    pytest.importorskip("newton")
+    from blanketgen.vbd.cloth import NewtonCloth
+
+    j, _ = job
+    sliding = _sliding(j)
     sim = NewtonCloth()
-    adaptive = sim.simulate(with_(sliding))
-    assert adaptive.tobytes() == sim.simulate(with_(sliding, vbd_steps_per_frame=48, vbd_max_body_step_m=0.0)).tobytes()
-    assert adaptive.tobytes() != sim.simulate(with_(sliding, vbd_max_body_step_m=0.0)).tobytes()
-    assert "48 solver steps" in (NewtonCloth.batch_conflict([with_(c), with_(sliding)]) or "")
+    adaptive = sim.simulate(_with(j, sliding))
+    assert adaptive.tobytes() == sim.simulate(_with(j, sliding, vbd_steps_per_frame=48, vbd_max_body_step_m=0.0)).tobytes()
+    assert adaptive.tobytes() != sim.simulate(_with(j, sliding, vbd_max_body_step_m=0.0)).tobytes()

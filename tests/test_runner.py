@@ -88,6 +88,27 @@ def test_batch_segments_hands_several_subjects_segments_to_the_backend_at_once_w
         assert x == y, name
 
 
+class PickyBatcher(Batcher):
+    """Batches anything but subject 2's segments (as newton refuses a walker that takes more
+    solver steps than the others)."""
+
+    def batch_conflict(self, jobs):
+        subjects = [j.blankets[0].subject for j in jobs]
+        return "subject 2 steps otherwise" if 2 in subjects and len(set(subjects)) > 1 else None
+
+
+def test_a_batch_that_cannot_share_one_model_is_split_into_the_groups_that_can(tmp_path, smpl_body):
+    alone, picky = Recorder(), PickyBatcher()
+    a = _run(tmp_path, smpl_body, alone, n_frames=4, subjects=3, out="alone")
+    b = _run(tmp_path, smpl_body, picky, {"cloth.batch_segments": 3}, n_frames=4, subjects=3, out="picky")
+    # Three subjects' chains, one segment each: subjects 0 and 1 together, subject 2 alone.
+    assert picky.batches == [2] and len(picky.jobs) == len(alone.jobs) == 3
+    assert [s.task_id for s in a.segments] == [s.task_id for s in b.segments]
+    for name in ("segments.json", "json/3DPW_train.json"):
+        x, y = (json.loads((tmp_path / d / name).read_text()) for d in ("alone", "picky"))
+        assert x == y, name
+
+
 def test_60hz_poses_move_the_collider_between_frames(tmp_path, smpl_body):
     sim = Recorder()
     _run(tmp_path, smpl_body, sim, n_frames=4, limb_flick=0.3)
@@ -227,8 +248,6 @@ def test_a_camera_circling_the_subject_ends_the_segment_and_the_next_starts_at_o
     for job, (a, _) in zip(sim.jobs, expected, strict=True):
         assert np.degrees(np.arccos(np.clip(job.plan.normal @ sights[a], -1, 1))) < 1.0
     always = _run(tmp_path / "never", smpl_body, Recorder(), {**over, "qc.max_view_turn_deg": 180.0}, n_frames=12, pan_deg=10.0)
-    # Without the limit the first blanket goes on, seen ever more edge on, until it covers
-    # (almost) none of the person (~80 degrees round); the next starts there, facing that view.
-    first = always.segments[0]
-    assert first.reason == "blanket_not_over_subject" and first.end > expected[0][1]
-    assert always.segments[1].start == first.end
+    # Without the limit the first blanket goes on until it covers (almost) none of the person
+    # (~80 degrees round), and the frames after are lost to the stride.
+    assert [s.reason for s in always.segments] == ["blanket_not_over_subject"] and always.frames < 12

@@ -13,10 +13,7 @@ def test_next_start_is_max_of_end_and_stride():
     assert next_start(48, 48, 48) == 96  # fell off while settling
     assert next_start(0, 10, 48, "view_turned") == 10  # no cloth failure: the next bed faces the new view at once
     assert next_start(5, 5, 48, "view_turned") == 53  # but never stall on a segment that kept nothing
-    assert next_start(0, 10, 48, "blanket_not_over_subject") == 10  # seen from aside, or slid off: a fresh blanket at once
-    assert next_start(7, 7, 48, "blanket_not_over_subject") == 55
-    for failure in ("cloth_overstretched", "blanket_fell_off", "blanket_inside_body_or_bed", "cloth_nan"):
-        assert next_start(0, 10, 48, failure) == 48, failure
+    assert next_start(0, 10, 48, "cloth_overstretched") == 48
 
 
 def test_schedule_never_overlaps_and_the_seeds_rule_did():

@@ -92,7 +92,8 @@ class ClothConfig(_Strict):
     # 2 blanket vertices 0.2-0.6 mm inside a shin, 24 steps alone 0.946; both: 0.962 and none inside,
     # the knee bend at 1.000 throughout (benchmarks/fast_labels.py --set ...); at 1080 x 1920 both: 0.962 and
     # 1.000 (benchmarks/backends.py). The cost: 1.18-1.53x the cloth time in 5 runs of
-    # benchmarks/cloth_settings.py (the same config against itself: 0.91-1.20x).
+    # benchmarks/cloth_settings.py (the same config against itself: 0.91-1.20x). Since vbd_max_body_step_m
+    # (below) the standing scene's walkers take 48 steps: 0.969 at 1080 x 1920.
     vbd_steps_per_frame: int = Field(24, ge=1, le=1000, description="newton VBD solver steps per video frame (the bodies move every step)")
     # A fast limb drags the blanket further each step than one iteration can follow: on two people walking
     # briskly (benchmarks/standing_yield.py --swing 0.65: feet up to 121 mm a frame at 30 Hz) 24 steps (5 mm a

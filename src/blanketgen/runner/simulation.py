@@ -111,24 +111,43 @@ def prepare_segment(ctx: SequenceContext, cfg: BlanketGenConfig, p: int, start: 
 
 
 def simulate_together(segments: list[PreparedSegment], simulator: ClothSimulator) -> list[SimOutcome]:
-    """Several segments in one call of a backend that batches them (each a world of one
-    model; the same bytes as alone), else one after the other. A batch's wall time is
-    shared equally among its segments in the stage times."""
-    jobs = [s.job for s in segments]
-    why = "one segment" if len(jobs) == 1 else "the backend does not batch"
-    if len(jobs) > 1 and isinstance(simulator, BatchClothSimulator):
-        why = simulator.batch_conflict(jobs) or ""
-        if not why:
-            t = time.perf_counter()
-            simulator.simulate_batch(jobs, [s.on_frame for s in segments])
-            share = (time.perf_counter() - t) / len(jobs)
-            log.info("simulated %d segments together in %.1f s", len(jobs), share * len(jobs))
-            return [s.outcome(share) for s in segments]
-    if len(jobs) > 1:
-        log.info("simulating %d segments one after the other: %s", len(jobs), why)
-    out = []
-    for s in segments:
+    """Several segments in as few calls as a backend that batches them allows (each a world
+    of one model; the same bytes as alone), else one after the other. Segments that cannot
+    share a model with a group's first (the backend's ``batch_conflict``: newton's walking
+    people take more solver steps than slow ones) form groups of their own. A batch's wall
+    time is shared equally among its segments in the stage times."""
+    if len(segments) == 1 or not isinstance(simulator, BatchClothSimulator):
+        if len(segments) > 1:
+            log.info("simulating %d segments one after the other: the backend does not batch", len(segments))
+        return [_alone(s, simulator) for s in segments]
+    groups: list[list[int]] = []
+    why = ""
+    for k, seg in enumerate(segments):
+        for g in groups:
+            conflict = simulator.batch_conflict([segments[g[0]].job, seg.job])
+            if conflict is None:
+                g.append(k)
+                break
+            why = why or conflict
+        else:
+            groups.append([k])
+    if len(groups) > 1:
+        log.info("simulating %d segments in %d batches (%s)", len(segments), len(groups), why)
+    out: list[SimOutcome | None] = [None] * len(segments)
+    for g in groups:
+        if len(g) == 1:
+            out[g[0]] = _alone(segments[g[0]], simulator)
+            continue
         t = time.perf_counter()
-        simulator.simulate(s.job, s.on_frame)
-        out.append(s.outcome(time.perf_counter() - t))
-    return out
+        simulator.simulate_batch([segments[k].job for k in g], [segments[k].on_frame for k in g])
+        share = (time.perf_counter() - t) / len(g)
+        log.info("simulated %d segments together in %.1f s", len(g), share * len(g))
+        for k in g:
+            out[k] = segments[k].outcome(share)
+    return [o for o in out if o is not None]
+
+
+def _alone(seg: PreparedSegment, simulator: ClothSimulator) -> SimOutcome:
+    t = time.perf_counter()
+    simulator.simulate(seg.job, seg.on_frame)
+    return seg.outcome(time.perf_counter() - t)

@@ -10,12 +10,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from blanketgen.config import ClothConfig
 from blanketgen.scene.placement import ScenePlan
+from blanketgen.simulate.quality import max_body_speed
 
 # SMPL parts of the feet (ankles, toes) and of the hands and feet (wrists, hands too): thin
 # parts a blanket's vertices can straddle.
@@ -28,7 +30,7 @@ class Collider:
     """One subject's body over the segment: vertices (T * substeps, V, 3), faces (F, 3), and
     ``parts`` (F,) each face's SMPL part (the body's face parts; None: unknown), from which
     a backend that keeps only the blanket's vertices off the body finds the thin hands and
-    feet to widen its contact at (vbd.cloth)."""
+    feet to widen its contact at (vbd.settings)."""
 
     subject: int
     vertices: np.ndarray
@@ -83,6 +85,12 @@ class ClothJob:
     def frames(self) -> int:
         """Video frames the job covers."""
         return len(self.colliders[0].vertices) // self.substeps
+
+    @cached_property
+    def furthest_move_m(self) -> float:
+        """The furthest any body vertex moves from one sample to the next (m): how finely a
+        solver must step to follow the bodies (newton's steps, vbd.settings)."""
+        return max((float(max_body_speed(c.vertices, 1.0).max()) for c in self.colliders), default=0.0)
 
 
 # on_frame(video_frame_index, blankets (B, M, 3)) -> keep going?

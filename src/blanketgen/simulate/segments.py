@@ -14,12 +14,7 @@ from scipy.spatial import cKDTree
 # Reasons that are no failure of the cloth: the next segment starts where this one ended,
 # with a bed placed for the new view, rather than a stride later (the stride keeps a
 # blanket from being dropped again and again onto the motion that just threw it off).
-# Coverage is judged from the camera, and it falls as the camera moves round before the
-# view-turn limit: on benchmarks/standing_yield.py --camera circle, at 51 degrees of turn,
-# with 60 the limit. A fresh blanket on a bed facing the new view is the remedy there,
-# and where a blanket slid off the person too; neither check is the seed's (which had
-# only the fall-off one), so neither costs the seed's stride.
-RESTART_AT_END = ("view_turned", "blanket_not_over_subject")
+RESTART_AT_END = ("view_turned",)
 
 
 def next_start(start: int, end: int, min_stride: int, reason: str = "") -> int:

@@ -37,7 +37,7 @@ from blanketgen.scene.placement import ScenePlan, quads_to_triangles
 from blanketgen.silence import fd_silenced
 from blanketgen.simulate.base import ClothJob, FrameCallback
 from blanketgen.vbd import settings as vs
-from blanketgen.vbd.settings import batch_conflict, feet_margin, steps_per_sample
+from blanketgen.vbd.settings import batch_conflict, feet_margin, step_multiple, steps_per_sample
 
 log = logging.getLogger(__name__)
 
@@ -186,8 +186,12 @@ class _Worlds:
         steps = steps_per_sample(first)  # the batch's, checked equal by batch_conflict
         base = max(1, math.ceil(first.settings.vbd_steps_per_frame / sub))
         if steps > base:
-            log.info("the bodies move more than %.1f mm a step at %d steps a body sample: %d steps (cloth.vbd_max_body_step_m)",
-                     1000 * first.settings.vbd_max_body_step_m, base, steps)
+            log.info("bodies move up to %.0f mm a sample: %d solver steps a sample, not %d (cloth.vbd_max_body_step_m)",
+                     1000 * first.furthest_move_m, steps, base)
+        if step_multiple(first) > vs.MAX_STEP_MULTIPLE:
+            log.warning("bodies move up to %.0f mm a sample: %.1f mm a step even at %dx the solver steps; the blanket "
+                        "may stretch (quality control cuts it then)", 1000 * first.furthest_move_m,
+                        1000 * first.furthest_move_m / steps, vs.MAX_STEP_MULTIPLE)
         rate = first.fps * sub  # body samples per second
         dt = 1.0 / (rate * steps)
         settle = [j.settle_frames * sub for j in self.jobs]

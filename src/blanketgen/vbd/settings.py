@@ -9,7 +9,6 @@ import math
 import numpy as np
 
 from blanketgen.simulate.base import ClothJob
-from blanketgen.simulate.quality import max_body_speed
 
 TENSION_KE = 1e4 / 15.0  # Blender's default tension 15 -> VBD membrane stiffness 1e4 (N/m)
 BENDING_KE = 2.0  # Blender's bending 0.5 -> edge_ke 1
@@ -21,7 +20,8 @@ BENDING_KE = 2.0  # Blender's bending 0.5 -> edge_ke 1
 # 0.988). The standing people are seen 16 degrees from above (tan 16 = 0.29), and below that mu
 # newton's blanket slides down them where Blender's stays; a higher mu holds it there but keeps
 # the knee bend's blanket too high. 0.1 let it slide off the knee bend's hips. At the present
-# defaults (ke 2e5, 24 steps) 0.25 gives 1.000 / 0.962; at ke 2e5 and 20 steps 0.27 gave 0.917.
+# defaults (ke 2e5, 24 steps) 0.25 gives 1.000 / 0.962 (0.969 with the walkers' 48 steps of
+# steps_per_sample); at ke 2e5 and 20 steps 0.27 gave 0.917.
 FRICTION_MU = 0.05
 # Settings the whole model takes from its first world (a batch's segments must share them);
 # mass, stiffness, bending and gravity are per world.
@@ -39,6 +39,10 @@ EXTREMITY_MARGIN_M = 0.015
 # The feet's inflation stops here (reached below ~20 x 20): wider feet would stand far off
 # the body, and the inflated shape must stay inside the body's broad-phase box (AABB_MARGIN_M).
 FEET_MARGIN_MAX_M = 0.05
+# The most steps_per_sample multiplies the steps by: bodies past 4 x 24 x 2.5 mm = 0.24 m a frame
+# at 30 Hz (7 m/s) are cut as too fast by quality control anyway (simulate.quality.collider_speed_limit,
+# 6.75 m/s), and a pose glitch in one frame must not make a whole long segment cost 10x.
+MAX_STEP_MULTIPLE = 4
 
 
 def feet_margin(job: ClothJob) -> float:
@@ -53,14 +57,23 @@ def feet_margin(job: ClothJob) -> float:
 
 def steps_per_sample(job: ClothJob) -> int:
     """Solver steps between two body samples: ``vbd_steps_per_frame``'s share, times the
-    smallest whole number that keeps the job's fastest body vertex within
-    ``vbd_max_body_step_m`` a step (config.ClothConfig gives the measurements behind it)."""
-    c = job.settings
-    base = max(1, math.ceil(c.vbd_steps_per_frame / job.substeps))
-    if c.vbd_max_body_step_m <= 0.0:
-        return base
-    furthest = max((float(max_body_speed(col.vertices, 1.0).max()) for col in job.colliders), default=0.0)  # m a sample
-    return base * max(1, math.ceil(furthest / (base * c.vbd_max_body_step_m)))
+    smallest whole number (at most MAX_STEP_MULTIPLE) that keeps the job's fastest body
+    vertex within ``vbd_max_body_step_m`` a step (config.ClothConfig gives the measurements
+    behind it)."""
+    base, multiple = _base_steps(job), step_multiple(job)
+    return base * min(multiple, MAX_STEP_MULTIPLE)
+
+
+def step_multiple(job: ClothJob) -> int:
+    """The multiple of the base steps the bodies' speed asks for, before the cap."""
+    limit = job.settings.vbd_max_body_step_m
+    if limit <= 0.0:
+        return 1
+    return max(1, math.ceil(job.furthest_move_m / (_base_steps(job) * limit)))
+
+
+def _base_steps(job: ClothJob) -> int:
+    return max(1, math.ceil(job.settings.vbd_steps_per_frame / job.substeps))
 
 
 def batch_conflict(jobs: list[ClothJob]) -> str | None:
