@@ -113,9 +113,13 @@ def test_ctrl_c_stops_cleanly_and_the_run_resumes(two_people, tmp_path):
     out = tmp_path / "out"
     proc = subprocess.Popen(_cli(root, out, cfg, "--workers", "2"), start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    # Interrupted mid-run: once the cloth has streamed its first frames (blanket_*.npy), with
+    # the rest of the simulation and every render still to do. Waiting for the first rendered
+    # chunk raced the end of the run (19 s in all): twice the run had finished when SIGINT came.
     deadline = time.time() + 300
-    while time.time() < deadline and proc.poll() is None and not list((out / "work").glob("*/chunk_*.json")):
+    while time.time() < deadline and proc.poll() is None and not list((out / "work").glob("*/blanket_*.npy")):
         time.sleep(0.05)
+    assert proc.poll() is None, "the run ended before it could be interrupted"
     os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C sends: the driver and its workers
     err = proc.stderr.read()
     assert proc.wait(timeout=120) == 130, err[-2000:]
