@@ -108,10 +108,29 @@ def test_demo_dataset_through_ray_equals_the_local_executor(tmp_path, anny_body)
     assert snapshot(local)["json"]["3DPW_test.json"]["images"]
 
 
+# Runs the rest of argv with SIGINT as a shell started from a terminal leaves it (default,
+# unblocked), whatever the test process passes on: in full-suite runs this session the
+# interrupted driver twice finished its run instead (rc 0), never when the test ran alone.
+FROM_A_TERMINAL = ("import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); "
+                   "signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT}); os.execv(sys.executable, [sys.executable, *sys.argv[1:]])")
+
+
+def _sigint_state(pid: int) -> dict:
+    """Whether process ``pid`` ignores, blocks or catches SIGINT (from /proc)."""
+    bit = 1 << (signal.SIGINT - 1)
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            rows = dict(line.split(":", 1) for line in f.read().splitlines() if ":" in line)
+    except OSError:
+        return {}
+    return {k: bool(int(rows[k], 16) & bit) for k in ("SigIgn", "SigBlk", "SigCgt") if k in rows}
+
+
 def test_ctrl_c_stops_cleanly_and_the_run_resumes(two_people, tmp_path):
     root, cfg, ref = two_people
     out = tmp_path / "out"
-    proc = subprocess.Popen(_cli(root, out, cfg, "--workers", "2"), start_new_session=True,
+    cli = _cli(root, out, cfg, "--workers", "2")
+    proc = subprocess.Popen([cli[0], "-c", FROM_A_TERMINAL, *cli[1:]], start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     # Interrupted mid-run: once the cloth has streamed its first frames (blanket_*.npy), with
     # the rest of the simulation and every render still to do. Waiting for the first rendered
@@ -120,9 +139,10 @@ def test_ctrl_c_stops_cleanly_and_the_run_resumes(two_people, tmp_path):
     while time.time() < deadline and proc.poll() is None and not list((out / "work").glob("*/blanket_*.npy")):
         time.sleep(0.05)
     assert proc.poll() is None, "the run ended before it could be interrupted"
+    sigint = _sigint_state(proc.pid)
     os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C sends: the driver and its workers
     err = proc.stderr.read()
-    assert proc.wait(timeout=120) == 130, err[-2000:]
+    assert proc.wait(timeout=120) == 130, f"driver's SIGINT {sigint}; " + err[-2000:]
     assert "interrupted" in err and "re-run the same command" in err and "Traceback" not in err
     assert not list(out.rglob("*.partial"))
     jsons_point_at_existing_images(out)
