@@ -291,6 +291,7 @@ def test_newton_steps_follow_the_fastest_body_and_only_equal_steps_batch(job):
     sixty = ClothJob((_sliding(j, 2 * FRAMES, 0.05),), j.blankets, j.plan, j.settings, settle_frames=2, fps=j.fps, substeps=2)
     assert steps_per_sample(sixty) == 24
     assert batch_conflict([_with(j, sliding), _with(j, sliding)]) is None
+    assert batch_conflict([_with(j, sliding), _with(j, sliding, vbd_max_body_step_m=0.003)]) is None  # other limit, same 48
     assert "48 solver steps" in (batch_conflict([_with(j, c), _with(j, sliding)]) or "")
 
 

@@ -144,6 +144,7 @@ def simulate_together(segments: list[PreparedSegment], simulator: ClothSimulator
         log.info("simulated %d segments together in %.1f s", len(g), share * len(g))
         for k in g:
             out[k] = segments[k].outcome(share)
+    assert all(o is not None for o in out)  # every segment is in exactly one group
     return [o for o in out if o is not None]
 
 

@@ -28,7 +28,6 @@ on one thread, and the same input gives the same bytes.
 from __future__ import annotations
 
 import logging
-import math
 
 import numpy as np
 
@@ -37,7 +36,7 @@ from blanketgen.scene.placement import ScenePlan, quads_to_triangles
 from blanketgen.silence import fd_silenced
 from blanketgen.simulate.base import ClothJob, FrameCallback
 from blanketgen.vbd import settings as vs
-from blanketgen.vbd.settings import batch_conflict, feet_margin, step_multiple, steps_per_sample
+from blanketgen.vbd.settings import base_steps, batch_conflict, feet_margin, step_multiple, steps_per_sample
 
 log = logging.getLogger(__name__)
 
@@ -184,7 +183,7 @@ class _Worlds:
         first = self.jobs[0]
         sub = first.substeps
         steps = steps_per_sample(first)  # the batch's, checked equal by batch_conflict
-        base = max(1, math.ceil(first.settings.vbd_steps_per_frame / sub))
+        base = base_steps(first)
         if steps > base:
             log.info("bodies move up to %.0f mm a sample: %d solver steps a sample, not %d (cloth.vbd_max_body_step_m)",
                      1000 * first.furthest_move_m, steps, base)

@@ -24,8 +24,9 @@ BENDING_KE = 2.0  # Blender's bending 0.5 -> edge_ke 1
 # steps_per_sample); at ke 2e5 and 20 steps 0.27 gave 0.917.
 FRICTION_MU = 0.05
 # Settings the whole model takes from its first world (a batch's segments must share them);
-# mass, stiffness, bending and gravity are per world.
-MODEL_WIDE = ("vbd_steps_per_frame", "vbd_max_body_step_m", "vbd_iterations", "vbd_contact_ke", "friction", "collider_thickness_m")
+# mass, stiffness, bending and gravity are per world. The step count (steps_per_sample) is compared
+# itself: segments of unequal step limits that come to the same count share a model.
+MODEL_WIDE = ("vbd_steps_per_frame", "vbd_iterations", "vbd_contact_ke", "friction", "collider_thickness_m")
 AABB_MARGIN_M = 0.1  # a moving body's broad-phase box: its extent over the whole segment, widened by this
 # The hands and feet (Collider.thin) are a second shape whose surface is inflated: VBD keeps the
 # blanket's vertices, not its triangles, off a body, so a toe or finger thinner than the vertex
@@ -60,8 +61,7 @@ def steps_per_sample(job: ClothJob) -> int:
     smallest whole number (at most MAX_STEP_MULTIPLE) that keeps the job's fastest body
     vertex within ``vbd_max_body_step_m`` a step (config.ClothConfig gives the measurements
     behind it)."""
-    base, multiple = _base_steps(job), step_multiple(job)
-    return base * min(multiple, MAX_STEP_MULTIPLE)
+    return base_steps(job) * min(step_multiple(job), MAX_STEP_MULTIPLE)
 
 
 def step_multiple(job: ClothJob) -> int:
@@ -69,10 +69,11 @@ def step_multiple(job: ClothJob) -> int:
     limit = job.settings.vbd_max_body_step_m
     if limit <= 0.0:
         return 1
-    return max(1, math.ceil(job.furthest_move_m / (_base_steps(job) * limit)))
+    return max(1, math.ceil(job.furthest_move_m / (base_steps(job) * limit)))
 
 
-def _base_steps(job: ClothJob) -> int:
+def base_steps(job: ClothJob) -> int:
+    """``vbd_steps_per_frame``'s share of a body sample, before the speed's multiple."""
     return max(1, math.ceil(job.settings.vbd_steps_per_frame / job.substeps))
 
 
