@@ -14,6 +14,27 @@ def test_next_start_is_max_of_end_and_stride():
     assert next_start(0, 10, 48, "view_turned") == 10  # no cloth failure: the next bed faces the new view at once
     assert next_start(5, 5, 48, "view_turned") == 53  # but never stall on a segment that kept nothing
     assert next_start(0, 10, 48, "cloth_overstretched") == 48
+    # A camera passing close to the person sees the first bed edge on: the next bed faces it.
+    assert next_start(0, 15, 48, "blanket_not_over_subject") == 15
+    assert next_start(15, 15, 48, "blanket_not_over_subject") == 63  # the new bed covered nothing either
+    assert next_start(0, 15, 48, "blanket_not_over_subject", ("view_turned",)) == 48  # a folder's older rule
+
+
+def test_an_output_folder_keeps_the_restart_rule_it_was_begun_with(tmp_path):
+    from blanketgen.runner.manifest import Manifest
+
+    current, legacy = ("view_turned", "blanket_not_over_subject"), ("view_turned",)
+    fresh = Manifest(tmp_path / "fresh.sqlite")
+    assert fresh.restart_rule(current, legacy) == current
+    assert fresh.restart_rule(("other",), legacy) == current  # recorded: a later default does not change it
+    fresh.close()
+    old = Manifest(tmp_path / "old.sqlite")  # begun before the rule was recorded: it has tasks, no rule
+    old.done("a", "segment", "train", "seq", 0, 0, {"end": 15, "reason": "blanket_not_over_subject"})
+    assert old.restart_rule(current, legacy) == legacy
+    old.close()
+    again = Manifest(tmp_path / "old.sqlite")
+    assert again.restart_rule(current, legacy) == legacy
+    again.close()
 
 
 def test_schedule_never_overlaps_and_the_seeds_rule_did():

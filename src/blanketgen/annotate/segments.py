@@ -13,7 +13,7 @@ from blanketgen.atomic import write_json_atomic
 
 @dataclass(frozen=True)
 class SegmentSummary:
-    """One generated video (``frames`` = 0: the blanket fell off while settling)."""
+    """One generated video (``frames`` = 0: no frame was kept, ``reason`` says why)."""
 
     split: str
     sequence: str

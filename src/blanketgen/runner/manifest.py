@@ -53,6 +53,18 @@ class Manifest:
             raise ManifestError(f"{self.path.parent} was made with another configuration (hash {row[0][:12]}, now "
                                 f"{config_hash[:12]}); resume with the same options or choose a new --out")
 
+    def restart_rule(self, current: tuple[str, ...], legacy: tuple[str, ...]) -> tuple[str, ...]:
+        """The reasons after which this folder's next segment starts at the end of the last:
+        the rule it was begun with (a folder begun before the rule was recorded: ``legacy``),
+        as a resume under another rule would add videos overlapping the finished ones."""
+        recorded = self.get_meta("restart_at_end")
+        if recorded is None:
+            begun = self.db.execute("SELECT 1 FROM tasks LIMIT 1").fetchone() is not None
+            rule = legacy if begun else current
+            self.set_meta("restart_at_end", json.dumps(list(rule)))
+            return tuple(rule)
+        return tuple(json.loads(recorded))
+
     def set_meta(self, key: str, value: str) -> None:
         with self.db:
             self.db.execute("INSERT OR REPLACE INTO meta VALUES (?, ?)", (key, value))

@@ -39,7 +39,7 @@ from blanketgen.runner.tasks import (
 )
 from blanketgen.runner.timing import StageTimes
 from blanketgen.runner.worker import work_dir
-from blanketgen.simulate.segments import next_start
+from blanketgen.simulate.segments import LEGACY_RESTART_AT_END, RESTART_AT_END, next_start
 
 _RECORD_FIELDS = {f.name for f in fields(SegmentRecord)}
 
@@ -68,10 +68,16 @@ class Scheduler:
         self.skipped = 0  # segments an earlier run finished
         self.reused_simulations = 0  # simulations an earlier run finished, whose rendering it did not
         self.chains: list[Chain] = []
+        self.restart_at_end = RESTART_AT_END  # the folder's own rule, read by run()
 
     def run(self, chains: list[Chain]) -> int:
         """Runs every unfinished task; returns how many segments an earlier run had finished."""
         self.chains = chains
+        self.restart_at_end = self.manifest.restart_rule(RESTART_AT_END, LEGACY_RESTART_AT_END)
+        if self.restart_at_end != RESTART_AT_END:
+            log.info("%s was begun restarting a segment at its end after %s only; that rule is kept, so that no video "
+                     "overlaps one it finished (a new --out restarts after %s)", self.out, ", ".join(self.restart_at_end),
+                     ", ".join(RESTART_AT_END))
         running: dict[object, Task] = {}
         clean = False
         try:
@@ -116,7 +122,8 @@ class Scheduler:
 
     # -- walking the chains -------------------------------------------------------------
     def _next(self, chain: Chain, start: int, end: int, reason: str) -> int:
-        return min(next_start(start, end, self.cfg.schedule.min_segment_stride, reason), chain.run_end)
+        stride = self.cfg.schedule.min_segment_stride
+        return min(next_start(start, end, stride, reason, self.restart_at_end), chain.run_end)
 
     def _advance(self, chain: Chain, start: int) -> None:
         """Walk a chain from ``start``, skipping what is finished, up to the first task to run."""
@@ -214,7 +221,7 @@ class Scheduler:
         seg.sim = sim
         m = sim.end - seg.ref.start
         if m == 0:
-            log.warning("%s subject %d: blanket fell off while settling at frame %d", seg.chain.seq, seg.chain.subject, seg.ref.start)
+            log.warning("%s subject %d: no frame kept from frame %d (%s)", seg.chain.seq, seg.chain.subject, seg.ref.start, sim.reason)
         size = self.cfg.schedule.chunk_frames
         while seg.enqueued < m:
             self._enqueue(seg, seg.enqueued, min(seg.enqueued + size, m))

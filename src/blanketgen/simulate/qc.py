@@ -28,6 +28,13 @@ from blanketgen.simulate.segments import fell_off
 # QC has already checked and projected out, a few centimetres apart.
 RENDER_SURFACE_WITHIN_M = 0.05
 COVERAGE_SIDE_PX = 96  # across the person: enough to tell "covered" from "almost not", cheap at any size
+# A person with fewer of its vertices than this share inside the image is out of the
+# picture: its coverage is not judged (the frame is kept, as one with the person behind the
+# camera). A camera circling two people passes within a metre of one of them, looking past:
+# seen so far off axis the near arm's projection swamps the silhouette and the blanket
+# placed for the first view "covers" under 5 % of it, which cut 25 of the circling scene's
+# 80 subject-frames while that person was not in the picture at all (issue 11, item 7).
+IN_PICTURE_MIN_SHARE = 0.05
 
 
 def _around(K: Intrinsics, points_cam: np.ndarray) -> Intrinsics | None:
@@ -42,6 +49,15 @@ def _around(K: Intrinsics, points_cam: np.ndarray) -> Intrinsics | None:
     s = COVERAGE_SIDE_PX / max(float((hi - lo).max()), 1.0)
     w, h = (int(np.ceil((hi - lo)[k] * s)) + 2 for k in (0, 1))
     return Intrinsics(K.fx * s, K.fy * s, (K.cx - lo[0]) * s + 0.5, (K.cy - lo[1]) * s + 0.5, w, h)
+
+
+def in_picture(points_cam: np.ndarray, K: Intrinsics) -> bool:
+    """At least IN_PICTURE_MIN_SHARE of the points lie in front of the camera and inside
+    its image."""
+    front = points_cam[points_cam[:, 2] > 1e-3]
+    uv = project(front, K)
+    shown = (uv[:, 0] >= 0) & (uv[:, 0] < K.width) & (uv[:, 1] >= 0) & (uv[:, 1] < K.height)
+    return int(shown.sum()) >= IN_PICTURE_MIN_SHARE * len(points_cam)
 
 
 @dataclass
@@ -70,10 +86,11 @@ class FrameQC:
     def coverage(self, i: int, blanket: np.ndarray) -> float:
         """Share of the covered person's whole silhouette (others in front excluded) under
         the blanket, rasterised at COVERAGE_SIDE_PX across the person; NaN when the person
-        is behind the camera."""
+        is out of the picture (``in_picture``) or behind the camera."""
         assert self.K is not None and self.cameras is not None
         E = self.cameras[i]
-        K = _around(self.K, world_to_camera(self.bodies[0][1][i], E))
+        person = world_to_camera(self.bodies[0][1][i], E)
+        K = _around(self.K, person) if in_picture(person, self.K) else None
         if K is None:
             return float("nan")
         depths = [rasterize_depth(world_to_camera(v[i], E), f, K) for _, v, f in self.bodies]

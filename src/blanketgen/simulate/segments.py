@@ -11,16 +11,24 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-# Reasons that are no failure of the cloth: the next segment starts where this one ended,
-# with a bed placed for the new view, rather than a stride later (the stride keeps a
-# blanket from being dropped again and again onto the motion that just threw it off).
-RESTART_AT_END = ("view_turned",)
+# Reasons that are no failure of the cloth but of the view: the next segment starts where
+# this one ended, with a bed placed for the new view, rather than a stride later (the
+# stride keeps a blanket from being dropped again and again onto the motion that just threw
+# it off). A camera that passes close to a standing person sees the bed placed for its
+# first view edge on, and the blanket covers too little of the person: the next bed faces
+# the camera again (issue 11, item 7: on the circling scene the stride lost the second
+# person's last 25 of 40 frames).
+RESTART_AT_END: tuple[str, ...] = ("view_turned", "blanket_not_over_subject")
+# The rule of output folders begun before blanket_not_over_subject restarted at the end: a
+# folder keeps the rule it was begun with (runner.manifest), so its videos never overlap.
+LEGACY_RESTART_AT_END: tuple[str, ...] = ("view_turned",)
 
 
-def next_start(start: int, end: int, min_stride: int, reason: str = "") -> int:
+def next_start(start: int, end: int, min_stride: int, reason: str = "",
+               restart_at_end: tuple[str, ...] = RESTART_AT_END) -> int:
     """The seed's restart rule, max(end, start + stride); at ``end`` itself when the segment
-    ended for a reason in RESTART_AT_END after at least one frame."""
-    if reason in RESTART_AT_END and end > start:
+    ended for a reason in ``restart_at_end`` after at least one frame."""
+    if reason in restart_at_end and end > start:
         return end
     return max(end, start + min_stride)
 
