@@ -14,7 +14,9 @@ those joints as the augment job fits it, and its posed joints are compared with 
 
 Gate for the default body (issue 11): mean <= 15 mm, 95th percentile <= 40 mm, all joints,
 all sets. Also printed: the fitted phenotype, how far the mesh was moved (best common
-translation removed) and how much that stretched its edges.
+translation removed) and how much that stretched its edges; and the shape fit beyond the
+skeleton (gender, weight, muscle) to a surface: anny's own of known builds, and with
+``--smpl-dir`` SMPL's meshes, before and after (``shape_fits``).
 """
 
 from __future__ import annotations
@@ -78,6 +80,50 @@ def stats(e: np.ndarray) -> str:
     return f"{e.mean():6.1f} {np.percentile(e, 95):6.1f} {e.max():6.1f}"
 
 
+KNOWN_BUILDS = ({"gender": 0.2, "weight": 0.8, "muscle": 0.3}, {"gender": 0.9, "weight": 0.3, "muscle": 0.7},
+                {"gender": 0.5, "weight": 0.5, "muscle": 0.5})
+
+
+def shape_fits(body: AnnyBody, smpl_dir: Path | None) -> None:
+    """anny's shape beyond the skeleton fitted to a surface (chamfer in the zero pose, mm):
+    anny surfaces of known builds (every other vertex), which the fit must find again; and
+    with ``smpl_dir`` SMPL's own meshes (each gender file there; betas 0 and +-2 on the first
+    two), before (skeleton fit only) and after."""
+    from blanketgen.body.anny_model import SURFACE_PHENOTYPES
+
+    rest = SMPL_NEUTRAL_REST - SMPL_NEUTRAL_REST[0]
+    plain = body.fit(rest)
+    print("\nshape fit to a surface (chamfer, zero pose): anny builds of known phenotype")
+    for known in KNOWN_BUILDS:
+        built = body._conform({**plain.phenotype, **known}, rest)
+        surface = body.pose_fitted(built, np.zeros((1, 72)), np.zeros((1, 3))).vertices[0].astype(np.float64)[::2]
+        fit = body.fit(rest, surface)
+        found = {k: fit.phenotype[k] for k in SURFACE_PHENOTYPES}
+        print(f"  known {known} -> found {found}; {1000 * body.surface_chamfer_m(plain, surface):.1f} mm -> "
+              f"{1000 * body.surface_chamfer_m(fit, surface):.1f} mm")
+    if smpl_dir is None:
+        print("  (SMPL's own meshes: give --smpl-dir)")
+        return
+    from blanketgen.body.smpl_file import GENDERS, SmplFileError, find_smpl_file
+    from blanketgen.body.smpl_model import SmplBody
+
+    smpl = SmplBody(smpl_dir)
+    print(f"shape fit to SMPL's meshes ({smpl_dir}):")
+    for gender in GENDERS:
+        try:
+            find_smpl_file(smpl_dir, gender)
+        except SmplFileError:
+            continue
+        for k, b in ((0, 0.0), (0, 2.0), (0, -2.0), (1, 2.0), (1, -2.0)):
+            betas = np.zeros(10)
+            betas[k] = b
+            surface = smpl.zero_pose_surface(betas, gender)
+            joints = smpl.pose(np.zeros((1, 72)), betas, np.zeros((1, 3)), gender).joints[0]
+            before, after = body.fit(joints), body.fit(joints, surface)
+            print(f"  {gender:8s} beta{k} {b:+.0f}: {1000 * body.surface_chamfer_m(before, surface):.1f} mm -> "
+                  f"{1000 * body.surface_chamfer_m(after, surface):.1f} mm, {after.phenotype}")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=60, help="frames per pose set (default 60)")
@@ -118,6 +164,7 @@ def main() -> int:
         print(f"{'all':34s} {'':>20s}   {stats(allf):>20s}   gate (mean <= 15, p95 <= 40): {'met' if ok else 'MISSED'}")
         per_joint = allf.reshape(-1, 24).mean(0)
         print("per joint mean (mm):", " ".join(f"{v:.0f}" for v in per_joint))
+    shape_fits(body, args.smpl_dir)
     print(f"\ngate {'met' if gate_ok else 'MISSED'} on every skeleton; {time.perf_counter() - t0:.0f} s in all")
     return 0 if gate_ok else 1
 

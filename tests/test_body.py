@@ -193,3 +193,55 @@ def test_anny_shows_the_protocol_s_hand_positions_on_its_fingers_and_keeps_the_2
     assert np.abs(posed["fingers spread"].vertices[0] - rest.vertices[0]).max() > 0.01  # it is the mesh that moves
     with pytest.raises(ValueError, match="hand position 'wave'"):
         anny_body.pose(zero, np.zeros(10), np.zeros((1, 3)), hand="wave")
+
+
+def test_anny_s_shape_is_fitted_to_a_subject_s_surface_and_recovers_a_known_one(anny_body):
+    """The surface of an anny of a known build (every other vertex: not the vertex set the
+    fit poses) is found again: gender, weight and muscle back to within 0.05, the surface
+    distance down; the skeleton's phenotypes stay those its bones gave."""
+    from blanketgen.body.anny_model import SURFACE_PHENOTYPES
+    from blanketgen.body.skeleton import SMPL_NEUTRAL_REST
+
+    plain = anny_body.fit(SMPL_NEUTRAL_REST)
+    known = {"gender": 0.2, "weight": 0.8, "muscle": 0.3}
+    built = anny_body._conform({**plain.phenotype, **known}, SMPL_NEUTRAL_REST - SMPL_NEUTRAL_REST[0])
+    surface = anny_body.pose_fitted(built, np.zeros((1, 72)), np.zeros((1, 3))).vertices[0].astype(np.float64)[::2]
+    fit = anny_body.fit(SMPL_NEUTRAL_REST, surface)
+    for k in SURFACE_PHENOTYPES:
+        assert abs(fit.phenotype[k] - known[k]) < 0.05, (k, fit.phenotype)
+    assert {k: fit.phenotype[k] for k in plain.phenotype} == plain.phenotype
+    before, after = anny_body.surface_chamfer_m(plain, surface), anny_body.surface_chamfer_m(fit, surface)
+    assert after < 0.5 * before, (before, after)
+    assert after < 0.003  # the half of the vertices left out are 1-2 cm apart: a millimetre or two
+
+
+def test_anny_with_smpl_files_is_shaped_by_each_subject_s_smpl_mesh(anny_body, tmp_path):
+    """With --smpl-dir and the anny body, what anny is fitted to is SMPL's mesh of the
+    subject (its betas) in the zero pose, root joint at the origin: here the toy file's,
+    worked out by hand (template plus beta 0 times its shape direction)."""
+    import copy
+
+    from blanketgen.body.smpl_model import SmplBody
+
+    from conftest import TPOSE, write_toy_smpl
+
+    write_toy_smpl(tmp_path / "smpl")
+    body = copy.copy(anny_body)  # the same built model, its own fits
+    body._fits, body._smpl = {}, SmplBody(tmp_path / "smpl")
+    seen = []
+    real_fit = body.fit
+
+    def fit(skeleton, surface=None):
+        seen.append(surface)
+        return real_fit(skeleton, surface)
+
+    body.fit = fit
+    betas = np.zeros(10)
+    betas[0] = 2.0
+    body.pose(np.zeros((1, 72)), betas, np.zeros((1, 3)))
+    offs = 0.03 * np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]])
+    v = np.concatenate([(TPOSE[:, None] + offs[None]).reshape(-1, 3), np.repeat(TPOSE[:1], 6890 - 144, axis=0)])
+    shaped = v + 2.0 * 0.05 * (v - v.mean(0))
+    root = shaped[:6].mean(0)  # the regressor averages the pelvis's octahedron
+    assert len(seen) == 1 and seen[0] is not None
+    np.testing.assert_allclose(seen[0], shaped - root, atol=1e-5)

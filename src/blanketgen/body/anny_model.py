@@ -20,10 +20,12 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from scipy.optimize import minimize
+from scipy.spatial import cKDTree
 
 from blanketgen.body.base import PosedBodies, face_parts_from_weights
 from blanketgen.body.hands import apply_hand, check_hand, finger_rotations
@@ -39,12 +41,17 @@ from blanketgen.body.retarget import (
     segment_offsets,
 )
 from blanketgen.body.skeleton import SMPL_NEUTRAL_J0, SMPL_NEUTRAL_REST, rest_skeleton
+from blanketgen.body.surface import chamfer_m
 from blanketgen.silence import fd_silenced
 
 log = logging.getLogger(__name__)
 
-# The phenotypes fitted to a subject's skeleton; the others stay at anny's defaults (0.5).
+# The phenotypes fitted to a subject's skeleton; the others stay at anny's defaults (0.5)
+# unless a surface is given (SMPL's mesh of the subject, when SMPL files are): then
+# SURFACE_PHENOTYPES are fitted to it, the skeleton's two kept (age is left: it reshapes
+# the head and proportions, which the skeleton fixed).
 FITTED_PHENOTYPES = ("height", "proportions")
+SURFACE_PHENOTYPES = ("gender", "weight", "muscle")
 
 
 @dataclass(frozen=True)
@@ -64,7 +71,9 @@ class AnnyFit:
 class AnnyBody:
     name = "anny"
 
-    def __init__(self, batch: int = 32) -> None:
+    def __init__(self, batch: int = 32, smpl_dir: Path | str | None = None) -> None:
+        """``smpl_dir``: the user's SMPL files; each subject's anny is then also shaped like
+        SMPL's mesh of them (``fit``'s surface)."""
         import torch
 
         try:  # anny skins with warp, which prints a banner (stdout) and, without a GPU, a CUDA note (stderr)
@@ -86,6 +95,11 @@ class AnnyBody:
         self.faces = np.asarray(self.model.get_triangular_faces().cpu().numpy(), dtype=np.int32)
         self._parents = list(self.model.bone_parents)
         self._fits: dict[bytes, AnnyFit] = {}
+        self._smpl: Any = None
+        if smpl_dir is not None:
+            from blanketgen.body.smpl_model import SmplBody
+
+            self._smpl = SmplBody(smpl_dir)
         self._joint_index = [self.labels.index(b) for b in SMPL_JOINT_BONES]
         self._torso_bones = [i for i, b in enumerate(self.labels) if driver_joint(b) in TORSO]
         self.face_parts = face_parts_from_weights(self.faces, self._smpl_part_weights())
@@ -131,10 +145,12 @@ class AnnyBody:
         residual = np.linalg.norm(miss - miss.mean(0), axis=-1)
         return C, moved, residual
 
-    def fit(self, skeleton: np.ndarray) -> AnnyFit:
-        """anny fitted to ``skeleton`` (see the module docstring); cached per skeleton."""
+    def fit(self, skeleton: np.ndarray, surface: np.ndarray | None = None) -> AnnyFit:
+        """anny fitted to ``skeleton`` (see the module docstring), and its shape beyond the
+        skeleton to ``surface`` when given ((V, 3) the subject's mesh in SMPL's zero pose,
+        its root joint at the origin, SMPL axes); cached per skeleton and surface."""
         skeleton = np.asarray(skeleton, dtype=np.float64) - np.asarray(skeleton)[0]
-        key = np.round(skeleton, 4).tobytes()
+        key = np.round(skeleton, 4).tobytes() + (b"" if surface is None else np.round(np.asarray(surface), 4).tobytes())
         if key in self._fits:
             return self._fits[key]
 
@@ -144,6 +160,40 @@ class AnnyBody:
         x0 = np.full(len(FITTED_PHENOTYPES), 0.5)
         best = minimize(cost, x0, method="L-BFGS-B", bounds=[(0.0, 1.0)] * len(x0), options={"maxiter": 50})
         phenotype = dict(zip(FITTED_PHENOTYPES, (round(float(v), 3) for v in best.x), strict=True))
+        if surface is not None:
+            phenotype = self._fit_surface(phenotype, skeleton, np.asarray(surface, dtype=np.float64))
+        fit = self._conform(phenotype, skeleton)
+        log.info("anny fitted to the subject's skeleton: %s; its own joints were %.1f mm off on average (at most %.1f mm) "
+                 "before its bones and mesh were moved onto them", phenotype, 1000 * fit.residual_m.mean(),
+                 1000 * fit.residual_m.max())
+        self._fits[key] = fit
+        return fit
+
+    def surface_chamfer_m(self, fit: AnnyFit, surface: np.ndarray) -> float:
+        """How far anny as ``fit`` shaped it lies from ``surface`` (as ``fit`` takes it) in the
+        zero pose: body.surface.chamfer_m."""
+        return chamfer_m(self.pose_fitted(fit, np.zeros((1, 72)), np.zeros((1, 3))).vertices[0], surface)
+
+    def _fit_surface(self, phenotype: dict[str, float], skeleton: np.ndarray, surface: np.ndarray) -> dict[str, float]:
+        """SURFACE_PHENOTYPES fitted to the subject's mesh, the skeleton's phenotypes kept:
+        the conformed body in the zero pose against ``surface`` (bounded Powell: the nearest-
+        vertex cost is piecewise, so finite differences would mislead a gradient method)."""
+        tree = cKDTree(surface)
+
+        def cost(x: np.ndarray) -> float:
+            shaped = self._conform({**phenotype, **dict(zip(SURFACE_PHENOTYPES, x, strict=True))}, skeleton)
+            return chamfer_m(self.pose_fitted(shaped, np.zeros((1, 72)), np.zeros((1, 3))).vertices[0], surface, tree)
+
+        x0 = np.full(len(SURFACE_PHENOTYPES), 0.5)
+        before = cost(x0)
+        best = minimize(cost, x0, method="Powell", bounds=[(0.0, 1.0)] * len(x0), options={"xtol": 1e-2, "maxfev": 200})
+        fitted = {**phenotype, **dict(zip(SURFACE_PHENOTYPES, (round(float(v), 3) for v in best.x), strict=True))}
+        log.info("anny's shape fitted to the subject's SMPL mesh: %s; surface distance %.1f mm -> %.1f mm (chamfer, "
+                 "zero pose)", {k: fitted[k] for k in SURFACE_PHENOTYPES}, 1000 * before, 1000 * float(best.fun))
+        return fitted
+
+    def _conform(self, phenotype: dict[str, float], skeleton: np.ndarray) -> AnnyFit:
+        """anny at ``phenotype``, its bones and limb mesh moved onto ``skeleton``'s joints."""
         rest = self._rest_model(phenotype)
         C, moved, residual = self._residual(rest, skeleton)
         heads = rest["rest_bone_heads"][0].cpu().numpy()
@@ -161,12 +211,8 @@ class AnnyBody:
         before = np.linalg.norm(v0[edges[:, 0]] - v0[edges[:, 1]], axis=-1)
         after = np.linalg.norm((v0 + shift)[edges[:, 0]] - (v0 + shift)[edges[:, 1]], axis=-1)
         common = move[self._joint_index].mean(0)  # see _residual
-        fit = AnnyFit(phenotype, C, rest["rest_bone_poses"][0, :, :3, :3].cpu().numpy(), poses, vertices,
-                      residual, np.linalg.norm(shift - common, axis=-1), after / np.maximum(before, 1e-9) - 1.0)
-        log.info("anny fitted to the subject's skeleton: %s; its own joints were %.1f mm off on average (at most %.1f mm) "
-                 "before its bones and mesh were moved onto them", phenotype, 1000 * residual.mean(), 1000 * residual.max())
-        self._fits[key] = fit
-        return fit
+        return AnnyFit(phenotype, C, rest["rest_bone_poses"][0, :, :3, :3].cpu().numpy(), poses, vertices,
+                       residual, np.linalg.norm(shift - common, axis=-1), after / np.maximum(before, 1e-9) - 1.0)
 
     def skeleton_residual(self, phenotype: dict[str, float], skeleton: np.ndarray) -> np.ndarray:
         """(24,) metres: anny's skeleton at ``phenotype`` against ``skeleton`` (as AnnyFit.residual_m)."""
@@ -195,7 +241,8 @@ class AnnyBody:
             skeleton = SMPL_NEUTRAL_REST
         if root_world is None:
             root_world = np.asarray(trans, dtype=np.float64) + SMPL_NEUTRAL_J0
-        return self.pose_fitted(self.fit(skeleton), poses, root_world, hand)
+        surface = None if self._smpl is None else self._smpl.zero_pose_surface(betas, gender)
+        return self.pose_fitted(self.fit(skeleton, surface), poses, root_world, hand)
 
     def pose_fitted(self, fit: AnnyFit, poses: np.ndarray, root_world: np.ndarray, hand: str | None = None) -> PosedBodies:
         """``poses`` on anny as ``fit`` shaped it, the root bone at ``root_world`` (N, 3), the

@@ -21,4 +21,7 @@ def make_body_model(name: str, smpl_dir: Path | None = None) -> BodyModel:
     require("body", "the anny body model")
     from blanketgen.body.anny_model import AnnyBody
 
+    if smpl_dir is not None:  # anny shaped like each subject's SMPL mesh (body.anny_model)
+        require("smpl", "--smpl-dir with the anny body")
+        return AnnyBody(smpl_dir=smpl_dir)
     return AnnyBody()
