@@ -97,10 +97,12 @@ def shape_fits(body: AnnyBody, smpl_dir: Path | None) -> None:
     for known in KNOWN_BUILDS:
         built = body._conform({**plain.phenotype, **known}, rest)
         surface = body.pose_fitted(built, np.zeros((1, 72)), np.zeros((1, 3))).vertices[0].astype(np.float64)[::2]
+        t = time.perf_counter()
         fit = body.fit(rest, surface)
+        took = time.perf_counter() - t
         found = {k: fit.phenotype[k] for k in SURFACE_PHENOTYPES}
         print(f"  known {known} -> found {found}; {1000 * body.surface_chamfer_m(plain, surface):.1f} mm -> "
-              f"{1000 * body.surface_chamfer_m(fit, surface):.1f} mm")
+              f"{1000 * body.surface_chamfer_m(fit, surface):.1f} mm ({took:.1f} s)")
     if smpl_dir is None:
         print("  (SMPL's own meshes: give --smpl-dir)")
         return
@@ -117,11 +119,12 @@ def shape_fits(body: AnnyBody, smpl_dir: Path | None) -> None:
         for k, b in ((0, 0.0), (0, 2.0), (0, -2.0), (1, 2.0), (1, -2.0)):
             betas = np.zeros(10)
             betas[k] = b
-            surface = smpl.zero_pose_surface(betas, gender)
-            joints = smpl.pose(np.zeros((1, 72)), betas, np.zeros((1, 3)), gender).joints[0]
+            surface, joints = smpl.zero_pose(betas, gender)
+            t = time.perf_counter()
             before, after = body.fit(joints), body.fit(joints, surface)
+            took = time.perf_counter() - t
             print(f"  {gender:8s} beta{k} {b:+.0f}: {1000 * body.surface_chamfer_m(before, surface):.1f} mm -> "
-                  f"{1000 * body.surface_chamfer_m(after, surface):.1f} mm, {after.phenotype}")
+                  f"{1000 * body.surface_chamfer_m(after, surface):.1f} mm, {after.phenotype} ({took:.1f} s)")
 
 
 def main() -> int:

@@ -198,7 +198,7 @@ def test_anny_shows_the_protocol_s_hand_positions_on_its_fingers_and_keeps_the_2
 def test_anny_s_shape_is_fitted_to_a_subject_s_surface_and_recovers_a_known_one(anny_body):
     """The surface of an anny of a known build (every other vertex: not the vertex set the
     fit poses) is found again: gender, weight and muscle back to within 0.05, the surface
-    distance down; the skeleton's phenotypes stay those its bones gave."""
+    distance down to the floor that leaving half the vertices out sets."""
     from blanketgen.body.anny_model import SURFACE_PHENOTYPES
     from blanketgen.body.skeleton import SMPL_NEUTRAL_REST
 
@@ -209,39 +209,84 @@ def test_anny_s_shape_is_fitted_to_a_subject_s_surface_and_recovers_a_known_one(
     fit = anny_body.fit(SMPL_NEUTRAL_REST, surface)
     for k in SURFACE_PHENOTYPES:
         assert abs(fit.phenotype[k] - known[k]) < 0.05, (k, fit.phenotype)
-    assert {k: fit.phenotype[k] for k in plain.phenotype} == plain.phenotype
     before, after = anny_body.surface_chamfer_m(plain, surface), anny_body.surface_chamfer_m(fit, surface)
     assert after < 0.5 * before, (before, after)
     assert after < 0.003  # the half of the vertices left out are 1-2 cm apart: a millimetre or two
 
 
-def test_anny_with_smpl_files_is_shaped_by_each_subject_s_smpl_mesh(anny_body, tmp_path):
-    """With --smpl-dir and the anny body, what anny is fitted to is SMPL's mesh of the
-    subject (its betas) in the zero pose, root joint at the origin: here the toy file's,
-    worked out by hand (template plus beta 0 times its shape direction)."""
+def _toy_zero_pose(betas0):
+    """The toy SMPL file's zero-pose mesh and joints (conftest.write_toy_smpl), worked out by
+    hand: template plus beta 0 times its shape direction; joints average their octahedra."""
+    from conftest import TPOSE
+
+    offs = 0.03 * np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]])
+    v = np.concatenate([(TPOSE[:, None] + offs[None]).reshape(-1, 3), np.repeat(TPOSE[:1], 6890 - 144, axis=0)])
+    shaped = v + betas0 * 0.05 * (v - v.mean(0))
+    joints = shaped[:144].reshape(24, 6, 3).mean(1)
+    return shaped - joints[0], joints - joints[0]
+
+
+@pytest.fixture
+def anny_with_toy_smpl(anny_body, tmp_path):
+    """anny with the toy SMPL files (the same built model, its own fits), recording what
+    each fit is given and fitting the skeleton only (the toy mesh is no body to shape to)."""
     import copy
 
     from blanketgen.body.smpl_model import SmplBody
 
-    from conftest import TPOSE, write_toy_smpl
+    from conftest import write_toy_smpl
 
     write_toy_smpl(tmp_path / "smpl")
-    body = copy.copy(anny_body)  # the same built model, its own fits
+    body = copy.copy(anny_body)
     body._fits, body._smpl = {}, SmplBody(tmp_path / "smpl")
-    seen = []
+    body.seen = []
     real_fit = body.fit
 
     def fit(skeleton, surface=None):
-        seen.append(surface)
-        return real_fit(skeleton, surface)
+        body.seen.append((np.asarray(skeleton), surface))
+        return real_fit(skeleton)
 
     body.fit = fit
+    return body
+
+
+def test_anny_with_smpl_files_is_shaped_by_each_subject_s_smpl_mesh(anny_with_toy_smpl):
+    """With --smpl-dir and the anny body, anny is fitted to SMPL's mesh of the subject (their
+    betas, zero pose, root joint at the origin, SMPL axes); without the sequence's joints, to
+    SMPL's skeleton for those betas too; posed, anny's joints are that skeleton's."""
+    body = anny_with_toy_smpl
     betas = np.zeros(10)
     betas[0] = 2.0
-    body.pose(np.zeros((1, 72)), betas, np.zeros((1, 3)))
-    offs = 0.03 * np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]])
-    v = np.concatenate([(TPOSE[:, None] + offs[None]).reshape(-1, 3), np.repeat(TPOSE[:1], 6890 - 144, axis=0)])
-    shaped = v + 2.0 * 0.05 * (v - v.mean(0))
-    root = shaped[:6].mean(0)  # the regressor averages the pelvis's octahedron
-    assert len(seen) == 1 and seen[0] is not None
-    np.testing.assert_allclose(seen[0], shaped - root, atol=1e-5)
+    posed = body.pose(np.zeros((1, 72)), betas, np.zeros((1, 3)))
+    mesh, joints = _toy_zero_pose(2.0)
+    (skeleton, surface), = body.seen
+    np.testing.assert_allclose(surface, mesh, atol=1e-5)
+    np.testing.assert_allclose(skeleton - skeleton[0], joints, atol=1e-5)
+    # The frames agree: anny's zero-pose joints are SMPL's, relative to the root, the pivots
+    # exactly; anny keeps its own toe and hand points, 1-4 mm and ~2 cm from SMPL's (README).
+    ours = posed.joints[0] - posed.joints[0, 0]
+    pivots = [j for j in range(22) if j not in (10, 11)]
+    np.testing.assert_allclose(ours[pivots], joints[pivots], atol=1e-3)
+    np.testing.assert_allclose(ours[[10, 11]], joints[[10, 11]], atol=5e-3)
+
+
+def test_a_sequence_skeleton_that_is_not_smpl_s_for_the_betas_is_not_shaped_to_smpl_s_mesh(anny_with_toy_smpl, caplog):
+    body = anny_with_toy_smpl
+    _, joints = _toy_zero_pose(0.0)
+    taller = joints * 1.1  # the sequence's subject: not what these betas give
+    body.pose(np.zeros((1, 72)), np.zeros(10), np.zeros((1, 3)), joints_world=taller[None])
+    (skeleton, surface), = body.seen
+    assert surface is None and "fitted to the skeleton only" in caplog.text
+    np.testing.assert_allclose(skeleton - skeleton[0], taller, atol=1e-6)
+    body.pose(np.zeros((1, 72)), np.zeros(10), np.zeros((1, 3)), joints_world=joints[None] + 0.5)
+    assert body.seen[-1][1] is not None  # the subject's own skeleton: shaped to the mesh
+
+
+def test_the_factory_gives_anny_the_smpl_files_when_both_are_asked_for(tmp_path, monkeypatch):
+    from blanketgen.body import anny_model
+    from blanketgen.body.factory import make_body_model
+
+    made = []
+    monkeypatch.setattr(anny_model, "AnnyBody", lambda **kw: made.append(kw) or "anny")
+    assert make_body_model("anny", tmp_path) == "anny" and made == [{"smpl_dir": tmp_path}]
+    assert make_body_model("anny") == "anny" and made[-1] == {}

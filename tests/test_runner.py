@@ -247,7 +247,7 @@ def test_a_camera_circling_the_subject_ends_the_segment_and_the_next_starts_at_o
     # Each new segment's bed faces its own first frame's camera: gravity along that line of sight.
     for job, (a, _) in zip(sim.jobs, expected, strict=True):
         assert np.degrees(np.arccos(np.clip(job.plan.normal @ sights[a], -1, 1))) < 1.0
-    never = {**over, "qc.max_view_turn_deg": 180.0}
+    never = {**over, "qc.max_view_turn_deg": 180.0, "schedule.settle_frames": 4}  # a restart after 4 frames kept
     always = _run(tmp_path / "never", smpl_body, Recorder(), never, n_frames=12, pan_deg=10.0)
     # Without the limit the first blanket goes on until it covers (almost) none of the person
     # (~80 degrees round); the next bed faces the camera again, and no frame is lost.
@@ -261,7 +261,7 @@ def test_a_folder_begun_under_the_stride_after_a_coverage_cut_keeps_that_rule_on
 
     from blanketgen.runner import schedule
 
-    over = {"qc.max_view_turn_deg": 180.0, "schedule.min_segment_stride": 48}
+    over = {"qc.max_view_turn_deg": 180.0, "schedule.min_segment_stride": 48, "schedule.settle_frames": 4}
     monkeypatch.setattr(schedule, "RESTART_AT_END", ("view_turned",))  # the code that began the folder
     first = _run(tmp_path, smpl_body, Recorder(), over, n_frames=12, pan_deg=10.0)
     assert [s.reason for s in first.segments] == ["blanket_not_over_subject"] and first.frames < 12
@@ -273,3 +273,5 @@ def test_a_folder_begun_under_the_stride_after_a_coverage_cut_keeps_that_rule_on
     resumed = _run(tmp_path, smpl_body, Recorder(), over, n_frames=12, pan_deg=10.0)
     assert [(s.start, s.end) for s in resumed.segments] == [(s.start, s.end) for s in first.segments]
     assert resumed.skipped_segments == 1
+    fresh = _run(tmp_path, smpl_body, Recorder(), over, out="fresh", n_frames=12, pan_deg=10.0)
+    assert fresh.frames == 12 > first.frames  # what the rule keeps in a new folder

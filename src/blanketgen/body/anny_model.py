@@ -52,6 +52,10 @@ log = logging.getLogger(__name__)
 # the head and proportions, which the skeleton fixed).
 FITTED_PHENOTYPES = ("height", "proportions")
 SURFACE_PHENOTYPES = ("gender", "weight", "muscle")
+# SMPL's mesh is only the subject's when its betas give the subject's skeleton: when SMPL's
+# joints for them lie further than this (mean) from the sequence's, the shape is not fitted
+# to it (a fit would push the height and limb mismatch into gender, weight and muscle).
+SURFACE_MAX_SKELETON_GAP_M = 0.02
 
 
 @dataclass(frozen=True)
@@ -226,23 +230,37 @@ class AnnyBody:
         return replace(fit, rest_bone_poses=rest["rest_bone_poses"], rest_vertices=rest["rest_vertices"])
 
     def root_rest(self, betas: np.ndarray, gender: str = "neutral") -> np.ndarray:
-        return SMPL_NEUTRAL_J0.copy()
+        return SMPL_NEUTRAL_J0.copy() if self._smpl is None else self._smpl.root_rest(betas, gender)
+
+    def _smpl_surface(self, skeleton: np.ndarray | None, betas: np.ndarray, gender: str) -> tuple[np.ndarray, np.ndarray | None]:
+        """(the skeleton to fit: SMPL's for ``betas`` when the sequence gives none, and SMPL's
+        mesh of the subject to fit the shape to, or None when it is not the subject's)."""
+        surface, joints = self._smpl.zero_pose(betas, gender)
+        if skeleton is None:
+            return joints, surface
+        gap = float(np.linalg.norm((skeleton - skeleton[0]) - joints, axis=-1).mean())
+        if gap > SURFACE_MAX_SKELETON_GAP_M:
+            log.warning("SMPL's joints for the subject's betas lie %.0f mm (mean) from the sequence's skeleton: anny's "
+                        "shape is fitted to the skeleton only, not to SMPL's mesh", 1000 * gap)
+            return skeleton, None
+        return skeleton, surface
 
     def pose(self, poses: np.ndarray, betas: np.ndarray, trans: np.ndarray, gender: str = "neutral",
              root_world: np.ndarray | None = None, joints_world: np.ndarray | None = None, hand: str | None = None) -> PosedBodies:
         check_hand(hand)
         poses = np.asarray(poses, dtype=np.float64).reshape(-1, 72)
+        skeleton = None
         if joints_world is not None:
             joints_world = np.asarray(joints_world, dtype=np.float64).reshape(-1, 24, 3)
             skeleton = rest_skeleton(poses, joints_world)
             if root_world is None:
                 root_world = joints_world[:, 0]
-        else:
-            skeleton = SMPL_NEUTRAL_REST
+        surface = None
+        if self._smpl is not None:
+            skeleton, surface = self._smpl_surface(skeleton, betas, gender)
         if root_world is None:
-            root_world = np.asarray(trans, dtype=np.float64) + SMPL_NEUTRAL_J0
-        surface = None if self._smpl is None else self._smpl.zero_pose_surface(betas, gender)
-        return self.pose_fitted(self.fit(skeleton, surface), poses, root_world, hand)
+            root_world = np.asarray(trans, dtype=np.float64) + self.root_rest(betas, gender)
+        return self.pose_fitted(self.fit(SMPL_NEUTRAL_REST if skeleton is None else skeleton, surface), poses, root_world, hand)
 
     def pose_fitted(self, fit: AnnyFit, poses: np.ndarray, root_world: np.ndarray, hand: str | None = None) -> PosedBodies:
         """``poses`` on anny as ``fit`` shaped it, the root bone at ``root_world`` (N, 3), the

@@ -73,11 +73,13 @@ class SmplBody:
         out = m(betas=torch.as_tensor(np.asarray(betas, dtype=np.float32)[None, :10]))
         return out.joints[0, 0].detach().numpy().astype(np.float64)
 
-    def zero_pose_surface(self, betas: np.ndarray, gender: str = "neutral") -> np.ndarray:
-        """(6890, 3) the subject's mesh in the zero pose, its root joint at the origin: what
-        anny's shape is fitted to when SMPL files are given (AnnyBody's ``smpl_dir``)."""
+    def zero_pose(self, betas: np.ndarray, gender: str = "neutral") -> tuple[np.ndarray, np.ndarray]:
+        """((6890, 3) mesh, (24, 3) joints) of the subject in the zero pose, root joint at the
+        origin: the surface and skeleton anny's shape is fitted to when SMPL files are given
+        (AnnyBody's ``smpl_dir``)."""
         body = self.pose(np.zeros((1, 72)), betas, np.zeros((1, 3)), gender)
-        return (body.vertices[0] - body.joints[0, 0]).astype(np.float64)
+        root = body.joints[0, 0]
+        return (body.vertices[0] - root).astype(np.float64), (body.joints[0] - root).astype(np.float64)
 
     def pose(self, poses: np.ndarray, betas: np.ndarray, trans: np.ndarray, gender: str = "neutral",
              root_world: np.ndarray | None = None, joints_world: np.ndarray | None = None, hand: str | None = None) -> PosedBodies:

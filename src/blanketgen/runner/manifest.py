@@ -55,15 +55,23 @@ class Manifest:
 
     def restart_rule(self, current: tuple[str, ...], legacy: tuple[str, ...]) -> tuple[str, ...]:
         """The reasons after which this folder's next segment starts at the end of the last:
-        the rule it was begun with (a folder begun before the rule was recorded: ``legacy``),
-        as a resume under another rule would add videos overlapping the finished ones."""
+        the rule it was begun with, as a resume under another rule would add videos
+        overlapping the finished ones. A folder begun before the rule was recorded keeps
+        ``legacy`` if one of its finished segments (or simulations) ended, with frames kept,
+        for a reason only ``current`` restarts after; otherwise both rules walk its finished
+        work alike, and it takes ``current``."""
         recorded = self.get_meta("restart_at_end")
-        if recorded is None:
-            begun = self.db.execute("SELECT 1 FROM tasks LIMIT 1").fetchone() is not None
-            rule = legacy if begun else current
-            self.set_meta("restart_at_end", json.dumps(list(rule)))
-            return tuple(rule)
-        return tuple(json.loads(recorded))
+        if recorded is not None:
+            return tuple(json.loads(recorded))
+        newer = set(current) - set(legacy)
+        rule = current
+        for start, result in self.db.execute("SELECT start, result FROM tasks WHERE state = 'done'"):
+            r = json.loads(result)
+            if r.get("reason") in newer and int(r.get("end", start)) > start:
+                rule = legacy
+                break
+        self.set_meta("restart_at_end", json.dumps(list(rule)))
+        return tuple(rule)
 
     def set_meta(self, key: str, value: str) -> None:
         with self.db:

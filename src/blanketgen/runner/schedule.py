@@ -122,8 +122,8 @@ class Scheduler:
 
     # -- walking the chains -------------------------------------------------------------
     def _next(self, chain: Chain, start: int, end: int, reason: str) -> int:
-        stride = self.cfg.schedule.min_segment_stride
-        return min(next_start(start, end, stride, reason, self.restart_at_end), chain.run_end)
+        sc = self.cfg.schedule
+        return min(next_start(start, end, sc.min_segment_stride, reason, self.restart_at_end, sc.settle_frames), chain.run_end)
 
     def _advance(self, chain: Chain, start: int) -> None:
         """Walk a chain from ``start``, skipping what is finished, up to the first task to run."""
@@ -221,7 +221,8 @@ class Scheduler:
         seg.sim = sim
         m = sim.end - seg.ref.start
         if m == 0:
-            log.warning("%s subject %d: no frame kept from frame %d (%s)", seg.chain.seq, seg.chain.subject, seg.ref.start, sim.reason)
+            log.warning("%s subject %d: no frame kept from frame %d (%s)", seg.chain.seq, seg.chain.subject, seg.ref.start,
+                        sim.reason)
         size = self.cfg.schedule.chunk_frames
         while seg.enqueued < m:
             self._enqueue(seg, seg.enqueued, min(seg.enqueued + size, m))

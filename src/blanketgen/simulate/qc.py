@@ -52,8 +52,9 @@ def _around(K: Intrinsics, points_cam: np.ndarray) -> Intrinsics | None:
 
 
 def in_picture(points_cam: np.ndarray, K: Intrinsics) -> bool:
-    """At least IN_PICTURE_MIN_SHARE of the points lie in front of the camera and inside
-    its image."""
+    """Whether the person shows at all (IN_PICTURE_MIN_SHARE of the points in front of the
+    camera and inside its image): how much of someone nobody sees a blanket covers says
+    nothing about the augmentation."""
     front = points_cam[points_cam[:, 2] > 1e-3]
     uv = project(front, K)
     shown = (uv[:, 0] >= 0) & (uv[:, 0] < K.width) & (uv[:, 1] >= 0) & (uv[:, 1] < K.height)

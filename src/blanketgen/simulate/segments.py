@@ -11,24 +11,31 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-# Reasons that are no failure of the cloth but of the view: the next segment starts where
-# this one ended, with a bed placed for the new view, rather than a stride later (the
-# stride keeps a blanket from being dropped again and again onto the motion that just threw
-# it off). A camera that passes close to a standing person sees the bed placed for its
-# first view edge on, and the blanket covers too little of the person: the next bed faces
-# the camera again (issue 11, item 7: on the circling scene the stride lost the second
-# person's last 25 of 40 frames).
+# Reasons after which the next segment starts where this one ended, with a bed placed for
+# the new view, rather than a stride later (the stride keeps a blanket from being dropped
+# again and again onto the motion that just threw it off). ``view_turned`` is no failure of
+# the cloth: the camera went round the bed placed for the first view. A coverage cut is
+# mostly the view too (a camera passing close to a person sees that bed edge on; on the
+# circling scene the stride lost the second person's last 14 of 40 frames, issue 11 item 7)
+# but may be the motion carrying the blanket off (the brisk walk's, after 31-36 frames):
+# so after one the next segment starts at the cut only when this one kept at least as many
+# frames as a restart simulates to settle (RESTART_AFTER_SETTLE); a blanket that keeps
+# slipping off then costs at most twice the cloth of the frames it keeps, not 25 settles
+# for 25 one-frame videos.
 RESTART_AT_END: tuple[str, ...] = ("view_turned", "blanket_not_over_subject")
+RESTART_AFTER_SETTLE: tuple[str, ...] = ("blanket_not_over_subject",)
 # The rule of output folders begun before blanket_not_over_subject restarted at the end: a
 # folder keeps the rule it was begun with (runner.manifest), so its videos never overlap.
 LEGACY_RESTART_AT_END: tuple[str, ...] = ("view_turned",)
 
 
 def next_start(start: int, end: int, min_stride: int, reason: str = "",
-               restart_at_end: tuple[str, ...] = RESTART_AT_END) -> int:
+               restart_at_end: tuple[str, ...] = RESTART_AT_END, settle_frames: int = 0) -> int:
     """The seed's restart rule, max(end, start + stride); at ``end`` itself when the segment
-    ended for a reason in ``restart_at_end`` after at least one frame."""
-    if reason in restart_at_end and end > start:
+    ended for a reason in ``restart_at_end`` after at least one frame (after at least
+    ``settle_frames`` for a reason in RESTART_AFTER_SETTLE)."""
+    kept = end - start
+    if reason in restart_at_end and kept > 0 and (reason not in RESTART_AFTER_SETTLE or kept >= settle_frames):
         return end
     return max(end, start + min_stride)
 
