@@ -275,3 +275,5 @@ def test_a_folder_begun_under_the_stride_after_a_coverage_cut_keeps_that_rule_on
     assert resumed.skipped_segments == 1
     fresh = _run(tmp_path, smpl_body, Recorder(), over, out="fresh", n_frames=12, pan_deg=10.0)
     assert fresh.frames == 12 > first.frames  # what the rule keeps in a new folder
+    said = {out: json.loads((tmp_path / out / "segments.json").read_text())["restart_at_end"] for out in ("out", "fresh")}
+    assert said == {"out": ["view_turned"], "fresh": ["view_turned", "blanket_not_over_subject"]}

@@ -51,11 +51,14 @@ class SegmentsFile:
     pw3d_root: str | None
     config: dict
     config_hash: str
+    # The end reasons after which the next video started at the cut rather than a stride
+    # later (simulate.segments): the folder's own rule, which can be older than the code's.
+    restart_at_end: list[str] | None = None
 
 
 def write(path: Path, doc: SegmentsFile) -> None:
     write_json_atomic(path, {"segments": [asdict(s) for s in doc.segments], "pw3d_root": doc.pw3d_root,
-                             "config": doc.config, "config_hash": doc.config_hash})
+                             "config": doc.config, "config_hash": doc.config_hash, "restart_at_end": doc.restart_at_end})
 
 
 def read(path: Path) -> SegmentsFile:
@@ -63,6 +66,7 @@ def read(path: Path) -> SegmentsFile:
     names = {f.name for f in fields(SegmentSummary)}
     try:
         segs = [SegmentSummary(**{k: v for k, v in s.items() if k in names}) for s in data["segments"]]  # type: ignore[index]
-        return SegmentsFile(segs, data.get("pw3d_root"), data["config"], data["config_hash"])  # type: ignore[attr-defined,index]
+        return SegmentsFile(segs, data.get("pw3d_root"), data["config"], data["config_hash"],  # type: ignore[attr-defined,index]
+                            data.get("restart_at_end"))  # type: ignore[attr-defined]
     except (KeyError, TypeError, AttributeError) as err:
         raise FormatError(f"{path}: not a BlanketGen segments.json ({err})") from None

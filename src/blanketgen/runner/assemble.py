@@ -4,6 +4,7 @@ list exactly the finished videos."""
 
 from __future__ import annotations
 
+import json
 from dataclasses import fields
 from pathlib import Path
 from typing import Any
@@ -37,7 +38,9 @@ def assemble(out: Path, manifest: Manifest, stats: list[SubjectStats], splits: l
         seg_frames = [r for chunk in rec.chunks for r in read_chunk(out / chunk)]
         frames.setdefault(rec.split, []).extend(seg_frames)
         summaries.append(_summary(rec, seg_frames))
-    run = RunDocs(SegmentsFile(summaries, manifest.get_meta("pw3d_root"), config, config_hash), stats)
+    rule = manifest.get_meta("restart_at_end")
+    run = RunDocs(SegmentsFile(summaries, manifest.get_meta("pw3d_root"), config, config_hash,
+                               None if rule is None else json.loads(rule)), stats)
     docs = {}
     for fmt in FORMATS.values():
         if fmt.stage != "run":
