@@ -96,7 +96,7 @@ def shape_fits(body: AnnyBody, smpl_dir: Path | None) -> None:
     print("\nshape fit to a surface (chamfer, zero pose): anny builds of known phenotype")
     for known in KNOWN_BUILDS:
         built = body._conform({**plain.phenotype, **known}, rest)
-        surface = body.pose_fitted(built, np.zeros((1, 72)), np.zeros((1, 3))).vertices[0].astype(np.float64)[::2]
+        surface = body.zero_pose_vertices(built)[::2]
         t = time.perf_counter()
         fit = body.fit(rest, surface)
         took = time.perf_counter() - t

@@ -205,7 +205,7 @@ def test_anny_s_shape_is_fitted_to_a_subject_s_surface_and_recovers_a_known_one(
     plain = anny_body.fit(SMPL_NEUTRAL_REST)
     known = {"gender": 0.2, "weight": 0.8, "muscle": 0.3}
     built = anny_body._conform({**plain.phenotype, **known}, SMPL_NEUTRAL_REST - SMPL_NEUTRAL_REST[0])
-    surface = anny_body.pose_fitted(built, np.zeros((1, 72)), np.zeros((1, 3))).vertices[0].astype(np.float64)[::2]
+    surface = anny_body.zero_pose_vertices(built)[::2]
     fit = anny_body.fit(SMPL_NEUTRAL_REST, surface)
     for k in SURFACE_PHENOTYPES:
         assert abs(fit.phenotype[k] - known[k]) < 0.05, (k, fit.phenotype)

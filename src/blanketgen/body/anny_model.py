@@ -173,10 +173,15 @@ class AnnyBody:
         self._fits[key] = fit
         return fit
 
-    def surface_chamfer_m(self, fit: AnnyFit, surface: np.ndarray) -> float:
-        """How far anny as ``fit`` shaped it lies from ``surface`` (as ``fit`` takes it) in the
-        zero pose: body.surface.chamfer_m."""
-        return chamfer_m(self.pose_fitted(fit, np.zeros((1, 72)), np.zeros((1, 3))).vertices[0], surface)
+    def zero_pose_vertices(self, fit: AnnyFit) -> np.ndarray:
+        """(V, 3) anny as ``fit`` shaped it in SMPL's zero pose, root bone at the origin, SMPL
+        axes: the frame in which its shape is compared with SMPL's mesh (``fit``'s surface)."""
+        return self.pose_fitted(fit, np.zeros((1, 72)), np.zeros((1, 3))).vertices[0].astype(np.float64)
+
+    def surface_chamfer_m(self, fit: AnnyFit, surface: np.ndarray, tree: cKDTree | None = None) -> float:
+        """How far anny as ``fit`` shaped it lies from ``surface`` in the zero pose
+        (body.surface.chamfer_m; ``tree``: a prebuilt tree of ``surface``)."""
+        return chamfer_m(self.zero_pose_vertices(fit), surface, tree)
 
     def _fit_surface(self, phenotype: dict[str, float], skeleton: np.ndarray, surface: np.ndarray) -> dict[str, float]:
         """SURFACE_PHENOTYPES fitted to the subject's mesh, the skeleton's phenotypes kept:
@@ -186,7 +191,7 @@ class AnnyBody:
 
         def cost(x: np.ndarray) -> float:
             shaped = self._conform({**phenotype, **dict(zip(SURFACE_PHENOTYPES, x, strict=True))}, skeleton)
-            return chamfer_m(self.pose_fitted(shaped, np.zeros((1, 72)), np.zeros((1, 3))).vertices[0], surface, tree)
+            return self.surface_chamfer_m(shaped, surface, tree)
 
         x0 = np.full(len(SURFACE_PHENOTYPES), 0.5)
         before = cost(x0)

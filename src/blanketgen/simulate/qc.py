@@ -32,8 +32,9 @@ COVERAGE_SIDE_PX = 96  # across the person: enough to tell "covered" from "almos
 # picture: its coverage is not judged (the frame is kept, as one with the person behind the
 # camera). A camera circling two people passes within a metre of one of them, looking past:
 # seen so far off axis the near arm's projection swamps the silhouette and the blanket
-# placed for the first view "covers" under 5 % of it, which cut 25 of the circling scene's
-# 80 subject-frames while that person was not in the picture at all (issue 11, item 7).
+# placed for the first view "covers" under 5 % of it: on the circling scene that cut the
+# second person at frame 15, out of the picture, and the stride after it lost 25 of their
+# 40 frames, 13 of them with the person back in view (issue 11, item 7).
 IN_PICTURE_MIN_SHARE = 0.05
 
 

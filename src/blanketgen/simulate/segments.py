@@ -14,14 +14,15 @@ from scipy.spatial import cKDTree
 # Reasons after which the next segment starts where this one ended, with a bed placed for
 # the new view, rather than a stride later (the stride keeps a blanket from being dropped
 # again and again onto the motion that just threw it off). ``view_turned`` is no failure of
-# the cloth: the camera went round the bed placed for the first view. A coverage cut is
-# mostly the view too (a camera passing close to a person sees that bed edge on; on the
-# circling scene the stride lost the second person's last 14 of 40 frames, issue 11 item 7)
-# but may be the motion carrying the blanket off (the brisk walk's, after 31-36 frames):
-# so after one the next segment starts at the cut only when this one kept at least as many
-# frames as a restart simulates to settle (RESTART_AFTER_SETTLE); a blanket that keeps
-# slipping off then costs at most twice the cloth of the frames it keeps, not 25 settles
-# for 25 one-frame videos.
+# the cloth: the camera went round the bed placed for the first view. A coverage cut may be
+# the view too (a camera passing close to a person sees that bed edge on) or the motion
+# carrying the blanket off (the brisk walk's, after 31 and 36 frames, where a fresh blanket
+# kept all the frames the stride lost: 67 -> 80 of 80, issue 11 item 7). A fresh blanket
+# helps either way, but one that keeps slipping off must not restart on every frame: so
+# after a coverage cut the next segment starts at the cut only when this one kept at least
+# as many frames as a restart simulates to settle (RESTART_AFTER_SETTLE); a blanket that
+# keeps slipping off then costs at most twice the cloth of the frames it keeps, not 25
+# settles for 25 one-frame videos.
 RESTART_AT_END: tuple[str, ...] = ("view_turned", "blanket_not_over_subject")
 RESTART_AFTER_SETTLE: tuple[str, ...] = ("blanket_not_over_subject",)
 # The rule of output folders begun before blanket_not_over_subject restarted at the end: a
@@ -33,7 +34,8 @@ def next_start(start: int, end: int, min_stride: int, reason: str = "",
                restart_at_end: tuple[str, ...] = RESTART_AT_END, settle_frames: int = 0) -> int:
     """The seed's restart rule, max(end, start + stride); at ``end`` itself when the segment
     ended for a reason in ``restart_at_end`` after at least one frame (after at least
-    ``settle_frames`` for a reason in RESTART_AFTER_SETTLE)."""
+    ``settle_frames`` for a reason in RESTART_AFTER_SETTLE; the runner passes
+    schedule.settle_frames, and 0 leaves that bound out)."""
     kept = end - start
     if reason in restart_at_end and kept > 0 and (reason not in RESTART_AFTER_SETTLE or kept >= settle_frames):
         return end
