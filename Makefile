@@ -5,9 +5,13 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 DEMO_OUT ?= outputs/demo
 
-.PHONY: install demo test clean
+.PHONY: install system demo test clean
 
-install: $(STAMP)
+install: $(STAMP) system
+
+# Debian packages outside the venv (chromium, Mesa's EGL): installed as root, else named.
+system:
+	bash tools/system-packages.sh
 
 # torch first, from the CPU wheel on local disk: asked for later by a dependency,
 # pip would fetch a multi-GB CUDA build instead.
@@ -18,11 +22,11 @@ $(STAMP): pyproject.toml Makefile
 	$(PY) -m pip install --quiet -e '.[all,test]'
 	touch $(STAMP)
 
-demo: $(STAMP)
+demo: $(STAMP) system
 	$(VENV)/bin/blanketgen demo --out $(DEMO_OUT)
 
 # Lint and type check first (seconds), then the suite; pytest's exit 5 (no tests) fails too.
-test: $(STAMP)
+test: $(STAMP) system
 	$(VENV)/bin/ruff check src tests benchmarks
 	$(VENV)/bin/mypy
 	$(PY) -m pytest -q
