@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 DEMO_OUT ?= outputs/demo
 
-.PHONY: install demo test clean
+.PHONY: install demo test docs clean
 
 install: $(STAMP)
 
@@ -15,17 +15,22 @@ $(STAMP): pyproject.toml Makefile
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet torch==2.13.0
-	$(PY) -m pip install --quiet -e '.[all,test]'
+	$(PY) -m pip install --quiet -e '.[all,test,docs]'
 	touch $(STAMP)
 
 demo: $(STAMP)
 	$(VENV)/bin/blanketgen demo --out $(DEMO_OUT)
 
-# Lint and type check first (seconds), then the suite; pytest's exit 5 (no tests) fails too.
+# Lint, type check and the docs build first (seconds), then the suite; pytest's exit 5 (no tests) fails too.
 test: $(STAMP)
 	$(VENV)/bin/ruff check src tests benchmarks
 	$(VENV)/bin/mypy
+	$(MAKE) docs
 	$(PY) -m pytest -q
+
+# The documentation site (docs/, mkdocs.yml); a broken link or a missing page fails it.
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --quiet --site-dir outputs/site
 
 clean:
 	rm -rf $(VENV) outputs
