@@ -1,4 +1,4 @@
-"""`seed` against `fast` on the same scenes, one after the other in one process (issue 12).
+"""`blender` against `fast` on the same scenes, one after the other in one process (issue 12).
 
     .venv/bin/python benchmarks/backends.py OUT [--frames 6] [--size 1080x1920] [--scenes knee,standing]
         [--render-frames 2] [--samples 64]
@@ -7,7 +7,7 @@ Scenes: the demo's knee bend (anny, 60 Hz poses), and the two-subject standing s
 standing_yield.py (upright SMPL people walking on the spot 1.8 m apart, 3 m from a camera
 that follows them, both in view; landscape 16:9 as wide as --size's longer side, 1920 x 1080
 at the default size). Each is augmented through
-`--backend seed` (Blender cloth + Cycles) and `--backend fast` (newton VBD + raster) with
+`--backend blender` (Blender cloth + Cycles) and `--backend fast` (newton VBD + raster) with
 one worker. Printed per scene and path: seconds per written frame by stage and end to
 end, peak resident memory while the path ran, and the gate figures: the distance between
 the two paths' blankets (after settling, and over the motion), agreement of the
@@ -39,7 +39,7 @@ from blanketgen.runner.demo import DEMO_SPLIT, make_demo_source
 from render_backends import compare_renderers
 from standing_yield import write_standing
 
-PATHS = {"seed": {"cloth.backend": "blender", "render.backend": "cycles"},
+PATHS = {"blender": {"cloth.backend": "blender", "render.backend": "cycles"},
          "fast": {"cloth.backend": "newton", "render.backend": "raster"}}
 
 
@@ -123,24 +123,24 @@ def label_agreement(want: dict, got: dict) -> np.ndarray:
     return np.concatenate(parts) if parts else np.zeros(0, bool)
 
 
-def compare(seed: Path, fast: Path) -> dict:
-    a, b = _segments(seed), _segments(fast)
+def compare(blender: Path, fast: Path) -> dict:
+    a, b = _segments(blender), _segments(fast)
     settled, motion = [], []
     for key in sorted(set(a) & set(b)):
-        x = np.load(seed / "work" / a[key]["task_id"] / "blanket.npy")
+        x = np.load(blender / "work" / a[key]["task_id"] / "blanket.npy")
         y = np.load(fast / "work" / b[key]["task_id"] / "blanket.npy")
         n = min(len(x), len(y))
         if n:
             d = np.linalg.norm(x[:n] - y[:n], axis=-1)
             settled.append(d[0].ravel())
             motion.append(d.ravel())
-    joined = label_agreement(_labels(seed), _labels(fast))
+    joined = label_agreement(_labels(blender), _labels(fast))
     out = {"distance_cm": {}, "labels_agree": float(joined.mean()) if len(joined) else None, "joints_compared": len(joined)}
     for name, ds in (("after_settling", settled), ("over_motion", motion)):
         if ds:
             d = np.concatenate(ds) * 100
             out["distance_cm"][name] = {"mean": float(d.mean()), "p95": float(np.percentile(d, 95))}
-    for path, segs in (("seed", a), ("fast", b)):
+    for path, segs in (("blender", a), ("fast", b)):
         p99, count = _p99_mm(segs)
         out[f"{path}_p99_inside_mm"], out[f"{path}_inside_vertex_frames"] = p99, count
         out[f"{path}_reasons"] = sorted({r for s in segs.values() for r in s["reasons"].values()})
@@ -166,17 +166,17 @@ def main() -> int:
     report: dict = {"size": [W, H], "frames": args.frames, "scenes": {}}
     for name, (src, split) in scenes.items():
         runs = {path: run_path(src, args.out / name / path, split, path, base, body) for path in PATHS}
-        gates = compare(args.out / name / "seed", args.out / name / "fast")
+        gates = compare(args.out / name / "blender", args.out / name / "fast")
         report["scenes"][name] = {"runs": runs, "gates": gates}
         print(f"\n== {name} ({W}x{H}, {args.frames} frames) ==")
-        stages = sorted(set(runs["seed"]["stages_per_written_frame"]) | set(runs["fast"]["stages_per_written_frame"]))
-        print(f"{'stage (s per written frame)':30s} {'seed':>8s} {'fast':>8s} {'ratio':>7s}")
+        stages = sorted(set(runs["blender"]["stages_per_written_frame"]) | set(runs["fast"]["stages_per_written_frame"]))
+        print(f"{'stage (s per written frame)':30s} {'blender':>8s} {'fast':>8s} {'ratio':>7s}")
         for st in stages + ["end to end"]:
-            s = runs["seed"]["wall_per_frame"] if st == "end to end" else runs["seed"]["stages_per_written_frame"].get(st, 0.0)
+            s = runs["blender"]["wall_per_frame"] if st == "end to end" else runs["blender"]["stages_per_written_frame"].get(st, 0.0)
             f = runs["fast"]["wall_per_frame"] if st == "end to end" else runs["fast"]["stages_per_written_frame"].get(st, 0.0)
             print(f"{st:30s} {s:8.2f} {f:8.2f} {s / f if f else float('nan'):7.1f}")
-        print(f"{'frames written':30s} {runs['seed']['frames']:8d} {runs['fast']['frames']:8d}")
-        print(f"{'peak memory (MB)':30s} {runs['seed']['peak_mb']:8.0f} {runs['fast']['peak_mb']:8.0f}")
+        print(f"{'frames written':30s} {runs['blender']['frames']:8d} {runs['fast']['frames']:8d}")
+        print(f"{'peak memory (MB)':30s} {runs['blender']['peak_mb']:8.0f} {runs['fast']['peak_mb']:8.0f}")
         print(json.dumps(gates, indent=1))
     if args.render_frames:
         rows = compare_renderers(args.render_frames, W, H, args.samples)

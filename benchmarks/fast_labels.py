@@ -1,15 +1,15 @@
-"""How far `fast` labels agree with `seed` ones, per newton friction (issue 12's label gate).
+"""How far `fast` labels agree with `blender` ones, per newton friction (issue 12's label gate).
 
     .venv/bin/python benchmarks/fast_labels.py BENCH [--scenes knee,standing] [--mu 2,0.5,0.25]
         [--set cloth.vbd_contact_ke=2e5 ...]
 
 BENCH is a finished ``benchmarks/backends.py`` folder: its ``<scene>/source`` and
-``<scene>/seed`` runs are reused. Each scene is augmented again through `fast` with
+``<scene>/blender`` runs are reused. Each scene is augmented again through `fast` with
 vbd.settings.FRICTION_MU set so that Blender's friction 5 becomes the Coulomb mu given, into
 ``BENCH/<scene>/fast_mu<mu>`` (emptied first: FRICTION_MU is not in the config hash, so a
-run there would otherwise resume another friction's segments), and compared joint by joint with the seed run's
+run there would otherwise resume another friction's segments), and compared joint by joint with the blender run's
 hidden-by-blanket labels (joints in the image only). Also printed: the mean blanket
-coverage of the covered people, the seed's beside it.
+coverage of the covered people, the blender run's beside it.
 """
 
 from __future__ import annotations
@@ -46,21 +46,21 @@ def main() -> int:
                     help="a config override for every fast run (repeatable), e.g. cloth.vbd_contact_ke=2e5")
     args = ap.parse_args()
     sets = dict(kv.split("=", 1) for kv in args.set)
-    base = BlanketGenConfig().with_overrides(**PATHS["fast"], **sets)  # at the sources' own size, as backends.py ran the seed
+    base = BlanketGenConfig().with_overrides(**PATHS["fast"], **sets)  # at the sources' own size, as backends.py ran blender
     tag = "".join(f"_{k.rsplit('.', 1)[-1]}{v}" for k, v in sets.items())
     body = make_body_model(base.body_model, base.smpl_dir)
-    print(f"{'scene':10s} {'mu':>6s} {'agree':>7s} {'joints':>7s} {'coverage':>9s} {'seed coverage':>14s}")
+    print(f"{'scene':10s} {'mu':>6s} {'agree':>7s} {'joints':>7s} {'coverage':>9s} {'blender coverage':>16s}")
     for scene in args.scenes.split(","):
-        seed = args.bench / scene / "seed"
-        split = json.loads((seed / "segments.json").read_text())["segments"][0]["split"]
-        want = _labels(seed)
+        ref = args.bench / scene / "blender"
+        split = json.loads((ref / "segments.json").read_text())["segments"][0]["split"]
+        want = _labels(ref)
         for mu in (float(v) for v in args.mu.split(",")):
             vbd.FRICTION_MU = mu / 5.0  # Blender's cloth_friction is 5 in the default config
             out = args.bench / scene / f"fast_mu{mu:g}{tag}"
             shutil.rmtree(out, ignore_errors=True)
             Augmenter(base, body=body, workers=1).run(args.bench / scene / "source", out, (split,))
             agree = label_agreement(want, _labels(out))
-            print(f"{scene:10s} {mu:6g} {agree.mean():7.3f} {len(agree):7d} {coverage(out):9.3f} {coverage(seed):14.3f}",
+            print(f"{scene:10s} {mu:6g} {agree.mean():7.3f} {len(agree):7d} {coverage(out):9.3f} {coverage(ref):16.3f}",
                   flush=True)
     return 0
 

@@ -2,7 +2,7 @@
 each cloth backend keeps, and why the others were cut.
 
     .venv/bin/python benchmarks/standing_yield.py OUT [--frames 40] [--swing 0.5] [--camera follow|circle]
-        [--backends seed,fast] [--config C]
+        [--backends blender,fast] [--config C]
 
 The scene: the tests' 3DPW-format fixture with two subjects in a T-pose walking on the spot
 (hips swinging +-swing rad at 1 Hz in antiphase, knees and elbows bending; conftest's
@@ -117,7 +117,7 @@ def main() -> int:
     ap.add_argument("--frames", type=int, default=40)
     ap.add_argument("--swing", type=float, default=0.5)
     ap.add_argument("--camera", choices=("follow", "circle"), default="follow")
-    ap.add_argument("--backends", default="seed,fast")
+    ap.add_argument("--backends", default="blender,fast")
     ap.add_argument("--config", type=Path, help="a config for every backend's augment (for example qc thresholds)")
     a = ap.parse_args()
     return run(a.out, a.frames, a.swing, a.backends.split(","), ["--config", str(a.config)] if a.config else [], a.camera)

@@ -143,8 +143,8 @@ def test_backend_fast_runs_newton_cloth_and_the_raster_renderer(tmp_path, fixtur
     config = json.loads((out / "segments.json").read_text())["config"]
     assert (config["cloth"]["backend"], config["render"]["backend"]) == ("newton", "raster")
     assert json.loads((out / "json" / "3DPW_train.json").read_text())["images"]
-    assert main(["demo", "--out", str(tmp_path / "d"), "--backend", "quick"]) == 2
-    assert "--backend quick: allowed seed, fast" in capsys.readouterr().err
+    assert main(["demo", "--out", str(tmp_path / "d"), "--backend", "seed"]) == 2
+    assert "'seed' is not one of 'blender', 'fast'" in capsys.readouterr().err
 
 
 def test_batched_newton_segments_give_the_frames_of_segments_simulated_alone(tmp_path, monkeypatch):

@@ -4,6 +4,7 @@ one-line errors, and option parsing."""
 from __future__ import annotations
 
 import logging
+from enum import Enum
 from pathlib import Path
 from typing import NoReturn
 
@@ -52,20 +53,22 @@ def wide_console() -> Console:
     return Console(width=max(Console().width, 130))
 
 
-# --backend: the seed's path (Blender cloth + Cycles) or the fast one (newton's VBD cloth on
-# warp + the OpenGL raster renderer). Each sets both backends; a config file's other
-# settings stay.
-BACKEND_PRESETS: dict[str, dict[str, str]] = {
-    "seed": {"cloth.backend": "blender", "render.backend": "cycles"},
-    "fast": {"cloth.backend": "newton", "render.backend": "raster"},
+class Preset(str, Enum):
+    """``--backend``: the Blender path (Blender cloth + Cycles) or the fast one (newton's VBD
+    cloth on warp + the OpenGL raster renderer). Each sets both backends; a config file's
+    other settings stay."""
+
+    blender = "blender"
+    fast = "fast"
+
+
+BACKEND_PRESETS: dict[Preset, dict[str, str]] = {
+    Preset.blender: {"cloth.backend": "blender", "render.backend": "cycles"},
+    Preset.fast: {"cloth.backend": "newton", "render.backend": "raster"},
 }
-BACKEND_HELP = "seed (Blender cloth + Cycles) or fast (newton VBD cloth + raster): sets cloth.backend and render.backend"
+BACKEND_HELP = "blender (Blender cloth + Cycles) or fast (newton VBD cloth + raster): sets cloth.backend and render.backend"
 
 
-def backend_overrides(backend: str | None) -> dict[str, str]:
+def backend_overrides(backend: Preset | None) -> dict[str, str]:
     """The config overrides of ``--backend`` (none without it)."""
-    if backend is None:
-        return {}
-    if backend not in BACKEND_PRESETS:
-        fail(f"--backend {backend}: allowed {', '.join(BACKEND_PRESETS)}")
-    return dict(BACKEND_PRESETS[backend])
+    return {} if backend is None else dict(BACKEND_PRESETS[backend])

@@ -9,7 +9,7 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from blanketgen.cli.common import BACKEND_HELP, app, backend_overrides, console, fail, log, parse_size, setup_logging
+from blanketgen.cli.common import BACKEND_HELP, Preset, app, backend_overrides, console, fail, log, parse_size, setup_logging
 from blanketgen.config import ConfigError, load_config
 from blanketgen.datasets.pw3d import SPLITS, DatasetError
 from blanketgen.extras import MissingExtra
@@ -44,7 +44,7 @@ def augment(
     ray_address: str | None = typer.Option(None, "--ray-address", help="an existing Ray cluster (default: start a local one)"),
     render_gpus: float = typer.Option(0.0, "--render-gpus", min=0.0, max=8.0, help="GPUs each Ray render task asks for"),
     device: str | None = typer.Option(None, "--device", help="cpu (default), cuda or cuda:N: where the backends run"),
-    backend: str | None = typer.Option(None, "--backend", help=BACKEND_HELP + " (default: the config's, seed)"),
+    backend: Preset | None = typer.Option(None, "--backend", help=BACKEND_HELP + " (default: the config's, blender)"),
     cover: str | None = typer.Option(None, "--cover", help="each (a video per subject) or all (every subject under its own "
                                      "blanket)"),
     reference_json: Path | None = typer.Option(None, "--reference-json", help="HybrIK's 3DPW json folder (or one file for one "
@@ -101,7 +101,7 @@ def demo(
     seed: int = typer.Option(0, "--seed", min=0, help="seed of the blanket colour"),
     workers: int = typer.Option(1, "--workers", min=1, max=64, help="parallel worker processes, one renderer each"),
     device: str = typer.Option("cpu", "--device", help="cpu, cuda or cuda:N: where the backends run"),
-    backend: str = typer.Option("seed", "--backend", help=BACKEND_HELP),
+    backend: Preset = typer.Option(Preset.blender, "--backend", help=BACKEND_HELP),
     renderer: str | None = typer.Option(None, "--renderer", help="render.backend for the source video and the blanket layer, "
                                         "over --backend's: cycles (Blender) or raster (OpenGL, ~10x faster)"),
     baseline: bool = typer.Option(True, "--baseline/--no-baseline", help="score BlazePose on the original and augmented "

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from blanketgen.cli.common import BACKEND_HELP, app, backend_overrides, console, fail, parse_size, setup_logging
+from blanketgen.cli.common import BACKEND_HELP, Preset, app, backend_overrides, console, fail, parse_size, setup_logging
 
 
 @app.command()
@@ -23,7 +23,7 @@ def synth(
     timings: int = typer.Option(20, "--timings", min=1, max=1000, help="position changes per recording (the protocol's 20)"),
     size: str | None = typer.Option(None, "--size", help="WxH of the colour frames (default the Kinect's 1920x1080)"),
     config: Path | None = typer.Option(None, "--config", help="YAML config (see README); the preset's values go over it"),
-    backend: str | None = typer.Option(None, "--backend", help=BACKEND_HELP + " (default: the config's, seed)"),
+    backend: Preset | None = typer.Option(None, "--backend", help=BACKEND_HELP + " (default: the config's, blender)"),
     seed: int | None = typer.Option(None, "--seed", min=0, help="seed of participants, motion variation and timings (0)"),
     workers: int = typer.Option(1, "--workers", min=1, max=64, help="parallel worker processes"),
     preset: str | None = typer.Option(None, "--preset", help="demo: 8 movements x 3 BIPs, few timings, small frames"),
