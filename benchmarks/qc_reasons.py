@@ -27,11 +27,12 @@ import numpy as np
 
 from blanketgen.body.anny_model import AnnyBody
 from blanketgen.config import BlanketGenConfig
+from blanketgen.plugins import registered
 from blanketgen.runner.demo import knee_bend_poses, look_at
 from blanketgen.scene.placement import plan_scene
 from blanketgen.simulate.base import BlanketInit, ClothJob, Collider
 from blanketgen.simulate.qc import FrameQC
-from blanketgen.simulate.registry import CLOTH_BACKENDS, make_cloth
+from blanketgen.simulate.registry import make_cloth
 
 FRAMES = 14
 SCENES = ("slide", "sink", "kick", "lift")
@@ -82,12 +83,12 @@ def main() -> int:
         verts = verts.astype(np.float32)
         job = ClothJob((Collider(0, verts, faces),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads),), plan,
                        cfg.cloth, cfg.schedule.settle_frames, fps=30.0)
-        for name in sorted(CLOTH_BACKENDS):
+        for name in sorted(registered("cloth")):
             check = FrameQC(cfg.qc, cfg.cloth.collision_distance_m, plan, [("person_0", verts, faces)])
             kept, reason = reason_of(name, job, check)
             rows.append((scene, name, kept, reason))
             print(f"{scene:6s} {name:8s} kept {kept:3d} of {FRAMES} frames, ended: {reason}", flush=True)
-    print("\n| scene | " + " | ".join(sorted(CLOTH_BACKENDS)) + " | same reason |\n|---|" + "---|" * (len(CLOTH_BACKENDS) + 1))
+    print("\n| scene | " + " | ".join(sorted(registered("cloth"))) + " | same reason |\n|---|" + "---|" * (len(registered("cloth")) + 1))
     for scene in dict.fromkeys(r[0] for r in rows):
         got = [(kept, reason) for s, _, kept, reason in rows if s == scene]
         cells = " | ".join(f"{reason} ({kept})" for kept, reason in got)

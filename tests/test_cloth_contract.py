@@ -11,13 +11,14 @@ import pytest
 from scipy.spatial import cKDTree
 
 from blanketgen.config import BlanketGenConfig
+from blanketgen.plugins import registered
 from blanketgen.render.subdivision import grid_size, grid_triangles, subdivide_grid
 from blanketgen.runner.demo import knee_bend_poses, look_at
 from blanketgen.scene.placement import grid, plan_scene
 from blanketgen.scene.props import pillow
 from blanketgen.simulate.base import BlanketInit, ClothJob, Collider
 from blanketgen.simulate.inside import distance_to_mesh, inside
-from blanketgen.simulate.registry import CLOTH_BACKENDS, make_cloth
+from blanketgen.simulate.registry import make_cloth
 
 pytestmark = pytest.mark.slow
 
@@ -42,7 +43,7 @@ def job(anny_body):
     return knee_job(anny_body, 45)
 
 
-@pytest.fixture(scope="module", params=sorted(CLOTH_BACKENDS))
+@pytest.fixture(scope="module", params=sorted(registered("cloth")))
 def draped(request, job):
     j, _ = job
     return request.param, make_cloth(request.param).simulate(j)
@@ -137,7 +138,7 @@ def _surface_along(points: np.ndarray, triangles: np.ndarray, axes: np.ndarray) 
     return above, below
 
 
-@pytest.mark.parametrize("name", sorted(CLOTH_BACKENDS))
+@pytest.mark.parametrize("name", sorted(registered("cloth")))
 def test_no_toe_or_finger_stands_out_through_a_coarse_blanket(name, anny_body):
     """On the synth preset's coarse 30 x 30 grid (cells 6.3 x 5 cm, wider than a toe), every
     hand or foot vertex that has the blanket beneath it (toward the bed) has it above it too
@@ -163,7 +164,7 @@ def test_no_toe_or_finger_stands_out_through_a_coarse_blanket(name, anny_body):
         assert not out_through.any(), f"{name} frame {k}: {out_through.sum()} hand or foot vertices stand out through the blanket"
 
 
-@pytest.mark.parametrize("name", sorted(CLOTH_BACKENDS))
+@pytest.mark.parametrize("name", sorted(registered("cloth")))
 def test_the_blanket_lies_on_a_pillow_and_never_enters_it(name, job):
     """A 0.8 m square of cloth dropped on a pillow in the middle of the bed (a static prop,
     as a synthetic scene's pillow is); the body lies 5 m away."""
@@ -186,7 +187,7 @@ def test_the_blanket_lies_on_a_pillow_and_never_enters_it(name, job):
 
 def test_the_solver_stops_when_the_callback_says_so(job):
     j, _ = job
-    for name in sorted(CLOTH_BACKENDS):
+    for name in sorted(registered("cloth")):
         seen: list[int] = []
 
         def on_frame(i: int, blankets: np.ndarray, seen=seen) -> bool:
@@ -203,7 +204,7 @@ def test_the_solver_stops_when_the_callback_says_so(job):
 def test_the_same_job_on_cpu_gives_the_same_bytes(job):
     j, _ = job
     short = ClothJob(j.colliders, j.blankets, j.plan, j.settings, settle_frames=3, fps=j.fps)
-    for name in sorted(CLOTH_BACKENDS):
+    for name in sorted(registered("cloth")):
         first, again = (make_cloth(name).simulate(short) for _ in range(2))
         assert again.tobytes() == first.tobytes(), f"{name}: max difference {np.abs(again - first).max()} m"
 

@@ -47,13 +47,10 @@ def test_speed_only_fields_do_not_change_the_hash_but_output_fields_do():
     assert base.with_overrides(**{"qc.max_stretch": 1.6}).config_hash() != DEFAULT_HASH
 
 
-def test_a_field_added_after_the_first_layout_enters_the_hash_only_off_its_default(monkeypatch):
-    from blanketgen.simulate import registry
-
-    monkeypatch.setitem(registry.CLOTH_BACKENDS, "other", "nowhere:Nothing")
-    other = BlanketGenConfig().with_overrides(**{"cloth.backend": "other"})
+def test_a_field_added_after_the_first_layout_enters_the_hash_only_off_its_default():
+    other = BlanketGenConfig().with_overrides(**{"cloth.backend": "nowhere:Nothing"})
     assert other.config_hash() != DEFAULT_HASH
-    assert other.canonical()["cloth"]["backend"] == "other" and "backend" not in BlanketGenConfig().canonical()["cloth"]
+    assert other.canonical()["cloth"]["backend"] == "nowhere:Nothing" and "backend" not in BlanketGenConfig().canonical()["cloth"]
 
 
 def test_a_config_file_in_the_first_layout_loads_with_a_line_naming_each_new_key(tmp_path, caplog):

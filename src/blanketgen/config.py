@@ -25,8 +25,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from blanketgen.config_layout import canonical_form, move_legacy_keys
-from blanketgen.render.registry import RENDER_BACKENDS
-from blanketgen.simulate.registry import CLOTH_BACKENDS
+from blanketgen.plugins import IMPORT_PATH, allowed, registered
 
 
 class _Strict(BaseModel):
@@ -52,11 +51,11 @@ class SceneConfig(_Strict):
         return self
 
 
-def _registered(kind: str, value: str, names: dict[str, str]) -> str:
-    """A registered name, or ``package.module:Class`` (imported by every worker process, so a
-    backend outside BlanketGen needs no registration code to run there)."""
-    if value not in names and not re.fullmatch(r"[A-Za-z_][\w.]*:[A-Za-z_]\w*", value):
-        raise ValueError(f"{kind} {value!r} is not registered; allowed: {', '.join(sorted(names))}, or package.module:Class")
+def _registered(kind: str, value: str, group: str) -> str:
+    """An entry-point name of ``blanketgen.<group>`` (blanketgen.plugins), or
+    ``package.module:Class`` (imported by every worker process)."""
+    if value not in registered(group) and not re.fullmatch(IMPORT_PATH, value):
+        raise ValueError(f"{kind} {value!r} is not registered; allowed: {allowed(group)}, or package.module:Class")
     return value
 
 
@@ -111,7 +110,7 @@ class ClothConfig(_Strict):
     @field_validator("backend")
     @classmethod
     def _backend(cls, value: str) -> str:
-        return _registered("cloth.backend", value, CLOTH_BACKENDS)
+        return _registered("cloth.backend", value, "cloth")
 
 
 class QcConfig(_Strict):
@@ -157,7 +156,7 @@ class RenderConfig(_Strict):
     @field_validator("backend")
     @classmethod
     def _backend(cls, value: str) -> str:
-        return _registered("render.backend", value, RENDER_BACKENDS)
+        return _registered("render.backend", value, "renderers")
 
 
 class OutputConfig(_Strict):

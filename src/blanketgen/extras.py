@@ -12,7 +12,6 @@ install ``all``.
 from __future__ import annotations
 
 import importlib
-from typing import Any
 
 # The top-level module that proves each group is installed.
 EXTRA_MODULES: dict[str, tuple[str, ...]] = {
@@ -43,15 +42,3 @@ def require(extra: str, what: str) -> None:
         except ImportError:
             raise MissingExtra(missing_message(what, extra, module)) from None
 
-
-def load_object(target: str, extra: str | None, what: str) -> Any:
-    """``"package.module:attr"`` -> the object, with a MissingExtra if its group is absent."""
-    if extra is not None:
-        require(extra, what)
-    module, _, attr = target.partition(":")
-    try:
-        return getattr(importlib.import_module(module), attr)
-    except (ImportError, AttributeError) as err:
-        if extra is not None and isinstance(err, ImportError):
-            raise
-        raise ValueError(f"{what}: cannot import {target} ({type(err).__name__}: {err})") from None

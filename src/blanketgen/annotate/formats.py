@@ -2,7 +2,8 @@
 and reader. ``stage`` says who writes it: ``run`` files are assembled by the runner from
 the finished work (it iterates those), ``baseline`` files by ``blanketgen baseline`` (a
 model's COCO results), ``export`` files by ``blanketgen export`` (webdataset shards). A new
-output format registers here, and the round-trip test covers it.
+output format is a ``blanketgen.formats`` entry point naming its Format, and the round-trip
+test covers it.
 
 Per-split formats are built from the split's frame records in frame order. Ids are given
 the same way in both jsons (images numbered from 0, HybrIK annotations from 0 and COCO's
@@ -12,7 +13,7 @@ annotation it was made with (``hybrik_annotation_id``).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -20,6 +21,7 @@ from typing import Any
 from blanketgen.annotate import coco, coco_results, hybrik, report, segments, shards
 from blanketgen.annotate.people import FormatError, LabelledPerson, read_coco_like
 from blanketgen.annotate.records import FrameRecord
+from blanketgen.plugins import allowed, load, registered
 
 
 @dataclass(frozen=True)
@@ -69,22 +71,40 @@ def _coco(frames: list[FrameRecord]) -> coco.CocoKeypointsJson:
     return doc
 
 
-FORMATS: dict[str, Format] = {
-    "hybrik": Format("hybrik", "json/3DPW_{split}.json", True, _hybrik, hybrik.write, hybrik.read),
-    "coco_keypoints": Format("coco_keypoints", "json/coco_keypoints_{split}.json", True, _coco, coco.write, coco.read),
-    "segments": Format("segments", "segments.json", False, lambda run: run.segments, segments.write, segments.read),
-    "report": Format("report", "report.json", False, lambda run: report.build_report(run.stats, run.segments.segments),
-                     report.write, report.read),
-    # {split} is "<augmented|original>_<split>": the model on our frames and on the originals.
-    "coco_results": Format("coco_results", "coco_results_{split}.json", True, list, coco_results.write, coco_results.read,
-                           stage="baseline"),
-    # {split} is the split; the writer numbers the shards (shards.SHARD_PATTERN).
-    "webdataset": Format("webdataset", "{split}", True, shards.samples, shards.write, shards.read, stage="export"),
-}
+HYBRIK = Format("hybrik", "json/3DPW_{split}.json", True, _hybrik, hybrik.write, hybrik.read)
+COCO_KEYPOINTS = Format("coco_keypoints", "json/coco_keypoints_{split}.json", True, _coco, coco.write, coco.read)
+SEGMENTS = Format("segments", "segments.json", False, lambda run: run.segments, segments.write, segments.read)
+REPORT = Format("report", "report.json", False, lambda run: report.build_report(run.stats, run.segments.segments),
+                report.write, report.read)
+# {split} is "<augmented|original>_<split>": the model on our frames and on the originals.
+COCO_RESULTS = Format("coco_results", "coco_results_{split}.json", True, list, coco_results.write, coco_results.read,
+                      stage="baseline")
+# {split} is the split; the writer numbers the shards (shards.SHARD_PATTERN).
+WEBDATASET = Format("webdataset", "{split}", True, shards.samples, shards.write, shards.read, stage="export")
 
 
-def register(fmt: Format) -> None:
-    FORMATS[fmt.name] = fmt
+class _Formats(Mapping[str, Format]):
+    """The ``blanketgen.formats`` entry points (blanketgen.plugins) by name, in name order,
+    each loaded when first asked for."""
+
+    def __init__(self) -> None:
+        self._loaded: dict[str, Format] = {}
+
+    def __getitem__(self, name: str) -> Format:
+        if name not in registered("formats"):
+            raise KeyError(f"output format {name!r}: allowed {allowed('formats')}")
+        if name not in self._loaded:
+            self._loaded[name] = load("formats", name, f"output format {name!r}")
+        return self._loaded[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(sorted(registered("formats")))
+
+    def __len__(self) -> int:
+        return len(registered("formats"))
+
+
+FORMATS: Mapping[str, Format] = _Formats()
 
 
 def read_people(path: Path) -> tuple[str, list[LabelledPerson]]:

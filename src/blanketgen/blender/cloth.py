@@ -24,6 +24,8 @@ class BlenderCloth:
     the cloth, so every frame is stepped.
     """
 
+    extra = "blender"  # the optional dependency group it needs
+
     def simulate(self, job: ClothJob, on_frame: FrameCallback | None = None) -> np.ndarray:
         cfg = job.settings
         scene = bs.reset()

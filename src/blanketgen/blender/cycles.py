@@ -38,12 +38,15 @@ class CyclesRenderer:
     """Renders each frame to a temporary PNG and reads it back as straight-alpha RGBA, on
     the CPU or (``device`` cuda / cuda:N) on an NVIDIA GPU through OptiX or CUDA."""
 
+    extra = "blender"  # the optional dependency group it needs
+    modes = frozenset({"blanket", "source", "scene"})
+
     def __init__(self, device: str = "cpu") -> None:
         self.device = device
         self._gpu = _select_gpu(device, announce=True) if device != "cpu" else None
 
     def render(self, job: RenderJob, frames: Iterable[RenderFrame]) -> Iterator[np.ndarray]:
-        check_mode("cycles", job.mode)
+        check_mode("cycles", self.modes, job.mode)
         frame_iter = iter(frames)
         try:
             first = next(frame_iter)

@@ -2,9 +2,9 @@
 bbox, and the crop every model is given.
 
 A model is ``f(rgb (H, W, 3) uint8, bbox (x, y, w, h) px) -> (17, 3) [x, y, score]`` in
-image pixels (COCO-17 order), or ``None`` when it finds nobody. ``blazepose`` is built in;
-``MODULE:FUNC`` names any other such function (or a zero-argument factory returning one,
-when FUNC ends in ``()``).
+image pixels (COCO-17 order), or ``None`` when it finds nobody. Models are the
+``blanketgen.pose_models`` entry points (``blazepose`` is built in); ``MODULE:FUNC`` names
+any other such function (or a zero-argument factory returning one, when FUNC ends in ``()``).
 """
 
 from __future__ import annotations
@@ -51,15 +51,14 @@ def blazepose() -> PoseModel:
 
 
 def load_model(spec: str) -> PoseModel:
-    """``blazepose`` or ``MODULE:FUNC`` (``MODULE:FACTORY()``) -> a PoseModel."""
-    from blanketgen.extras import load_object
+    """A ``blanketgen.pose_models`` entry point (a zero-argument factory returning a PoseModel;
+    blanketgen.plugins), or ``MODULE:FUNC`` (``MODULE:FACTORY()``) -> a PoseModel."""
+    from blanketgen.plugins import allowed, load, registered
 
-    if spec == "blazepose":
-        return blazepose()
-    if ":" not in spec:
-        raise ValueError(f"--model {spec}: allowed blazepose or MODULE:FUNC (a function of an RGB image and a bbox)")
-    factory = spec.endswith("()")
-    obj = load_object(spec[:-2] if factory else spec, None, f"--model {spec}")
+    factory = spec in registered("pose_models") or spec.endswith("()")
+    if spec not in registered("pose_models") and ":" not in spec:
+        raise ValueError(f"--model {spec}: allowed {allowed('pose_models')}, or MODULE:FUNC (a function of an RGB image and a bbox)")
+    obj = load("pose_models", spec.removesuffix("()"), f"--model {spec}")
     model = obj() if factory else obj
     if not callable(model):
         raise TypeError(f"--model {spec}: {type(model).__name__} is not callable")

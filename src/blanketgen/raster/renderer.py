@@ -149,6 +149,9 @@ class RasterRenderer:
     """Renders RenderJobs in modes 'blanket', 'source' and 'scene' with OpenGL 3.3 on EGL. ``device``
     'cpu' takes Mesa's software rasteriser; 'cuda' / 'cuda:N' the N-th EGL device."""
 
+    extra = "raster"  # the optional dependency group it needs
+    modes = frozenset({"blanket", "source", "scene"})
+
     def __init__(self, device: str = "cpu") -> None:
         import moderngl
 
@@ -184,7 +187,7 @@ class RasterRenderer:
         return self.ctx.vertex_array(program, [(vbo, "3f", "in_pos")], ibo), [vbo, ibo]
 
     def render(self, job: RenderJob, frames: Iterable[RenderFrame]) -> Iterator[np.ndarray]:
-        check_mode("raster", job.mode)
+        check_mode("raster", self.modes, job.mode)
         K, ctx = job.intrinsics, self.ctx
         samples = min(MSAA, ctx.max_samples)
         ms_color = ctx.renderbuffer((K.width, K.height), 4, samples=samples, dtype="f4")

@@ -57,6 +57,8 @@ class NewtonCloth:
     """Drapes the blankets over the moving bodies with newton's VBD solver (warp kernels,
     CPU or CUDA)."""
 
+    extra = "newton"  # the optional dependency group it needs
+
     def __init__(self, device: str = "cpu") -> None:
         self.device = device
 
