@@ -46,7 +46,7 @@ def fake_output(out: Path, frames: int, people_per_frame: float, rng: np.random.
         stats.append(report.SubjectStats("test", f"seq_{q:02d}", 0, n + 10, 10, 0))
         segs.append(segments.SegmentSummary("test", f"seq_{q:02d}", 0, f"seq_{q:02d}_p0_f00000", 0, n, n, "end_of_valid_frames", 0,
                                             0, 0.0, "t", 0, {"mean": 0.5, "min": 0.1, "max": 0.9} if n else None))
-    segments.write(out / "segments.json", segments.SegmentsFile(segs, None, {}, "0" * 64))
+    segments.write(out / "segments.json", segments.SegmentsFile(segs, None, {}, "0" * 64, 2))
     report.write(out / "report.json", report.build_report(stats, segs))
 
 

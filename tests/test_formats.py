@@ -57,7 +57,7 @@ def _run_docs() -> RunDocs:
                            {"mean": 0.3, "min": 0.2, "max": 0.4}),
             SegmentSummary("test", "seq", 1, "seq_p1_f00000", 0, 0, 0, "blanket_fell_off", 48, 0, 0.0, "def", 0, None)]
     stats = [SubjectStats("test", "seq", 0, 60, 4, 1), SubjectStats("test", "seq", 1, 60, 0, 0)]
-    return RunDocs(SegmentsFile(segs, "/data/3DPW", {"seed": 0}, "0" * 64), stats)
+    return RunDocs(SegmentsFile(segs, "/data/3DPW", {"seed": 0}, "0" * 64, 2), stats)
 
 
 def _augmented_root(root):

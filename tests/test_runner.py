@@ -254,26 +254,3 @@ def test_a_camera_circling_the_subject_ends_the_segment_and_the_next_starts_at_o
     reasons = [s.reason for s in always.segments]
     assert reasons[0] == "blanket_not_over_subject" and reasons[-1] == "end_of_valid_frames"
     assert always.segments[0].end < 12 and always.segments[1].start == always.segments[0].end and always.frames == 12
-
-
-def test_a_folder_begun_under_the_stride_after_a_coverage_cut_keeps_that_rule_on_resume(tmp_path, smpl_body, monkeypatch):
-    import sqlite3
-
-    from blanketgen.runner import schedule
-
-    over = {"qc.max_view_turn_deg": 180.0, "schedule.min_segment_stride": 48, "schedule.settle_frames": 4}
-    monkeypatch.setattr(schedule, "RESTART_AT_END", ("view_turned",))  # the code that began the folder
-    first = _run(tmp_path, smpl_body, Recorder(), over, n_frames=12, pan_deg=10.0)
-    assert [s.reason for s in first.segments] == ["blanket_not_over_subject"] and first.frames < 12
-    db = sqlite3.connect(tmp_path / "out" / "manifest.sqlite")
-    with db:  # as such a folder is: no rule recorded
-        db.execute("DELETE FROM meta WHERE key = 'restart_at_end'")
-    db.close()
-    monkeypatch.undo()
-    resumed = _run(tmp_path, smpl_body, Recorder(), over, n_frames=12, pan_deg=10.0)
-    assert [(s.start, s.end) for s in resumed.segments] == [(s.start, s.end) for s in first.segments]
-    assert resumed.skipped_segments == 1
-    fresh = _run(tmp_path, smpl_body, Recorder(), over, out="fresh", n_frames=12, pan_deg=10.0)
-    assert fresh.frames == 12 > first.frames  # what the rule keeps in a new folder
-    said = {out: json.loads((tmp_path / out / "segments.json").read_text())["restart_at_end"] for out in ("out", "fresh")}
-    assert said == {"out": ["view_turned"], "fresh": ["view_turned", "blanket_not_over_subject"]}

@@ -16,13 +16,11 @@ def test_next_start_is_max_of_end_and_stride():
     assert next_start(0, 10, 48, "cloth_overstretched") == 48
     # A camera passing close to the person sees the first bed edge on: the next bed faces it,
     # once the segment kept as many frames as the restart will settle (24 here).
-    rule = ("view_turned", "blanket_not_over_subject")
-    assert next_start(0, 30, 48, "blanket_not_over_subject", rule, 24) == 30
-    assert next_start(0, 24, 48, "blanket_not_over_subject", rule, 24) == 24
-    assert next_start(0, 23, 48, "blanket_not_over_subject", rule, 24) == 48  # a blanket that keeps slipping off
-    assert next_start(15, 15, 48, "blanket_not_over_subject", rule, 0) == 63  # the new bed covered nothing either
-    assert next_start(0, 30, 48, "blanket_not_over_subject", ("view_turned",), 24) == 48  # a folder's older rule
-    assert next_start(0, 1, 48, "view_turned", rule, 24) == 1  # a turned view restarts after any frame kept
+    assert next_start(0, 30, 48, "blanket_not_over_subject", 24) == 30
+    assert next_start(0, 24, 48, "blanket_not_over_subject", 24) == 24
+    assert next_start(0, 23, 48, "blanket_not_over_subject", 24) == 48  # a blanket that keeps slipping off
+    assert next_start(15, 15, 48, "blanket_not_over_subject", 0) == 63  # the new bed covered nothing either
+    assert next_start(0, 1, 48, "view_turned", 24) == 1  # a turned view restarts after any frame kept
 
 
 def test_a_coverage_cut_that_keeps_recurring_is_not_one_video_per_frame():
@@ -33,30 +31,6 @@ def test_a_coverage_cut_that_keeps_recurring_is_not_one_video_per_frame():
         videos += 1
         start = next_start(start, end, 48, "blanket_not_over_subject", settle_frames=24)
     assert videos == 5  # one every 48 frames, as the seed's stride
-
-
-def test_an_output_folder_keeps_the_restart_rule_it_was_begun_with(tmp_path):
-    from blanketgen.runner.manifest import Manifest
-
-    current, legacy = ("view_turned", "blanket_not_over_subject"), ("view_turned",)
-    fresh = Manifest(tmp_path / "fresh.sqlite")
-    assert fresh.restart_rule(current, legacy) == current
-    assert fresh.restart_rule(("other",), legacy) == current  # recorded: a later default does not change it
-    fresh.close()
-    old = Manifest(tmp_path / "old.sqlite")  # begun before the rule was recorded: it has tasks, no rule
-    old.done("a", "segment", "train", "seq", 0, 0, {"end": 40, "reason": "view_turned"})
-    old.done("b", "segment", "train", "seq", 0, 40, {"end": 40, "reason": "blanket_not_over_subject"})  # none kept
-    old.done("c", "simulate", "train", "seq", 1, 10, {"end": 30, "reason": "blanket_not_over_subject"})
-    assert old.restart_rule(current, legacy) == legacy  # "c" was followed by the stride
-    old.close()
-    again = Manifest(tmp_path / "old.sqlite")
-    assert again.restart_rule(current, legacy) == legacy
-    again.close()
-    alike = Manifest(tmp_path / "alike.sqlite")  # begun before, but no cut that the rules treat apart
-    alike.done("a", "segment", "train", "seq", 0, 0, {"end": 40, "reason": "view_turned"})
-    alike.done("b", "segment", "train", "seq", 0, 40, {"end": 40, "reason": "blanket_not_over_subject"})
-    assert alike.restart_rule(current, legacy) == current
-    alike.close()
 
 
 def test_schedule_never_overlaps_and_the_seeds_rule_did():

@@ -9,8 +9,6 @@ Sections: ``scene`` (placement), ``cloth`` (the solver's own settings, ``cloth.b
 names it), ``qc`` (when a simulated frame is not kept), ``schedule`` (how work is cut:
 settling, segment stride, render chunks, 60 Hz collider), ``render`` (``render.backend``
 names the renderer), ``output`` (image size, JPEG quality), ``camera`` (invalid poses).
-Files written for the first layout (every cloth setting under ``cloth``) still load: see
-``config_layout.LEGACY_KEYS``.
 """
 
 from __future__ import annotations
@@ -24,9 +22,16 @@ from typing import Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from blanketgen.config_layout import canonical_form, move_legacy_keys
 from blanketgen.render.registry import RENDER_BACKENDS
 from blanketgen.simulate.registry import CLOTH_BACKENDS
+
+# Dotted fields that change speed, not output, and so do not enter the config hash: a run
+# may resume on another machine or with other scheduling.
+UNHASHED: tuple[str, ...] = ("device", "render.threads", "schedule.chunk_frames", "cloth.batch_segments",
+                             "qc.max_pose2d_offset_px")
+# Enters the hash. Bump it in every change that alters the output for the same config, and
+# say so in CHANGELOG.md: a folder begun under another version is then refused, not mixed.
+OUTPUT_VERSION: int = 2
 
 
 class _Strict(BaseModel):
@@ -213,8 +218,16 @@ class BlanketGenConfig(_Strict):
         return self
 
     def canonical(self) -> dict:
-        """The form the hash covers and segments.json records (config_layout)."""
-        return canonical_form(self.model_dump(mode="json"), BlanketGenConfig().model_dump(mode="json"))
+        """What the hash covers and segments.json records: every field at every value, less
+        UNHASHED, plus the OUTPUT_VERSION."""
+        data = self.model_dump(mode="json")
+        for key in UNHASHED:
+            *parents, leaf = key.split(".")
+            node = data
+            for p in parents:
+                node = node[p]
+            del node[leaf]
+        return {**data, "output_version": OUTPUT_VERSION}
 
     def config_hash(self) -> str:
         """Names the tasks and seeds the blanket colours: equal for equal output."""
@@ -248,14 +261,11 @@ def _format_errors(err: ValidationError, source: str) -> str:
 
 
 def load_config_dict(data: dict, source: str = "overrides") -> BlanketGenConfig:
-    """Validate a nested dict; keys of the first layout are moved to their new section
-    (with a deprecation line naming the new key)."""
+    """Validate a nested dict."""
     try:
-        return BlanketGenConfig.model_validate(move_legacy_keys(data, source))
+        return BlanketGenConfig.model_validate(data)
     except ValidationError as err:
         raise ConfigError(_format_errors(err, source)) from None
-    except (ValueError, TypeError) as err:  # the layout itself (an old and a new key both set)
-        raise ConfigError(str(err)) from None
 
 
 def load_config(path: Path | None) -> BlanketGenConfig:

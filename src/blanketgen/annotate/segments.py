@@ -1,6 +1,6 @@
 """``OUT/segments.json``: every generated video, its original frames [start, end), why it
-ended, what quality control did, and the configuration it was made with (the canonical
-form, config_layout)."""
+ended, what quality control did, and the configuration it was made with
+(BlanketGenConfig.canonical: what the config hash covers) and its output version."""
 
 from __future__ import annotations
 
@@ -51,14 +51,12 @@ class SegmentsFile:
     pw3d_root: str | None
     config: dict
     config_hash: str
-    # The end reasons after which the next video started at the cut rather than a stride
-    # later (simulate.segments): the folder's own rule, which can be older than the code's.
-    restart_at_end: list[str] | None = None
+    output_version: int  # config.OUTPUT_VERSION of the code that made the folder
 
 
 def write(path: Path, doc: SegmentsFile) -> None:
     write_json_atomic(path, {"segments": [asdict(s) for s in doc.segments], "pw3d_root": doc.pw3d_root,
-                             "config": doc.config, "config_hash": doc.config_hash, "restart_at_end": doc.restart_at_end})
+                             "config": doc.config, "config_hash": doc.config_hash, "output_version": doc.output_version})
 
 
 def read(path: Path) -> SegmentsFile:
@@ -67,6 +65,6 @@ def read(path: Path) -> SegmentsFile:
     try:
         segs = [SegmentSummary(**{k: v for k, v in s.items() if k in names}) for s in data["segments"]]  # type: ignore[index]
         return SegmentsFile(segs, data.get("pw3d_root"), data["config"], data["config_hash"],  # type: ignore[attr-defined,index]
-                            data.get("restart_at_end"))  # type: ignore[attr-defined]
+                            data.get("output_version", 1))  # type: ignore[attr-defined]  # none: version 1
     except (KeyError, TypeError, AttributeError) as err:
         raise FormatError(f"{path}: not a BlanketGen segments.json ({err})") from None

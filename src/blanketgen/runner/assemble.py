@@ -4,7 +4,6 @@ list exactly the finished videos."""
 
 from __future__ import annotations
 
-import json
 from dataclasses import fields
 from pathlib import Path
 from typing import Any
@@ -38,9 +37,8 @@ def assemble(out: Path, manifest: Manifest, stats: list[SubjectStats], splits: l
         seg_frames = [r for chunk in rec.chunks for r in read_chunk(out / chunk)]
         frames.setdefault(rec.split, []).extend(seg_frames)
         summaries.append(_summary(rec, seg_frames))
-    rule = manifest.get_meta("restart_at_end")
-    run = RunDocs(SegmentsFile(summaries, manifest.get_meta("pw3d_root"), config, config_hash,
-                               None if rule is None else json.loads(rule)), stats)
+    run = RunDocs(SegmentsFile(summaries, manifest.get_meta("pw3d_root"), config, config_hash, config["output_version"]),
+                  stats)
     docs = {}
     for fmt in FORMATS.values():
         if fmt.stage != "run":

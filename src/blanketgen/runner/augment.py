@@ -85,7 +85,7 @@ class Augmenter:
             self.worker.renderer  # noqa: B018 - a GPU that is not there fails now, not in the first render task
         manifest = Manifest(out / "manifest.sqlite")
         try:
-            manifest.check_config(self.chash, self.cfg.model_dump_json())
+            manifest.check_config(self.chash, self.cfg.canonical())
             manifest.set_meta("pw3d_root", str(root.resolve()))
             plan = plan_run(items, root, self.worker, self.times)
             for c in {(c.split, c.seq, c.digest) for c in plan.chains}:

@@ -13,6 +13,8 @@ import sqlite3
 import time
 from pathlib import Path
 
+from blanketgen.config import UNHASHED
+
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 CREATE TABLE IF NOT EXISTS tasks (
@@ -31,6 +33,29 @@ class ManifestError(RuntimeError):
     pass
 
 
+def _leaves(data: dict, prefix: str = "") -> dict[str, object]:
+    out: dict[str, object] = {}
+    for k, v in data.items():
+        out.update(_leaves(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+    return out
+
+
+_ABSENT = object()
+
+
+def _show(value: object) -> str:
+    return "(none)" if value is _ABSENT else value if isinstance(value, str) else json.dumps(value)
+
+
+def config_changes(before: dict, now: dict) -> list[str]:
+    """``field old -> new`` for every dotted field whose hashed value differs, ``(none)``
+    where a side lacks it; the output version is left out (it is named on its own)."""
+    a, b = _leaves(before), _leaves(now)
+    keys = sorted((a.keys() | b.keys()) - {"output_version", *UNHASHED})
+    return [f"{key} {_show(a.get(key, _ABSENT))} -> {_show(b.get(key, _ABSENT))}" for key in keys
+            if a.get(key, _ABSENT) != b.get(key, _ABSENT)]
+
+
 class Manifest:
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
@@ -42,36 +67,24 @@ class Manifest:
         except sqlite3.DatabaseError as err:
             raise ManifestError(f"{self.path}: not a readable BlanketGen manifest ({err}); move it away to start over") from None
 
-    def check_config(self, config_hash: str, config_json: str) -> None:
-        """Refuse to mix outputs of two configurations in one folder."""
+    def check_config(self, config_hash: str, canonical: dict) -> None:
+        """Refuse to mix outputs of two configurations (or output versions) in one folder:
+        ``canonical`` is BlanketGenConfig.canonical(), kept here to name what differs."""
         row = self.db.execute("SELECT value FROM meta WHERE key = 'config_hash'").fetchone()
         if row is None:
             with self.db:
                 self.db.execute("INSERT INTO meta VALUES ('config_hash', ?)", (config_hash,))
-                self.db.execute("INSERT OR REPLACE INTO meta VALUES ('config', ?)", (config_json,))
-        elif row[0] != config_hash:
-            raise ManifestError(f"{self.path.parent} was made with another configuration (hash {row[0][:12]}, now "
-                                f"{config_hash[:12]}); resume with the same options or choose a new --out")
-
-    def restart_rule(self, current: tuple[str, ...], legacy: tuple[str, ...]) -> tuple[str, ...]:
-        """The reasons after which this folder's next segment starts at the end of the last:
-        the rule it was begun with, as a resume under another rule would add videos
-        overlapping the finished ones. A folder begun before the rule was recorded keeps
-        ``legacy`` if one of its finished segments (or simulations) ended, with frames kept,
-        for a reason only ``current`` restarts after; otherwise both rules walk its finished
-        work alike, and it takes ``current``."""
-        recorded = self.get_meta("restart_at_end")
-        if recorded is not None:
-            return tuple(json.loads(recorded))
-        newer = set(current) - set(legacy)
-        rule = current
-        for start, result in self.db.execute("SELECT start, result FROM tasks WHERE state = 'done'"):
-            r = json.loads(result)
-            if r.get("reason") in newer and int(r.get("end", start)) > start:
-                rule = legacy
-                break
-        self.set_meta("restart_at_end", json.dumps(list(rule)))
-        return tuple(rule)
+                self.db.execute("INSERT OR REPLACE INTO meta VALUES ('config', ?)", (json.dumps(canonical, sort_keys=True),))
+                self.db.execute("INSERT OR REPLACE INTO meta VALUES ('output_version', ?)", (str(canonical["output_version"]),))
+            return
+        if row[0] == config_hash:
+            return
+        before = json.loads(self.get_meta("config") or "{}")
+        version = self.get_meta("output_version") or "1"
+        changed = config_changes(before, canonical)
+        raise ManifestError(f"{self.path.parent} was begun under another configuration (output version {version}, now "
+                            f"{canonical['output_version']}; {'; '.join(changed) or 'no field differs'}); resume with the same "
+                            "options or choose a new --out")
 
     def set_meta(self, key: str, value: str) -> None:
         with self.db:

@@ -39,7 +39,7 @@ from blanketgen.runner.tasks import (
 )
 from blanketgen.runner.timing import StageTimes
 from blanketgen.runner.worker import work_dir
-from blanketgen.simulate.segments import LEGACY_RESTART_AT_END, RESTART_AT_END, next_start
+from blanketgen.simulate.segments import next_start
 
 _RECORD_FIELDS = {f.name for f in fields(SegmentRecord)}
 
@@ -68,16 +68,10 @@ class Scheduler:
         self.skipped = 0  # segments an earlier run finished
         self.reused_simulations = 0  # simulations an earlier run finished, whose rendering it did not
         self.chains: list[Chain] = []
-        self.restart_at_end = RESTART_AT_END  # the folder's own rule, read by run()
 
     def run(self, chains: list[Chain]) -> int:
         """Runs every unfinished task; returns how many segments an earlier run had finished."""
         self.chains = chains
-        self.restart_at_end = self.manifest.restart_rule(RESTART_AT_END, LEGACY_RESTART_AT_END)
-        if self.restart_at_end != RESTART_AT_END:
-            log.info("%s was begun restarting a segment at its end after %s only; that rule is kept, so that no video "
-                     "overlaps one it finished (a new --out restarts after %s)", self.out, ", ".join(self.restart_at_end),
-                     ", ".join(RESTART_AT_END))
         running: dict[object, Task] = {}
         clean = False
         try:
@@ -123,7 +117,7 @@ class Scheduler:
     # -- walking the chains -------------------------------------------------------------
     def _next(self, chain: Chain, start: int, end: int, reason: str) -> int:
         sc = self.cfg.schedule
-        return min(next_start(start, end, sc.min_segment_stride, reason, self.restart_at_end, sc.settle_frames), chain.run_end)
+        return min(next_start(start, end, sc.min_segment_stride, reason, sc.settle_frames), chain.run_end)
 
     def _advance(self, chain: Chain, start: int) -> None:
         """Walk a chain from ``start``, skipping what is finished, up to the first task to run."""

@@ -25,19 +25,15 @@ from scipy.spatial import cKDTree
 # settles for 25 one-frame videos.
 RESTART_AT_END: tuple[str, ...] = ("view_turned", "blanket_not_over_subject")
 RESTART_AFTER_SETTLE: tuple[str, ...] = ("blanket_not_over_subject",)
-# The rule of output folders begun before blanket_not_over_subject restarted at the end: a
-# folder keeps the rule it was begun with (runner.manifest), so its videos never overlap.
-LEGACY_RESTART_AT_END: tuple[str, ...] = ("view_turned",)
 
 
-def next_start(start: int, end: int, min_stride: int, reason: str = "",
-               restart_at_end: tuple[str, ...] = RESTART_AT_END, settle_frames: int = 0) -> int:
+def next_start(start: int, end: int, min_stride: int, reason: str = "", settle_frames: int = 0) -> int:
     """The seed's restart rule, max(end, start + stride); at ``end`` itself when the segment
-    ended for a reason in ``restart_at_end`` after at least one frame (after at least
+    ended for a reason in RESTART_AT_END after at least one frame (after at least
     ``settle_frames`` for a reason in RESTART_AFTER_SETTLE; the runner passes
     schedule.settle_frames, and 0 leaves that bound out)."""
     kept = end - start
-    if reason in restart_at_end and kept > 0 and (reason not in RESTART_AFTER_SETTLE or kept >= settle_frames):
+    if reason in RESTART_AT_END and kept > 0 and (reason not in RESTART_AFTER_SETTLE or kept >= settle_frames):
         return end
     return max(end, start + min_stride)
 
