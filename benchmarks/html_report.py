@@ -22,6 +22,7 @@ import numpy as np
 from blanketgen.annotate import coco, report, segments
 from blanketgen.annotate.formats import FORMATS
 from blanketgen.browse.page import write_html_report
+from blanketgen.simulate.segments import EndReason
 
 
 def fake_output(out: Path, frames: int, people_per_frame: float, rng: np.random.Generator) -> None:
@@ -44,8 +45,9 @@ def fake_output(out: Path, frames: int, people_per_frame: float, rng: np.random.
     for q in range(n_seq):
         n = min(per_seq, max(frames - q * per_seq, 0))
         stats.append(report.SubjectStats("test", f"seq_{q:02d}", 0, n + 10, 10, 0))
-        segs.append(segments.SegmentSummary("test", f"seq_{q:02d}", 0, f"seq_{q:02d}_p0_f00000", 0, n, n, "end_of_valid_frames", 0,
-                                            0, 0.0, "t", 0, {"mean": 0.5, "min": 0.1, "max": 0.9} if n else None))
+        outcome = segments.SegmentOutcome(n, EndReason.END_OF_VALID_FRAMES, 0, 0.0, {}, 0, (0,), {"0": EndReason.END_OF_VALID_FRAMES}, 0)
+        segs.append(segments.SegmentSummary("test", f"seq_{q:02d}", 0, f"seq_{q:02d}_p0_f00000", 0, n, 0, "t", outcome,
+                                            coverage={"mean": 0.5, "min": 0.1, "max": 0.9} if n else None))
     segments.write(out / "segments.json", segments.SegmentsFile(segs, None, {}, "0" * 64, 2))
     report.write(out / "report.json", report.build_report(stats, segs))
 

@@ -88,15 +88,15 @@ def test_the_recorded_raw_penetration_is_what_the_solver_left_recounted_independ
     result = _run(tmp_path, smpl_body, sim, n_frames=4)
     seg = result.segments[0]
     body = json.loads((tmp_path / "out" / "segments.json").read_text())["segments"][0]
-    assert body["penetration"] == seg.penetration
-    me = seg.penetration[f"person_{seg.person_id}"]
+    assert body["penetration"] == seg.outcome.penetration
+    me = seg.outcome.penetration[f"person_{seg.person_id}"]
     # Recount: an octahedron |x|+|y|+|z| < 0.03 about the pelvis' centre is inside-analytic.
     kept = seg.end - seg.start
     assert me["vertex_frames"] == sim.k * (kept - 1)  # every frame but the first
     depth_mm = 1000 * 0.03 / np.sqrt(3)
     assert me["max_mm"] == pytest.approx(depth_mm, abs=0.01) and me["p95_mm"] == pytest.approx(depth_mm, abs=0.1)
-    assert seg.penetration["bed"]["vertex_frames"] == 0
-    assert seg.projected_vertices == sim.k * (kept - 1) and seg.inside_after_projection == 0
+    assert seg.outcome.penetration["bed"]["vertex_frames"] == 0
+    assert seg.outcome.projected_vertices == sim.k * (kept - 1) and seg.outcome.inside_after_projection == 0
     tot = result.report["splits"]["train"]["sequences"]["fixture_seq"]["penetration"]
     assert tot[f"person_{seg.person_id}"]["vertex_frames"] >= me["vertex_frames"]
     # What was written lies outside the octahedron: projected onto its surface, plus the gap.
@@ -117,7 +117,7 @@ def test_the_recorded_raw_penetration_is_what_the_solver_left_recounted_independ
         surface = subdivide_grid(blanket[i], n, 2)
         body_v = job.colliders[0].vertices[(i + 1) * job.substeps - 1]
         recount += int((inside(surface, body_v, job.colliders[0].faces) | inside(surface, bed_v, bed_f)).sum())
-    assert body["inside_rendered"] == seg.inside_rendered == recount
+    assert body["inside_rendered"] == seg.outcome.inside_rendered == recount
     assert recount > 0  # the spikes the sunk vertices leave dip into the octahedron between them
 
 

@@ -46,8 +46,8 @@ def test_every_usable_subject_gets_its_own_blanket_until_one_of_them_leaves(tmp_
     assert [c.subject for c in sim.jobs[0].colliders] == [0, 1]  # every body collides with every blanket
     first, second = result.segments
     assert (first.video, first.start, first.end, first.person_id) == ("fixture_seq_all_f00000", 0, 4, -1)
-    assert first.covered == [0, 1] and first.reasons == {"0": "another_subject_ended", "1": "end_of_valid_frames"}
-    assert (second.video, second.start, second.end, second.covered) == ("fixture_seq_all_f00004", 4, 6, [0])
+    assert first.covered == (0, 1) and first.outcome.reasons == {"0": "another_subject_ended", "1": "end_of_valid_frames"}
+    assert (second.video, second.start, second.end, second.covered) == ("fixture_seq_all_f00004", 4, 6, (0,))
     assert result.report["totals"]["frames_written"] == 4 * 2 + 2  # subject-frames
     db = json.loads((tmp_path / "out" / "json" / "3DPW_train.json").read_text())
     by_video = {}

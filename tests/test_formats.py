@@ -10,11 +10,10 @@ from blanketgen.annotate import coco, records
 from blanketgen.annotate.formats import FORMATS, RunDocs, read_people
 from blanketgen.annotate.people import FormatError
 from blanketgen.annotate.report import SubjectStats
-from blanketgen.annotate.segments import SegmentsFile, SegmentSummary
+from blanketgen.annotate.segments import SegmentOutcome, SegmentsFile, SegmentSummary
 from blanketgen.runner.tasks import (
     RenderResult,
     RenderTask,
-    SegmentRecord,
     SegmentRef,
     SimResult,
     SimulateTask,
@@ -23,6 +22,7 @@ from blanketgen.runner.tasks import (
     from_wire,
     to_wire,
 )
+from blanketgen.simulate.segments import EndReason
 
 
 def _frames() -> list[records.FrameRecord]:
@@ -53,9 +53,11 @@ def _frames() -> list[records.FrameRecord]:
 
 
 def _run_docs() -> RunDocs:
-    segs = [SegmentSummary("test", "seq", 0, "seq_p0_f00000", 0, 5, 5, "blanket_fell_off", 43, 2, 1.5, "abc", 1,
-                           {"mean": 0.3, "min": 0.2, "max": 0.4}),
-            SegmentSummary("test", "seq", 1, "seq_p1_f00000", 0, 0, 0, "blanket_fell_off", 48, 0, 0.0, "def", 0, None)]
+    fell = EndReason.BLANKET_FELL_OFF
+    segs = [SegmentSummary("test", "seq", 0, "seq_p0_f00000", 0, 5, 43, "abc",
+                           SegmentOutcome(5, fell, 2, 1.5, {}, 1, (0,), {"0": fell}, 4),
+                           camera_interpolated=1, coverage={"mean": 0.3, "min": 0.2, "max": 0.4}),
+            SegmentSummary("test", "seq", 1, "seq_p1_f00000", 0, 0, 48, "def", SegmentOutcome(0, fell, 0, 0.0, {}, 0, (1,), {"1": fell}, 0))]
     stats = [SubjectStats("test", "seq", 0, 60, 4, 1), SubjectStats("test", "seq", 1, 60, 0, 0)]
     return RunDocs(SegmentsFile(segs, "/data/3DPW", {"seed": 0}, "0" * 64, 2), stats)
 
@@ -133,28 +135,26 @@ def test_a_file_of_another_kind_is_refused_naming_it(tmp_path):
         FORMATS["report"].read(tmp_path / "report.json")
 
 
+_OUTCOME = SegmentOutcome(30, EndReason.BLANKET_FELL_OFF, 2, 1.25, {"bed": {"inside": 3}}, 3, (0, 2),
+                          {"0": EndReason.BLANKET_FELL_OFF, "2": EndReason.ANOTHER_SUBJECT_ENDED}, 1)
+
+
 def test_task_records_survive_the_wire_and_the_manifest():
     ref = SegmentRef("id1", "/out", "/root", "/root/a.pkl", "train", 1, 10, 40, 3)
     for rec in (SimulateTask(ref), RenderTask(ref, (0, 8), "/out/v.partial"),
-                SimResult(30, "end_of_valid_frames", 2, 1.25, {"simulate": 3.5}, 44, "host:1"),
-                RenderResult(8, "work/id1/chunk_00000.json", {"render": 1.0}, "host:2"),
-                SegmentRecord("train", "a", 1, "a_p1_f00010", 10, 30, 20, "x", 28, 0, 0.0, ("work/id1/chunk_00000.json",), "id1"),
-                SegmentRecord("train", "a", -1, "a_all_f00010", 10, 30, 20, "x", 28, 0, 0.0, (), "id2", {"bed": {}}, 3, (0, 2),
-                              {"0": "x", "2": "another_subject_ended"})):
+                SimResult(_OUTCOME, {"simulate": 3.5}, 44, "host:1"),
+                RenderResult(8, "work/id1/chunk_00000.json", {"render": 1.0}, "host:2")):
         assert from_wire(json.loads(json.dumps(to_wire(rec)))) == rec
         assert from_dict(type(rec), json.loads(json.dumps(as_dict(rec)))) == rec
+    back = from_wire(json.loads(json.dumps(to_wire(SimResult(_OUTCOME, {}, 0, "")))))
+    assert type(back.outcome.reason) is EndReason and type(back.outcome.reasons["2"]) is EndReason
 
 
-def test_a_manifest_row_written_before_the_contact_and_cover_fields_still_reads():
-    """Rows of an output folder made by the first version (commit 9a11011) lack the later fields."""
-    old_sim = {"end": 32, "reason": "end_of_valid_frames", "projected_vertices": 3, "max_penetration_mm": 4.2,
-               "seconds": {"simulate": 80.0}, "simulated_frames": 56, "worker": "vm:1"}
-    old_segment = {"split": "test", "sequence": "knee_bend", "person_id": 0, "video": "knee_bend_p0_f00000", "start": 0,
-                   "end": 32, "frames": 32, "reason": "end_of_valid_frames", "frames_skipped_after": 0, "projected_vertices": 3,
-                   "max_penetration_mm": 4.2, "chunks": ["work/x/chunk_00000.json"], "task_id": "x"}
-    sim, seg = from_dict(SimResult, old_sim), from_dict(SegmentRecord, old_segment)
-    assert (sim.penetration, sim.covered, seg.penetration, seg.inside_after_projection, seg.covered) == ({}, (), {}, 0, ())
-    assert seg.chunks == ("work/x/chunk_00000.json",)
+def test_a_finished_segment_survives_the_manifest_with_its_outcome():
+    seg = SegmentSummary("train", "a", -1, "a_all_f00010", 10, 20, 28, "id2", _OUTCOME, chunks=("work/id2/chunk_00000.json",))
+    back = SegmentSummary.from_dict(json.loads(json.dumps(seg.as_dict())))
+    assert back == seg and back.end == 30 and back.reason is EndReason.BLANKET_FELL_OFF and back.covered == (0, 2)
+
 
 
 def test_a_ray_node_that_cannot_see_the_output_folder_is_named():

@@ -53,16 +53,16 @@ def _summary(stats: list[SubjectStats], segments: list[SegmentSummary]) -> dict:
         "frames_in": frames_in, "frames_written": written, "kept_ratio": written / frames_in if frames_in else 0.0,
         "videos": sum(1 for seg in segments if seg.frames), "empty_segments": sum(1 for seg in segments if not seg.frames),
         "camera_interpolated": sum(seg.camera_interpolated for seg in segments),
-        "projected_vertices": sum(seg.projected_vertices for seg in segments),
+        "projected_vertices": sum(seg.outcome.projected_vertices for seg in segments),
         "dropped": dict(sorted((k, v) for k, v in dropped.items() if v)),
         "ended_by": dict(Counter(seg.reason for seg in segments)),
         "coverage_mean": float(np.average(covered, weights=weights)) if covered else None,
         "coverage_range": [float(min(covered)), float(max(covered))] if covered else None,
         "pose2d_offset_px": max(offsets) if offsets else None,  # the worst subject's median, original pixels
         "penetration": {name: {k: v for k, v in d.items() if k != "histogram_0.1mm"}
-                        for name, d in merge([seg.penetration for seg in segments]).items()},
-        "inside_after_projection": sum(seg.inside_after_projection for seg in segments),
-        "inside_rendered": sum(seg.inside_rendered for seg in segments),
+                        for name, d in merge([seg.outcome.penetration for seg in segments]).items()},
+        "inside_after_projection": sum(seg.outcome.inside_after_projection for seg in segments),
+        "inside_rendered": sum(seg.outcome.inside_rendered for seg in segments),
     }
 
 

@@ -4,7 +4,7 @@ list exactly the finished videos."""
 
 from __future__ import annotations
 
-from dataclasses import fields
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -15,16 +15,14 @@ from blanketgen.annotate.records import FrameRecord, read_chunk
 from blanketgen.annotate.report import SubjectStats
 from blanketgen.annotate.segments import SegmentsFile, SegmentSummary
 from blanketgen.runner.manifest import Manifest
-from blanketgen.runner.tasks import SegmentRecord, from_dict
 
 
-def _summary(rec: SegmentRecord, frames: list[FrameRecord]) -> SegmentSummary:
+def _summary(rec: SegmentSummary, frames: list[FrameRecord]) -> SegmentSummary:
+    """The manifest's record with what its frames say (camera interpolation, coverage)."""
     cov = [r.coverage for r in frames if r.coverage is not None]
     interpolated = sum(int(r.image.get("camera_interpolated", False)) for r in frames)
-    # The written entry is the manifest record less its chunk files, plus what the frames say.
-    shared = {f.name: getattr(rec, f.name) for f in fields(SegmentSummary) if hasattr(rec, f.name)}
-    return SegmentSummary(**{**shared, "covered": list(rec.covered or (rec.person_id,))}, camera_interpolated=interpolated,
-                          coverage={"mean": float(np.mean(cov)), "min": min(cov), "max": max(cov)} if cov else None)
+    return replace(rec, camera_interpolated=interpolated,
+                   coverage={"mean": float(np.mean(cov)), "min": min(cov), "max": max(cov)} if cov else None)
 
 
 def assemble(out: Path, manifest: Manifest, stats: list[SubjectStats], splits: list[str], config: dict,
@@ -33,7 +31,7 @@ def assemble(out: Path, manifest: Manifest, stats: list[SubjectStats], splits: l
     frames: dict[str, list[FrameRecord]] = {s: [] for s in splits}
     summaries = []
     for row in manifest.segments():
-        rec = from_dict(SegmentRecord, row)
+        rec = SegmentSummary.from_dict(row)
         seg_frames = [r for chunk in rec.chunks for r in read_chunk(out / chunk)]
         frames.setdefault(rec.split, []).extend(seg_frames)
         summaries.append(_summary(rec, seg_frames))

@@ -13,9 +13,10 @@ from __future__ import annotations
 import logging
 import os
 import shutil
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 
+from blanketgen.annotate.segments import SegmentSummary
 from blanketgen.config import BlanketGenConfig
 from blanketgen.datasets.pw3d import DatasetError
 from blanketgen.runner.executors import Executor
@@ -27,7 +28,6 @@ from blanketgen.runner.tasks import (
     RenderResult,
     RenderTask,
     Result,
-    SegmentRecord,
     SegmentRef,
     SimBatchResult,
     SimResult,
@@ -39,9 +39,7 @@ from blanketgen.runner.tasks import (
 )
 from blanketgen.runner.timing import StageTimes
 from blanketgen.runner.worker import work_dir
-from blanketgen.simulate.segments import next_start
-
-_RECORD_FIELDS = {f.name for f in fields(SegmentRecord)}
+from blanketgen.simulate.segments import EndReason, next_start
 
 log = logging.getLogger(__name__)
 
@@ -115,7 +113,7 @@ class Scheduler:
         return SimulateBatchTask((task.segment, *(t.segment for t in more)))
 
     # -- walking the chains -------------------------------------------------------------
-    def _next(self, chain: Chain, start: int, end: int, reason: str) -> int:
+    def _next(self, chain: Chain, start: int, end: int, reason: EndReason) -> int:
         sc = self.cfg.schedule
         return min(next_start(start, end, sc.min_segment_stride, reason, sc.settle_frames), chain.run_end)
 
@@ -125,7 +123,7 @@ class Scheduler:
             sid = chain.sid(start, self.chash)
             done = self.manifest.get(sid)
             if done is not None:
-                rec = from_dict(SegmentRecord, done)
+                rec = SegmentSummary.from_dict(done)
                 if not rec.frames or (self.out / "imageFiles" / chain.split / chain.seq / rec.video).exists():
                     self.skipped += 1
                     after = self._next(chain, start, rec.end, rec.reason)
@@ -138,7 +136,7 @@ class Scheduler:
                 result = from_dict(SimResult, sim)
                 self.reused_simulations += 1
                 self._simulated(seg, result)
-                start = self._next(chain, start, result.end, result.reason)
+                start = self._next(chain, start, result.outcome.end, result.outcome.reason)
                 continue
             self.queue.append(SimulateTask(seg.ref))
             return
@@ -186,8 +184,8 @@ class Scheduler:
             self.manifest.done(ref.id + ":sim", "simulate", chain.split, chain.seq, chain.subject, ref.start, as_dict(res),
                                chain.digest)
             self._simulated(self.pending[ref.id], res)
-            after = self._next(chain, ref.start, res.end, res.reason)
-            self._tick(after - res.end, None)
+            after = self._next(chain, ref.start, res.outcome.end, res.outcome.reason)
+            self._tick(after - res.outcome.end, None)
             self._advance(chain, after)
             return
         assert isinstance(res, RenderResult) and isinstance(task, RenderTask)
@@ -213,10 +211,10 @@ class Scheduler:
     def _simulated(self, seg: _Pending, sim: SimResult) -> None:
         """The simulation of seg ended: hand out the chunks not yet streamed."""
         seg.sim = sim
-        m = sim.end - seg.ref.start
+        m = sim.outcome.end - seg.ref.start
         if m == 0:
             log.warning("%s subject %d: no frame kept from frame %d (%s)", seg.chain.seq, seg.chain.subject, seg.ref.start,
-                        sim.reason)
+                        sim.outcome.reason)
         size = self.cfg.schedule.chunk_frames
         while seg.enqueued < m:
             self._enqueue(seg, seg.enqueued, min(seg.enqueued + size, m))
@@ -228,23 +226,19 @@ class Scheduler:
         assert sim is not None
         name = video_name(chain.seq, chain.subject, ref.start)
         final = video_dir(self.out, chain.split, chain.seq, chain.subject, ref.start)
-        m = sim.end - ref.start
+        end = sim.outcome.end
+        m = end - ref.start
         if m:
             if final.exists():
                 shutil.rmtree(final)
             os.replace(self._partial(ref), final)
-        after = self._next(chain, ref.start, sim.end, sim.reason)
-        # What quality control measured passes on by name (end, reason, contact figures...).
-        measured = {f.name: getattr(sim, f.name) for f in fields(SimResult) if f.name in _RECORD_FIELDS}
-        record = SegmentRecord(**{
-            **measured, "split": chain.split, "sequence": chain.seq, "person_id": chain.subject, "video": name,
-            "start": ref.start, "frames": m, "frames_skipped_after": after - sim.end,
-            "chunks": tuple(seg.chunk_files[k] for k in sorted(seg.chunk_files)), "task_id": ref.id,
-            "covered": sim.covered or (chain.subject,)})
-        self.manifest.done(ref.id, "segment", chain.split, chain.seq, chain.subject, ref.start, as_dict(record), chain.digest)
+        after = self._next(chain, ref.start, end, sim.outcome.reason)
+        record = SegmentSummary(chain.split, chain.seq, chain.subject, name, ref.start, m, after - end, ref.id, sim.outcome,
+                                chunks=tuple(seg.chunk_files[k] for k in sorted(seg.chunk_files)))
+        self.manifest.done(ref.id, "segment", chain.split, chain.seq, chain.subject, ref.start, record.as_dict(), chain.digest)
         del self.pending[ref.id]
         if m:
-            log.info("%s: frames %d-%d (%s)", name, ref.start, sim.end - 1, sim.reason)
+            log.info("%s: frames %d-%d (%s)", name, ref.start, end - 1, sim.outcome.reason)
 
     def _tick(self, frames: int, worker: str | None) -> None:
         if self.progress and frames:

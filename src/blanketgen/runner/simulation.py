@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from blanketgen.annotate.segments import SegmentOutcome
 from blanketgen.config import BlanketGenConfig
 from blanketgen.runner.context import SequenceContext, collider_samples
 from blanketgen.runner.scene import covered_end, segment_scene, sequence_settings, world_bed
@@ -26,23 +27,18 @@ from blanketgen.simulate.base import (
 )
 from blanketgen.simulate.contact import merge
 from blanketgen.simulate.qc import FrameQC
+from blanketgen.simulate.segments import EndReason
 
 log = logging.getLogger(__name__)
 
 
-@dataclass
-class SimOutcome:
-    end: int
-    reason: str
-    projected_vertices: int
-    max_penetration_m: float
+@dataclass(frozen=True)
+class Simulated:
+    """A simulated segment: its outcome, the blankets it kept and the solver's seconds."""
+
+    outcome: SegmentOutcome
     blanket: np.ndarray  # (end - start, M, 3) float32, pinned frame; (end - start, B, M, 3) for --cover all
     seconds: float
-    penetration: dict  # per collider (person_<q>, bed): simulate.contact.summarize
-    inside_after_projection: int
-    covered: list[int]
-    reasons: dict[int, str]  # per covered subject: why its blanket's video ended
-    inside_rendered: int = 0  # vertex-frames of the render-time surface inside a body or the bed
 
 
 @dataclass
@@ -52,7 +48,7 @@ class PreparedSegment:
 
     job: ClothJob
     on_frame: FrameCallback
-    outcome: Callable[[float], SimOutcome]  # the solver's seconds -> the segment's outcome
+    outcome: Callable[[float], Simulated]  # the solver's seconds -> the simulated segment
 
 
 def prepare_segment(ctx: SequenceContext, cfg: BlanketGenConfig, p: int, start: int, run_end: int,
@@ -91,26 +87,30 @@ def prepare_segment(ctx: SequenceContext, cfg: BlanketGenConfig, p: int, start: 
             on_chunk(len(resolved) - size, np.stack(resolved[-size:]))
         return True
 
-    def outcome(seconds: float) -> SimOutcome:
+    def outcome(seconds: float) -> Simulated:
         m = len(resolved)
         shape = (0,) + ((len(sc.covered),) if p == ALL else ()) + plan.blanket_vertices.shape
         blanket = np.stack(resolved) if m else np.zeros(shape, np.float32)
-        failed = [c.reason for c in checks if c.reason != "end_of_valid_frames"]
-        reason = failed[0] if m < len(sc.frames) and failed else "end_of_valid_frames"
+        valid = EndReason.END_OF_VALID_FRAMES
+        failed = [c.reason for c in checks if c.reason != valid]
+        reason = failed[0] if m < len(sc.frames) and failed else valid
         reasons = {}
         for q, c in zip(sc.covered, checks, strict=True):
             own_end = start + m == covered_end(ctx, [q], start, run_end)
-            reasons[q] = c.reason if c.reason != "end_of_valid_frames" else "end_of_valid_frames" if own_end else "another_subject_ended"
-        return SimOutcome(start + m, reason, sum(c.projected for c in checks), max(c.deepest_m for c in checks), blanket,
-                          seconds, merge([c.tally.summary() for c in checks]), sum(c.inside_after for c in checks),
-                          sc.covered, reasons, sum(c.inside_rendered for c in checks))
+            reasons[str(q)] = c.reason if c.reason != valid else valid if own_end else EndReason.ANOTHER_SUBJECT_ENDED
+        result = SegmentOutcome(
+            end=start + m, reason=reason, projected_vertices=sum(c.projected for c in checks),
+            max_penetration_mm=round(1000 * max(c.deepest_m for c in checks), 2),
+            penetration=merge([c.tally.summary() for c in checks]), inside_after_projection=sum(c.inside_after for c in checks),
+            covered=tuple(sc.covered), reasons=reasons, inside_rendered=sum(c.inside_rendered for c in checks))
+        return Simulated(result, blanket, seconds)
 
     inits = tuple(BlanketInit(q, rest, plan.blanket_quads) for q, rest in zip(sc.covered, sc.blankets, strict=True))
     job = ClothJob(tuple(colliders), inits, plan, sequence_settings(ctx, cfg.cloth, "cloth"), cfg.schedule.settle_frames, ctx.fps, substeps=sub)
     return PreparedSegment(job, on_frame, outcome)
 
 
-def simulate_together(segments: list[PreparedSegment], simulator: ClothSimulator) -> list[SimOutcome]:
+def simulate_together(segments: list[PreparedSegment], simulator: ClothSimulator) -> list[Simulated]:
     """Several segments in as few calls as a backend that batches them allows (each a world
     of one model; the same bytes as alone), else one after the other. Segments that cannot
     share a model with a group's first (the backend's ``batch_conflict``: newton's walking
@@ -133,7 +133,7 @@ def simulate_together(segments: list[PreparedSegment], simulator: ClothSimulator
             groups.append([k])
     if len(groups) > 1:
         log.info("simulating %d segments in %d batches (%s)", len(segments), len(groups), why)
-    out: list[SimOutcome | None] = [None] * len(segments)
+    out: list[Simulated | None] = [None] * len(segments)
     for g in groups:
         if len(g) == 1:
             out[g[0]] = _alone(segments[g[0]], simulator)
@@ -148,7 +148,7 @@ def simulate_together(segments: list[PreparedSegment], simulator: ClothSimulator
     return [o for o in out if o is not None]
 
 
-def _alone(seg: PreparedSegment, simulator: ClothSimulator) -> SimOutcome:
+def _alone(seg: PreparedSegment, simulator: ClothSimulator) -> Simulated:
     t = time.perf_counter()
     simulator.simulate(seg.job, seg.on_frame)
     return seg.outcome(time.perf_counter() - t)

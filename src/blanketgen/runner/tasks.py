@@ -1,5 +1,5 @@
-"""The runner's work as typed records: tasks handed to executors, results handed back,
-and finished segments as the manifest keeps them.
+"""The runner's work as typed records: tasks handed to executors and results handed back
+(a finished segment, as the manifest keeps it, is annotate.segments.SegmentSummary).
 
 Every record is a frozen dataclass of json-able fields. ``to_wire`` / ``from_wire`` are
 the one serialisation, used for the process pool and Ray (a tagged dict, so a worker of
@@ -8,8 +8,10 @@ the same version rebuilds the same record) and, untagged, for the manifest's row
 
 from __future__ import annotations
 
-from dataclasses import MISSING, asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, fields
 from typing import Any, ClassVar
+
+from blanketgen.annotate.segments import SegmentOutcome
 
 ALL = -1  # the subject of a --cover all segment: every usable subject under its own blanket
 
@@ -64,21 +66,12 @@ class RenderTask:
 
 @dataclass(frozen=True)
 class SimResult:
-    """``end``: the first original frame not kept; ``seconds`` by stage."""
+    """A simulation's outcome, its ``seconds`` by stage, and the frames it simulated."""
 
-    end: int
-    reason: str
-    projected_vertices: int
-    max_penetration_mm: float
+    outcome: SegmentOutcome
     seconds: dict[str, float]
     simulated_frames: int
     worker: str  # host:pid that simulated it (kept in the manifest, for the logs)
-    # Added after the first manifests: rows written before read as unmeasured.
-    penetration: dict = field(default_factory=dict)  # per collider: simulate.contact.summarize
-    inside_after_projection: int = 0
-    covered: tuple[int, ...] = ()  # the subjects under a blanket (one, or all with --cover all)
-    reasons: dict = field(default_factory=dict)  # str(subject) -> why its blanket's video ended
-    inside_rendered: int = 0  # render-time surface vertex-frames inside a body or the bed
 
 
 @dataclass(frozen=True)
@@ -96,37 +89,14 @@ class RenderResult:
     worker: str
 
 
-@dataclass(frozen=True)
-class SegmentRecord:
-    """A finished segment: its video is in place (or it has no frames)."""
-
-    split: str
-    sequence: str
-    person_id: int
-    video: str
-    start: int
-    end: int
-    frames: int
-    reason: str
-    frames_skipped_after: int
-    projected_vertices: int
-    max_penetration_mm: float
-    chunks: tuple[str, ...]
-    task_id: str
-    penetration: dict = field(default_factory=dict)
-    inside_after_projection: int = 0
-    covered: tuple[int, ...] = ()
-    reasons: dict = field(default_factory=dict)
-    inside_rendered: int = 0
-
-
 Task = SimulateTask | SimulateBatchTask | RenderTask
 Result = SimResult | SimBatchResult | RenderResult
 _TYPES: dict[str, type] = {c.__name__: c for c in (SegmentRef, SimulateTask, SimulateBatchTask, RenderTask, SimResult,
-                                                   SimBatchResult, RenderResult, SegmentRecord)}
+                                                   SimBatchResult, RenderResult)}
 # (record, field) -> the record type that field holds (one, or a tuple of them)
 _NESTED: dict[tuple[type, str], type] = {(SimulateTask, "segment"): SegmentRef, (RenderTask, "segment"): SegmentRef,
-                                         (SimulateBatchTask, "segments"): SegmentRef, (SimBatchResult, "results"): SimResult}
+                                         (SimulateBatchTask, "segments"): SegmentRef, (SimBatchResult, "results"): SimResult,
+                                         (SimResult, "outcome"): SegmentOutcome}
 
 
 def as_dict(record: Any) -> dict:
@@ -138,12 +108,12 @@ def from_dict(cls: type, data: dict) -> Any:
     """The record of type ``cls`` from ``as_dict``'s form; tuples and nested records rebuilt."""
     kwargs = {}
     for f in fields(cls):
-        if f.name not in data and (f.default is not MISSING or f.default_factory is not MISSING):
-            continue  # a field newer than the record: its default
         value = data[f.name]
         nested = _NESTED.get((cls, f.name))
         if nested is not None and isinstance(value, list | tuple):
             value = tuple(v if isinstance(v, nested) else from_dict(nested, v) for v in value)
+        elif nested is SegmentOutcome:
+            value = value if isinstance(value, nested) else SegmentOutcome.from_dict(value)
         elif nested is not None:
             value = value if isinstance(value, nested) else from_dict(nested, value)
         elif isinstance(value, list):

@@ -116,10 +116,8 @@ class Worker:
         results = []
         for seg, sim in zip(refs, simulate_together(prepared, self.simulator), strict=True):
             save_npy_atomic(work_dir(seg.out, seg.id) / "blanket.npy", sim.blanket)
-            results.append(SimResult(sim.end, sim.reason, sim.projected_vertices, round(1000 * sim.max_penetration_m, 2),
-                                     {"simulate": sim.seconds}, (sim.end - seg.start) + self.cfg.schedule.settle_frames,
-                                     self.name, sim.penetration, sim.inside_after_projection, tuple(sim.covered),
-                                     {str(q): r for q, r in sim.reasons.items()}, sim.inside_rendered))
+            results.append(SimResult(sim.outcome, {"simulate": sim.seconds},
+                                     (sim.outcome.end - seg.start) + self.cfg.schedule.settle_frames, self.name))
         return SimBatchResult(tuple(results))
 
     def _render(self, task: RenderTask) -> RenderResult:

@@ -21,7 +21,7 @@ from blanketgen.scene.placement import ScenePlan, quads_to_triangles
 from blanketgen.simulate.contact import ContactTally, box_depths, mesh_depths
 from blanketgen.simulate.inside import inside
 from blanketgen.simulate.quality import inside_box, resolve_box, resolve_penetration, stretch_ratio
-from blanketgen.simulate.segments import fell_off
+from blanketgen.simulate.segments import EndReason, fell_off
 
 # Render-surface points farther than this (or twice qc.max_penetration_m, if more) from
 # every body vertex are not tested: what is drawn there lies between control vertices that
@@ -70,7 +70,7 @@ class FrameQC:
     gap_m: float
     plan: ScenePlan
     bodies: list[tuple[str, np.ndarray, np.ndarray]]
-    reason: str = "end_of_valid_frames"
+    reason: EndReason = EndReason.END_OF_VALID_FRAMES
     projected: int = 0  # vertex-frames moved out of a body or the bed
     deepest_m: float = 0.0
     inside_after: int = 0  # vertex-frames still enclosed after projection
@@ -118,16 +118,16 @@ class FrameQC:
         # First, as it does not depend on the cloth: a camera that has moved round to the
         # person's side sees the bed edge on, and from behind it sees no blanket at all.
         if self.roots is not None and qc.max_view_turn_deg < 180.0 and self.view_turn_deg(i) > qc.max_view_turn_deg:
-            self.reason = "view_turned"
+            self.reason = EndReason.VIEW_TURNED
             return None
         if not np.isfinite(blanket).all():
-            self.reason = "cloth_nan"
+            self.reason = EndReason.CLOTH_NAN
             return None
         if fell_off(blanket, self.bodies[0][1][i], qc.falloff_distance_m):
-            self.reason = "blanket_fell_off"
+            self.reason = EndReason.BLANKET_FELL_OFF
             return None
         if stretch_ratio(blanket, plan.blanket_vertices, plan.blanket_quads) > qc.max_stretch:
-            self.reason = "cloth_overstretched"
+            self.reason = EndReason.CLOTH_OVERSTRETCHED
             return None
         box = (plan.bed.origin, plan.bed.axes, plan.bed_size, plan.bed_thickness)
         raw = {name: mesh_depths(blanket, verts[i], faces) for name, verts, faces in self.bodies}
@@ -140,10 +140,10 @@ class FrameQC:
         count += c
         deepest = max((float(d.max()) for d in raw.values() if len(d)), default=0.0)
         if deepest > qc.max_penetration_m or count > qc.max_projected_vertices:
-            self.reason = "blanket_inside_body_or_bed"
+            self.reason = EndReason.BLANKET_INSIDE_BODY_OR_BED
             return None
         if self.K is not None and self.coverage(i, fixed) < qc.min_blanket_coverage:  # NaN: not in view, kept
-            self.reason = "blanket_not_over_subject"
+            self.reason = EndReason.BLANKET_NOT_OVER_SUBJECT
             return None
         left = np.zeros(len(fixed), dtype=bool)
         for _, verts, faces in self.bodies:

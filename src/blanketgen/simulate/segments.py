@@ -8,8 +8,25 @@ the half-open range [start, end) of original frames, so segments never share a f
 
 from __future__ import annotations
 
+from enum import StrEnum
+
 import numpy as np
 from scipy.spatial import cKDTree
+
+
+class EndReason(StrEnum):
+    """Why a segment (or one covered subject's blanket in it) ended; the values are what
+    segments.json and report.json write."""
+
+    VIEW_TURNED = "view_turned"  # the camera went round the bed placed for the first view
+    CLOTH_NAN = "cloth_nan"
+    BLANKET_FELL_OFF = "blanket_fell_off"
+    CLOTH_OVERSTRETCHED = "cloth_overstretched"
+    BLANKET_INSIDE_BODY_OR_BED = "blanket_inside_body_or_bed"
+    BLANKET_NOT_OVER_SUBJECT = "blanket_not_over_subject"
+    END_OF_VALID_FRAMES = "end_of_valid_frames"  # the subject's usable run of frames ended
+    ANOTHER_SUBJECT_ENDED = "another_subject_ended"  # --cover all: the segment ended for another's reason
+
 
 # Reasons after which the next segment starts where this one ended, with a bed placed for
 # the new view, rather than a stride later (the stride keeps a blanket from being dropped
@@ -23,11 +40,11 @@ from scipy.spatial import cKDTree
 # as many frames as a restart simulates to settle (RESTART_AFTER_SETTLE); a blanket that
 # keeps slipping off then costs at most twice the cloth of the frames it keeps, not 25
 # settles for 25 one-frame videos.
-RESTART_AT_END: tuple[str, ...] = ("view_turned", "blanket_not_over_subject")
-RESTART_AFTER_SETTLE: tuple[str, ...] = ("blanket_not_over_subject",)
+RESTART_AT_END: tuple[EndReason, ...] = (EndReason.VIEW_TURNED, EndReason.BLANKET_NOT_OVER_SUBJECT)
+RESTART_AFTER_SETTLE: tuple[EndReason, ...] = (EndReason.BLANKET_NOT_OVER_SUBJECT,)
 
 
-def next_start(start: int, end: int, min_stride: int, reason: str = "", settle_frames: int = 0) -> int:
+def next_start(start: int, end: int, min_stride: int, reason: EndReason | None = None, settle_frames: int = 0) -> int:
     """The seed's restart rule, max(end, start + stride); at ``end`` itself when the segment
     ended for a reason in RESTART_AT_END after at least one frame (after at least
     ``settle_frames`` for a reason in RESTART_AFTER_SETTLE; the runner passes
