@@ -57,10 +57,10 @@ def in_picture(src: Path) -> dict[tuple[int, int], bool]:
     front of the camera; 3DPW gives poses2D only where 6 joints were detected."""
     seq = read_sequence(next((src / "sequenceFiles").glob("*/*.pkl")))
     width, height = Image.open(next((src / "imageFiles").glob("*/image_00000.jpg"))).size
-    K = np.asarray(seq.intrinsics, dtype=np.float64)
+    K = np.asarray(seq.cameras.K[0], dtype=np.float64)
     shown = {}
-    for p, joints in enumerate(seq.joints_world or []):
-        for f, (E, J) in enumerate(zip(seq.cam_poses, joints.reshape(-1, 24, 3), strict=True)):
+    for p, joints in enumerate(sb.joints_world for sb in seq.subjects if sb.joints_world is not None):
+        for f, (E, J) in enumerate(zip(seq.cameras.extrinsics, joints.reshape(-1, 24, 3), strict=True)):
             X = J @ E[:3, :3].T + E[:3, 3]
             front = X[:, 2] > 0.05
             uv = X[:, :2] / np.where(front, X[:, 2], 1.0)[:, None] * K[[0, 1], [0, 1]] + K[:2, 2]

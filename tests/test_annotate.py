@@ -10,9 +10,10 @@ from pycocotools.cocoeval import COCOeval
 from blanketgen.annotate.coco import CocoKeypointsJson, decode, person_annotation, rle, write
 from blanketgen.annotate.labels import HIDDEN, OUTSIDE, VISIBLE, label_frame
 from blanketgen.annotate.raster import owner_map, rasterize_depth
-from blanketgen.annotate.visibility import first_hit, hidden_by_blanket
+from blanketgen.annotate.visibility import hidden_by_blanket
 from blanketgen.camera import Intrinsics
-from blanketgen.scene.placement import grid, quads_to_triangles
+from blanketgen.mesh.grid import grid, quads_to_triangles
+from blanketgen.mesh.rays import first_hit
 
 K = Intrinsics(100.0, 100.0, 49.5, 49.5, 100, 100)
 

@@ -6,11 +6,13 @@ import pytest
 from blanketgen.camera import Intrinsics, project, world_to_camera
 from blanketgen.composite import alpha_over
 from blanketgen.config import BlanketGenConfig
+from blanketgen.mesh.closest import signed_distance
+from blanketgen.mesh.grid import grid
 from blanketgen.render.base import BlanketLook, RenderFrame, RenderJob
 from blanketgen.runner.demo import knee_bend_poses, look_at
-from blanketgen.scene.placement import Frame3, ScenePlan, grid, plan_scene
+from blanketgen.scene.placement import Frame3, ScenePlan, plan_scene
 from blanketgen.simulate.base import BlanketInit, ClothJob, Collider
-from blanketgen.simulate.quality import inside_box, resolve_box, resolve_penetration, signed_distance
+from blanketgen.simulate.quality import inside_box, resolve_box, resolve_penetration
 
 pytestmark = pytest.mark.slow
 
@@ -149,7 +151,7 @@ def test_the_numpy_subdivision_is_blenders_subdivision_surface(levels):
     """The raster backend subdivides the blanket itself: the same surface as Blender's
     Subdivision Surface modifier (limit surface, corners kept), vertex for vertex."""
     from blanketgen.blender import scene as bs
-    from blanketgen.render.subdivision import subdivide_grid
+    from blanketgen.mesh.subdivision import subdivide_grid
 
     n = 6
     v, q = grid((1.0, 0.8), n)

@@ -1,6 +1,6 @@
 """One contract for every registered cloth backend (simulate.registry): the same small job
 through each, judged by checks that share no code with the solvers' contact handling:
-the winding-number inside test (simulate.inside), nearest body vertices from scipy's KD
+the winding-number inside test (mesh.inside), nearest body vertices from scipy's KD
 tree, and the bed's cuboid written out here from its corners; a pillow (a static prop)
 checked by the winding-number test and brute-force triangle distances."""
 
@@ -11,12 +11,13 @@ import pytest
 from scipy.spatial import cKDTree
 
 from blanketgen.config import BlanketGenConfig
-from blanketgen.render.subdivision import grid_size, grid_triangles, subdivide_grid
+from blanketgen.mesh.grid import grid
+from blanketgen.mesh.inside import distance_to_mesh, inside
+from blanketgen.mesh.subdivision import grid_size, grid_triangles, subdivide_grid
 from blanketgen.runner.demo import knee_bend_poses, look_at
-from blanketgen.scene.placement import grid, plan_scene
+from blanketgen.scene.placement import plan_scene
 from blanketgen.scene.props import pillow
 from blanketgen.simulate.base import BlanketInit, ClothJob, Collider
-from blanketgen.simulate.inside import distance_to_mesh, inside
 from blanketgen.simulate.registry import CLOTH_BACKENDS, make_cloth
 
 pytestmark = pytest.mark.slow
@@ -231,7 +232,7 @@ def test_asking_newton_for_a_gpu_that_is_not_there_is_a_device_error():
     pytest.importorskip("newton")
     import warp
 
-    from blanketgen.render.registry import DeviceError
+    from blanketgen.device import DeviceError
     from blanketgen.vbd.cloth import NewtonCloth
 
     if warp.is_cuda_available():

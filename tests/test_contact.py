@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from blanketgen.simulate.inside import distance_to_mesh, inside, solid_angle_winding_number, winding_number
+from blanketgen.mesh.inside import distance_to_mesh, inside, solid_angle_winding_number, winding_number
 
 from test_runner import Blank, _run
 
@@ -106,7 +106,7 @@ def test_the_recorded_raw_penetration_is_what_the_solver_left_recounted_independ
     # The surface the renderer draws: the written blanket subdivided as render.subdivision
     # does it (checked against Blender's modifier in test_blender), every point tested
     # against the body and the bed box, none skipped.
-    from blanketgen.render.subdivision import subdivide_grid
+    from blanketgen.mesh.subdivision import subdivide_grid
 
     job = sim.job
     bed_v, bed_q = job.plan.bed_box()
@@ -144,7 +144,8 @@ def test_coverage_is_judged_on_the_whole_silhouette_even_at_the_frame_edge():
     """A person mostly outside the frame, under a blanket: covered, not 'not over subject'."""
     from blanketgen.camera import Intrinsics
     from blanketgen.config import QcConfig
-    from blanketgen.scene.placement import Frame3, ScenePlan, grid
+    from blanketgen.mesh.grid import grid
+    from blanketgen.scene.placement import Frame3, ScenePlan
     from blanketgen.simulate.qc import FrameQC
 
     body, faces = _box([-0.2, -0.8, 2.9], [0.2, 0.8, 3.1])  # a standing person-sized box 3 m ahead
@@ -162,7 +163,8 @@ def test_coverage_is_not_judged_on_a_person_out_of_the_picture():
     theirs is cut as 'not over subject', whatever the blanket does there."""
     from blanketgen.camera import Intrinsics
     from blanketgen.config import QcConfig
-    from blanketgen.scene.placement import Frame3, ScenePlan, grid
+    from blanketgen.mesh.grid import grid
+    from blanketgen.scene.placement import Frame3, ScenePlan
     from blanketgen.simulate.qc import FrameQC
 
     body, faces = _box([-0.2, -0.8, 2.9], [0.2, 0.8, 3.1])

@@ -33,9 +33,9 @@ def test_fixture_roundtrip(fixture_root):
     (split, path), = list_sequences(fixture_root)
     seq = read_sequence(path, split, fixture_root)
     assert split == "train" and seq.num_frames == 6 and seq.num_subjects == 1
-    assert seq.betas[0].shape == (10,)  # first 10 of 300
+    assert seq.subjects[0].betas.shape == (10,) and seq.subjects[0].model == "smpl"  # first 10 of 300
     assert seq.image_size == (64, 96)
-    assert seq.joints_world[0].shape == (6, 24, 3)
+    assert seq.subjects[0].joints_world.shape == (6, 24, 3)
     assert seq.fps == 30.0  # 3DPW's pickles do not record it
 
 
@@ -88,8 +88,9 @@ def test_a_python2_pickle_reads_through_the_real_reader(fixture_root):
     assert raw[:2] == b"\x80\x02" and b"U\x08sequence" in raw  # protocol 2, keys as Python 2 str (SHORT_BINSTRING)
     assert b"_codecs" not in raw and b"cnumpy.core.multiarray\n_reconstruct" in raw
     seq = read_sequence(path)
-    assert seq.name == "fixture_seq" and seq.genders == ["m"] and seq.poses[0].dtype == np.float64
-    assert seq.poses2d[0].shape == (6, 3, 18) and (seq.poses2d[0][:, 2] == 0).any()  # detections with misses
+    sb = seq.subjects[0]
+    assert seq.name == "fixture_seq" and sb.gender == "m" and sb.poses.dtype == np.float64
+    assert sb.poses2d.shape == (6, 3, 18) and (sb.poses2d[:, 2] == 0).any()  # detections with misses
 
 
 def test_the_fixture_joints_are_smpl_forward_kinematics_of_its_poses(tmp_path, fixture_root):
@@ -100,5 +101,40 @@ def test_the_fixture_joints_are_smpl_forward_kinematics_of_its_poses(tmp_path, f
     (_, path), = list_sequences(fixture_root)
     seq = read_sequence(path)
     write_toy_smpl(tmp_path / "smpl")  # its rest skeleton is the fixture's
-    out = SmplBody(tmp_path / "smpl").pose(seq.poses[0], seq.betas[0], seq.trans[0], "m")
-    assert np.abs(out.joints - seq.joints_world[0]).max() < 1e-5
+    sb = seq.subjects[0]
+    out = SmplBody(tmp_path / "smpl").pose(sb.poses, sb.betas, sb.trans, "m")
+    assert np.abs(out.joints - sb.joints_world).max() < 1e-5
+
+
+def test_the_record_holds_the_file_s_cameras_frames_and_60hz_poses_as_written(tmp_path):
+    from conftest import write_fixture
+
+    path = write_fixture(tmp_path / "pw3d", limb_flick=0.3)
+    data = safe_load(path)
+    seq = read_sequence(path)
+    cams = seq.cameras
+    assert np.array_equal(cams.extrinsics, data["cam_poses"]) and cams.dist is None
+    x = np.array([0.3, -0.2, 4.0])  # world -> camera, x_cam = R x + t, as the 4x4 matrix maps it
+    assert np.allclose(cams.R[2] @ x + cams.t[2], (data["cam_poses"][2] @ np.append(x, 1.0))[:3])
+    assert cams.K.shape == (6, 3, 3) and np.array_equal(cams.fixed_intrinsics(), data["cam_intrinsics"])
+    assert seq.frames.paths == tuple(tmp_path / "pw3d" / "imageFiles" / "fixture_seq" / f"image_{i:05d}.jpg" for i in range(6))
+    sb = seq.subjects[0]
+    assert sb.poses_60hz.shape == (12, 72) and sb.trans_60hz.shape == (12, 3) and seq.frame_60hz.tolist() == [0, 2, 4, 6, 8, 10]
+    assert sb.valid.dtype == bool and sb.valid.all() and seq.scene is None
+
+
+def test_a_zooming_camera_has_no_fixed_intrinsics():
+    from blanketgen.datasets.sequence import Cameras
+
+    K = np.repeat(np.eye(3)[None], 3, axis=0)
+    K[2, 0, 0] = 2.0
+    assert Cameras(K, np.repeat(np.eye(3)[None], 3, axis=0), np.zeros((3, 3))).fixed_intrinsics() is None
+
+
+def test_camera_poses_that_are_not_rigid_transforms_are_refused(fixture_root):
+    (_, path), = list_sequences(fixture_root)
+    cams = safe_load(path)["cam_poses"].copy()
+    cams[4, 3] = [0.0, 0.0, 1.0, 1.0]
+    _rewrite(path, cam_poses=cams)
+    with pytest.raises(DatasetError, match=r"fixture_seq.pkl: field 'cam_poses' must be rigid transforms .* at frame 4"):
+        read_sequence(path)

@@ -54,8 +54,8 @@ def test_demo_joints_are_smpl_kinematics_not_the_body_models_own(demo_out):
     from conftest import smpl_fk
 
     seq = read_sequence(demo_out / "source" / "sequenceFiles" / "test" / "knee_bend.pkl")
-    joints = smpl_fk(seq.poses[0], seq.trans[0], SMPL_NEUTRAL_REST)
-    assert np.abs(seq.joints_world[0] - joints).max() < 1e-6
+    joints = smpl_fk(seq.subjects[0].poses, seq.subjects[0].trans, SMPL_NEUTRAL_REST)
+    assert np.abs(seq.subjects[0].joints_world - joints).max() < 1e-6
 
 
 def test_demo_blanket_changes_the_frames(demo_out):

@@ -81,7 +81,7 @@ def test_truncated_or_bit_flipped_pickles_are_clean_errors(clean, cut, flips):
     except DatasetError as err:
         assert str(path) in str(err) and "\n" not in str(err), str(err)
     else:  # a flip inside an array's payload gives other numbers of the same shapes: still a valid file
-        assert (seq.num_subjects, seq.num_frames) == (2, 6) and all(np.isfinite(p).all() for p in seq.poses)
+        assert (seq.num_subjects, seq.num_frames) == (2, 6) and all(np.isfinite(sb.poses).all() for sb in seq.subjects)
 
 
 def test_a_malicious_pickle_is_refused_without_running_it(clean, tmp_path):
@@ -109,7 +109,7 @@ def test_corrupted_frames_are_clean_errors(clean, tmp_path_factory, cut, flips):
     for pos, byte in flips:
         if raw:
             raw[min(len(raw) - 1, int(pos * len(raw)))] = byte
-    frame = seq.image_dir / "image_00002.jpg"
+    frame = seq.frames.paths[2]
     original = frame.read_bytes()
     try:
         frame.write_bytes(bytes(raw))

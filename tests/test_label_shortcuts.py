@@ -10,7 +10,7 @@ from blanketgen.annotate.raster import owner_map
 from blanketgen.annotate.visibility import hidden_by_blanket, projected_near
 from blanketgen.camera import Intrinsics, project
 from blanketgen.composite import alpha_over
-from blanketgen.scene.placement import grid, quads_to_triangles
+from blanketgen.mesh.grid import grid, quads_to_triangles
 
 
 def test_alpha_over_blends_the_blanket_s_box_and_copies_the_photo_elsewhere():

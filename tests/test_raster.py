@@ -6,10 +6,11 @@ import pytest
 from blanketgen.camera import Intrinsics, project, world_to_camera
 from blanketgen.composite import alpha_over
 from blanketgen.config import BlanketGenConfig
+from blanketgen.mesh.grid import grid
+from blanketgen.mesh.subdivision import grid_size, grid_triangles, subdivide_grid
 from blanketgen.render.base import BlanketLook, RenderFrame, RenderJob
-from blanketgen.render.subdivision import grid_size, grid_triangles, subdivide_grid
 from blanketgen.runner.demo import look_at
-from blanketgen.scene.placement import Frame3, ScenePlan, grid
+from blanketgen.scene.placement import Frame3, ScenePlan
 
 moderngl = pytest.importorskip("moderngl")  # the 'raster' extra; make test installs it
 
@@ -104,8 +105,8 @@ def test_subdivision_keeps_corners_and_smooths_a_zigzag():
 
 
 def test_asking_for_an_egl_device_that_is_not_there_is_a_device_error():
+    from blanketgen.device import DeviceError
     from blanketgen.raster.renderer import RasterRenderer
-    from blanketgen.render.registry import DeviceError
 
     with pytest.raises(DeviceError, match="--device cuda:7"):
         RasterRenderer("cuda:7")

@@ -20,7 +20,7 @@ def _hybrik_reference(pkl, path, skip_frame):
     listed in reverse order, one frame missing, values marked so a copy can be told apart."""
     seq = read_sequence(pkl)
     W, H = seq.image_size
-    K = seq.intrinsics
+    K = seq.cameras.K[0]
     images, anns = [], []
     for f in range(seq.num_frames):
         if f == skip_frame:
@@ -28,9 +28,9 @@ def _hybrik_reference(pkl, path, skip_frame):
         images.append({"id": len(images), "file_name": f"image_{f:05d}.jpg", "sequence": seq.name, "width": W, "height": H,
                        "cam_param": {"focal": [K[0, 0] + 1.0, K[1, 1] + 1.0], "princpt": [K[0, 2], K[1, 2]]}})
         for q in reversed(range(seq.num_subjects)):
-            E = seq.cam_poses[f]
-            cam = seq.joints_world[q][f] @ E[:3, :3].T + E[:3, 3]
-            uv = opencv_project(seq.joints_world[q][f], K, E)
+            E = seq.cameras.extrinsics[f]
+            cam = seq.subjects[q].joints_world[f] @ E[:3, :3].T + E[:3, 3]
+            uv = opencv_project(seq.subjects[q].joints_world[f], K, E)
             anns.append({"id": len(anns), "image_id": images[-1]["id"], "bbox": [10.0, 20.0, 8.0, 16.0],
                          "smpl_param": {"shape": [0.5] * 10, "pose": [0.01 * q] * 72, "trans": [9.0, 9.0, 9.0], "gender": "m"},
                          "h36m_joints": (np.ones((17, 3)) * (q + 1)).tolist(), "smpl_joint_cam": cam.tolist(),
@@ -71,7 +71,7 @@ def test_reference_annotations_are_copied_by_person_and_rescaled(tmp_path):
         assert np.allclose(np.asarray(a["smpl_joint_img"])[:, 2], np.asarray(r["smpl_joint_img"])[:, 2])
         assert a["bbox"] == [5.0, 10.0, 4.0, 8.0] and a["area"] == 32.0
         assert "smpl_joint_visibility" in a  # our label fields stay
-        K = seq.intrinsics
+        K = seq.cameras.K[0]
         assert im["cam_param"]["focal"] == [(K[0, 0] + 1.0) * 0.5, (K[1, 1] + 1.0) * 0.5]
         checked += 1
     assert checked >= 4

@@ -112,8 +112,9 @@ def test_config_errors_name_the_field(tmp_path):
 
 
 def test_quality_checks_on_constructed_geometry():
-    from blanketgen.scene.placement import grid
-    from blanketgen.simulate.quality import inside_box, resolve_penetration, signed_distance, stretch_ratio
+    from blanketgen.mesh.closest import signed_distance
+    from blanketgen.mesh.grid import grid
+    from blanketgen.simulate.quality import inside_box, resolve_penetration, stretch_ratio
 
     # A unit cube, outward faces; points 0.1 inside and 0.2 outside.
     v = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
@@ -141,7 +142,7 @@ def _winding_number(points, v, f):
 
 
 def test_signed_distance_sign_matches_the_winding_number_near_the_body(anny_body):
-    from blanketgen.simulate.quality import signed_distance
+    from blanketgen.mesh.closest import signed_distance
 
     # Legs a little apart: on SMPL's skeleton, legs straight down, anny's inner thighs
     # overlap, and inside an overlap (as inside the eyeballs below) "inside" means inside

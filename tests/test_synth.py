@@ -95,11 +95,11 @@ def test_the_twin_has_the_augmented_poses_frame_by_frame_and_the_metadata(tiny_s
     for a in hyb["annotations"]:
         im = by_image[a["image_id"]]
         seq = read_sequence(tiny_synth / "source" / "sequenceFiles" / "test" / f"{im['source_sequence']}.pkl")
-        assert seq.extra["movement"] == 8 and seq.extra["bip"] in ("full", "half")
-        pose, want = np.asarray(a["smpl_param"]["pose"]), seq.poses[0][im["source_frame"]]
+        assert seq.scene.protocol["movement"] == 8 and seq.scene.bip in ("full", "half")
+        pose, want = np.asarray(a["smpl_param"]["pose"]), seq.subjects[0].poses[im["source_frame"]]
         assert np.allclose(pose[3:], want[3:], atol=1e-6)  # the body's joints as generated
         # HybrIK's root orientation is the camera's view of the world one.
-        R = Rotation.from_matrix(seq.cam_poses[im["source_frame"]][:3, :3]) * Rotation.from_rotvec(want[:3])
+        R = Rotation.from_matrix(seq.cameras.R[im["source_frame"]]) * Rotation.from_rotvec(want[:3])
         assert np.allclose(Rotation.from_rotvec(pose[:3]).as_matrix(), R.as_matrix(), atol=1e-6)
         checked += 1
     assert checked >= 2
@@ -121,29 +121,46 @@ def test_a_half_blanket_covers_the_ankles_not_the_hips_and_a_full_one_all_but_th
     assert not {"nose", "left_eye", "right_eye"} & hidden["full"]
 
 
-def test_a_sequence_s_scene_fields_are_read_and_malformed_ones_refused(tmp_path):
+def _with_scene(tmp_path, scene):
+    """The fixture sequence with ``blanketgen_scene`` set to ``scene``: its pickle's path."""
     import pickle
 
-    from blanketgen.datasets.pw3d import DatasetError, write_sequence
+    from blanketgen.datasets.pw3d import write_sequence
 
     from conftest import write_fixture
 
     path = write_fixture(tmp_path / "pw3d")
     data = pickle.loads(path.read_bytes(), encoding="latin1")
-    data["blanketgen_scene"] = {"bip": "half", "cloth": {"mass_kg": 0.02}, "blanket_color": [0.1, 0.2, 0.3]}
+    data["blanketgen_scene"] = scene
     write_sequence(tmp_path / "pw3d", "train", data)
-    assert read_sequence(path).extra == data["blanketgen_scene"]
-    data["blanketgen_scene"] = {"bip": np.zeros(3)}  # not a plain value
-    write_sequence(tmp_path / "pw3d", "train", data)
-    with pytest.raises(DatasetError, match="blanketgen_scene"):
-        read_sequence(path)
+    return path
+
+
+def test_a_sequence_s_scene_fields_are_read_and_malformed_ones_refused(tmp_path):
+    from blanketgen.datasets.pw3d import DatasetError
+    from blanketgen.datasets.scene_spec import SceneSpec
+
+    scene = {"bip": "half", "cloth": {"mass_kg": 0.02}, "blanket_color": [0.1, 0.2, 0.3], "synthetic": True, "movement": 8,
+             "participant": {"code": "SY01"}}
+    got = read_sequence(_with_scene(tmp_path, scene)).scene
+    assert got == SceneSpec(synthetic=True, bip="half", blanket_color=(0.1, 0.2, 0.3), cloth={"mass_kg": 0.02},
+                            protocol={"bip": "half", "movement": 8, "participant": {"code": "SY01"}})
+    assert read_sequence(_with_scene(tmp_path, None)).scene is None  # 3DPW's own files have none
+    for bad, field in (({"bip": np.zeros(3)}, "blanketgen_scene"), ({"bip": "sideways"}, "'bip'"),
+                       ({"blanket_colour": [0, 0, 0]}, "'blanket_colour'"), ({"blanket_color": [0.1, 0.2]}, "'blanket_color'"),
+                       ({"cloth": {"mass_kg": -1.0}}, "'cloth'"), ({"qc": {"no_such_field": 1}}, "'qc'")):
+        path = _with_scene(tmp_path, bad)
+        with pytest.raises(DatasetError) as err:
+            read_sequence(path)
+        msg = str(err.value)
+        assert "\n" not in msg and msg.startswith(f"{path}: ") and field in msg, msg
 
 
 def test_a_pillow_is_a_closed_outward_cushion_of_the_size_asked():
     from collections import Counter
 
+    from blanketgen.mesh.inside import winding_number
     from blanketgen.scene.props import pillow
-    from blanketgen.simulate.inside import winding_number
 
     centre, along, up = np.array([0.1, 0.0, -0.7]), np.array([0.0, 0.0, -1.0]), np.array([0.0, 1.0, 0.0])
     p = pillow(centre, along, up, (0.35, 0.6, 0.1))
@@ -158,30 +175,29 @@ def test_a_pillow_is_a_closed_outward_cushion_of_the_size_asked():
         pillow(centre, along, up, (0.35, 0.0, 0.1))
 
 
-def test_a_malformed_pillow_in_a_sequence_is_a_one_line_error_naming_it():
+def test_a_malformed_pillow_or_bed_in_a_sequence_is_a_one_line_error_naming_it(tmp_path):
     from types import SimpleNamespace
 
     from blanketgen.datasets.pw3d import DatasetError
-    from blanketgen.runner.scene import world_props
-
-    bed = {"head_axis": [0.0, 0.0, -1.0], "down": [0.0, -1.0, 0.0]}
-    good = {"centre": [0, 0, -0.7], "size": [0.35, 0.6, 0.1]}
-    ok = SimpleNamespace(seq=SimpleNamespace(path="s1.pkl", extra={"bed": bed, "pillow": good}))
-    assert [p.name for p in world_props(ok)] == ["pillow"]
-    for spec in ({"centre": [0, 0], "size": [0.35, 0.6, 0.1]}, {"size": [0.35, 0.6, 0.1]}, {"centre": [0, 0, 0], "size": [0.3, -1, 0.1]}):
-        bad = SimpleNamespace(seq=SimpleNamespace(path="s1.pkl", extra={"bed": bed, "pillow": spec}))
-        with pytest.raises(DatasetError, match="s1.pkl: blanketgen_scene 'pillow' is malformed"):
-            world_props(bad)
-    with pytest.raises(DatasetError, match="s1.pkl: blanketgen_scene has a 'pillow' but no 'bed'"):
-        world_props(SimpleNamespace(seq=SimpleNamespace(path="s1.pkl", extra={"pillow": good})))
-    from blanketgen.runner.scene import world_bed
+    from blanketgen.runner.scene import world_bed, world_props
 
     flat = {"centre": [0, 0, 0], "head_axis": [0, 0, -1], "down": [0, -1, 0], "size": [2.0, 0.9], "thickness": 0.15}
-    frame, size, thickness = world_bed(SimpleNamespace(seq=SimpleNamespace(path="s1.pkl", extra={"bed": flat})))
+    good = {"centre": [0, 0, -0.7], "size": [0.35, 0.6, 0.1]}
+    ctx = SimpleNamespace(seq=read_sequence(_with_scene(tmp_path, {"bed": flat, "pillow": good})))
+    (cushion,) = world_props(ctx)
+    assert cushion.name == "pillow" and np.allclose(cushion.vertices.max(0) - cushion.vertices.min(0), [0.6, 0.1, 0.35])
+    frame, size, thickness = world_bed(ctx)
     assert size == (2.0, 0.9) and thickness == 0.15 and np.allclose(frame.axes[1], [1, 0, 0])  # down x head: the bed width axis
-    for broken in ({**flat, "down": [0, 0, -1]}, {k: v for k, v in flat.items() if k != "size"}, {**flat, "centre": [0, 0]}):
-        with pytest.raises(DatasetError, match="s1.pkl: blanketgen_scene 'bed' is malformed"):
-            world_bed(SimpleNamespace(seq=SimpleNamespace(path="s1.pkl", extra={"bed": broken})))
+    cases = [({"bed": flat, "pillow": spec}, "'pillow' is malformed") for spec in
+             ({"centre": [0, 0], "size": [0.35, 0.6, 0.1]}, {"size": [0.35, 0.6, 0.1]}, {"centre": [0, 0, 0], "size": [0.3, -1, 0.1]})]
+    cases.append(({"pillow": good}, "'pillow' is malformed (has no 'bed' to lay it on)"))
+    cases += [({"bed": broken}, "'bed' is malformed") for broken in
+              ({**flat, "down": [0, 0, -1]}, {k: v for k, v in flat.items() if k != "size"}, {**flat, "centre": [0, 0]})]
+    for scene, what in cases:
+        path = _with_scene(tmp_path, scene)
+        with pytest.raises(DatasetError) as err:
+            read_sequence(path)
+        assert str(err.value).startswith(f"{path}: blanketgen_scene {what}") and "\n" not in str(err.value), str(err.value)
 
 
 @pytest.mark.slow
@@ -192,20 +208,20 @@ def test_the_pillow_lies_under_the_first_frame_s_head_and_the_depth_camera_sees_
 
     for pkl in sorted((tiny_synth / "source" / "sequenceFiles" / "test").glob("*.pkl")):
         seq = read_sequence(pkl)
-        spec = seq.extra["pillow"]
-        u = np.array(seq.extra["bed"]["head_axis"])
-        w = np.cross(np.array(seq.extra["bed"]["down"]), u)
-        head = seq.joints_world[0][0, 15]
-        along, across = (head - spec["centre"]) @ u, (head - spec["centre"]) @ w
-        assert abs(along) < spec["size"][0] / 2 and abs(across) < spec["size"][1] / 2, pkl.name  # the head is on it
-        assert 0.05 <= spec["size"][2] <= 0.12
-        if seq.extra["bip"] == "off":
+        spec, bed = seq.scene.pillow, seq.scene.bed
+        u = np.array(bed.head_axis)
+        w = np.cross(np.array(bed.down), u)
+        head = seq.subjects[0].joints_world[0, 15]
+        along, across = (head - spec.centre) @ u, (head - spec.centre) @ w
+        assert abs(along) < spec.size[0] / 2 and abs(across) < spec.size[1] / 2, pkl.name  # the head is on it
+        assert 0.05 <= spec.size[2] <= 0.12
+        if seq.scene.bip == "off":
             continue
         video = next((tiny_synth / "augmented" / "depth" / "test" / seq.name).iterdir())
         depth = np.asarray(Image.open(min(video.glob("depth_*.png")))).astype(float) / 1000.0
         E, K = kinect.mount(np.zeros(3)).depth, kinect.depth_intrinsics()
         # The pillow's top beside the head, 20 cm across from its middle: raised above the mattress plane (y = 0).
-        point = np.array(spec["centre"]) + 0.2 * w + np.array([0.0, 0.5 * spec["size"][2], 0.0])
+        point = np.array(spec.centre) + 0.2 * w + np.array([0.0, 0.5 * spec.size[2], 0.0])
         x, y = np.round(project(world_to_camera(point[None], E), K)[0]).astype(int)
         ray = E[:3, :3].T @ np.array([(x - K.cx) / K.fx, (y - K.cy) / K.fy, 1.0])
         c = camera_center(E)
@@ -235,9 +251,10 @@ def test_depth_at_a_joint_s_pixel_is_what_a_ray_cast_against_the_meshes_finds(ti
 
     from blanketgen.camera import camera_center
     from blanketgen.config import load_config
+    from blanketgen.datasets.safe_pickle import safe_load
+    from blanketgen.mesh.grid import quads_to_triangles
     from blanketgen.runner.context import build_context
     from blanketgen.runner.scene import segment_scene
-    from blanketgen.scene.placement import quads_to_triangles
     from blanketgen.scene.props import pillow_from_spec
 
     assert anny_body is not None
@@ -249,13 +266,14 @@ def test_depth_at_a_joint_s_pixel_is_what_a_ray_cast_against_the_meshes_finds(ti
     sc = segment_scene(ctx, cfg, 0, seg["start"], ctx.n)
     blanket = np.load(tiny_synth / "augmented" / "work" / seg["task_id"] / "blanket.npy")
     # The twin's mattress, as the sequence file describes it, in the world: not the runner's plan.
-    bed = read_sequence(src / "sequenceFiles" / "test" / f"{seg['sequence']}.pkl").extra["bed"]
+    scene = safe_load(src / "sequenceFiles" / "test" / f"{seg['sequence']}.pkl")["blanketgen_scene"]
+    bed = scene["bed"]
     u, n = np.array(bed["head_axis"]), np.array(bed["down"])
     w = np.cross(n, u)
     L, W = bed["size"]
     top = [np.array(bed["centre"]) + a * L / 2 * u + b * W / 2 * w for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
     mattress = np.array([[top[0], top[1], top[2]], [top[0], top[2], top[3]]])
-    cushion = pillow_from_spec(read_sequence(src / "sequenceFiles" / "test" / f"{seg['sequence']}.pkl").extra["pillow"], u, -n)
+    cushion = pillow_from_spec(scene["pillow"], u, -n)
     mattress = np.concatenate([mattress, cushion.vertices[cushion.triangles]])  # what the head lies on
     pelvis0 = ctx.bodies[0].joints[seg["start"], 0]  # the runner pins a synthetic segment at its first frame's pelvis
     body = ctx.bodies[0]

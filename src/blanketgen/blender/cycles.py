@@ -16,9 +16,10 @@ from PIL import Image
 
 from blanketgen.blender import scene as bs
 from blanketgen.camera import blender_camera_matrix, blender_lens
+from blanketgen.device import DeviceError
 from blanketgen.render.base import RenderFrame, RenderJob
 from blanketgen.render.lighting import SHEET, SKIN, SUN_ANGLE_DEG, WORLD_COLOR, sun_matrix
-from blanketgen.render.registry import DeviceError, check_mode
+from blanketgen.render.registry import check_mode
 
 log = logging.getLogger(__name__)
 

@@ -41,7 +41,7 @@ from blanketgen.body.retarget import (
     segment_offsets,
 )
 from blanketgen.body.skeleton import SMPL_NEUTRAL_J0, SMPL_NEUTRAL_REST, rest_skeleton
-from blanketgen.body.surface import chamfer_m
+from blanketgen.mesh.surface import chamfer_m
 from blanketgen.silence import fd_silenced
 
 log = logging.getLogger(__name__)
@@ -180,7 +180,7 @@ class AnnyBody:
 
     def surface_chamfer_m(self, fit: AnnyFit, surface: np.ndarray, tree: cKDTree | None = None) -> float:
         """How far anny as ``fit`` shaped it lies from ``surface`` in the zero pose
-        (body.surface.chamfer_m; ``tree``: a prebuilt tree of ``surface``)."""
+        (mesh.surface.chamfer_m; ``tree``: a prebuilt tree of ``surface``)."""
         return chamfer_m(self.zero_pose_vertices(fit), surface, tree)
 
     def _fit_surface(self, phenotype: dict[str, float], skeleton: np.ndarray, surface: np.ndarray) -> dict[str, float]:

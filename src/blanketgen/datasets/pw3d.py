@@ -1,4 +1,5 @@
-"""3DPW sequence files: read them safely, write files of the same structure.
+"""3DPW sequence files: read them safely as the sequence record (datasets.sequence), write
+files of the same structure.
 
 Layout: ``ROOT/sequenceFiles/<split>/<seq>.pkl`` and ``ROOT/imageFiles/<seq>/image_%05d.jpg``,
 images numbered by the 30 Hz frame index. Pickle keys are the ones the files really have
@@ -10,7 +11,6 @@ from __future__ import annotations
 
 import numbers
 import pickle
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +18,8 @@ from PIL import Image
 
 from blanketgen.atomic import atomic_file
 from blanketgen.datasets.safe_pickle import UnsafePickleError, safe_load
+from blanketgen.datasets.scene_spec import SceneSpec, parse_scene
+from blanketgen.datasets.sequence import Cameras, ImageFiles, Sequence, Subject
 
 SPLITS = ("train", "validation", "test")
 IMAGE_NAME = "image_{:05d}.jpg"
@@ -35,50 +37,6 @@ class DatasetError(ValueError):
 # and a header claiming more pixels than PIL agrees to decode (DecompressionBombError).
 IMAGE_ERRORS: tuple[type[Exception], ...] = (OSError, SyntaxError, ValueError, Image.DecompressionBombError)
 FPS = 30.0  # 3DPW's images and poses (its IMU poses are 60 Hz: poses_60Hz)
-
-
-@dataclass
-class Pw3dSequence:
-    """One 3DPW sequence, arrays per subject, frames at ``fps`` (3DPW: 30 Hz).
-
-    Shapes (P subjects, N frames): poses[p] (N, 72) axis-angle SMPL pose with the global
-    orientation in the world frame; trans[p] (N, 3); betas[p] (10,); joints_world[p]
-    (N, 24, 3) or None; cam_poses (N, 4, 4) world -> camera; campose_valid[p] (N,) bool;
-    intrinsics (3, 3).
-    """
-
-    name: str
-    split: str
-    path: Path
-    poses: list[np.ndarray]
-    trans: list[np.ndarray]
-    betas: list[np.ndarray]
-    genders: list[str]
-    cam_poses: np.ndarray
-    campose_valid: list[np.ndarray]
-    intrinsics: np.ndarray
-    joints_world: list[np.ndarray] | None = None
-    poses2d: list[np.ndarray] | None = None
-    img_frame_ids: np.ndarray | None = None
-    poses_60hz: list[np.ndarray] | None = None
-    trans_60hz: list[np.ndarray] | None = None
-    image_dir: Path | None = None
-    image_size: tuple[int, int] | None = None  # width, height
-    extra: dict = field(default_factory=dict)
-    fps: float = FPS  # 3DPW's pickles do not record it; sequences written by BlanketGen may ("fps")
-
-    @property
-    def num_frames(self) -> int:
-        return int(self.cam_poses.shape[0])
-
-    @property
-    def num_subjects(self) -> int:
-        return len(self.poses)
-
-    def image_path(self, frame: int) -> Path:
-        if self.image_dir is None:
-            raise DatasetError(f"{self.path}: no image folder known for sequence {self.name}")
-        return self.image_dir / IMAGE_NAME.format(frame)
 
 
 def _array(data: dict, key: str, path: Path, shape_tail: tuple[int, ...], n: int | None = None, subject: int | None = None) -> np.ndarray:
@@ -137,8 +95,9 @@ def _subject_list(data: dict, key: str, path: Path) -> list:
     return list(value)
 
 
-def read_sequence(path: Path | str, split: str | None = None, root: Path | str | None = None) -> Pw3dSequence:
-    """Load and validate one sequence pickle; every problem names the file and field."""
+def read_sequence(path: Path | str, split: str | None = None, root: Path | str | None = None) -> Sequence:
+    """Load and validate one sequence pickle as the sequence record; every problem names the
+    file and field. Images are looked for under ``root`` (default: the pickle's 3DPW root)."""
     path = Path(path)
     try:
         return _read_sequence(path, split, root)
@@ -151,7 +110,7 @@ def read_sequence(path: Path | str, split: str | None = None, root: Path | str |
         raise DatasetError(f"{path}: cannot use the sequence ({err.strerror or err})") from None
 
 
-def _read_sequence(path: Path, split: str | None, root: Path | str | None) -> Pw3dSequence:
+def _read_sequence(path: Path, split: str | None, root: Path | str | None) -> Sequence:
     try:
         data = safe_load(path)
     except UnsafePickleError as err:
@@ -219,44 +178,36 @@ def _read_sequence(path: Path, split: str | None, root: Path | str | None) -> Pw
             or not name.isprintable()):
         raise DatasetError(f"{path}: field 'sequence' must be the sequence's name (a plain folder name under imageFiles/), "
                            f"got {str(name)[:40]!r}")
-    seq = Pw3dSequence(
-        name=name, split=split or path.parent.name, path=path, poses=poses, trans=trans, betas=betas,
-        genders=genders, cam_poses=cam_poses, campose_valid=valid, intrinsics=K, joints_world=joints,
-        poses2d=poses2d, img_frame_ids=frame_ids, poses_60hz=p60, trans_60hz=t60, fps=float(fps),
-        extra=_scene_fields(data, path),
-    )
+    off = np.abs(cam_poses[:, 3] - [0.0, 0.0, 0.0, 1.0]).max(axis=1) > 1e-9
+    if off.any():
+        raise DatasetError(f"{path}: field 'cam_poses' must be rigid transforms (last row 0, 0, 0, 1) at frame "
+                           f"{int(np.argmax(off))}")
+    subjects = tuple(Subject("smpl", betas[s], genders[s], poses[s], trans[s], valid[s], joints[s] if joints else None,
+                             poses2d[s] if poses2d else None, p60[s] if p60 else None, t60[s] if t60 else None)
+                     for s in range(n_subj))
+    cameras = Cameras(np.repeat(K[None], n, axis=0), cam_poses[:, :3, :3].copy(), cam_poses[:, :3, 3].copy())
     root = Path(root) if root is not None else path.parent.parent.parent
     image_dir = root / "imageFiles" / name
+    frames, size = None, None
     if image_dir.is_dir():
-        seq.image_dir = image_dir
-        first = image_dir / IMAGE_NAME.format(0)
-        if first.exists():
+        frames = ImageFiles(tuple(image_dir / IMAGE_NAME.format(f) for f in range(n)))
+        if frames.paths[0].exists():
             try:
-                with Image.open(first) as im:
-                    seq.image_size = im.size
+                with Image.open(frames.paths[0]) as im:
+                    size = im.size
             except IMAGE_ERRORS as err:
-                raise DatasetError(f"{first}: unreadable image ({type(err).__name__}: {err})") from None
-    return seq
+                raise DatasetError(f"{frames.paths[0]}: unreadable image ({type(err).__name__}: {err})") from None
+    return Sequence(name=name, split=split or path.parent.name, path=path, fps=float(fps), subjects=subjects, cameras=cameras,
+                    frames=frames, image_size=size, frame_60hz=frame_ids, scene=_scene(data, path))
 
 
-def _scene_fields(data: dict, path: Path) -> dict:
-    """``blanketgen_scene``: what a synthetic sequence (blanketgen.synth) tells the runner
-    about its scene (blanket position, blanket preset, protocol metadata): a flat dict of
-    names to plain values, nested three levels at most. 3DPW's own pickles have none."""
-    value = data.get("blanketgen_scene")
-    if value is None:
-        return {}
-
-    def plain(v: object, depth: int) -> bool:
-        if isinstance(v, dict) and depth < 3:
-            return all(isinstance(k, str) and plain(x, depth + 1) for k, x in v.items())
-        if isinstance(v, list | tuple) and depth < 3:
-            return all(plain(x, depth + 1) for x in v)
-        return isinstance(v, str | int | float | bool) or v is None
-
-    if not isinstance(value, dict) or not plain(value, 0):
-        raise DatasetError(f"{path}: field 'blanketgen_scene' must be a dict of names to plain values")
-    return dict(value)
+def _scene(data: dict, path: Path) -> SceneSpec | None:
+    """``blanketgen_scene``: a synthetic sequence's scene (blanketgen.synth); 3DPW's own
+    pickles have none."""
+    try:
+        return parse_scene(data.get("blanketgen_scene"), path)
+    except ValueError as err:
+        raise DatasetError(str(err)) from None
 
 
 def list_sequences(root: Path | str, splits: tuple[str, ...] = SPLITS, names: set[str] | None = None) -> list[tuple[str, Path]]:

@@ -2,7 +2,7 @@
 Mesa's llvmpipe on a CPU, the driver's GPU where there is one).
 
 Mode 'blanket': bodies and bed drawn to depth only, exact holdouts; each blanket
-subdivided as Cycles draws it (render.subdivision), shaded like its Principled material
+subdivided as Cycles draws it (mesh.subdivision), shaded like its Principled material
 (diffuse base colour, sheen, a weak GGX specular) under the same sun, with a shadow map
 that every object casts into, and the same uniform grey world as ambient light. Mode
 'source': skin-coloured bodies on a visible bed in front of the world colour, opaque.
@@ -19,11 +19,13 @@ from typing import Any
 import numpy as np
 
 from blanketgen.camera import Intrinsics, camera_center, gl_projection
+from blanketgen.device import DeviceError
+from blanketgen.mesh.normals import vertex_normals
+from blanketgen.mesh.subdivision import grid_size, grid_triangles, subdivide_grid
 from blanketgen.raster.depth import GlDepthMaps
 from blanketgen.render.base import RenderFrame, RenderJob
 from blanketgen.render.lighting import SHEET, SKIN, WORLD_COLOR, sun_direction
-from blanketgen.render.registry import DeviceError, check_mode
-from blanketgen.render.subdivision import grid_size, grid_triangles, subdivide_grid
+from blanketgen.render.registry import check_mode
 
 MSAA = 4  # samples per pixel (llvmpipe's most; GPUs take more, but 4 matches Cycles' edges)
 SHADOW_SIZE = 2048
@@ -117,16 +119,6 @@ _DEPTH_FRAGMENT = """
 out vec4 f_color;
 void main() { f_color = vec4(0.0); }
 """
-
-
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted vertex normals (smooth shading), unit length."""
-    v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces)
-    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    idx = f.reshape(-1)
-    n = np.stack([np.bincount(idx, weights=np.repeat(fn[:, c], 3), minlength=len(v)) for c in range(3)], axis=1)
-    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
 
 
 def _light_projection(direction: np.ndarray, points: np.ndarray) -> np.ndarray:

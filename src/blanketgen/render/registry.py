@@ -16,10 +16,6 @@ RENDER_MODES: dict[str, frozenset[str]] = {"cycles": frozenset({"blanket", "sour
                                            "raster": frozenset({"blanket", "source", "scene"})}
 
 
-class DeviceError(ValueError):
-    """A device (``--device cuda:1``) that the backend cannot find."""
-
-
 def register_renderer(name: str, target: str, modes: frozenset[str], extra: str | None = None) -> None:
     """Add a renderer: ``target`` is ``"package.module:Class"`` whose instances have
     ``render(job, frames)`` (render.base.Renderer) for the given job modes."""

@@ -18,7 +18,8 @@ from blanketgen.body.hands import check_hand
 from blanketgen.body.skeleton import forward_kinematics, rest_skeleton
 from blanketgen.camera import Intrinsics, interpolate_gaps
 from blanketgen.config import BlanketGenConfig
-from blanketgen.datasets.pw3d import IMAGE_ERRORS, DatasetError, Pw3dSequence, read_sequence
+from blanketgen.datasets.pw3d import IMAGE_ERRORS, DatasetError, read_sequence
+from blanketgen.datasets.sequence import ImageFiles, Sequence
 from blanketgen.simulate.quality import collider_speed_limit, max_body_speed
 
 log = logging.getLogger(__name__)
@@ -35,7 +36,7 @@ class CameraTrack:
 
 @dataclass
 class SequenceContext:
-    seq: Pw3dSequence
+    seq: Sequence
     K: Intrinsics  # at the output size
     n: int  # frames used (max_frames applied)
     bodies: list[PosedBodies]
@@ -67,44 +68,66 @@ def build_context(cfg: BlanketGenConfig, body: BodyModel, pkl: Path, split: str,
     seq = read_sequence(pkl, split, root)
     if seq.image_size is None:
         raise DatasetError(f"{seq.path}: no images found at imageFiles/{seq.name}/image_00000.jpg")
+    intrinsics = _check_cameras(seq)
     _check_frames(seq, cfg)
     size = tuple(cfg.output.size) if cfg.output.size else seq.image_size
-    K = Intrinsics.from_matrix(seq.intrinsics, *seq.image_size).scaled(*size)
+    K = Intrinsics.from_matrix(intrinsics, *seq.image_size).scaled(*size)
     n = seq.num_frames if cfg.max_frames is None else min(seq.num_frames, cfg.max_frames)
-    if seq.joints_world is not None:  # before a body is fitted to them
-        for p in range(seq.num_subjects):
-            _check_skeleton(seq, p, seq.joints_world[p][:n])
+    for p, subject in enumerate(seq.subjects):  # before a body is fitted to them
+        if subject.joints_world is not None:
+            _check_skeleton(seq, p, subject.joints_world[:n])
     bodies = [_pose(body, seq, p, n) for p in range(seq.num_subjects)]
-    if seq.joints_world is None:
-        for p in range(seq.num_subjects):
+    for p, subject in enumerate(seq.subjects):
+        if subject.joints_world is None:
             _check_skeleton(seq, p, bodies[p].joints)
     between = [_pose_between(cfg, body, seq, p, n, bodies[p]) for p in range(seq.num_subjects)]
-    tracks = [CameraTrack(*interpolate_gaps(seq.cam_poses[:n], seq.campose_valid[p][:n], cfg.camera.max_gap_frames))
-              for p in range(seq.num_subjects)]
-    ctx = SequenceContext(seq, K, n, bodies, between, tracks, [], [body.root_rest(seq.betas[p], seq.genders[p]) for p in range(seq.num_subjects)], seq.fps,
+    tracks = [CameraTrack(*interpolate_gaps(seq.cameras.extrinsics[:n], subject.valid[:n], cfg.camera.max_gap_frames))
+              for subject in seq.subjects]
+    ctx = SequenceContext(seq, K, n, bodies, between, tracks, [], [body.root_rest(sb.betas, sb.gender) for sb in seq.subjects], seq.fps,
                           body.name)
     ctx.fast = [_too_fast(cfg, ctx, p) for p in range(seq.num_subjects)]
     return ctx
 
 
-def _check_skeleton(seq: Pw3dSequence, p: int, joints: np.ndarray) -> None:
+def _check_skeleton(seq: Sequence, p: int, joints: np.ndarray) -> None:
     problem = skeleton_problem(joints)
     if problem is not None:
         raise DatasetError(f"{seq.path}: sequence {seq.name} subject {p}: its joints are not a plausible person ({problem}); "
                            "check jointPositions and the poses")
 
 
-def _check_frames(seq: Pw3dSequence, cfg: BlanketGenConfig) -> None:
+def _check_cameras(seq: Sequence) -> np.ndarray:
+    """The one (3, 3) intrinsics of the sequence's SMPL subjects: the runner renders with
+    one pinhole camera, so a zooming or distorting lens, or another body model, is refused."""
+    for p, subject in enumerate(seq.subjects):
+        if subject.model != "smpl":
+            raise DatasetError(f"{seq.path}: subject {p} is a {subject.model} body; the runner poses SMPL parameters only")
+    K = seq.cameras.fixed_intrinsics()
+    if K is None:
+        raise DatasetError(f"{seq.path}: the camera intrinsics change between frames; the runner needs one camera")
+    if seq.cameras.dist is not None and seq.cameras.dist.any():
+        raise DatasetError(f"{seq.path}: the camera has lens distortion; the runner renders a distortion-free pinhole")
+    return K
+
+
+def frame_path(seq: Sequence, frame: int) -> Path:
+    """The image file of ``frame``: the runner reads frames from image files."""
+    if not isinstance(seq.frames, ImageFiles):
+        raise DatasetError(f"{seq.path}: no image files known for sequence {seq.name}")
+    return seq.frames.paths[frame]
+
+
+def _check_frames(seq: Sequence, cfg: BlanketGenConfig) -> None:
     """The image folder must hold a frame for every pose, before any work starts."""
     n = seq.num_frames if cfg.max_frames is None else min(seq.num_frames, cfg.max_frames)
-    missing = [f for f in range(n) if not seq.image_path(f).exists()]
+    missing = [f for f in range(n) if not frame_path(seq, f).exists()]
     if missing:
-        raise DatasetError(f"{seq.path}: {len(missing)} of {n} frames have no image in {seq.image_dir} "
-                           f"(first missing: {seq.image_path(missing[0]).name}); the pickle and the image folder disagree")
+        raise DatasetError(f"{seq.path}: {len(missing)} of {n} frames have no image in {frame_path(seq, 0).parent} "
+                           f"(first missing: {frame_path(seq, missing[0]).name}); the pickle and the image folder disagree")
 
 
-def load_frame(seq: Pw3dSequence, frame: int, size: tuple[int, int]) -> np.ndarray:
-    path = seq.image_path(frame)
+def load_frame(seq: Sequence, frame: int, size: tuple[int, int]) -> np.ndarray:
+    path = frame_path(seq, frame)
     try:
         with Image.open(path) as src:
             im = src.convert("RGB")
@@ -117,9 +140,9 @@ def load_frame(seq: Pw3dSequence, frame: int, size: tuple[int, int]) -> np.ndarr
         raise DatasetError(f"{path}: unreadable frame {frame} of sequence {seq.name} ({type(err).__name__}: {err})") from None
 
 
-def _hand(seq: Pw3dSequence) -> str | None:
-    """A synthetic sequence's hand position (``blanketgen_scene["hand"]``, body.hands), or None."""
-    hand = seq.extra.get("hand")
+def _hand(seq: Sequence) -> str | None:
+    """A synthetic sequence's hand position (its scene's ``hand``, body.hands), or None."""
+    hand = seq.scene.hand if seq.scene is not None else None
     try:
         check_hand(hand)
     except ValueError as err:
@@ -127,39 +150,41 @@ def _hand(seq: Pw3dSequence) -> str | None:
     return hand
 
 
-def _pose(body: BodyModel, seq: Pw3dSequence, p: int, n: int) -> PosedBodies:
-    joints = seq.joints_world[p][:n] if seq.joints_world is not None else None
-    posed = body.pose(seq.poses[p][:n], seq.betas[p], seq.trans[p][:n], seq.genders[p], joints_world=joints, hand=_hand(seq))
-    if seq.joints_world is not None and body.name != "smpl":
-        posed.joints = seq.joints_world[p][:n]  # the dataset's own joints are the ground truth
+def _pose(body: BodyModel, seq: Sequence, p: int, n: int) -> PosedBodies:
+    sb = seq.subjects[p]
+    joints = sb.joints_world[:n] if sb.joints_world is not None else None
+    posed = body.pose(sb.poses[:n], sb.betas, sb.trans[:n], sb.gender, joints_world=joints, hand=_hand(seq))
+    if joints is not None and body.name != "smpl":
+        posed.joints = joints  # the dataset's own joints are the ground truth
     return posed
 
 
-def _pose_between(cfg: BlanketGenConfig, body: BodyModel, seq: Pw3dSequence, p: int, n: int, posed: PosedBodies) -> PosedBodies | None:
+def _pose_between(cfg: BlanketGenConfig, body: BodyModel, seq: Sequence, p: int, n: int, posed: PosedBodies) -> PosedBodies | None:
     """The body half a frame before each video frame, from 3DPW's 60 Hz poses.
 
     ``img_frame_ids`` maps each image to its 60 Hz sample; the sample before it is the
     in-between pose. Its pelvis is trans_60Hz plus the subject's own trans -> pelvis
     offset (SMPL's J0, read off the 30 Hz data), and anny is sized by the same joints.
     """
-    if not cfg.schedule.use_60hz or seq.poses_60hz is None or seq.trans_60hz is None or seq.img_frame_ids is None:
+    sb = seq.subjects[p]
+    if not cfg.schedule.use_60hz or sb.poses_60hz is None or sb.trans_60hz is None or seq.frame_60hz is None:
         return None
-    ids = np.asarray(seq.img_frame_ids[:n])
-    m = len(seq.poses_60hz[p])
+    ids = np.asarray(seq.frame_60hz[:n])
+    m = len(sb.poses_60hz)
     if len(ids) < n or ids.min() < 0 or ids.max() >= m:
         log.warning("%s: img_frame_ids do not index poses_60Hz (%d samples); simulating at 30 Hz", seq.path, m)
         return None
     j = np.maximum(ids - 1, 0)
-    j0 = np.mean(posed.joints[:, 0] - seq.trans[p][:n], axis=0)
-    root = seq.trans_60hz[p][j] + j0
+    j0 = np.mean(posed.joints[:, 0] - sb.trans[:n], axis=0)
+    root = sb.trans_60hz[j] + j0
     # The in-between joints: the subject's own skeleton (read off the 30 Hz poses and the
     # sequence's joints) posed at 60 Hz, so the body is fitted to the same skeleton at both
     # rates. Without jointPositions both rates take the body's default skeleton.
     joints = None
-    if seq.joints_world is not None:
-        skeleton = rest_skeleton(seq.poses[p][:n], seq.joints_world[p][:n])
-        joints = forward_kinematics(seq.poses_60hz[p][j], root - skeleton[0], skeleton)
-    return body.pose(seq.poses_60hz[p][j], seq.betas[p], seq.trans_60hz[p][j], seq.genders[p], root_world=root,
+    if sb.joints_world is not None:
+        skeleton = rest_skeleton(sb.poses[:n], sb.joints_world[:n])
+        joints = forward_kinematics(sb.poses_60hz[j], root - skeleton[0], skeleton)
+    return body.pose(sb.poses_60hz[j], sb.betas, sb.trans_60hz[j], sb.gender, root_world=root,
                      joints_world=joints, hand=_hand(seq))
 
 

@@ -73,7 +73,7 @@ def plan_run(items: list[tuple[str, Path]], root: Path, worker: Worker, times: S
         t = time.perf_counter()
         ctx = worker.context(split, str(pkl), str(root))
         times.add("body", time.perf_counter() - t, ctx.n * ctx.seq.num_subjects)
-        if ctx.seq.extra.get("bip") == "off":  # a synthetic recording without a blanket: its twin is all there is
+        if ctx.seq.scene is not None and ctx.seq.scene.bip == "off":  # a synthetic recording without a blanket: its twin is all there is
             log.info("%s: blanket initial position 'off', nothing to simulate", ctx.seq.name)
             continue
         digest = file_digest(Path(pkl))

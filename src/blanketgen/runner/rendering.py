@@ -23,17 +23,14 @@ from blanketgen.body.joints import coco_from_smpl
 from blanketgen.camera import project, world_to_camera
 from blanketgen.composite import alpha_over
 from blanketgen.config import BlanketGenConfig
-from blanketgen.datasets.pw3d import IMAGE_NAME, Pw3dSequence
+from blanketgen.datasets.pw3d import IMAGE_NAME
+from blanketgen.datasets.sequence import Sequence
+from blanketgen.mesh.grid import quads_to_triangles
 from blanketgen.render.base import BlanketLook, Renderer, RenderFrame, RenderJob
 from blanketgen.runner.context import SequenceContext, load_frame
 from blanketgen.runner.output import video_name
 from blanketgen.runner.scene import blanket_colors, segment_scene, sequence_settings
 from blanketgen.runner.tasks import ALL
-from blanketgen.scene.placement import quads_to_triangles
-
-# What a synthetic sequence's images record of its protocol (blanketgen_scene, synth.recordings).
-PROTOCOL_FIELDS = ("movement", "movement_name", "bip", "blanket", "lighting", "lighting_name", "hand", "bpm", "timings",
-                   "participant")
 
 
 def _landmarks(body: PosedBodies, f: int) -> np.ndarray:
@@ -41,7 +38,7 @@ def _landmarks(body: PosedBodies, f: int) -> np.ndarray:
     return body.face[f] if body.face is not None else coco_from_smpl(body.joints[f])[:5]
 
 
-def reference_frame(cfg: BlanketGenConfig, seq: Pw3dSequence, f: int) -> ReferenceFrame | None:
+def reference_frame(cfg: BlanketGenConfig, seq: Sequence, f: int) -> ReferenceFrame | None:
     if cfg.reference_json is None:
         return None
     return load_reference(reference_file(cfg.reference_json, seq.split, (seq.split,))).get((seq.name, int(f)))
@@ -65,7 +62,8 @@ def render_chunk(ctx: SequenceContext, cfg: BlanketGenConfig, renderer: Renderer
     seq, K = ctx.seq, ctx.K
     sc = segment_scene(ctx, cfg, p, start, run_end)
     blankets = blanket if blanket.ndim == 4 else blanket[:, None]
-    colors = blanket_colors(cfg, seq.name, p, start, len(sc.covered), seq.extra.get("blanket_color"))
+    synthetic = seq.scene is not None and seq.scene.synthetic
+    colors = blanket_colors(cfg, seq.name, p, start, len(sc.covered), seq.scene.blanket_color if seq.scene is not None else None)
     a, b = chunk
     looks = tuple(BlanketLook(q, sc.plan.blanket_quads, c) for q, c in zip(sc.covered, colors, strict=True))
     settings = sequence_settings(ctx, cfg.render, "render")
@@ -76,7 +74,7 @@ def render_chunk(ctx: SequenceContext, cfg: BlanketGenConfig, renderer: Renderer
     renders = list(renderer.render(job, frames))  # the blanket layer: its alpha is what the labels read
     # A synthetic recording's frame is the whole scene rendered, blanket shadows and all,
     # not the layer composited onto its twin.
-    scenes = list(renderer.render(replace(job, mode="scene"), frames)) if seq.extra.get("synthetic") else None
+    scenes = list(renderer.render(replace(job, mode="scene"), frames)) if synthetic else None
     seconds["render"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -125,7 +123,8 @@ def _frame_record(ctx: SequenceContext, cfg: BlanketGenConfig, all_covered: list
     for q in usable:
         bd, lab = ctx.bodies[q], labels[q]
         gt = to_camera(K, cam, FrameGroundTruth(
-            person_id=q, pose=seq.poses[q][f], betas=seq.betas[q], trans=seq.trans[q][f], gender=seq.genders[q],
+            person_id=q, pose=seq.subjects[q].poses[f], betas=seq.subjects[q].betas, trans=seq.subjects[q].trans[f],
+            gender=seq.subjects[q].gender,
             joints_world=bd.joints[f], root_rest=ctx.root_rest[q], vertices_world=bd.vertices[f],
             h36m_world=bd.h36m[f] if bd.h36m is not None else None))
         ann = annotation(gt, lab)
@@ -137,8 +136,8 @@ def _frame_record(ctx: SequenceContext, cfg: BlanketGenConfig, all_covered: list
         coco.append(coco_person(lab, gt.joints_img[:, :2], project(world_to_camera(_landmarks(bd, f), cam), K),
                                 gt.bbox, person_id=q, video=name, source_frame=f))
     extra: dict = {"covered": covered} if all_covered else {}
-    if seq.extra.get("synthetic"):  # a synthetic recording's protocol facts (synth.recordings), on every image
-        extra["protocol"] = {k: seq.extra[k] for k in PROTOCOL_FIELDS if k in seq.extra}
+    if seq.scene is not None and seq.scene.synthetic:  # a synthetic recording's protocol facts, on every image
+        extra["protocol"] = dict(seq.scene.protocol)
     image = image_entry(f"{name}/{IMAGE_NAME.format(f)}", f"{seq.split}/{seq.name}", K,
                         source_sequence=seq.name, source_frame=int(f), video=name,
                         camera_interpolated=bool(ctx.tracks[pin].interpolated[f]),

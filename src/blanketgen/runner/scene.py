@@ -26,7 +26,7 @@ from blanketgen.datasets.pw3d import DatasetError
 from blanketgen.runner.context import SequenceContext
 from blanketgen.runner.tasks import ALL
 from blanketgen.scene.placement import Frame3, ScenePlan, plan_on_bed, plan_scene, plan_scene_all
-from blanketgen.scene.props import Prop, pillow_from_spec
+from blanketgen.scene.props import Prop, pillow
 
 
 def segment_rng(seed: int, seq: str, subject: int, start: int, config_hash: str = "") -> np.random.Generator:
@@ -40,9 +40,9 @@ Section = TypeVar("Section", ClothConfig, QcConfig, RenderConfig)
 
 def sequence_settings(ctx: SequenceContext, section: Section, name: str) -> Section:
     """A config section as this sequence uses it: the run's, with a synthetic sequence's own
-    values over them (``blanketgen_scene[name]``: a blanket preset's ``cloth``, BIP half's
-    ``qc`` coverage floor, the lighting's ``render``)."""
-    own = ctx.seq.extra.get(name)
+    values over them (its scene's ``cloth``, ``qc`` or ``render``: a blanket preset, BIP
+    half's coverage floor, the lighting)."""
+    own = ctx.seq.scene.section(name) if ctx.seq.scene is not None else None
     if not own:
         return section
     try:
@@ -53,7 +53,7 @@ def sequence_settings(ctx: SequenceContext, section: Section, name: str) -> Sect
 
 
 def blanket_colors(cfg: BlanketGenConfig, seq: str, subject: int, start: int, count: int,
-                   preset: list | None = None) -> list[tuple[float, float, float]]:
+                   preset: tuple[float, float, float] | None = None) -> list[tuple[float, float, float]]:
     """Base colours, uniform in RGB per blanket (seed 4.5), fixed by the seed and the video;
     a synthetic sequence's blanket preset (``preset``, its RGB) when it has one."""
     if preset is not None:
@@ -114,7 +114,7 @@ def segment_scene(ctx: SequenceContext, cfg: BlanketGenConfig, p: int, start: in
     order = covered + [q for q in range(len(ctx.bodies)) if q not in covered]
     bodies = [(q, ctx.bodies[q].vertices[frames] - root[:, None].astype(np.float32), ctx.bodies[q].faces) for q in order]
     joints = {q: ctx.bodies[q].joints[frames] - root[:, None] for q in covered}
-    bip = str(ctx.seq.extra.get("bip", "full"))
+    bip = ctx.seq.scene.bip if ctx.seq.scene is not None and ctx.seq.scene.bip is not None else "full"
     if bed is not None and p != ALL:
         frame, size, thickness = bed
         plan = plan_on_bed(bodies[0][1], joints[p], Frame3(frame.origin - root[0], frame.axes), size, thickness, cfg.scene,
@@ -129,34 +129,21 @@ def segment_scene(ctx: SequenceContext, cfg: BlanketGenConfig, p: int, start: in
 
 
 def world_props(ctx: SequenceContext) -> list[Prop]:
-    """A synthetic sequence's furniture on its bed, in world coordinates:
-    ``blanketgen_scene["pillow"]`` (its bottom's centre and size along, across, up), oriented
-    by ``blanketgen_scene["bed"]``."""
-    spec, bed = ctx.seq.extra.get("pillow"), ctx.seq.extra.get("bed")
-    if not spec:
+    """A synthetic sequence's furniture on its bed, in world coordinates: its scene's pillow,
+    oriented by its bed."""
+    scene = ctx.seq.scene
+    if scene is None or scene.pillow is None or scene.bed is None:
         return []
-    if not bed:
-        raise DatasetError(f"{ctx.seq.path}: blanketgen_scene has a 'pillow' but no 'bed' to lay it on")
-    try:
-        return [pillow_from_spec(spec, np.asarray(bed["head_axis"], dtype=np.float64), -np.asarray(bed["down"], dtype=np.float64))]
-    except (KeyError, TypeError, ValueError) as err:
-        raise DatasetError(f"{ctx.seq.path}: blanketgen_scene 'pillow' is malformed ({err}); expected "
-                           "{'centre': [x, y, z], 'size': [along, across, height]}") from None
+    spec, bed = scene.pillow, scene.bed
+    return [pillow(np.asarray(spec.centre, float), np.asarray(bed.head_axis, dtype=np.float64),
+                   -np.asarray(bed.down, dtype=np.float64), spec.size)]
 
 
 def world_bed(ctx: SequenceContext) -> tuple[Frame3, tuple[float, float], float] | None:
-    """A synthetic sequence's own bed (``blanketgen_scene["bed"]``: the top face's centre,
-    the axes toward the head and down, length x width, thickness, in world coordinates),
-    or None: the bed is then placed under the body (scene.placement.plan_scene)."""
-    bed = ctx.seq.extra.get("bed")
-    if not bed:
+    """A synthetic sequence's own bed (its scene's ``bed``, in world coordinates), or None:
+    the bed is then placed under the body (scene.placement.plan_scene)."""
+    bed = ctx.seq.scene.bed if ctx.seq.scene is not None else None
+    if bed is None:
         return None
-    try:
-        u, n = np.asarray(bed["head_axis"], dtype=np.float64), np.asarray(bed["down"], dtype=np.float64)
-        centre, size, thickness = np.asarray(bed["centre"], dtype=np.float64), tuple(float(x) for x in bed["size"]), float(bed["thickness"])
-        if u.shape != (3,) or n.shape != (3,) or centre.shape != (3,) or len(size) != 2 or abs(float(u @ n)) > 1e-6:
-            raise ValueError("centre, head_axis and down must be 3 numbers each, head_axis across down, size 2 numbers")
-    except (KeyError, TypeError, ValueError) as err:
-        raise DatasetError(f"{ctx.seq.path}: blanketgen_scene 'bed' is malformed ({err}); expected {{'centre': [x, y, z], "
-                           "'head_axis': [...], 'down': [...], 'size': [length, width], 'thickness': t}") from None
-    return Frame3(centre, np.stack([u, np.cross(n, u), n])), (size[0], size[1]), thickness
+    u, n = np.asarray(bed.head_axis, dtype=np.float64), np.asarray(bed.down, dtype=np.float64)
+    return Frame3(np.asarray(bed.centre, dtype=np.float64), np.stack([u, np.cross(n, u), n])), bed.size, bed.thickness

@@ -26,19 +26,18 @@ REFERENCE_SIDE_PX = 1920.0
 def pose2d_offset_px(ctx: SequenceContext, p: int) -> float | None:
     """Median distance (original-image pixels) between subject p's projected joints and its
     confident detections in frames with a valid camera; None without detections."""
-    seq = ctx.seq
-    if seq.poses2d is None or seq.image_size is None:
+    seq, subject = ctx.seq, ctx.seq.subjects[p]
+    if subject.poses2d is None or seq.image_size is None:
         return None
     n = ctx.n
-    det = np.asarray(seq.poses2d[p][:n], dtype=np.float64)
-    K = Intrinsics.from_matrix(seq.intrinsics, *seq.image_size)  # poses2d are in the original images
-    valid = np.asarray(seq.campose_valid[p][:n], dtype=bool)
+    det = np.asarray(subject.poses2d[:n], dtype=np.float64)
+    valid = np.asarray(subject.valid[:n], dtype=bool)
     ops = [k for k, j in enumerate(OPENPOSE18_FROM_SMPL) if j >= 0]
     smpl = [OPENPOSE18_FROM_SMPL[k] for k in ops]
     dists = []
     for f in np.where(valid)[0]:
-        cam = world_to_camera(ctx.bodies[p].joints[f][smpl], seq.cam_poses[f])
-        uv = project(cam, K)
+        cam = world_to_camera(ctx.bodies[p].joints[f][smpl], seq.cameras.extrinsics[f])
+        uv = project(cam, Intrinsics.from_matrix(seq.cameras.K[f], *seq.image_size))  # poses2d are in the original images
         seen = (det[f, 2, ops] >= MIN_CONFIDENCE) & (cam[:, 2] > 0)
         dists.extend(np.linalg.norm(uv[seen] - det[f, :2, ops][seen], axis=1))
     return round(float(np.median(dists)), 2) if dists else None

@@ -15,6 +15,7 @@ import numpy as np
 
 from blanketgen.camera import camera_center
 from blanketgen.config import SceneConfig
+from blanketgen.mesh.grid import grid
 from blanketgen.scene.props import Prop
 
 
@@ -53,23 +54,6 @@ class ScenePlan:
         corners = np.array([[su * L / 2, sw * W / 2, sn] for sn in (0.0, T) for su, sw in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
         quads = np.array([[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]])
         return self.bed.to_world(corners), quads
-
-
-def grid(size: tuple[float, float], quads: int) -> tuple[np.ndarray, np.ndarray]:
-    """A (quads+1)^2 vertex grid in local (u, w) coordinates, centred, and its quads."""
-    L, W = size
-    u = np.linspace(-L / 2, L / 2, quads + 1)
-    w = np.linspace(-W / 2, W / 2, quads + 1)
-    uu, ww = np.meshgrid(u, w, indexing="ij")
-    verts = np.stack([uu.ravel(), ww.ravel(), np.zeros(uu.size)], axis=1)
-    idx = np.arange((quads + 1) ** 2).reshape(quads + 1, quads + 1)
-    q = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], axis=-1).reshape(-1, 4)
-    return verts, q
-
-
-def quads_to_triangles(quads: np.ndarray) -> np.ndarray:
-    q = np.asarray(quads)
-    return np.concatenate([q[:, [0, 1, 2]], q[:, [0, 2, 3]]])
 
 
 def plan_scene(vertices: np.ndarray, joints: np.ndarray, extrinsics: np.ndarray, cfg: SceneConfig, grid_quads: int,

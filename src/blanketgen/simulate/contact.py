@@ -1,7 +1,7 @@
 """Contact as the cloth solver left it, measured before quality control moves anything.
 
 Per simulated frame and per collider (every person, the bed): which blanket vertices it
-encloses (``simulate.inside``: winding numbers, not the closest-point sign that resolves
+encloses (``mesh.inside``: winding numbers, not the closest-point sign that resolves
 contact) and how deep (their distance to its surface). A segment keeps a histogram of
 those depths per collider (0.1 mm bins, sparse), so a sequence's percentiles add up
 exactly from its segments'.
@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from blanketgen.simulate.inside import inside
-from blanketgen.simulate.quality import box_local, closest_points, inside_box
+from blanketgen.mesh.closest import closest_points
+from blanketgen.mesh.inside import inside
+from blanketgen.simulate.quality import box_local, inside_box
 
 BIN_MM = 0.1
 

@@ -16,10 +16,11 @@ import numpy as np
 from blanketgen.annotate.raster import owner_map, rasterize_depth
 from blanketgen.camera import Intrinsics, camera_center, project, world_to_camera
 from blanketgen.config import QcConfig
-from blanketgen.render.subdivision import grid_size, subdivide_grid
-from blanketgen.scene.placement import ScenePlan, quads_to_triangles
+from blanketgen.mesh.grid import quads_to_triangles
+from blanketgen.mesh.inside import inside
+from blanketgen.mesh.subdivision import grid_size, subdivide_grid
+from blanketgen.scene.placement import ScenePlan
 from blanketgen.simulate.contact import ContactTally, box_depths, mesh_depths
-from blanketgen.simulate.inside import inside
 from blanketgen.simulate.quality import inside_box, resolve_box, resolve_penetration, stretch_ratio
 from blanketgen.simulate.segments import fell_off
 

@@ -24,15 +24,12 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from blanketgen.annotate.formats import FORMATS
 from blanketgen.annotate.raster import owner_map, rasterize_depth
 from blanketgen.body.base import BodyModel
 from blanketgen.camera import world_to_camera
 from blanketgen.config import BlanketGenConfig
-from blanketgen.runner.context import build_context
-from blanketgen.runner.scene import segment_scene
-from blanketgen.runner.worker import work_dir
-from blanketgen.scene.placement import quads_to_triangles
+from blanketgen.mesh.grid import quads_to_triangles
+from blanketgen.runner.replay import written_segments
 from blanketgen.synth import kinect
 
 IR_AT_1M = 20000
@@ -58,16 +55,13 @@ def write_depth(out: Path, cfg: BlanketGenConfig, body: BodyModel) -> list[Path]
     """Depth and IR frames for every written frame of ``out/augmented``; returns the folders."""
     out = Path(out)
     aug, src = out / "augmented", out / "source"
-    segs = FORMATS["segments"].read(FORMATS["segments"].file(aug)).segments
     m = kinect.mount(np.zeros(3))
     relative = m.depth @ np.linalg.inv(m.color)  # colour camera -> depth camera
     Kd = kinect.depth_intrinsics()
     lo, hi = kinect.DEPTH_RANGE_M
     folders = []
-    for s in (s for s in segs if s.frames):
-        ctx = build_context(cfg, body, src / "sequenceFiles" / s.split / f"{s.sequence}.pkl", s.split, src)
-        sc = segment_scene(ctx, cfg, s.person_id, s.start, ctx.n)
-        blanket = np.load(work_dir(aug, s.task_id) / "blanket.npy")
+    for written in written_segments(cfg, body, src, aug):
+        s, sc, blanket = written.segment, written.scene, written.blanket
         bed_v, bed_q = sc.plan.bed_box()
         tris = quads_to_triangles(sc.plan.blanket_quads)
         folder = aug / "depth" / s.split / s.sequence / s.video

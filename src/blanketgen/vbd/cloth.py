@@ -31,8 +31,9 @@ import logging
 
 import numpy as np
 
-from blanketgen.render.registry import DeviceError
-from blanketgen.scene.placement import ScenePlan, quads_to_triangles
+from blanketgen.device import DeviceError
+from blanketgen.mesh.grid import quads_to_triangles
+from blanketgen.scene.placement import ScenePlan
 from blanketgen.silence import fd_silenced
 from blanketgen.simulate.base import ClothJob, FrameCallback
 from blanketgen.vbd import settings as vs

@@ -1,7 +1,7 @@
 """An independent inside test: the winding number of a closed, oriented mesh.
 
 Quality control resolves contact with closest points and pseudonormals
-(``simulate.quality``). That sign is wrong where a posed body intersects itself (a calf
+(``mesh.closest``). That sign is wrong where a posed body intersects itself (a calf
 pressed into the thigh of a bent knee, a hand against the hip): a point inside the thigh
 whose closest surface is the calf's reads as outside. So penetration is *counted* here,
 by another method, and QC and the tests count with it.
@@ -129,7 +129,7 @@ def inside(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, within_m
 def distance_to_mesh(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(P,) exact distance from each point to the nearest triangle, by brute force over
     every triangle: the reference the depths QC records (closest points near the k nearest
-    vertices, simulate.quality) are checked against. O(points x triangles)."""
+    vertices, mesh.closest) are checked against. O(points x triangles)."""
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     tri = np.asarray(vertices, dtype=np.float64)[np.asarray(faces, dtype=np.int64)]
     out = np.full(len(p), np.inf)
