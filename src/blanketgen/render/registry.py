@@ -9,10 +9,6 @@ from __future__ import annotations
 from blanketgen.plugins import load
 
 
-class DeviceError(ValueError):
-    """A device (``--device cuda:1``) that the backend cannot find."""
-
-
 def make_renderer(name: str, device: str = "cpu"):  # -> render.base.Renderer
     """The backend's renderer on ``device`` (cpu, cuda, cuda:N); a GPU that is not there is
     the backend's error, raised here."""
