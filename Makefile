@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 DEMO_OUT ?= outputs/demo
 
-.PHONY: install demo test clean
+.PHONY: install demo test test-fast clean
 
 install: $(STAMP)
 
@@ -26,6 +26,14 @@ test: $(STAMP)
 	$(VENV)/bin/ruff check src tests benchmarks
 	$(VENV)/bin/mypy
 	$(PY) -m pytest -q
+
+# The unit tier: no Blender, anny build, browser or BlazePose (docs/development-testing.md).
+UNIT_TIER := not slow and not blender and not anny and not browser and not mediapipe
+
+# Lint, then the unit tier: a couple of minutes.
+test-fast: $(STAMP)
+	$(VENV)/bin/ruff check src tests benchmarks
+	$(PY) -m pytest -q -m "$(UNIT_TIER)"
 
 clean:
 	rm -rf $(VENV) outputs

@@ -29,15 +29,12 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
 from blanketgen.body.factory import make_body_model
 from blanketgen.config import BlanketGenConfig
 from blanketgen.runner.augment import Augmenter
 from blanketgen.runner.demo import DEMO_SPLIT, make_demo_source
+from blanketgen.testing.scenes import write_standing
 from render_backends import compare_renderers
-from standing_yield import write_standing
 
 PATHS = {"seed": {"cloth.backend": "blender", "render.backend": "cycles"},
          "fast": {"cloth.backend": "newton", "render.backend": "raster"}}

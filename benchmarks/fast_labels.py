@@ -17,12 +17,9 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
-import sys
 from pathlib import Path
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import blanketgen.vbd.settings as vbd
 from backends import PATHS, _labels, label_agreement

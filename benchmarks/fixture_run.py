@@ -10,11 +10,8 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-
 from blanketgen.cli import main
-
-from conftest import write_fixture
+from blanketgen.testing.scenes import write_fixture
 
 
 def run(base: Path) -> int:

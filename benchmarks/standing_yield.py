@@ -5,9 +5,9 @@ each cloth backend keeps, and why the others were cut.
         [--backends seed,fast] [--config C]
 
 The scene: the tests' 3DPW-format fixture with two subjects in a T-pose walking on the spot
-(hips swinging +-swing rad at 1 Hz in antiphase, knees and elbows bending; conftest's
-``swing``), 1.8 m apart and 3 m from the camera. ``follow``: the camera follows them, both
-in view throughout, at 480 x 270. ``circle``: the fixture's own camera, as a new user
+(hips swinging +-swing rad at 1 Hz in antiphase, knees and elbows bending; the ``swing`` of
+blanketgen.testing.scenes), 1.8 m apart and 3 m from the camera. ``follow``: the camera follows
+them, both in view throughout, at 480 x 270. ``circle``: the fixture's own camera, as a new user
 first tried it (issue 11, item 7): it turns 5 degrees and steps 10 cm a frame, circling
 them by 200 degrees in 40 frames at 96 x 128 (portrait), passing 0.9 m from the second
 person, who is out of the picture from about frame 3 to 27. The seed's share on 3DPW was
@@ -23,32 +23,15 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-
 import numpy as np
 from PIL import Image
 
 from blanketgen.cli import main as cli
 from blanketgen.datasets.pw3d import read_sequence
-
-from conftest import write_fixture
+from blanketgen.testing.scenes import write_circling, write_standing
 
 SEED_SHARE = 0.72
 MIN_JOINTS_SHOWN = 6
-
-
-def write_standing(root: Path, frames: int, width: int, swing: float = 0.5, split: str = "train", name: str = "standing") -> None:
-    """The standing scene as a 3DPW-format root: both people in view throughout, 1.8 m apart
-    (T-posed arms span 1.7 m), the camera following their 2 cm a frame drift (the tests'
-    fixture turns 5 degrees a frame, which takes them out of a 40-frame video), a landscape
-    16:9 frame ``width`` px wide at 180 px focal per 480 px (head to feet in view)."""
-    write_fixture(root, n_frames=frames, size=(width, round(width * 9 / 16)), subjects=2, focal=180.0 * width / 480,
-                  swing=swing, name=name, split=split, spacing=1.8, pan_deg=0.0, walk_m=-0.02, cam_x0=-0.9)
-
-
-def write_circling(root: Path, frames: int, swing: float = 0.5) -> None:
-    """The circling scene: conftest's fixture camera (5 degrees and 10 cm a frame), 96 x 128."""
-    write_fixture(root, n_frames=frames, size=(96, 128), subjects=2, swing=swing)
 
 
 def in_picture(src: Path) -> dict[tuple[int, int], bool]:

@@ -18,17 +18,14 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
 from blanketgen.body.factory import make_body_model
 from blanketgen.config import BlanketGenConfig
 from blanketgen.runner.context import build_context
 from blanketgen.runner.simulation import prepare_segment
 from blanketgen.simulate.quality import stretch_ratio
+from blanketgen.testing.scenes import write_circling, write_standing
 from blanketgen.vbd.cloth import NewtonCloth
 from blanketgen.vbd.settings import steps_per_sample
-from standing_yield import write_circling, write_standing
 
 
 def main() -> int:

@@ -12,7 +12,7 @@ from blanketgen.scene.placement import Frame3, ScenePlan, grid, plan_scene
 from blanketgen.simulate.base import BlanketInit, ClothJob, Collider
 from blanketgen.simulate.quality import inside_box, resolve_box, resolve_penetration, signed_distance
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.blender]
 
 
 def _far_bed(n):

@@ -134,6 +134,7 @@ def test_augment_rejects_bad_config_naming_the_field(tmp_path, fixture_root, cap
     assert rc == 2 and "cloth.quality" in capsys.readouterr().err
 
 
+@pytest.mark.anny
 def test_backend_fast_runs_newton_cloth_and_the_raster_renderer(tmp_path, fixture_root, capsys):
     cfg = tmp_path / "c.yaml"
     cfg.write_text("cloth:\n  grid_quads: 12\nschedule:\n  settle_frames: 4\n")
@@ -147,6 +148,7 @@ def test_backend_fast_runs_newton_cloth_and_the_raster_renderer(tmp_path, fixtur
     assert "--backend quick: allowed seed, fast" in capsys.readouterr().err
 
 
+@pytest.mark.anny
 def test_batched_newton_segments_give_the_frames_of_segments_simulated_alone(tmp_path, monkeypatch):
     from blanketgen.vbd.cloth import NewtonCloth
 
@@ -173,6 +175,8 @@ def test_batched_newton_segments_give_the_frames_of_segments_simulated_alone(tmp
     assert snapshot(outs[1]) == snapshot(outs[2])
 
 
+@pytest.mark.blender
+@pytest.mark.anny
 def test_augment_interpolates_short_camera_gaps_and_cuts_long_ones(tmp_path):
     from conftest import write_fixture
 
@@ -192,6 +196,8 @@ def test_augment_interpolates_short_camera_gaps_and_cuts_long_ones(tmp_path):
     assert (seg[0]["end"], seg[0]["camera_interpolated"]) == (5, 1)
 
 
+@pytest.mark.blender
+@pytest.mark.anny
 def test_report_counts_what_was_kept_and_why(tmp_path, capsys):
     from conftest import write_fixture
 

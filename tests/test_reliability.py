@@ -53,7 +53,8 @@ def setup(tmp_path):
     write_fixture(root, n_frames=10, size=(48, 64), subjects=2, valid=[1, 1, 1, 1, 0, 0, 1, 1, 1, 1])
     cfg = BlanketGenConfig().with_overrides(**{"body_model": "smpl", "smpl_dir": str(tmp_path / "smpl"),
                                                "qc.falloff_distance_m": 5.0, "schedule.min_segment_stride": 4,
-                                               "schedule.chunk_frames": 2, "camera.max_gap_frames": 1})
+                                               "schedule.chunk_frames": 2, "camera.max_gap_frames": 1,
+                                               "cloth.grid_quads": 20})  # a coarse blanket: quality control is quick
     return root, cfg, SmplBody(tmp_path / "smpl")
 
 
@@ -116,7 +117,9 @@ def _pkl(root: Path) -> Path:
     return next((root / "sequenceFiles" / "train").glob("*.pkl"))
 
 
-@pytest.mark.parametrize("damage", ["nan_pose", "short_trans", "wrong_shape", "missing_frame", "truncated_jpeg", "truncated_pickle"])
+@pytest.mark.parametrize("damage", ["nan_pose", "short_trans", "wrong_shape", "missing_frame",
+                                    pytest.param("truncated_jpeg", marks=pytest.mark.blender),  # read after Cycles renders
+                                    "truncated_pickle"])
 def test_bad_input_is_one_line_naming_the_file_and_earlier_output_survives(tmp_path, setup, damage, capsys):
     from blanketgen.cli import main
 

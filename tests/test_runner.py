@@ -55,6 +55,7 @@ def _run(tmp_path, smpl_body, sim, overrides=None, out="out", **fixture):
     write_fixture(root, size=(48, 64), **fixture)
     cfg = BlanketGenConfig().with_overrides(**{"body_model": "smpl", "smpl_dir": str(tmp_path / "smpl"),
                                                "qc.falloff_distance_m": 5.0, "schedule.min_segment_stride": 2,
+                                               "cloth.grid_quads": 20,  # a coarse blanket: quality control is quick
                                                **(overrides or {})})
     result = Augmenter(cfg, body=smpl_body, simulator=sim, renderer=Blank()).run(root, tmp_path / out, ("train",))
     return result

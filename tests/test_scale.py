@@ -15,7 +15,7 @@ from blanketgen.cli import main
 
 from conftest import jsons_point_at_existing_images, snapshot
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.blender, pytest.mark.anny]  # augment on the default backend
 
 CONFIG = "cloth:\n  grid_quads: 20\nschedule:\n  settle_frames: 4\n  min_segment_stride: 2\n  chunk_frames: 2\nrender:\n  samples: 2\n"
 

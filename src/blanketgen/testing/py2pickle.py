@@ -9,10 +9,12 @@ from __future__ import annotations
 import io
 import pickle
 import struct
-from typing import ClassVar
+from typing import Any, ClassVar
+
+_PurePickler: Any = pickle._Pickler  # the pure-Python pickler: its dispatch table can be changed (typeshed omits its internals)
 
 
-class Py2Pickler(pickle._Pickler):  # the pure-Python pickler: its dispatch table can be changed
+class Py2Pickler(_PurePickler):
     dispatch: ClassVar[dict] = dict(pickle._Pickler.dispatch)
 
     def __init__(self, file) -> None:
