@@ -147,6 +147,15 @@ def test_bad_ground_truth_is_named():
         load_ground_truth("/nonexistent/gt.json")
 
 
+def test_an_npz_with_fewer_person_ids_than_predictions_is_refused_by_name(tmp_path):
+    anns, _ = _gt_json(tmp_path / "gt.json")
+    gt = load_ground_truth(tmp_path / "gt.json", "h36m14")
+    np.savez(tmp_path / "p.npz", image_id=[a["image_id"] for a in anns], person_id=[a["person_id"] for a in anns[:-1]],
+             joints=np.array([_pred(a) for a in anns]))
+    with pytest.raises(EvaluationError, match=r"p\.npz: 3 image ids but 2 person ids"):
+        load_predictions(tmp_path / "p.npz", gt)
+
+
 def test_a_2d_person_with_nan_keypoints_is_missed_wrong_at_every_threshold_and_left_out_of_nme(tmp_path):
     images = [{"id": 0, "file_name": "v/image_00000.jpg", "width": 100, "height": 100, "source_sequence": "s"}]
     kp = [[10.0 + 5 * k, 20.0, 2] for k in range(17)]

@@ -74,7 +74,7 @@ def label_frame(K: Intrinsics, bodies_cam: Sequence[tuple[np.ndarray, np.ndarray
     owner, nearest = owner_map(depths)
     blanket = alpha > threshold
     out = []
-    for q, ((v, f, parts), joints, marks) in enumerate(zip(bodies_cam, joints_cam, landmarks_cam, strict=False)):
+    for q, ((v, f, parts), joints, marks) in enumerate(zip(bodies_cam, joints_cam, landmarks_cam, strict=True)):
         marks = np.asarray(marks, dtype=np.float64).reshape(-1, 3)
         pts = np.concatenate([np.asarray(joints, dtype=np.float64), marks])
         nj = len(joints)

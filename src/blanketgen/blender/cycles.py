@@ -141,9 +141,9 @@ class CyclesRenderer:
                 cam.matrix_world = _matrix(blender_camera_matrix(frame.extrinsic))
                 # Sun from over the camera's shoulder, so the blanket's folds show.
                 sun.matrix_world = _matrix(sun_matrix(frame.extrinsic))
-                for o, v in zip(bodies, frame.bodies, strict=False):
+                for o, v in zip(bodies, frame.bodies, strict=True):
                     bs.set_vertices(o, v)
-                for o, v in zip(blankets, frame.blankets, strict=False):
+                for o, v in zip(blankets, frame.blankets, strict=True):
                     bs.set_vertices(o, v)
                 with bs.quiet_stdout():
                     bpy.ops.render.render(write_still=True)

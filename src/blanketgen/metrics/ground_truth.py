@@ -63,9 +63,9 @@ def load_ground_truth(path: Path, joints: str = "h36m14") -> GroundTruth:
         count[p.image_id] = keys[-1][1] + 1
     gt = GroundTruth(
         kind, tuple(names), keys, [p.person_id for p in people], np.array([j for j, _ in rows]),
-        np.array([p.visibility[sel] for p, (_, sel) in zip(people, rows, strict=False)]),
-        np.array([p.hidden_by_blanket[sel] for p, (_, sel) in zip(people, rows, strict=False)]),
-        np.array([p.hidden_by_body[sel] for p, (_, sel) in zip(people, rows, strict=False)]),
+        np.array([p.visibility[sel] for p, (_, sel) in zip(people, rows, strict=True)]),
+        np.array([p.hidden_by_blanket[sel] for p, (_, sel) in zip(people, rows, strict=True)]),
+        np.array([p.hidden_by_body[sel] for p, (_, sel) in zip(people, rows, strict=True)]),
         np.array([p.coverage for p in people]), [p.sequence for p in people],
         np.array([max(p.bbox[2], p.bbox[3], 1.0) if kind == "2d" else 1.0 for p in people]),
         [p.file_name for p in people], [p.annotation_id for p in people])

@@ -74,8 +74,10 @@ def load_predictions(path: Path, gt: GroundTruth, pred_units: str = "m") -> dict
             pids = npz["person_id"] if "person_id" in npz.files else [None] * len(ids)
             if len(ids) != len(js):
                 raise EvaluationError(f"{path}: {len(ids)} image ids but {len(js)} joint sets")
+            if len(pids) != len(ids):
+                raise EvaluationError(f"{path}: {len(ids)} image ids but {len(pids)} person ids")
             entries = [(int(i), None if p is None else int(p), None, _as_joints(j, f"{path}[{k}]"), None)
-                       for k, (i, p, j) in enumerate(zip(ids, pids, js, strict=False))]
+                       for k, (i, p, j) in enumerate(zip(ids, pids, js, strict=True))]
         else:
             entries = [(int(k), None, None, _as_joints(npz[k], f"{path}[{k}]"), None) for k in npz.files]
     else:
@@ -149,6 +151,6 @@ def _match(entries, gt: GroundTruth, path: Path) -> dict[int, np.ndarray]:
     for image_id, preds in pending_2d.items():  # several people, no ids: least keypoint distance
         rows = gt.by_image[image_id]
         cost = np.array([[np.nanmean(np.linalg.norm(p[:, :2] - gt.joints[r], axis=1)) for r in rows] for p in preds])
-        for pi, ri in zip(*linear_sum_assignment(cost), strict=False):
+        for pi, ri in zip(*linear_sum_assignment(cost), strict=True):
             out[rows[ri]] = preds[pi]
     return out

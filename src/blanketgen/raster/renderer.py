@@ -210,13 +210,13 @@ class RasterRenderer:
         """The frame's meshes: (vertices, triangles, (colour, roughness, sheen), or None for a holdout)."""
         holdout = job.mode == "blanket"
         items: list[tuple[np.ndarray, np.ndarray, tuple | None]] = [
-            (np.asarray(v, np.float64), f, None if holdout else (*SKIN, 0.0)) for v, f in zip(frame.bodies, job.body_faces, strict=False)]
+            (np.asarray(v, np.float64), f, None if holdout else (*SKIN, 0.0)) for v, f in zip(frame.bodies, job.body_faces, strict=True)]
         bed_v, bed_q = job.plan.bed_box()
         items.append((bed_v, np.concatenate([bed_q[:, [0, 1, 2]], bed_q[:, [0, 2, 3]]]), None if holdout else (*SHEET, 0.0)))
         items += [(p.vertices, p.triangles, None if holdout else (p.color, SHEET[1], 0.0)) for p in job.plan.props]
         if job.mode in ("blanket", "scene"):
             rc, levels = job.settings, job.settings.subdivision_levels
-            for look, v in zip(job.blankets, frame.blankets, strict=False):
+            for look, v in zip(job.blankets, frame.blankets, strict=True):
                 n = grid_size(int(np.max(look.quads)) + 1)
                 items.append((subdivide_grid(v, n, levels), grid_triangles(n * 2**levels), (look.color, rc.roughness, rc.sheen_weight)))
         return items

@@ -60,7 +60,7 @@ def valid_runs(valid: np.ndarray) -> list[tuple[int, int]]:
     """Half-open [start, end) runs of True in a per-frame validity mask."""
     v = np.concatenate([[False], np.asarray(valid, dtype=bool), [False]])
     d = np.diff(v.astype(int))
-    return list(zip(np.where(d == 1)[0].tolist(), np.where(d == -1)[0].tolist(), strict=False))
+    return list(zip(np.where(d == 1)[0].tolist(), np.where(d == -1)[0].tolist(), strict=True))
 
 
 def build_context(cfg: BlanketGenConfig, body: BodyModel, pkl: Path, split: str, root: Path) -> SequenceContext:
