@@ -290,3 +290,18 @@ def test_the_factory_gives_anny_the_smpl_files_when_both_are_asked_for(tmp_path,
     monkeypatch.setattr(anny_model, "AnnyBody", lambda **kw: made.append(kw) or "anny")
     assert make_body_model("anny", tmp_path) == "anny" and made == [{"smpl_dir": tmp_path}]
     assert make_body_model("anny") == "anny" and made[-1] == {}
+
+
+@pytest.mark.anny
+def test_building_the_body_leaves_the_caller_s_torch_threads_alone():
+    import torch
+
+    from blanketgen.body.anny_model import AnnyBody
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(3)  # not torch's default here, nor the workers' one thread
+    try:
+        AnnyBody()
+        assert torch.get_num_threads() == 3
+    finally:
+        torch.set_num_threads(before)

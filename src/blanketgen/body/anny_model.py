@@ -90,7 +90,6 @@ class AnnyBody:
             pass
         import anny
 
-        torch.set_num_threads(1)  # measured faster here than the default
         log.info("building the anny body model (first build ~1 min, then cached)")
         self._torch = torch
         self.model = anny.Anny(pose_parameterization="world-orient")

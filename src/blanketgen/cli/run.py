@@ -57,6 +57,7 @@ def augment(
     from blanketgen.runner.manifest import ManifestError
     from blanketgen.runner.output import RunInterrupted, prepare_output
     from blanketgen.runner.progress import RunProgress
+    from blanketgen.runner.worker import one_torch_thread
 
     try:
         cfg = load_config(config).with_overrides(**{
@@ -74,6 +75,7 @@ def augment(
     split_list = tuple(s.strip() for s in splits.split(",") if s.strip())
     names = {s.strip() for s in sequences.split(",")} if sequences else None
     t = time.perf_counter()
+    one_torch_thread()  # the driver poses bodies too
     try:
         aug = Augmenter(cfg, workers=workers, executor=executor, ray_address=ray_address, render_gpus=render_gpus,
                         progress=None if quiet else RunProgress(console))
@@ -114,6 +116,7 @@ def demo(
     from blanketgen.runner.augment import Augmenter
     from blanketgen.runner.demo import DEMO_SPLIT, make_demo_source
     from blanketgen.runner.progress import RunProgress
+    from blanketgen.runner.worker import one_torch_thread
 
     wh = parse_size(size)
     assert wh is not None
@@ -123,6 +126,7 @@ def demo(
     try:
         cfg = load_config(None).with_overrides(**{"render.samples": samples, "seed": seed, "device": device,
                                                   **backend_overrides(backend), **({"render.backend": renderer} if renderer else {})})
+        one_torch_thread()  # the driver poses bodies too
         body = make_body_model(cfg.body_model, cfg.smpl_dir)
         log.info("writing the knee-bend source sequence (%d frames, %dx%d)", frames, *wh)
         src = make_demo_source(out / "source", frames, wh, cfg, body=body)

@@ -34,6 +34,7 @@ def synth(
     from blanketgen.datasets.pw3d import DatasetError
     from blanketgen.extras import MissingExtra
     from blanketgen.runner.progress import RunProgress
+    from blanketgen.runner.worker import one_torch_thread
     from blanketgen.synth import recordings as plans
     from blanketgen.synth.blankets import PRESETS
     from blanketgen.synth.run import DEMO, run_synth
@@ -71,6 +72,7 @@ def synth(
     out.mkdir(parents=True, exist_ok=True)
     setup_logging(out, quiet)
     t = time.perf_counter()
+    one_torch_thread()  # the driver poses bodies too
     try:
         res = run_synth(out, recs, cfg, wh or COLOR_SIZE, workers, None if quiet else RunProgress(console))
     except (MissingExtra, DatasetError, ConfigError, ValueError) as err:

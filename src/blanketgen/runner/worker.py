@@ -157,6 +157,17 @@ def _drop_blender_script_paths() -> None:
     sys.path[:] = [p for p in sys.path if f"{os.sep}bpy{os.sep}" not in p]
 
 
+def one_torch_thread() -> None:
+    """Pose bodies on one torch thread, which measured faster here than torch's default. It
+    is a process-wide setting, so the process's entry point makes it (a worker process at
+    its start, a command that poses bodies in the driver), never the body library."""
+    try:
+        import torch
+    except ImportError:  # no body extra: nothing poses bodies here
+        return
+    torch.set_num_threads(1)
+
+
 def init_process(cfg_json: str, log_dir: str | None = None, ignore_sigint: bool = True) -> None:
     """A local worker process: Ctrl-C is the driver's to handle (it stops the workers and
     keeps the manifest consistent); log records go to ``OUT/logs/worker-<pid>.log``."""
@@ -167,6 +178,7 @@ def init_process(cfg_json: str, log_dir: str | None = None, ignore_sigint: bool 
     if ignore_sigint:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     _drop_blender_script_paths()
+    one_torch_thread()
     if log_dir is not None:
         handler = logging.FileHandler(Path(log_dir) / f"worker-{os.getpid()}.log")
         handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
