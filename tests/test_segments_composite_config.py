@@ -59,19 +59,15 @@ def test_an_output_folder_keeps_the_restart_rule_it_was_begun_with(tmp_path):
     alike.close()
 
 
-def test_schedule_never_overlaps_and_the_seeds_rule_did():
+def test_schedule_never_overlaps_and_waits_a_stride_after_a_short_video():
     ends_after = [120, 15, 30, 200]  # frames each attempt would last before the blanket falls off
-    fixed, seed_bug = [], []
-    start = 0
+    covered, starts = [], [0]
     for length in ends_after:
-        fixed += range(start, start + length)  # the original frames this video covers
-        start = next_start(start, start + length, 48)
-    start = 0
-    for length in ends_after:
-        seed_bug += range(start, start + length)
-        start = start + 48  # the seed's implementation
-    assert len(fixed) == len(set(fixed))
-    assert len(seed_bug) > len(set(seed_bug))
+        covered += range(starts[-1], starts[-1] + length)  # the original frames this video covers
+        starts.append(next_start(starts[-1], starts[-1] + length, 48))
+    assert len(covered) == len(set(covered))
+    # By hand: 0-120 restarts at its end; 120-135 and 168-198 are shorter than the stride.
+    assert starts == [0, 120, 168, 216, 416]
 
 
 def test_valid_runs_split_at_invalid_frames():

@@ -240,7 +240,6 @@ def test_depth_at_a_joint_s_pixel_is_what_a_ray_cast_against_the_meshes_finds(ti
     from blanketgen.scene.placement import quads_to_triangles
     from blanketgen.scene.props import pillow_from_spec
 
-    assert anny_body is not None
     cfg = load_config(tiny_synth / "cfg.yaml")
     seg = next(s for s in json.loads((tiny_synth / "augmented" / "segments.json").read_text())["segments"]
                if "_full_" in s["video"] and s["frames"])
@@ -255,6 +254,11 @@ def test_depth_at_a_joint_s_pixel_is_what_a_ray_cast_against_the_meshes_finds(ti
     L, W = bed["size"]
     top = [np.array(bed["centre"]) + a * L / 2 * u + b * W / 2 * w for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
     mattress = np.array([[top[0], top[1], top[2]], [top[0], top[2], top[3]]])
+    # The body the runner posed lies on that mattress: within its length and width, its lowest
+    # point on the top (n points down, into the mattress), neither sunk into it nor floating.
+    on_bed = ctx.bodies[0].vertices[seg["start"]] - np.array(bed["centre"])
+    assert np.abs(on_bed @ u).max() < L / 2 and np.abs(on_bed @ w).max() < W / 2
+    assert -0.03 < (on_bed @ n).max() < 0.01
     cushion = pillow_from_spec(read_sequence(src / "sequenceFiles" / "test" / f"{seg['sequence']}.pkl").extra["pillow"], u, -n)
     mattress = np.concatenate([mattress, cushion.vertices[cushion.triangles]])  # what the head lies on
     pelvis0 = ctx.bodies[0].joints[seg["start"], 0]  # the runner pins a synthetic segment at its first frame's pelvis
