@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 DEMO_OUT ?= outputs/demo
 
-.PHONY: install system demo test docs clean
+.PHONY: install system demo test test-fast docs clean
 
 install: $(STAMP) system
 
@@ -35,6 +35,14 @@ test: $(STAMP) system
 # The documentation site (docs/, mkdocs.yml); a broken link or a missing page fails it.
 docs: $(STAMP)
 	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --quiet --site-dir outputs/site
+
+# The unit tier: no Blender, anny build, browser or BlazePose (docs/development-testing.md).
+UNIT_TIER := not slow and not blender and not anny and not browser and not mediapipe
+
+# Lint, then the unit tier: a couple of minutes.
+test-fast: $(STAMP)
+	$(VENV)/bin/ruff check src tests benchmarks
+	$(PY) -m pytest -q -m "$(UNIT_TIER)"
 
 clean:
 	rm -rf $(VENV) outputs

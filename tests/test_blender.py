@@ -14,7 +14,7 @@ from blanketgen.scene.placement import Frame3, ScenePlan, plan_scene
 from blanketgen.simulate.base import BlanketInit, ClothJob, Collider
 from blanketgen.simulate.quality import inside_box, resolve_box, resolve_penetration
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.blender]
 
 
 def _far_bed(n):
