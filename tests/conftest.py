@@ -84,7 +84,7 @@ def _fail_if_in_the_unit_tier_but_heavy(item: pytest.Item, modules_before: set[s
     first imports bpy, mediapipe or playwright in this process fails, naming the marker."""
     if any(item.get_closest_marker(m) is not None for m in TIER_MARKERS):
         return
-    done = {marker for module, marker in HEAVY_MODULES.items() if module in sys.modules and module not in modules_before}
+    done = {marker for module, marker in HEAVY_MODULES.items() if sys.modules.get(module) is not None and module not in modules_before}
     if _AnnyBuilds.count > builds_before:
         done.add("anny")
     if done:
