@@ -2,7 +2,7 @@
 baseline and a candidate config in one process, interleaved (the machine is noisy).
 
     .venv/bin/python benchmarks/cloth_settings.py [--frames 8] [--settle 4] [--repeats 4]
-        [--base cloth.vbd_steps_per_frame=20 --base cloth.vbd_contact_ke=1e5] [--set FIELD=VALUE ...]
+        [--base cloth.newton.steps_per_frame=20 --base cloth.newton.contact_ke=1e5] [--set FIELD=VALUE ...]
 
 Both start from the default config; ``--base`` overrides make the baseline, ``--set`` the
 candidate (none: the defaults). One 75 x 75 blanket over anny's knee bend, 60 Hz body samples
@@ -22,10 +22,10 @@ import numpy as np
 
 from blanketgen.body.anny_model import AnnyBody
 from blanketgen.config import BlanketGenConfig
+from blanketgen.newton.cloth import NewtonCloth
 from blanketgen.runner.demo import knee_bend_poses, look_at
 from blanketgen.scene.placement import plan_scene
 from blanketgen.simulate.base import BlanketInit, ClothJob, Collider
-from blanketgen.vbd.cloth import NewtonCloth
 
 
 def knee_job(cfg: BlanketGenConfig, frames: int, settle: int) -> ClothJob:
@@ -33,7 +33,7 @@ def knee_job(cfg: BlanketGenConfig, frames: int, settle: int) -> ClothJob:
     E = look_at(np.array([0.0, 2.0, 0.45]), np.zeros(3), np.array([0.0, 0.0, 1.0]))[None]
     plan = plan_scene(body.vertices[:1], body.joints[:1], E, cfg.scene, cfg.cloth.grid_quads)
     return ClothJob((Collider(0, body.vertices.astype(np.float32), body.faces, body.face_parts),),
-                    (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads),), plan, cfg.cloth, settle, fps=30.0, substeps=2)
+                    (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads, cfg.scene.blanket_size_m),), plan, cfg.cloth, settle, fps=30.0, substeps=2)
 
 
 def main() -> int:

@@ -1,13 +1,12 @@
 """How far `fast` labels agree with `blender` ones, per newton friction (issue 12's label gate).
 
     .venv/bin/python benchmarks/fast_labels.py BENCH [--scenes knee,standing] [--mu 2,0.5,0.25]
-        [--set cloth.vbd_contact_ke=2e5 ...]
+        [--set cloth.newton.contact_ke=2e5 ...]
 
 BENCH is a finished ``benchmarks/backends.py`` folder: its ``<scene>/source`` and
 ``<scene>/blender`` runs are reused. Each scene is augmented again through `fast` with
-vbd.settings.FRICTION_MU set so that Blender's friction 5 becomes the Coulomb mu given, into
-``BENCH/<scene>/fast_mu<mu>`` (emptied first: FRICTION_MU is not in the config hash, so a
-run there would otherwise resume another friction's segments), and compared joint by joint with the blender run's
+``cloth.friction`` (the Coulomb mu) set to each value given, into ``BENCH/<scene>/fast_mu<mu>``
+(emptied first), and compared joint by joint with the blender run's
 hidden-by-blanket labels (joints in the image only). Also printed: the mean blanket
 coverage of the covered people, the blender run's beside it.
 """
@@ -24,7 +23,6 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import blanketgen.vbd.settings as vbd
 from backends import PATHS, _labels, label_agreement
 from blanketgen.body.factory import make_body_model
 from blanketgen.config import BlanketGenConfig
@@ -43,7 +41,7 @@ def main() -> int:
     ap.add_argument("--scenes", default="knee,standing")
     ap.add_argument("--mu", default="2,0.5,0.25", help="Coulomb friction values to try")
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                    help="a config override for every fast run (repeatable), e.g. cloth.vbd_contact_ke=2e5")
+                    help="a config override for every fast run (repeatable), e.g. cloth.newton.contact_ke=2e5")
     args = ap.parse_args()
     sets = dict(kv.split("=", 1) for kv in args.set)
     base = BlanketGenConfig().with_overrides(**PATHS["fast"], **sets)  # at the sources' own size, as backends.py ran blender
@@ -55,10 +53,9 @@ def main() -> int:
         split = json.loads((ref / "segments.json").read_text())["segments"][0]["split"]
         want = _labels(ref)
         for mu in (float(v) for v in args.mu.split(",")):
-            vbd.FRICTION_MU = mu / 5.0  # Blender's cloth_friction is 5 in the default config
             out = args.bench / scene / f"fast_mu{mu:g}{tag}"
             shutil.rmtree(out, ignore_errors=True)
-            Augmenter(base, body=body, workers=1).run(args.bench / scene / "source", out, (split,))
+            Augmenter(base.with_overrides(**{"cloth.friction": mu}), body=body, workers=1).run(args.bench / scene / "source", out, (split,))
             agree = label_agreement(want, _labels(out))
             print(f"{scene:10s} {mu:6g} {agree.mean():7.3f} {len(agree):7d} {coverage(out):9.3f} {coverage(ref):16.3f}",
                   flush=True)

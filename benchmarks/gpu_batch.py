@@ -20,10 +20,10 @@ from scipy.spatial.transform import Rotation
 
 from blanketgen.body.anny_model import AnnyBody
 from blanketgen.config import BlanketGenConfig
+from blanketgen.newton.cloth import NewtonCloth
 from blanketgen.runner.demo import knee_bend_poses, look_at
 from blanketgen.scene.placement import plan_scene
 from blanketgen.simulate.base import BlanketInit, ClothJob, Collider
-from blanketgen.vbd.cloth import NewtonCloth
 
 
 def knee_jobs(k: int, frames: int, grid: int, settle: int) -> list[ClothJob]:
@@ -35,7 +35,7 @@ def knee_jobs(k: int, frames: int, grid: int, settle: int) -> list[ClothJob]:
     for w in range(k):
         R = Rotation.from_rotvec(np.deg2rad(0.5 * w) * plan.normal).as_matrix().astype(np.float32)
         verts = body.vertices @ R.T
-        jobs.append(ClothJob((Collider(0, verts, body.faces),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads),),
+        jobs.append(ClothJob((Collider(0, verts, body.faces),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads, cfg.scene.blanket_size_m),),
                              plan, cfg.cloth, settle, fps=30.0))
     return jobs
 

@@ -81,10 +81,10 @@ def main() -> int:
         if direction is not None:
             verts = verts + moving * direction[None, None, :]
         verts = verts.astype(np.float32)
-        job = ClothJob((Collider(0, verts, faces),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads),), plan,
+        job = ClothJob((Collider(0, verts, faces),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads, cfg.scene.blanket_size_m),), plan,
                        cfg.cloth, cfg.schedule.settle_frames, fps=30.0)
         for name in sorted(registered("cloth")):
-            check = FrameQC(cfg.qc, cfg.cloth.collision_distance_m, plan, [("person_0", verts, faces)])
+            check = FrameQC(cfg.qc, cfg.cloth.blender.collision_distance_m, plan, [("person_0", verts, faces)])
             kept, reason = reason_of(name, job, check)
             rows.append((scene, name, kept, reason))
             print(f"{scene:6s} {name:8s} kept {kept:3d} of {FRAMES} frames, ended: {reason}", flush=True)

@@ -40,7 +40,7 @@ def compare_renderers(n: int, W: int, H: int, samples: int) -> list[dict]:
     cfg = BlanketGenConfig().with_overrides(**{"render.samples": samples})
     plan = plan_scene(body.vertices, body.joints, E, cfg.scene, cfg.cloth.grid_quads)
     t = time.perf_counter()
-    job = ClothJob((Collider(0, body.vertices, body.faces),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads),), plan,
+    job = ClothJob((Collider(0, body.vertices, body.faces),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads, cfg.scene.blanket_size_m),), plan,
                    cfg.cloth, cfg.schedule.settle_frames, fps=30.0)
     blanket = BlenderCloth().simulate(job)[:, 0]
     print(f"draped {n} frames ({cfg.cloth.grid_quads}^2 quads) in {time.perf_counter() - t:.1f} s")

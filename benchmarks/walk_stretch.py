@@ -1,11 +1,11 @@
 """How far newton's blanket stretches on walking people, by solver steps (the measurements
-behind ``cloth.vbd_max_body_step_m``).
+behind ``cloth.newton.max_body_step_m``).
 
     .venv/bin/python benchmarks/walk_stretch.py OUT [--swing 0.65] [--person 1] [--frames 12]
         [--steps 24,48] [--camera follow|circle]
 
 Writes standing_yield.py's scene into OUT (reused when there), then simulates one person's
-first segment with quality control off, once per fixed step count (``vbd_max_body_step_m``
+first segment with quality control off, once per fixed step count (``cloth.newton.max_body_step_m``
 0) and once at the defaults (the rule), and prints the fastest body vertex's move a frame
 and, per frame, the grid's 99th-percentile edge stretch that ``qc.max_stretch`` (1.5)
 judges, with the step count each run took.
@@ -23,11 +23,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from blanketgen.body.factory import make_body_model
 from blanketgen.config import BlanketGenConfig
+from blanketgen.newton.cloth import NewtonCloth
+from blanketgen.newton.settings import steps_per_sample
 from blanketgen.runner.context import build_context
 from blanketgen.runner.simulation import prepare_segment
 from blanketgen.simulate.quality import stretch_ratio
-from blanketgen.vbd.cloth import NewtonCloth
-from blanketgen.vbd.settings import steps_per_sample
 from standing_yield import write_circling, write_standing
 
 
@@ -44,7 +44,7 @@ def main() -> int:
         (write_circling(a.out, 40, a.swing) if a.camera == "circle" else write_standing(a.out, 40, 480, a.swing))
     pkl = next((a.out / "sequenceFiles").glob("*/*.pkl"))
     body = make_body_model("anny")
-    runs = [(f"{n} steps", {"cloth.vbd_steps_per_frame": n, "cloth.vbd_max_body_step_m": 0.0}) for n in map(int, a.steps.split(","))]
+    runs = [(f"{n} steps", {"cloth.newton.steps_per_frame": n, "cloth.newton.max_body_step_m": 0.0}) for n in map(int, a.steps.split(","))]
     runs.append(("the rule", {}))
     for name, over in runs:
         cfg = BlanketGenConfig().with_overrides(**{"cloth.backend": "newton", **over})

@@ -50,7 +50,7 @@ def draped(anny_body):
     E = np.tile(look_at(np.array([0.0, 2.0, 0.45]), np.zeros(3), np.array([0.0, 0.0, 1.0])), (n, 1, 1))
     cfg = BlanketGenConfig().with_overrides(**{"cloth.grid_quads": 45})
     plan = plan_scene(body.vertices, body.joints, E, cfg.scene, cfg.cloth.grid_quads)
-    job = ClothJob((Collider(0, body.vertices, body.faces),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads),), plan,
+    job = ClothJob((Collider(0, body.vertices, body.faces),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads, cfg.scene.blanket_size_m),), plan,
                    cfg.cloth, cfg.schedule.settle_frames, fps=30.0)
     blanket = BlenderCloth().simulate(job)
     assert blanket.shape[1] == 1  # one blanket
@@ -67,7 +67,7 @@ def test_blanket_lies_on_the_body_and_never_inside_body_or_bed(draped):
         assert raw.min() > -cfg.qc.max_penetration_m, f"frame {i}: the solver failed ({-raw.min() * 1000:.1f} mm inside)"
         assert (raw < 0).sum() <= 10, f"frame {i}: {(raw < 0).sum()} vertices inside: more than a toe's worth"
         # What the pipeline keeps: the few vertices left inside thin parts projected out.
-        fixed, _, _ = resolve_penetration(blanket[i], body.vertices[i], body.faces, cfg.cloth.collision_distance_m)
+        fixed, _, _ = resolve_penetration(blanket[i], body.vertices[i], body.faces, cfg.cloth.blender.collision_distance_m)
         sd = signed_distance(fixed, body.vertices[i], body.faces)
         assert sd.min() >= 0, f"frame {i}: a blanket vertex {-sd.min() * 1000:.2f} mm inside the body after projection"
         assert np.abs(sd).min() < shell + 0.005, f"frame {i}: the blanket should touch the body"
@@ -75,7 +75,7 @@ def test_blanket_lies_on_the_body_and_never_inside_body_or_bed(draped):
         box = (plan.bed.origin, plan.bed.axes, plan.bed_size, plan.bed_thickness)
         raw_bed = inside_box(blanket[i], *box)
         assert raw_bed.sum() <= 10, f"frame {i}: {raw_bed.sum()} blanket vertices inside the bed: the solver failed"
-        fixed, _, _ = resolve_box(fixed, *box, cfg.cloth.collision_distance_m)
+        fixed, _, _ = resolve_box(fixed, *box, cfg.cloth.blender.collision_distance_m)
         assert not inside_box(fixed, *box, margin=0.0).any(), f"frame {i}: blanket inside the bed after projection"
         assert signed_distance(fixed, body.vertices[i], body.faces).min() >= 0
 
@@ -131,7 +131,7 @@ def test_two_blankets_over_two_bodies_each_rest_on_their_own(anny_body):
     people = [(a.vertices, a.joints), (a.vertices + shift, a.joints + shift)]
     plan, grids = plan_scene_all(people, E, cfg.scene, cfg.cloth.grid_quads)
     job = ClothJob((Collider(0, people[0][0], a.faces), Collider(1, people[1][0], a.faces)),
-                   tuple(BlanketInit(k, g, plan.blanket_quads) for k, g in enumerate(grids)), plan, cfg.cloth,
+                   tuple(BlanketInit(k, g, plan.blanket_quads, cfg.scene.blanket_size_m) for k, g in enumerate(grids)), plan, cfg.cloth,
                    cfg.schedule.settle_frames, fps=30.0)
     out = BlenderCloth().simulate(job)
     assert out.shape == (n, 2, 21 * 21, 3) and np.isfinite(out).all()

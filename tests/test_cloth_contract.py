@@ -32,7 +32,7 @@ def knee_job(anny_body, grid_quads: int) -> tuple[ClothJob, BlanketGenConfig]:
     cfg = BlanketGenConfig().with_overrides(**{"cloth.grid_quads": grid_quads, "schedule.settle_frames": 40})
     plan = plan_scene(body.vertices, body.joints, E, cfg.scene, cfg.cloth.grid_quads)
     # the body's face parts, as the runner hands them on: they mark the hands and feet
-    return ClothJob((Collider(0, body.vertices, body.faces, body.face_parts),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads),),
+    return ClothJob((Collider(0, body.vertices, body.faces, body.face_parts),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads, cfg.scene.blanket_size_m),),
                     plan, cfg.cloth, cfg.schedule.settle_frames, fps=30.0), cfg
 
 
@@ -98,7 +98,7 @@ def test_the_blanket_reaches_the_bed_and_never_enters_it_beyond_the_tolerance(dr
 def test_newton_keeps_the_blanket_off_the_hands_and_feet_that_poked_through_it(draped, job):
     """VBD keeps the blanket's vertices, not its triangles, off the body: toes thinner than the
     vertex spacing poked through between them. The hands and feet are a second, inflated
-    shape (vbd.settings.EXTREMITY_MARGIN_M): every vertex stays 20 mm or more from them, by
+    shape (newton.settings.EXTREMITY_MARGIN_M): every vertex stays 20 mm or more from them, by
     brute-force triangle distance (22.7 mm measured; 7.1 mm without the second shape)."""
     name, out = draped
     if name != "newton":
@@ -145,7 +145,7 @@ def test_no_toe_or_finger_stands_out_through_a_coarse_blanket(name, anny_body):
     (toward the camera), on the render-time subdivided surface: none sticks out through it.
     newton's toes stood out through the middle of a triangle on 798-1031 vertices a frame
     with a fixed 15 mm inflation; the feet's inflation now follows the cell size
-    (vbd.settings.feet_margin)."""
+    (newton.settings.feet_margin)."""
     j, cfg = knee_job(anny_body, 30)
     out = make_cloth(name).simulate(j)
     c = j.colliders[0]
@@ -174,7 +174,7 @@ def test_the_blanket_lies_on_a_pillow_and_never_enters_it(name, job):
     local, quads = grid((0.8, 0.8), 16)
     rest = plan.bed.to_world(local + np.array([0.0, 0.0, -0.15]))  # 5 cm over the pillow's top
     far = tuple(Collider(c.subject, c.vertices + np.float32(5.0) * plan.bed.axes[1].astype(np.float32), c.faces) for c in j.colliders)
-    drop = ClothJob(far, (BlanketInit(0, rest, quads),), replace(plan, props=(cushion,)), j.settings, settle_frames=20, fps=j.fps)
+    drop = ClothJob(far, (BlanketInit(0, rest, quads, j.blankets[0].size_m),), replace(plan, props=(cushion,)), j.settings, settle_frames=20, fps=j.fps)
     out = make_cloth(name).simulate(drop)
     for k in range(FRAMES):
         b = out[k, 0]
@@ -213,12 +213,12 @@ def test_batched_segments_each_come_out_as_if_simulated_alone(job):
     """cloth.backend newton batches segments as worlds of one model (for GPUs): every world
     gives its segment's own bytes, and one stopping early stops only itself."""
     pytest.importorskip("newton")
-    from blanketgen.vbd.cloth import NewtonCloth
+    from blanketgen.newton.cloth import NewtonCloth
 
     j, _ = job
     short = ClothJob(j.colliders, j.blankets, j.plan, j.settings, settle_frames=3, fps=j.fps)
     shifted = ClothJob(tuple(Collider(c.subject, c.vertices + np.float32(0.3), c.faces) for c in j.colliders),
-                       tuple(BlanketInit(b.subject, b.rest_vertices + 0.3, b.quads) for b in j.blankets),
+                       tuple(BlanketInit(b.subject, b.rest_vertices + 0.3, b.quads, b.size_m) for b in j.blankets),
                        j.plan, j.settings, settle_frames=2, fps=j.fps)
     sim = NewtonCloth()
     alone = [sim.simulate(short), sim.simulate(shifted, lambda i, v: i < 1)]
@@ -232,8 +232,8 @@ def test_asking_newton_for_a_gpu_that_is_not_there_is_a_device_error():
     pytest.importorskip("newton")
     import warp
 
+    from blanketgen.newton.cloth import NewtonCloth
     from blanketgen.render.registry import DeviceError
-    from blanketgen.vbd.cloth import NewtonCloth
 
     if warp.is_cuda_available():
         pytest.skip("this machine has a CUDA GPU")
@@ -241,23 +241,45 @@ def test_asking_newton_for_a_gpu_that_is_not_there_is_a_device_error():
         NewtonCloth("cuda:0").simulate_batch([])
 
 
+def test_newton_takes_the_physical_cloth_settings_in_its_own_units(job):
+    """The default cloth, as newton's model holds it: membrane ke = ka 1e4 N/m, edge_ke 1,
+    Coulomb mu 0.25 on every shape and soft contact, and the default blanket's 57.76 kg
+    (0.01 kg on each of 76 x 76 vertices) shared by the 46 x 46 vertices of this grid."""
+    pytest.importorskip("newton")
+    from blanketgen.newton.cloth import _warp, _Worlds
+
+    j, _ = job
+    wp, newton = _warp("cpu")
+    with wp.ScopedDevice("cpu"):
+        model = _Worlds(wp, newton, [j]).solver.model
+    tri = model.tri_materials.numpy()
+    assert (tri[:, 0] == 1e4).all() and (tri[:, 1] == 1e4).all()
+    assert (model.edge_bending_properties.numpy()[:, 0] == 1.0).all()
+    assert (model.shape_material_mu.numpy() == np.float32(0.25)).all() and model.soft_contact_mu == 0.25
+    assert model.particle_mass.numpy() == pytest.approx(np.full(46 * 46, 57.76 / 46**2), rel=1e-6)
+    heavier = ClothJob(j.colliders, j.blankets, j.plan, j.settings.model_copy(update={"mass_per_area_kg_m2": 2 * j.settings.mass_per_area_kg_m2}),
+                       j.settle_frames, fps=j.fps)
+    with wp.ScopedDevice("cpu"):
+        assert _Worlds(wp, newton, [heavier]).solver.model.particle_mass.numpy() == pytest.approx(np.full(46 * 46, 2 * 57.76 / 46**2), rel=1e-6)
+
+
 def test_segments_whose_model_wide_settings_differ_are_not_batched(job):
     """A newton model takes its contact, friction and step settings from its first world:
     segments that differ there are named, not silently given segment 0's."""
     pytest.importorskip("newton")
-    from blanketgen.vbd.cloth import NewtonCloth
+    from blanketgen.newton.cloth import NewtonCloth
 
     j, _ = job
     assert NewtonCloth.batch_conflict([j, j]) is None
-    heavier = ClothJob(j.colliders, j.blankets, j.plan, j.settings.model_copy(update={"mass_kg": 0.05}), j.settle_frames, fps=j.fps)
+    heavier = ClothJob(j.colliders, j.blankets, j.plan, j.settings.model_copy(update={"mass_per_area_kg_m2": 100.0}), j.settle_frames, fps=j.fps)
     assert NewtonCloth.batch_conflict([j, heavier]) is None  # vertex mass is per world
-    for field, value in (("friction", 1.0), ("vbd_contact_ke", 1e4), ("collider_thickness_m", 0.01), ("vbd_iterations", 2)):
-        other = ClothJob(j.colliders, j.blankets, j.plan, j.settings.model_copy(update={field: value}), j.settle_frames, fps=j.fps)
+    for field, value in (("friction", 0.5), ("newton.contact_ke", 1e4), ("collider_thickness_m", 0.01), ("newton.iterations", 2)):
+        other = ClothJob(j.colliders, j.blankets, j.plan, _updated(j.settings, field, value), j.settle_frames, fps=j.fps)
         assert f"cloth.{field}" in (NewtonCloth.batch_conflict([j, other]) or ""), field
     faster = ClothJob(j.colliders, j.blankets, j.plan, j.settings, j.settle_frames, fps=60.0)
     assert "sample rate" in (NewtonCloth.batch_conflict([j, faster]) or "")
     with pytest.raises(ValueError, match="cloth.friction"):
-        NewtonCloth().simulate_batch([j, ClothJob(j.colliders, j.blankets, j.plan, j.settings.model_copy(update={"friction": 1.0}),
+        NewtonCloth().simulate_batch([j, ClothJob(j.colliders, j.blankets, j.plan, j.settings.model_copy(update={"friction": 0.5}),
                                                   j.settle_frames, fps=j.fps)])
 
 
@@ -270,39 +292,48 @@ def _sliding(j, samples: int = FRAMES, step_m: float = 0.1):
     return Collider(c.subject, moved.astype(np.float32), c.faces, c.parts)
 
 
-def _with(j, collider, **update):
-    return ClothJob((collider,), j.blankets, j.plan, j.settings.model_copy(update=update), settle_frames=2, fps=j.fps)
+def _updated(settings, dotted: str, value):
+    """The cloth settings with one field (``newton.iterations``: of a backend's sub-section) changed."""
+    *parent, leaf = dotted.split(".")
+    if parent:
+        return settings.model_copy(update={parent[0]: getattr(settings, parent[0]).model_copy(update={leaf: value})})
+    return settings.model_copy(update={leaf: value})
+
+
+def _with(j, collider, **newton):
+    return ClothJob((collider,), j.blankets, j.plan, j.settings.model_copy(update={"newton": j.settings.newton.model_copy(update=newton)}),
+                    settle_frames=2, fps=j.fps)
 
 
 def test_newton_steps_follow_the_fastest_body_and_only_equal_steps_batch(job):
     """A walking foot moves ~100 mm a frame: 24 steps of one iteration let it drag the blanket
-    to 1.6x its length (config.ClothConfig.vbd_max_body_step_m), so such a segment takes a
+    to 1.6x its length (config.NewtonClothConfig.max_body_step_m), so such a segment takes a
     whole multiple of the steps, capped at 4x; and it is not batched with a slower one."""
-    from blanketgen.vbd.settings import MAX_STEP_MULTIPLE, batch_conflict, steps_per_sample
+    from blanketgen.newton.settings import MAX_STEP_MULTIPLE, batch_conflict, steps_per_sample
 
     j, _ = job
     c, sliding = j.colliders[0], _sliding(j)
-    assert j.settings.vbd_steps_per_frame == 24 and j.settings.vbd_max_body_step_m == 0.0025
+    assert j.settings.newton.steps_per_frame == 24 and j.settings.newton.max_body_step_m == 0.0025
     assert steps_per_sample(_with(j, c)) == 24  # the knee bend's own knee moves less than 24 x 2.5 mm a frame
     assert steps_per_sample(_with(j, sliding)) == 48  # 100 mm at 2.5 mm a step: 40 steps, made a multiple of 24
-    assert steps_per_sample(_with(j, sliding, vbd_max_body_step_m=0.0015)) == 72
-    assert steps_per_sample(_with(j, sliding, vbd_max_body_step_m=0.0001)) == 24 * MAX_STEP_MULTIPLE == 96  # capped
-    assert steps_per_sample(_with(j, sliding, vbd_max_body_step_m=0.0)) == 24  # the limit off
+    assert steps_per_sample(_with(j, sliding, max_body_step_m=0.0015)) == 72
+    assert steps_per_sample(_with(j, sliding, max_body_step_m=0.0001)) == 24 * MAX_STEP_MULTIPLE == 96  # capped
+    assert steps_per_sample(_with(j, sliding, max_body_step_m=0.0)) == 24  # the limit off
     # Two samples a frame (60 Hz poses), 50 mm apart: 12 base steps a sample, 2 x 12 to keep 2.5 mm.
     sixty = ClothJob((_sliding(j, 2 * FRAMES, 0.05),), j.blankets, j.plan, j.settings, settle_frames=2, fps=j.fps, substeps=2)
     assert steps_per_sample(sixty) == 24
     assert batch_conflict([_with(j, sliding), _with(j, sliding)]) is None
-    assert batch_conflict([_with(j, sliding), _with(j, sliding, vbd_max_body_step_m=0.003)]) is None  # other limit, same 48
+    assert batch_conflict([_with(j, sliding), _with(j, sliding, max_body_step_m=0.003)]) is None  # other limit, same 48
     assert "48 solver steps" in (batch_conflict([_with(j, c), _with(j, sliding)]) or "")
 
 
 def test_newton_simulates_with_the_steps_the_bodies_speed_asks_for(job):
     pytest.importorskip("newton")
-    from blanketgen.vbd.cloth import NewtonCloth
+    from blanketgen.newton.cloth import NewtonCloth
 
     j, _ = job
     sliding = _sliding(j)
     sim = NewtonCloth()
     adaptive = sim.simulate(_with(j, sliding))
-    assert adaptive.tobytes() == sim.simulate(_with(j, sliding, vbd_steps_per_frame=48, vbd_max_body_step_m=0.0)).tobytes()
-    assert adaptive.tobytes() != sim.simulate(_with(j, sliding, vbd_max_body_step_m=0.0)).tobytes()
+    assert adaptive.tobytes() == sim.simulate(_with(j, sliding, steps_per_frame=48, max_body_step_m=0.0)).tobytes()
+    assert adaptive.tobytes() != sim.simulate(_with(j, sliding, max_body_step_m=0.0)).tobytes()

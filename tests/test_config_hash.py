@@ -68,7 +68,7 @@ NUMERIC = {name: info for name, info in _leaf_fields().items() if _numeric_type(
 
 def test_the_numeric_fields_are_found():
     # The fields whose defaults the first layout's hash ignored are among those moved below.
-    assert {"cloth.vbd_steps_per_frame", "cloth.vbd_max_body_step_m", "cloth.vbd_iterations", "cloth.vbd_contact_ke",
+    assert {"cloth.newton.steps_per_frame", "cloth.newton.max_body_step_m", "cloth.newton.iterations", "cloth.newton.contact_ke",
             "qc.min_blanket_coverage", "qc.max_view_turn_deg", "render.world_strength", "max_frames",
             "seed"} <= set(NUMERIC) - set(UNHASHED)
     assert len(NUMERIC) > 40
@@ -102,7 +102,7 @@ def test_the_hash_is_of_the_recorded_form_and_covers_the_output_version(monkeypa
     cfg = BlanketGenConfig()
     canonical = cfg.canonical()
     assert canonical["output_version"] == config.OUTPUT_VERSION == 2
-    assert canonical["cloth"]["vbd_steps_per_frame"] == 24 and "device" not in canonical
+    assert canonical["cloth"]["newton"]["steps_per_frame"] == 24 and "device" not in canonical
     assert "chunk_frames" not in canonical["schedule"] and "threads" not in canonical["render"]
     assert hashlib.sha256(json.dumps(canonical, sort_keys=True).encode()).hexdigest() == cfg.config_hash()
     before = cfg.config_hash()
@@ -118,7 +118,7 @@ def _begun(tmp_path, cfg: BlanketGenConfig) -> Manifest:
 
 
 def test_a_folder_of_another_config_is_refused_in_one_line_naming_each_field(tmp_path):
-    begun = BlanketGenConfig().with_overrides(**{"cloth.vbd_steps_per_frame": 20, "render.threads": 2})
+    begun = BlanketGenConfig().with_overrides(**{"cloth.newton.steps_per_frame": 20, "render.threads": 2})
     m = _begun(tmp_path, begun)
     m.check_config(begun.with_overrides(**{"render.threads": 7}).config_hash(), begun.canonical())  # speed only: resumes
     now = BlanketGenConfig().with_overrides(seed=3)
@@ -126,7 +126,7 @@ def test_a_folder_of_another_config_is_refused_in_one_line_naming_each_field(tmp
         m.check_config(now.config_hash(), now.canonical())
     line = str(err.value)
     assert "\n" not in line
-    assert "cloth.vbd_steps_per_frame 20 -> 24" in line and "seed 0 -> 3" in line
+    assert "cloth.newton.steps_per_frame 20 -> 24" in line and "seed 0 -> 3" in line
     assert "output version 2, now 2" in line and "threads" not in line
     assert str(tmp_path) in line
 

@@ -31,11 +31,18 @@ def test_configuration_reference_lists_every_field_with_its_range():
     assert "| `qc.max_stretch` | `float` | `1.5` | 1.0 < x ≤ 100.0 |" in text
     assert "| `body_model` | `str` | `\"anny\"` | one of `anny`, `smpl` |" in text
     assert "| `output.size` | `tuple[int, int] \\| None` | `null` |" in text
-    for top, info in config_reference.config.BlanketGenConfig.model_fields.items():
-        section = getattr(info.annotation, "model_fields", None)
-        names = [f"{top}.{name}" for name in section] if section else [top]
-        for name in names:
-            assert f"| `{name}` |" in text, f"{name} is not on the configuration page"
+    assert "| `cloth.newton.steps_per_frame` | `int` | `24` | 1 ≤ x ≤ 1000 |" in text  # a sub-section's
+    for name in _leaves(config_reference.config.BlanketGenConfig):
+        assert f"| `{name}` |" in text, f"{name} is not on the configuration page"
+
+
+def _leaves(model, prefix: str = "") -> list[str]:
+    """Every leaf field's dotted name, sub-sections (``cloth.blender``) included."""
+    out = []
+    for name, info in model.model_fields.items():
+        nested = getattr(info.annotation, "model_fields", None)
+        out += _leaves(info.annotation, f"{prefix}{name}.") if nested else [f"{prefix}{name}"]
+    return out
 
 
 def test_unhashed_fields_are_marked():

@@ -129,9 +129,9 @@ def test_augment_refuses_a_foreign_output_folder(tmp_path, fixture_root, capsys)
 
 def test_augment_rejects_bad_config_naming_the_field(tmp_path, fixture_root, capsys):
     cfg = tmp_path / "c.yaml"
-    cfg.write_text("cloth:\n  quality: 0\n")
+    cfg.write_text("cloth:\n  blender:\n    quality: 0\n")
     rc = main(["augment", "--pw3d-root", str(fixture_root), "--out", str(tmp_path / "o"), "--config", str(cfg)])
-    assert rc == 2 and "cloth.quality" in capsys.readouterr().err
+    assert rc == 2 and "cloth.blender.quality" in capsys.readouterr().err
 
 
 def test_backend_fast_runs_newton_cloth_and_the_raster_renderer(tmp_path, fixture_root, capsys):
@@ -148,7 +148,7 @@ def test_backend_fast_runs_newton_cloth_and_the_raster_renderer(tmp_path, fixtur
 
 
 def test_batched_newton_segments_give_the_frames_of_segments_simulated_alone(tmp_path, monkeypatch):
-    from blanketgen.vbd.cloth import NewtonCloth
+    from blanketgen.newton.cloth import NewtonCloth
 
     from conftest import snapshot, write_fixture
 

@@ -75,7 +75,7 @@ def test_every_module_is_at_most_300_lines_and_each_engine_is_imported_in_its_ow
             assert "import moderngl" not in text, path
         if path.relative_to(SRC).as_posix() != "hpe/blazepose.py":
             assert "import mediapipe" not in text, path
-        if path.parent.name != "vbd":
+        if path.parent.name != "newton":
             assert "import newton" not in text, path
 
 

@@ -110,14 +110,14 @@ def test_another_config_in_the_same_folder_is_refused_in_one_line_naming_what_di
     Augmenter(cfg, body=body, simulator=Still(), renderer=Tinted()).run(root, out, ("train",))
     before = snapshot(out)
     other = json.loads(cfg.model_dump_json())
-    other["seed"], other["cloth"]["vbd_steps_per_frame"] = 7, 20
+    other["seed"], other["cloth"]["newton"]["steps_per_frame"] = 7, 20
     cfg_file = tmp_path / "other.yaml"
     cfg_file.write_text(json.dumps(other))
     rc = main(["augment", "--pw3d-root", str(root), "--out", str(out), "--config", str(cfg_file), "--quiet"])
     err = capsys.readouterr().err
     assert rc == 2, err
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
-    assert "cloth.vbd_steps_per_frame 24 -> 20" in err and "seed 0 -> 7" in err and "output version 2, now 2" in err
+    assert "cloth.newton.steps_per_frame 24 -> 20" in err and "seed 0 -> 7" in err and "output version 2, now 2" in err
     assert snapshot(out) == before
 
 

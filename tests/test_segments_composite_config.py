@@ -68,14 +68,14 @@ def test_composite_changes_pixels_only_where_alpha_is_positive():
 
 def test_config_defaults_are_the_seeds():
     c = BlanketGenConfig()
-    assert (c.cloth.grid_quads, c.render.subdivision_levels, c.cloth.quality, c.cloth.collision_quality) == (75, 2, 10, 15)
-    assert c.cloth.collision_distance_m == 0.0005 and c.schedule.settle_frames == 24 and c.schedule.min_segment_stride == 48
+    assert (c.cloth.grid_quads, c.render.subdivision_levels, c.cloth.blender.quality, c.cloth.blender.collision_quality) == (75, 2, 10, 15)
+    assert c.cloth.blender.collision_distance_m == 0.0005 and c.schedule.settle_frames == 24 and c.schedule.min_segment_stride == 48
     assert c.render.sheen_weight == 1.0 and c.render.specular_ior_level == 0.16
 
 
 def test_config_errors_name_the_field(tmp_path):
-    with pytest.raises(ConfigError, match=r"cloth\.quality"):
-        load_config_dict({"cloth": {"quality": 0}})
+    with pytest.raises(ConfigError, match=r"cloth\.blender\.quality"):
+        load_config_dict({"cloth": {"blender": {"quality": 0}}})
     with pytest.raises(ConfigError, match=r"cloth\.qualty.*[Ee]xtra"):
         load_config_dict({"cloth": {"qualty": 3}})
     p = tmp_path / "c.yaml"

@@ -130,7 +130,7 @@ def test_a_sequence_s_scene_fields_are_read_and_malformed_ones_refused(tmp_path)
 
     path = write_fixture(tmp_path / "pw3d")
     data = pickle.loads(path.read_bytes(), encoding="latin1")
-    data["blanketgen_scene"] = {"bip": "half", "cloth": {"mass_kg": 0.02}, "blanket_color": [0.1, 0.2, 0.3]}
+    data["blanketgen_scene"] = {"bip": "half", "cloth": {"mass_per_area_kg_m2": 40.0}, "blanket_color": [0.1, 0.2, 0.3]}
     write_sequence(tmp_path / "pw3d", "train", data)
     assert read_sequence(path).extra == data["blanketgen_scene"]
     data["blanketgen_scene"] = {"bip": np.zeros(3)}  # not a plain value

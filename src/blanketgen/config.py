@@ -5,9 +5,10 @@ run with no config file reproduces the seed's settings. Every field is validated
 message naming the field and its allowed range; unknown keys are rejected so a misspelt
 option in a YAML file is an error, not a silent default.
 
-Sections: ``scene`` (placement), ``cloth`` (the solver's own settings, ``cloth.backend``
-names it), ``qc`` (when a simulated frame is not kept), ``schedule`` (how work is cut:
-settling, segment stride, render chunks, 60 Hz collider), ``render`` (``render.backend``
+Sections: ``scene`` (placement), ``cloth`` (the cloth in physical units; ``cloth.backend``
+names the solver, ``cloth.blender`` and ``cloth.newton`` hold each solver's own knobs),
+``qc`` (when a simulated frame is not kept), ``schedule`` (how work is cut: settling,
+segment stride, render chunks, 60 Hz collider), ``render`` (``render.backend``
 names the renderer), ``output`` (image size, JPEG quality), ``camera`` (invalid poses).
 """
 
@@ -64,53 +65,53 @@ def _registered(kind: str, value: str, group: str) -> str:
     return value
 
 
+class BlenderClothConfig(_Strict):
+    """Blender's own cloth solver knobs (``cloth.backend: blender``; blender.settings translates the rest)."""
+
+    quality: int = Field(10, ge=1, le=80, description="cloth solver steps per frame")
+    collision_quality: int = Field(15, ge=1, le=80, description="collision steps per frame; also sets how fast a body may move "
+                                   "before quality control cuts it (simulate.quality.collider_speed_limit)")
+    collision_distance_m: float = Field(0.0005, gt=0.0, le=0.1, description="cloth collision distance (distance_min), also "
+                                        "the margin quality control projects blanket vertices out of body and bed by")
+
+
+class NewtonClothConfig(_Strict):
+    """newton VBD's own solver knobs (``cloth.backend: newton``; newton.settings translates the rest)."""
+
+    steps_per_frame: int = Field(24, ge=1, le=1000, description="VBD solver steps per video frame (the bodies move every step)")
+    max_body_step_m: float = Field(0.0025, ge=0.0, le=0.1, description="the furthest any body vertex may move in one solver "
+                                   "step; a segment whose bodies move further takes a whole multiple of steps_per_frame "
+                                   "(0: always steps_per_frame)")
+    iterations: int = Field(1, ge=1, le=100, description="VBD iterations per step")
+    contact_ke: float = Field(2e5, gt=0.0, le=1e9, description="contact stiffness of body and bed (N/m)")
+
+
 class ClothConfig(_Strict):
-    """The cloth solver's own settings (seed 4.4)."""
+    """The cloth in physical units every backend translates, and each backend's own knobs (dissertation 4.4)."""
 
     backend: str = Field("blender", description="cloth solver (simulate.registry)")
     grid_quads: int = Field(75, ge=4, le=400, description="quads per side of the simulated blanket")
-    quality: int = Field(10, ge=1, le=80, description="cloth solver steps per frame")
-    collision_quality: int = Field(15, ge=1, le=80, description="collision steps per frame")
-    collision_distance_m: float = Field(0.0005, gt=0.0, le=0.1, description="cloth collision distance (distance_min)")
     collider_thickness_m: float = Field(0.015, ge=0.0, le=0.1, description="outer thickness of body and bed colliders (keeps the blanket off the skin)")
-    self_collision: bool = False
-    # The seed kept Blender's cloth defaults (vertex mass 0.3 kg, air damping 1). On a
-    # 76 x 76 grid that is a 1.7 t blanket that crumples into a heap; 0.01 kg per vertex
-    # (58 kg in all) drapes smoothly over the body (compared side by side on the demo
-    # scene). Air damping 0.5 caps the falling speed: at 0.1 the edges of a blanket
-    # dropped half a metre onto the bed behind a standing subject sank 3-4 cm into it
-    # (220 of 5776 vertices), and on the demo it caught on the moving toes.
-    mass_kg: float = Field(0.01, gt=0.0, le=10.0, description="vertex mass")
-    tension_stiffness: float = Field(15.0, ge=0.0, le=10000.0, description="also used for compression; Blender's default")
-    shear_stiffness: float = Field(5.0, ge=0.0, le=10000.0)
-    bending_stiffness: float = Field(0.5, ge=0.0, le=10000.0)
-    air_damping: float = Field(0.5, ge=0.0, le=10.0)
-    friction: float = Field(5.0, ge=0.0, le=80.0, description="friction of body and bed colliders on the cloth (their cloth_friction)")
+    self_collision: bool = Field(False, description="each blanket collides with itself (Blender's self collision; newton has none)")
+    # Defaults: the Blender values the dissertation's cloth was tuned with, on the default
+    # 76 x 76-vertex grid over scene.blanket_size_m (blender.settings turns them back exactly).
+    mass_per_area_kg_m2: float = Field(20.26666666666667, gt=0.0, le=1000.0, description="the blanket's mass per area of cloth, "
+                                       "spread evenly over its vertices")
+    stretch_stiffness_n_m: float = Field(1e4, ge=0.0, le=1e8, description="membrane stiffness against stretching and "
+                                         "compression (N/m)")
+    shear_stiffness_n_m: float = Field(1e4 / 3, ge=0.0, le=1e8, description="membrane stiffness against shearing (N/m); "
+                                       "newton's VBD takes the stretch stiffness for both")
+    bend_stiffness_n: float = Field(1.0, ge=0.0, le=1e5, description="bending stiffness of a fold: moment per metre of fold "
+                                    "per radian of fold angle (N m / m / rad = N)")
+    friction: float = Field(0.25, ge=0.0, le=4.0, description="Coulomb friction coefficient of body, bed and props on the cloth")
+    air_damping_n_s_m3: float = Field(10.133333333333335, ge=0.0, le=1e4, description="air drag on the cloth: force per "
+                                      "area per speed (N s/m^3); newton's VBD has none")
     gravity_m_s2: float = Field(9.81, ge=0.0, le=50.0, description="gravity magnitude, pointing from the camera toward the bed")
     batch_segments: int = Field(1, ge=1, le=4096, description="most segments one simulation task takes: a backend that "
                                 "batches (newton) steps them as worlds of one model, which fills a GPU (on a CPU it is no "
                                 "faster); others run them one after the other. The output is the same")
-    # newton's VBD (cloth.backend: newton; vbd.settings maps the settings above onto it).
-    # 24 steps and 2e5 N/m (were 20 and 1e5): on benchmarks/backends.py's standing scene (270 x 480) 20 steps at 1e5
-    # left 0.944 of the hidden-by-blanket labels as Blender's (the gate is 0.95), 2e5 alone 0.958 with
-    # 2 blanket vertices 0.2-0.6 mm inside a shin, 24 steps alone 0.946; both: 0.962 and none inside,
-    # the knee bend at 1.000 throughout (benchmarks/fast_labels.py --set ...); at 1080 x 1920 both: 0.962 and
-    # 1.000 (benchmarks/backends.py). The cost: 1.18-1.53x the cloth time in 5 runs of
-    # benchmarks/cloth_settings.py (the same config against itself: 0.91-1.20x). Since vbd_max_body_step_m
-    # (below) the standing scene's walkers take 48 steps: 0.969 at 1080 x 1920.
-    vbd_steps_per_frame: int = Field(24, ge=1, le=1000, description="newton VBD solver steps per video frame (the bodies move every step)")
-    # A fast limb drags the blanket further each step than one iteration can follow: on two people walking
-    # briskly (benchmarks/standing_yield.py --swing 0.65: feet up to 121 mm a frame at 30 Hz) 24 steps (5 mm a
-    # step) stretched the grid's p99 edge to 1.59x and cut the second person at frame 3 as cloth_overstretched;
-    # 48 steps gave 1.27x, this limit's 72 steps 1.15x. So a segment whose bodies move faster takes a whole
-    # multiple of the steps above (the same for all its frames, so that segments of one speed still batch).
-    vbd_max_body_step_m: float = Field(0.0025, ge=0.0, le=0.1, description="newton: the furthest any body vertex may move in "
-                                       "one solver step; a segment whose bodies move further takes a whole multiple of "
-                                       "vbd_steps_per_frame (0: always vbd_steps_per_frame)")
-    vbd_iterations: int = Field(1, ge=1, le=100, description="newton VBD iterations per step")
-    vbd_contact_ke: float = Field(2e5, gt=0.0, le=1e9, description="newton contact stiffness of body and bed (N/m): at 1e4 "
-                                  "the knee bend's blanket sank up to 23-47 mm into the body, at 1e5 no vertex did; 2e5 holds the "
-                                  "standing scene's blanket as Blender's (see above)")
+    blender: BlenderClothConfig = BlenderClothConfig()
+    newton: NewtonClothConfig = NewtonClothConfig()
 
     @field_validator("backend")
     @classmethod

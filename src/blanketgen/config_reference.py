@@ -117,15 +117,23 @@ def render_markdown() -> str:
     root = config.BlanketGenConfig
     defaults = root().model_dump(mode="json")
     unhashed = set(getattr(config, "UNHASHED", ()))
-    lines = [INTRO]
-    for name, info in root.model_fields.items():
+    lines = [INTRO, *_sections(root, defaults, "", unhashed)]
+    lines += ["## Top level", "", "Fields outside any section.", "", *_table(_rows(root, defaults, "", unhashed)), ""]
+    return "\n".join(lines)
+
+
+def _sections(model: type[BaseModel], defaults: dict, prefix: str, unhashed: set[str]) -> list[str]:
+    """A table per section of ``model``, each followed by its own sub-sections (``cloth.blender``)."""
+    lines = []
+    for name, info in model.model_fields.items():
         section = info.annotation
         if not (isinstance(section, type) and issubclass(section, BaseModel)):
             continue
+        dotted = f"{prefix}{name}"
         doc = (section.__doc__ or "").strip().split("\n\n")[0].replace("\n", " ")
-        lines += [f"## `{name}`", "", doc, "", *_table(_rows(section, defaults[name], f"{name}.", unhashed)), ""]
-    lines += ["## Top level", "", "Fields outside any section.", "", *_table(_rows(root, defaults, "", unhashed)), ""]
-    return "\n".join(lines)
+        lines += [f"## `{dotted}`", "", doc, "", *_table(_rows(section, defaults[name], f"{dotted}.", unhashed)), ""]
+        lines += _sections(section, defaults[name], f"{dotted}.", unhashed)
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:

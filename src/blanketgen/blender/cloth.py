@@ -1,4 +1,4 @@
-"""Blender's cloth solver as a ClothSimulator (seed 4.4)."""
+"""Blender's cloth solver as a ClothSimulator (dissertation 4.4)."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import bpy
 import numpy as np
 
 from blanketgen.blender import scene as bs
+from blanketgen.blender.settings import blender_cloth, collider_friction
 from blanketgen.config import ClothConfig
 from blanketgen.simulate.base import BlanketInit, ClothJob, FrameCallback
 
@@ -37,20 +38,21 @@ class BlenderCloth:
         scene.use_gravity = True
         scene.gravity = tuple(float(g) for g in cfg.gravity_m_s2 * job.plan.normal)
 
+        friction = collider_friction(cfg)
         bodies = []
         for k, c in enumerate(job.colliders):
             o = bs.mesh_object("body" if k == 0 else f"body_{k}", c.vertices[0], c.faces)
-            bs.collider(o, cfg.collider_thickness_m, cfg.friction)
+            bs.collider(o, cfg.collider_thickness_m, friction)
             bodies.append((o, c.vertices))
         bed_v, bed_q = job.plan.bed_box()
         bed = bs.mesh_object("bed", bed_v, bed_q)
-        bs.collider(bed, cfg.collider_thickness_m, cfg.friction)
+        bs.collider(bed, cfg.collider_thickness_m, friction)
         for prop in job.plan.props:  # static furniture (a synthetic scene's pillow)
-            bs.collider(bs.mesh_object(prop.name, prop.vertices, prop.triangles), cfg.collider_thickness_m, cfg.friction)
+            bs.collider(bs.mesh_object(prop.name, prop.vertices, prop.triangles), cfg.collider_thickness_m, friction)
         blankets = [self._blanket("blanket" if k == 0 else f"blanket_{k}", b, cfg, total) for k, b in enumerate(job.blankets)]
         if len(blankets) > 1:  # blankets rest on one another: each is a collider for the others too
             for o in blankets:
-                bs.collider(o, cfg.collision_distance_m, cfg.friction)
+                bs.collider(o, cfg.blender.collision_distance_m, friction)
 
         out = []
         for f in range(1, total + 1):
@@ -77,17 +79,18 @@ class BlenderCloth:
     def _blanket(name: str, init: BlanketInit, cfg: ClothConfig, total: int) -> bpy.types.Object:
         blanket = bs.mesh_object(name, init.rest_vertices, init.quads)
         mod = blanket.modifiers.new("Cloth", "CLOTH")
+        own = blender_cloth(cfg, init.size_m, len(init.rest_vertices))
         s = mod.settings
-        s.quality = cfg.quality
-        s.mass = cfg.mass_kg
-        s.tension_stiffness = s.compression_stiffness = cfg.tension_stiffness
-        s.shear_stiffness = cfg.shear_stiffness
-        s.bending_stiffness = cfg.bending_stiffness
-        s.air_damping = cfg.air_damping
+        s.quality = cfg.blender.quality
+        s.mass = own.mass
+        s.tension_stiffness = s.compression_stiffness = own.tension
+        s.shear_stiffness = own.shear
+        s.bending_stiffness = own.bending
+        s.air_damping = own.air_damping
         s.effector_weights.gravity = 1.0
         c = mod.collision_settings
-        c.collision_quality = cfg.collision_quality
-        c.distance_min = cfg.collision_distance_m
+        c.collision_quality = cfg.blender.collision_quality
+        c.distance_min = cfg.blender.collision_distance_m
         c.use_self_collision = cfg.self_collision
         mod.point_cache.frame_start = 1
         mod.point_cache.frame_end = total

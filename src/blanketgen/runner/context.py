@@ -189,4 +189,4 @@ def _too_fast(cfg: BlanketGenConfig, ctx: SequenceContext, p: int) -> np.ndarray
     rate = ctx.fps * sub
     speed = max_body_speed(samples, 1.0 / rate).reshape(-1, sub).max(axis=1)
     c = cfg.cloth
-    return speed > collider_speed_limit(c.collider_thickness_m, c.collision_quality, rate)
+    return speed > collider_speed_limit(c.collider_thickness_m, c.blender.collision_quality, rate)

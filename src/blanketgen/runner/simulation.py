@@ -67,7 +67,7 @@ def prepare_segment(ctx: SequenceContext, cfg: BlanketGenConfig, p: int, start: 
     plan = sc.plan
     named = [(f"person_{q}", v, f) for q, v, f in sc.bodies]
     qc = sequence_settings(ctx, cfg.qc, "qc")
-    checks = [FrameQC(qc, cfg.cloth.collision_distance_m, plan, [named[k]] + named[:k] + named[k + 1:], K=ctx.K, cameras=sc.E,
+    checks = [FrameQC(qc, cfg.cloth.blender.collision_distance_m, plan, [named[k]] + named[:k] + named[k + 1:], K=ctx.K, cameras=sc.E,
                       roots=ctx.bodies[q].joints[sc.frames, 0] - root, render_levels=cfg.render.subdivision_levels)
               for k, q in enumerate(sc.covered)]
     resolved: list[np.ndarray] = []  # blankets per kept frame, pushed out of the bodies and the bed where needed
@@ -105,7 +105,7 @@ def prepare_segment(ctx: SequenceContext, cfg: BlanketGenConfig, p: int, start: 
             covered=tuple(sc.covered), reasons=reasons, inside_rendered=sum(c.inside_rendered for c in checks))
         return Simulated(result, blanket, seconds)
 
-    inits = tuple(BlanketInit(q, rest, plan.blanket_quads) for q, rest in zip(sc.covered, sc.blankets, strict=True))
+    inits = tuple(BlanketInit(q, rest, plan.blanket_quads, cfg.scene.blanket_size_m) for q, rest in zip(sc.covered, sc.blankets, strict=True))
     job = ClothJob(tuple(colliders), inits, plan, sequence_settings(ctx, cfg.cloth, "cloth"), cfg.schedule.settle_frames, ctx.fps, substeps=sub)
     return PreparedSegment(job, on_frame, outcome)
 

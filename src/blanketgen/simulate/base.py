@@ -30,7 +30,7 @@ class Collider:
     """One subject's body over the segment: vertices (T * substeps, V, 3), faces (F, 3), and
     ``parts`` (F,) each face's SMPL part (the body's face parts; None: unknown), from which
     a backend that keeps only the blanket's vertices off the body finds the thin hands and
-    feet to widen its contact at (vbd.settings)."""
+    feet to widen its contact at (newton.settings)."""
 
     subject: int
     vertices: np.ndarray
@@ -55,11 +55,13 @@ class Collider:
 
 @dataclass(frozen=True)
 class BlanketInit:
-    """One blanket: its flat rest grid ((G+1)^2, 3), quads (G^2, 4), and the subject it covers."""
+    """One blanket: its rest grid ((G+1)^2, 3), quads (G^2, 4), the subject it covers, and
+    its flat size (length x width, m), over which the cloth's mass and drag per area spread."""
 
     subject: int
     rest_vertices: np.ndarray
     quads: np.ndarray
+    size_m: tuple[float, float]
 
 
 @dataclass(frozen=True)
@@ -89,7 +91,7 @@ class ClothJob:
     @cached_property
     def furthest_move_m(self) -> float:
         """The furthest any body vertex moves from one sample to the next (m): how finely a
-        solver must step to follow the bodies (newton's steps, vbd.settings)."""
+        solver must step to follow the bodies (newton's steps, newton.settings)."""
         return max((float(max_body_speed(c.vertices, 1.0).max()) for c in self.colliders), default=0.0)
 
 

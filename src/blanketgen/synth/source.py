@@ -114,7 +114,7 @@ def write_recording(root: Path, rec: SynthRecording, body: BodyModel, cfg: Blank
     E = kinect.mount(np.zeros(3)).color
     uv = project(world_to_camera(joints, E), K)
     blanket = preset(rec.blanket)
-    scene = {**rec.metadata(), "synthetic": True, "blanket_color": list(blanket.color), "cloth": blanket.cloth(),
+    scene = {**rec.metadata(), "synthetic": True, "blanket_color": list(blanket.color), "cloth": blanket.cloth(cfg.cloth.grid_quads, cfg.scene.blanket_size_m),
              "blanket_preset": blanket.metadata()}
     if rec.bip == "half":  # the shins and feet are a few per cent of the silhouette seen from above
         scene["qc"] = {"min_blanket_coverage": HALF_MIN_COVERAGE}

@@ -6,20 +6,14 @@ the job's body samples, with their velocities, so friction carries the blanket a
 the bed is a box, the plan's props (a pillow) static meshes, gravity points along the plan's normal, and the blankets start from
 their rest grids and settle for ``settle_frames`` frames over the first pose.
 
-Blender's settings map onto VBD's as follows (vbd.settings' constants, chosen on the demo's
-knee bend against Blender in one run; benchmarks/backends.py measures the result):
-vertex mass is ``mass_kg`` exactly; membrane stiffness (tri_ke = tri_ka) is
-``tension_stiffness`` x TENSION_KE; bending (edge_ke) ``bending_stiffness`` x BENDING_KE;
-Coulomb friction ``friction`` x FRICTION_MU (those in vbd.settings); the particle radius is
-``collider_thickness_m``, so the blanket rests that far off skin and bed as Blender's
-outer collider thickness keeps it. VBD converges per step, so the solver runs many short
-steps of one iteration each (``vbd_steps_per_frame``): on the knee bend (45 x 45 grid,
-contact ke 1e5) 20 steps x 1 iteration stretched the grid less (p99 edge 1.10-1.30) than
-10 x 2 (1.18-1.37) or 5 x 5 (1.27-1.46), in about the same time. The defaults are now 24
-steps at contact ke 2e5: together, and not either alone, they bring the standing scene's
-labels up to Blender's without a vertex inside a body (config.ClothConfig says by how much).
-A segment whose bodies move further than ``vbd_max_body_step_m`` a step (a walking foot)
-takes a whole multiple of those steps (``steps_per_sample``).
+The cloth settings (config.ClothConfig) are in VBD's units: the vertex mass is the mass per
+area over the blanket's flat size, shared among its vertices; the membrane stiffness (tri_ke =
+tri_ka) is ``stretch_stiffness_n_m``; bending (edge_ke) ``bend_stiffness_n``; the Coulomb
+friction ``friction``; the particle radius ``collider_thickness_m``, so the blanket rests that
+far off skin and bed as Blender's outer collider thickness keeps it. VBD converges per step,
+so the solver runs many short steps of one iteration each (``cloth.newton.steps_per_frame``);
+a segment whose bodies move further than ``cloth.newton.max_body_step_m`` a step (a walking
+foot) takes a whole multiple of those steps (``steps_per_sample``).
 
 warp compiles its kernels once per machine (cached under ~/.cache/warp); on CPU they run
 on one thread, and the same input gives the same bytes.
@@ -31,12 +25,12 @@ import logging
 
 import numpy as np
 
+from blanketgen.newton import settings as vs
+from blanketgen.newton.settings import base_steps, batch_conflict, feet_margin, particle_mass, step_multiple, steps_per_sample
 from blanketgen.render.registry import DeviceError
 from blanketgen.scene.placement import ScenePlan, quads_to_triangles
 from blanketgen.silence import fd_silenced
 from blanketgen.simulate.base import ClothJob, FrameCallback
-from blanketgen.vbd import settings as vs
-from blanketgen.vbd.settings import base_steps, batch_conflict, feet_margin, step_multiple, steps_per_sample
 
 log = logging.getLogger(__name__)
 
@@ -99,8 +93,8 @@ class _Worlds:
             c = job.settings
             g = c.gravity_m_s2 * np.asarray(job.plan.normal, dtype=np.float64)
             b.begin_world(gravity=tuple(float(x) for x in g))
-            shape = newton.ModelBuilder.ShapeConfig(ke=c.vbd_contact_ke, kd=0.0, mu=c.friction * vs.FRICTION_MU, has_shape_collision=False)
-            hands, feet = (newton.ModelBuilder.ShapeConfig(ke=c.vbd_contact_ke, kd=0.0, mu=c.friction * vs.FRICTION_MU,
+            shape = newton.ModelBuilder.ShapeConfig(ke=c.newton.contact_ke, kd=0.0, mu=c.friction, has_shape_collision=False)
+            hands, feet = (newton.ModelBuilder.ShapeConfig(ke=c.newton.contact_ke, kd=0.0, mu=c.friction,
                                                            has_shape_collision=False, margin=m)
                            for m in (vs.EXTREMITY_MARGIN_M, feet_margin(job)))
             meshes, shapes, owners = [], [], []
@@ -123,11 +117,11 @@ class _Worlds:
             ranges = []
             for init in job.blankets:
                 first = b.particle_count
-                ke = c.tension_stiffness * vs.TENSION_KE
+                ke = c.stretch_stiffness_n_m
                 b.add_cloth_mesh(pos=wp.vec3(0.0, 0.0, 0.0), rot=wp.quat_identity(), scale=1.0, vel=wp.vec3(0.0, 0.0, 0.0),
                                  vertices=[wp.vec3(*map(float, v)) for v in init.rest_vertices],
                                  indices=quads_to_triangles(init.quads).ravel().tolist(), density=1.0, tri_ke=ke, tri_ka=ke,
-                                 tri_kd=1e-4, edge_ke=c.bending_stiffness * vs.BENDING_KE, edge_kd=1e-3,
+                                 tri_kd=1e-4, edge_ke=c.bend_stiffness_n, edge_kd=1e-3,
                                  particle_radius=c.collider_thickness_m)
                 ranges.append((first, b.particle_count))
             b.end_world()
@@ -139,16 +133,16 @@ class _Worlds:
         model = b.finalize()
         mass = np.zeros(model.particle_count, np.float32)
         for job, ranges in zip(jobs, self.ranges, strict=True):
-            for lo, hi in ranges:
-                mass[lo:hi] = job.settings.mass_kg  # Blender's vertex mass, whatever the grid's area
+            for init, (lo, hi) in zip(job.blankets, ranges, strict=True):
+                mass[lo:hi] = particle_mass(job, init)
         model.particle_mass.assign(mass)
         model.particle_inv_mass.assign(1.0 / mass)
-        model.soft_contact_ke, model.soft_contact_kd, model.soft_contact_mu = cfg.vbd_contact_ke, 0.0, cfg.friction * vs.FRICTION_MU
+        model.soft_contact_ke, model.soft_contact_kd, model.soft_contact_mu = cfg.newton.contact_ke, 0.0, cfg.friction
         self._widen_body_boxes(model)
         self._own_body_meshes(wp, model)
         pipeline = newton.CollisionPipeline(model, broad_phase="nxn", soft_contact_gap=cfg.collider_thickness_m)
         self_contact = len(jobs) == 1 and len(jobs[0].blankets) > 1  # blankets rest on one another
-        self.solver = newton.solvers.SolverVBD(model, iterations=cfg.vbd_iterations, collision_pipeline=pipeline,
+        self.solver = newton.solvers.SolverVBD(model, iterations=cfg.newton.iterations, collision_pipeline=pipeline,
                                                particle_enable_tile_solve=False, particle_enable_self_contact=self_contact,
                                                particle_self_contact_margin=cfg.collider_thickness_m,
                                                particle_self_contact_gap=cfg.collider_thickness_m)
@@ -187,7 +181,7 @@ class _Worlds:
         steps = steps_per_sample(first)  # the batch's, checked equal by batch_conflict
         base = base_steps(first)
         if steps > base:
-            log.info("bodies move up to %.0f mm a sample: %d solver steps a sample, not %d (cloth.vbd_max_body_step_m)",
+            log.info("bodies move up to %.0f mm a sample: %d solver steps a sample, not %d (cloth.newton.max_body_step_m)",
                      1000 * first.furthest_move_m, steps, base)
         if step_multiple(first) > vs.MAX_STEP_MULTIPLE:
             log.warning("bodies move up to %.0f mm a sample: %.1f mm a step even at %dx the solver steps; the blanket "

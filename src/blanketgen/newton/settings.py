@@ -1,6 +1,7 @@
-"""How a ClothJob's Blender-style settings become newton VBD's (plain numpy, no warp): the
-scale constants, the inflated hands and feet, the solver steps, and which segments can share
-one model. vbd.cloth builds the model from these."""
+"""How a ClothJob's backend-neutral cloth settings (config.ClothConfig, whose units are
+VBD's) and ``cloth.newton`` become newton VBD's (plain numpy, no warp): the particle mass, the
+inflated hands and feet, the solver steps, and which segments can share one model.
+newton.cloth builds the model from these."""
 
 from __future__ import annotations
 
@@ -8,25 +9,12 @@ import math
 
 import numpy as np
 
-from blanketgen.simulate.base import ClothJob
+from blanketgen.simulate.base import BlanketInit, ClothJob
 
-TENSION_KE = 1e4 / 15.0  # Blender's default tension 15 -> VBD membrane stiffness 1e4 (N/m)
-BENDING_KE = 2.0  # Blender's bending 0.5 -> edge_ke 1
-# Blender's cloth_friction 5 -> Coulomb mu 0.25. Chosen by the hidden-by-blanket labels' agreement
-# with Blender's on benchmarks/backends.py's scenes (benchmarks/fast_labels.py; knee bend /
-# standing, both people in view; 270 x 480), first at contact ke 1e5 and 20 steps a frame: 0.25
-# (1.000 / 0.944 of joints agreed), 0.28 (1.000 / 0.948), 0.29 (1.000 / 0.9497), 0.30 (0.958 /
-# 0.955, one vertex 2 mm inside a shin), 0.32 (0.917 / 0.964), 0.35-0.5 (0.875 / 0.969), 1 (0.833 /
-# 0.988). The standing people are seen 16 degrees from above (tan 16 = 0.29), and below that mu
-# newton's blanket slides down them where Blender's stays; a higher mu holds it there but keeps
-# the knee bend's blanket too high. 0.1 let it slide off the knee bend's hips. At the present
-# defaults (ke 2e5, 24 steps) 0.25 gives 1.000 / 0.962 (0.969 with the walkers' 48 steps of
-# steps_per_sample); at ke 2e5 and 20 steps 0.27 gave 0.917.
-FRICTION_MU = 0.05
 # Settings the whole model takes from its first world (a batch's segments must share them);
 # mass, stiffness, bending and gravity are per world. The step count (steps_per_sample) is compared
 # itself: segments of unequal step limits that come to the same count share a model.
-MODEL_WIDE = ("vbd_steps_per_frame", "vbd_iterations", "vbd_contact_ke", "friction", "collider_thickness_m")
+MODEL_WIDE = ("newton.steps_per_frame", "newton.iterations", "newton.contact_ke", "friction", "collider_thickness_m")
 AABB_MARGIN_M = 0.1  # a moving body's broad-phase box: its extent over the whole segment, widened by this
 # The hands and feet (Collider.thin) are a second shape whose surface is inflated: VBD keeps the
 # blanket's vertices, not its triangles, off a body, so a toe or finger thinner than the vertex
@@ -46,6 +34,20 @@ FEET_MARGIN_MAX_M = 0.05
 MAX_STEP_MULTIPLE = 4
 
 
+def particle_mass(job: ClothJob, init: BlanketInit) -> float:
+    """Each of the blanket's vertices' share of its mass: the mass per area over its flat size."""
+    size = init.size_m
+    return job.settings.mass_per_area_kg_m2 * (size[0] * size[1]) / len(init.rest_vertices)
+
+
+def setting(job: ClothJob, dotted: str) -> object:
+    """A ``cloth.*`` field of the job's settings by its dotted name below ``cloth``."""
+    node: object = job.settings
+    for part in dotted.split("."):
+        node = getattr(node, part)
+    return node
+
+
 def feet_margin(job: ClothJob) -> float:
     """The feet's inflation for this job's blankets (see EXTREMITY_MARGIN_M)."""
     widest = 0.0
@@ -57,24 +59,24 @@ def feet_margin(job: ClothJob) -> float:
 
 
 def steps_per_sample(job: ClothJob) -> int:
-    """Solver steps between two body samples: ``vbd_steps_per_frame``'s share, times the
-    smallest whole number (at most MAX_STEP_MULTIPLE) that keeps the job's fastest body
-    vertex within ``vbd_max_body_step_m`` a step (config.ClothConfig gives the measurements
-    behind it)."""
+    """Solver steps between two body samples: ``cloth.newton.steps_per_frame``'s share, times
+    the smallest whole number (at most MAX_STEP_MULTIPLE) that keeps the job's fastest body
+    vertex within ``cloth.newton.max_body_step_m`` a step (docs/validation.md gives the
+    measurements behind it)."""
     return base_steps(job) * min(step_multiple(job), MAX_STEP_MULTIPLE)
 
 
 def step_multiple(job: ClothJob) -> int:
     """The multiple of the base steps the bodies' speed asks for, before the cap."""
-    limit = job.settings.vbd_max_body_step_m
+    limit = job.settings.newton.max_body_step_m
     if limit <= 0.0:
         return 1
     return max(1, math.ceil(job.furthest_move_m / (base_steps(job) * limit)))
 
 
 def base_steps(job: ClothJob) -> int:
-    """``vbd_steps_per_frame``'s share of a body sample, before the speed's multiple."""
-    return max(1, math.ceil(job.settings.vbd_steps_per_frame / job.substeps))
+    """``cloth.newton.steps_per_frame``'s share of a body sample, before the speed's multiple."""
+    return max(1, math.ceil(job.settings.newton.steps_per_frame / job.substeps))
 
 
 def batch_conflict(jobs: list[ClothJob]) -> str | None:
@@ -86,12 +88,12 @@ def batch_conflict(jobs: list[ClothJob]) -> str | None:
             return f"batched segment {k}: {len(j.blankets)} blankets; batch only one-blanket segments"
         if (j.fps * j.substeps, j.substeps) != (first.fps * first.substeps, first.substeps):
             return f"batched segment {k}: its body sample rate differs from segment 0's"
-        differ = [f for f in MODEL_WIDE if getattr(j.settings, f) != getattr(first.settings, f)]
+        differ = [f for f in MODEL_WIDE if setting(j, f) != setting(first, f)]
         if differ:
             return f"batched segment {k}: cloth.{', cloth.'.join(differ)} differ from segment 0's"
     steps = [steps_per_sample(j) for j in jobs]
     for k, n in enumerate(steps):
         if n != steps[0]:
             return (f"batched segment {k}: its bodies' speed takes {n} solver steps a body sample, segment 0's "
-                    f"{steps[0]} (cloth.vbd_max_body_step_m)")
+                    f"{steps[0]} (cloth.newton.max_body_step_m)")
     return None
