@@ -140,15 +140,15 @@ def test_a_sequence_s_scene_fields_are_read_and_malformed_ones_refused(tmp_path)
     from blanketgen.datasets.pw3d import DatasetError
     from blanketgen.datasets.scene_spec import SceneSpec
 
-    scene = {"bip": "half", "cloth": {"mass_kg": 0.02}, "blanket_color": [0.1, 0.2, 0.3], "synthetic": True, "movement": 8,
+    scene = {"bip": "half", "cloth": {"mass_per_area_kg_m2": 40.0}, "blanket_color": [0.1, 0.2, 0.3], "synthetic": True, "movement": 8,
              "participant": {"code": "SY01"}}
     got = read_sequence(_with_scene(tmp_path, scene)).scene
-    assert got == SceneSpec(synthetic=True, bip="half", blanket_color=(0.1, 0.2, 0.3), cloth={"mass_kg": 0.02},
+    assert got == SceneSpec(synthetic=True, bip="half", blanket_color=(0.1, 0.2, 0.3), cloth={"mass_per_area_kg_m2": 40.0},
                             protocol={"bip": "half", "movement": 8, "participant": {"code": "SY01"}})
     assert read_sequence(_with_scene(tmp_path, None)).scene is None  # 3DPW's own files have none
     for bad, field in (({"bip": np.zeros(3)}, "blanketgen_scene"), ({"bip": "sideways"}, "'bip'"),
                        ({"blanket_colour": [0, 0, 0]}, "'blanket_colour'"), ({"blanket_color": [0.1, 0.2]}, "'blanket_color'"),
-                       ({"cloth": {"mass_kg": -1.0}}, "'cloth'"), ({"qc": {"no_such_field": 1}}, "'qc'")):
+                       ({"cloth": {"mass_per_area_kg_m2": -1.0}}, "'cloth'"), ({"qc": {"no_such_field": 1}}, "'qc'")):
         path = _with_scene(tmp_path, bad)
         with pytest.raises(DatasetError) as err:
             read_sequence(path)
