@@ -1,4 +1,4 @@
-"""The labels' per-body depth maps: numpy's rasteriser (annotate.raster) against OpenGL's
+"""The labels' per-body depth maps: numpy's rasteriser (mesh.raster) against OpenGL's
 (raster.depth), one after the other on one posed anny body.
 
     .venv/bin/python benchmarks/label_depth.py [--sizes 192x320,1080x1920]
@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from blanketgen.annotate.raster import rasterize_depth
+from blanketgen.mesh.raster import rasterize_depth
 from blanketgen.body.anny_model import AnnyBody
 from blanketgen.camera import Intrinsics, world_to_camera
 from blanketgen.raster.renderer import RasterRenderer

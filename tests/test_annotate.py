@@ -9,7 +9,7 @@ from pycocotools.cocoeval import COCOeval
 
 from blanketgen.annotate.coco import CocoKeypointsJson, decode, person_annotation, rle, write
 from blanketgen.annotate.labels import HIDDEN, OUTSIDE, VISIBLE, label_frame
-from blanketgen.annotate.raster import owner_map, rasterize_depth
+from blanketgen.mesh.raster import owner_map, rasterize_depth
 from blanketgen.annotate.visibility import hidden_by_blanket
 from blanketgen.camera import Intrinsics
 from blanketgen.mesh.grid import grid, quads_to_triangles

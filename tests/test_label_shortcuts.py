@@ -6,7 +6,7 @@ checked against the whole computation written out here, on inputs with the awkwa
 
 import numpy as np
 
-from blanketgen.annotate.raster import owner_map
+from blanketgen.mesh.raster import owner_map
 from blanketgen.annotate.visibility import hidden_by_blanket, projected_near
 from blanketgen.camera import Intrinsics, project
 from blanketgen.composite import alpha_over

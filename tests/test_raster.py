@@ -113,10 +113,10 @@ def test_asking_for_an_egl_device_that_is_not_there_is_a_device_error():
 
 
 def test_gl_depth_maps_are_the_numpy_rasteriser_s_to_float32(raster, anny_body):
-    """The labels' depth maps drawn by OpenGL (raster.depth) against annotate.raster's numpy
+    """The labels' depth maps drawn by OpenGL (raster.depth) against mesh.raster's numpy
     z-buffer on a posed body at a size where the two can be compared pixel by pixel: the
     same pixels covered (but for centres on an edge) and the same depths there."""
-    from blanketgen.annotate.raster import rasterize_depth
+    from blanketgen.mesh.raster import rasterize_depth
 
     body = anny_body.pose(np.zeros((1, 72)), np.zeros(10), None, root_world=np.zeros((1, 3)))
     E = look_at(np.array([0.3, 0.4, 2.2]), np.array([0.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from blanketgen.annotate.raster import owner_map, rasterize_depth
+from blanketgen.mesh.raster import owner_map, rasterize_depth
 from blanketgen.annotate.visibility import hidden_by_blanket, occluder_thickness, projected_near
 from blanketgen.body.joints import SMPL_PARENTS
 from blanketgen.camera import Intrinsics, project
@@ -67,7 +67,7 @@ def label_frame(K: Intrinsics, bodies_cam: Sequence[tuple[np.ndarray, np.ndarray
     points on the skin (may be empty); alpha (H, W): the blanket render's alpha;
     blanket_cam/blanket_triangles: the blanket mesh in the camera frame (None: no blanket);
     depths: per subject its rasterised depth map, when a renderer drew them (raster.depth);
-    by default annotate.raster draws them.
+    by default mesh.raster draws them.
     """
     if depths is None:
         depths = [rasterize_depth(v, f, K) for v, f, _ in bodies_cam]

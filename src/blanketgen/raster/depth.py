@@ -1,6 +1,6 @@
 """Per-body camera depth maps drawn by OpenGL, for the labels (annotate.labels).
 
-The same maps as annotate.raster.rasterize_depth (the nearest surface's camera z at every
+The same maps as mesh.raster.rasterize_depth (the nearest surface's camera z at every
 pixel centre, inf where the mesh does not cover it, both windings filled), drawn with the
 raster backend's context instead of numpy: at 1080x1920 numpy took 1.3 s for one body,
 which was most of the labels stage. Each pixel holds the interpolated camera z itself (a
@@ -34,7 +34,7 @@ out vec4 f_depth;
 void main() { f_depth = vec4(v_z, 0.0, 0.0, 1.0); }
 """
 
-_NEAR = 1e-3  # metres, as annotate.raster: nearer faces are dropped
+_NEAR = 1e-3  # metres, as mesh.raster: nearer faces are dropped
 
 
 class GlDepthMaps:

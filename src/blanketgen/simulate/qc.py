@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from blanketgen.annotate.raster import owner_map, rasterize_depth
+from blanketgen.mesh.raster import owner_map, rasterize_depth
 from blanketgen.camera import Intrinsics, camera_center, project, world_to_camera
 from blanketgen.config import QcConfig
 from blanketgen.mesh.grid import quads_to_triangles

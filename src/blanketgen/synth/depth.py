@@ -1,7 +1,7 @@
 """Depth and IR-like frames from the Kinect's depth camera, for every blanketed frame.
 
 Per frame, the bodies, the blanket (the simulated control mesh, as quality control checked
-it) and the bed are z-buffered (annotate.raster, pixel centres as camera.project) from the
+it) and the bed are z-buffered (mesh.raster, pixel centres as camera.project) from the
 depth camera (synth.kinect: NFOV 2x2 binned, 320 x 288, tilted 6 degrees, 32 mm beside the
 colour camera). Written as the Azure Kinect writes them:
 
@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from blanketgen.annotate.raster import owner_map, rasterize_depth
+from blanketgen.mesh.raster import owner_map, rasterize_depth
 from blanketgen.body.base import BodyModel
 from blanketgen.camera import world_to_camera
 from blanketgen.config import BlanketGenConfig
