@@ -28,6 +28,7 @@ demo: $(STAMP) system
 # Lint, type check and the docs build first (seconds), then the suite; pytest's exit 5 (no tests) fails too.
 test: $(STAMP) system
 	$(VENV)/bin/ruff check src tests benchmarks
+	$(VENV)/bin/ruff format --check --quiet src tests benchmarks
 	$(VENV)/bin/mypy
 	$(MAKE) docs
 	$(PY) -m pytest -q
@@ -42,6 +43,7 @@ UNIT_TIER := not slow and not blender and not anny and not browser and not media
 # Lint, then the unit tier: a couple of minutes.
 test-fast: $(STAMP)
 	$(VENV)/bin/ruff check src tests benchmarks
+	$(VENV)/bin/ruff format --check --quiet src tests benchmarks
 	$(PY) -m pytest -q -m "$(UNIT_TIER)"
 
 clean:

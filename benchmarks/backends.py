@@ -36,8 +36,10 @@ from blanketgen.runner.demo import DEMO_SPLIT, make_demo_source
 from blanketgen.testing.scenes import write_standing
 from render_backends import compare_renderers
 
-PATHS = {"blender": {"cloth.backend": "blender", "render.backend": "cycles"},
-         "fast": {"cloth.backend": "newton", "render.backend": "raster"}}
+PATHS = {
+    "blender": {"cloth.backend": "blender", "render.backend": "cycles"},
+    "fast": {"cloth.backend": "newton", "render.backend": "raster"},
+}
 
 
 class PeakRss:
@@ -64,7 +66,9 @@ class PeakRss:
 def make_scenes(out: Path, frames: int, wh: tuple[int, int], cfg: BlanketGenConfig, body, names: list[str]) -> dict:
     scenes = {}
     if "knee" in names:
-        make_demo_source(out / "knee" / "source", frames, wh, cfg.with_overrides(**{"render.backend": "raster"}), body=body)
+        make_demo_source(
+            out / "knee" / "source", frames, wh, cfg.with_overrides(**{"render.backend": "raster"}), body=body
+        )
         scenes["knee"] = (out / "knee" / "source", DEMO_SPLIT)
     if "standing" in names:
         write_standing(out / "standing" / "source", frames, max(wh), split="train")
@@ -80,11 +84,19 @@ def run_path(src: Path, dst: Path, split: str, path: str, base: BlanketGenConfig
     wall = time.perf_counter() - t
     n = max(result.frames, 1)
     stages = {k: sec / n for k, sec in result.times.seconds.items()}
-    return {"frames": result.frames, "wall_per_frame": wall / n, "stages_per_written_frame": stages, "peak_mb": mem.peak / 2**20}
+    return {
+        "frames": result.frames,
+        "wall_per_frame": wall / n,
+        "stages_per_written_frame": stages,
+        "peak_mb": mem.peak / 2**20,
+    }
 
 
 def _segments(out: Path) -> dict:
-    return {(s["sequence"], s["person_id"], s["start"]): s for s in json.loads((out / "segments.json").read_text())["segments"]}
+    return {
+        (s["sequence"], s["person_id"], s["start"]): s
+        for s in json.loads((out / "segments.json").read_text())["segments"]
+    }
 
 
 def _p99_mm(segs: dict) -> tuple[float, int]:
@@ -108,8 +120,10 @@ def _labels(out: Path) -> dict:
         images = {im["id"]: im for im in d["images"]}
         for a in d["annotations"]:
             im = images[a["image_id"]]
-            labels[(im["video"], im["source_frame"], a["person_id"])] = (np.array(a["smpl_joint_hidden_by_blanket"]),
-                                                                         np.array(a["smpl_joint_in_image"]))
+            labels[(im["video"], im["source_frame"], a["person_id"])] = (
+                np.array(a["smpl_joint_hidden_by_blanket"]),
+                np.array(a["smpl_joint_in_image"]),
+            )
     return labels
 
 
@@ -132,7 +146,11 @@ def compare(blender: Path, fast: Path) -> dict:
             settled.append(d[0].ravel())
             motion.append(d.ravel())
     joined = label_agreement(_labels(blender), _labels(fast))
-    out = {"distance_cm": {}, "labels_agree": float(joined.mean()) if len(joined) else None, "joints_compared": len(joined)}
+    out = {
+        "distance_cm": {},
+        "labels_agree": float(joined.mean()) if len(joined) else None,
+        "joints_compared": len(joined),
+    }
     for name, ds in (("after_settling", settled), ("over_motion", motion)):
         if ds:
             d = np.concatenate(ds) * 100
@@ -166,11 +184,21 @@ def main() -> int:
         gates = compare(args.out / name / "blender", args.out / name / "fast")
         report["scenes"][name] = {"runs": runs, "gates": gates}
         print(f"\n== {name} ({W}x{H}, {args.frames} frames) ==")
-        stages = sorted(set(runs["blender"]["stages_per_written_frame"]) | set(runs["fast"]["stages_per_written_frame"]))
+        stages = sorted(
+            set(runs["blender"]["stages_per_written_frame"]) | set(runs["fast"]["stages_per_written_frame"])
+        )
         print(f"{'stage (s per written frame)':30s} {'blender':>8s} {'fast':>8s} {'ratio':>7s}")
         for st in stages + ["end to end"]:
-            s = runs["blender"]["wall_per_frame"] if st == "end to end" else runs["blender"]["stages_per_written_frame"].get(st, 0.0)
-            f = runs["fast"]["wall_per_frame"] if st == "end to end" else runs["fast"]["stages_per_written_frame"].get(st, 0.0)
+            s = (
+                runs["blender"]["wall_per_frame"]
+                if st == "end to end"
+                else runs["blender"]["stages_per_written_frame"].get(st, 0.0)
+            )
+            f = (
+                runs["fast"]["wall_per_frame"]
+                if st == "end to end"
+                else runs["fast"]["stages_per_written_frame"].get(st, 0.0)
+            )
             print(f"{st:30s} {s:8.2f} {f:8.2f} {s / f if f else float('nan'):7.1f}")
         print(f"{'frames written':30s} {runs['blender']['frames']:8d} {runs['fast']['frames']:8d}")
         print(f"{'peak memory (MB)':30s} {runs['blender']['peak_mb']:8.0f} {runs['fast']['peak_mb']:8.0f}")
@@ -179,8 +207,10 @@ def main() -> int:
         rows = compare_renderers(args.render_frames, W, H, args.samples)
         report["renderer_gates"] = rows
         for r in rows:
-            print(f"renderer gate {r['mode']}: IoU {r['iou']:.4f} (>= 0.97), colour diff {np.round(r['colour_diff'], 3).tolist()} "
-                  f"(<= 0.10), cycles {r['cycles_s']:.2f} s/f, raster {r['raster_s']:.2f} s/f")
+            print(
+                f"renderer gate {r['mode']}: IoU {r['iou']:.4f} (>= 0.97), colour diff {np.round(r['colour_diff'], 3).tolist()} "
+                f"(<= 0.10), cycles {r['cycles_s']:.2f} s/f, raster {r['raster_s']:.2f} s/f"
+            )
     (args.out / "backends.json").write_text(json.dumps(report, indent=1))
     print(f"\nwritten: {args.out / 'backends.json'}")
     return 0

@@ -59,8 +59,12 @@ def standing(n: int, seed: int = 0) -> np.ndarray:
 
 
 def pose_sets(frames: int) -> dict[str, np.ndarray]:
-    sets = {"demo knee bend": knee_bend_poses(frames), "standing (fixtures)": standing(frames),
-            "walking": walking(frames), "sampled ranges": sampled_poses(frames)}
+    sets = {
+        "demo knee bend": knee_bend_poses(frames),
+        "standing (fixtures)": standing(frames),
+        "walking": walking(frames),
+        "sampled ranges": sampled_poses(frames),
+    }
     for m in MOVEMENT_KEYS:
         sets[f"BlanketSet {m} {MOVEMENTS[m]}"] = movement_poses(m, frames, timing_s=0.5)
     return sets
@@ -80,8 +84,11 @@ def stats(e: np.ndarray) -> str:
     return f"{e.mean():6.1f} {np.percentile(e, 95):6.1f} {e.max():6.1f}"
 
 
-KNOWN_BUILDS = ({"gender": 0.2, "weight": 0.8, "muscle": 0.3}, {"gender": 0.9, "weight": 0.3, "muscle": 0.7},
-                {"gender": 0.5, "weight": 0.5, "muscle": 0.5})
+KNOWN_BUILDS = (
+    {"gender": 0.2, "weight": 0.8, "muscle": 0.3},
+    {"gender": 0.9, "weight": 0.3, "muscle": 0.7},
+    {"gender": 0.5, "weight": 0.5, "muscle": 0.5},
+)
 
 
 def shape_fits(body: AnnyBody, smpl_dir: Path | None) -> None:
@@ -101,8 +108,10 @@ def shape_fits(body: AnnyBody, smpl_dir: Path | None) -> None:
         fit = body.fit(rest, surface)
         took = time.perf_counter() - t
         found = {k: fit.phenotype[k] for k in SURFACE_PHENOTYPES}
-        print(f"  known {known} -> found {found}; {1000 * body.surface_chamfer_m(plain, surface):.1f} mm -> "
-              f"{1000 * body.surface_chamfer_m(fit, surface):.1f} mm ({took:.1f} s)")
+        print(
+            f"  known {known} -> found {found}; {1000 * body.surface_chamfer_m(plain, surface):.1f} mm -> "
+            f"{1000 * body.surface_chamfer_m(fit, surface):.1f} mm ({took:.1f} s)"
+        )
     if smpl_dir is None:
         print("  (SMPL's own meshes: give --smpl-dir)")
         return
@@ -123,8 +132,10 @@ def shape_fits(body: AnnyBody, smpl_dir: Path | None) -> None:
             t = time.perf_counter()
             before, after = body.fit(joints), body.fit(joints, surface)
             took = time.perf_counter() - t
-            print(f"  {gender:8s} beta{k} {b:+.0f}: {1000 * body.surface_chamfer_m(before, surface):.1f} mm -> "
-                  f"{1000 * body.surface_chamfer_m(after, surface):.1f} mm, {after.phenotype} ({took:.1f} s)")
+            print(
+                f"  {gender:8s} beta{k} {b:+.0f}: {1000 * body.surface_chamfer_m(before, surface):.1f} mm -> "
+                f"{1000 * body.surface_chamfer_m(after, surface):.1f} mm, {after.phenotype} ({took:.1f} s)"
+            )
 
 
 def main() -> int:
@@ -135,11 +146,17 @@ def main() -> int:
     t0 = time.perf_counter()
     body = AnnyBody()
     print(f"anny built in {time.perf_counter() - t0:.1f} s")
-    skeletons = {"SMPL neutral": SMPL_NEUTRAL_REST, "short x0.88": SMPL_NEUTRAL_REST * 0.88, "tall x1.10": SMPL_NEUTRAL_REST * 1.10}
+    skeletons = {
+        "SMPL neutral": SMPL_NEUTRAL_REST,
+        "short x0.88": SMPL_NEUTRAL_REST * 0.88,
+        "tall x1.10": SMPL_NEUTRAL_REST * 1.10,
+    }
     if args.smpl_dir:
         from blanketgen.body.smpl_model import SmplBody
 
-        skeletons["SMPL file"] = SmplBody(args.smpl_dir).pose(np.zeros((1, 72)), np.zeros(10), np.zeros((1, 3))).joints[0]
+        skeletons["SMPL file"] = (
+            SmplBody(args.smpl_dir).pose(np.zeros((1, 72)), np.zeros(10), np.zeros((1, 3))).joints[0]
+        )
     sets = pose_sets(args.frames)
     gate_ok = True
     for name, rest in skeletons.items():
@@ -147,13 +164,17 @@ def main() -> int:
         fit = body.fit(rest)
         strain = np.abs(fit.edge_strain)
         default = 1000 * body.skeleton_residual({k: 0.5 for k in fit.phenotype}, rest)
-        print(f"\n{name}: anny's default phenotype is off the subject's skeleton by {default.mean():.1f} mm mean, "
-              f"{default.max():.1f} max (segments turned onto the subject's, best translation removed)")
-        print(f"{name}: fitted {fit.phenotype} in {time.perf_counter() - t:.2f} s; own skeleton off the subject's by "
-              f"{1000 * fit.residual_m.mean():.1f} mm mean, {1000 * fit.residual_m.max():.1f} max; mesh moved "
-              f"p95 {1000 * np.percentile(fit.mesh_shift_m, 95):.1f} mm, max {1000 * fit.mesh_shift_m.max():.1f} mm; edge "
-              f"length change p95 {100 * np.percentile(strain, 95):.0f} %, p99 {100 * np.percentile(strain, 99):.0f} %, "
-              f"max {100 * strain.max():.0f} %")
+        print(
+            f"\n{name}: anny's default phenotype is off the subject's skeleton by {default.mean():.1f} mm mean, "
+            f"{default.max():.1f} max (segments turned onto the subject's, best translation removed)"
+        )
+        print(
+            f"{name}: fitted {fit.phenotype} in {time.perf_counter() - t:.2f} s; own skeleton off the subject's by "
+            f"{1000 * fit.residual_m.mean():.1f} mm mean, {1000 * fit.residual_m.max():.1f} max; mesh moved "
+            f"p95 {1000 * np.percentile(fit.mesh_shift_m, 95):.1f} mm, max {1000 * fit.mesh_shift_m.max():.1f} mm; edge "
+            f"length change p95 {100 * np.percentile(strain, 95):.0f} %, p99 {100 * np.percentile(strain, 99):.0f} %, "
+            f"max {100 * strain.max():.0f} %"
+        )
         print(f"{'pose set':34s} {'own skeleton (mm)':>20s}   {'fitted (mm)':>20s}")
         print(f"{'':34s} {'mean    p95    max':>20s}   {'mean    p95    max':>20s}")
         every = []

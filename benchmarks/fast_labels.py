@@ -27,8 +27,12 @@ from blanketgen.runner.augment import Augmenter
 
 
 def coverage(out: Path) -> float:
-    covs = [im["blanket_coverage"] for f in (out / "json").glob("3DPW_*.json")
-            for im in json.loads(f.read_text())["images"] if im["blanket_coverage"] is not None]
+    covs = [
+        im["blanket_coverage"]
+        for f in (out / "json").glob("3DPW_*.json")
+        for im in json.loads(f.read_text())["images"]
+        if im["blanket_coverage"] is not None
+    ]
     return float(np.mean(covs)) if covs else float("nan")
 
 
@@ -37,11 +41,18 @@ def main() -> int:
     ap.add_argument("bench", type=Path)
     ap.add_argument("--scenes", default="knee,standing")
     ap.add_argument("--mu", default="2,0.5,0.25", help="Coulomb friction values to try")
-    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                    help="a config override for every fast run (repeatable), e.g. cloth.newton.contact_ke=2e5")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="a config override for every fast run (repeatable), e.g. cloth.newton.contact_ke=2e5",
+    )
     args = ap.parse_args()
     sets = dict(kv.split("=", 1) for kv in args.set)
-    base = BlanketGenConfig().with_overrides(**PATHS["fast"], **sets)  # at the sources' own size, as backends.py ran blender
+    base = BlanketGenConfig().with_overrides(
+        **PATHS["fast"], **sets
+    )  # at the sources' own size, as backends.py ran blender
     tag = "".join(f"_{k.rsplit('.', 1)[-1]}{v}" for k, v in sets.items())
     body = make_body_model(base.body_model, base.smpl_dir)
     print(f"{'scene':10s} {'mu':>6s} {'agree':>7s} {'joints':>7s} {'coverage':>9s} {'blender coverage':>16s}")
@@ -52,10 +63,14 @@ def main() -> int:
         for mu in (float(v) for v in args.mu.split(",")):
             out = args.bench / scene / f"fast_mu{mu:g}{tag}"
             shutil.rmtree(out, ignore_errors=True)
-            Augmenter(base.with_overrides(**{"cloth.friction": mu}), body=body, workers=1).run(args.bench / scene / "source", out, (split,))
+            Augmenter(base.with_overrides(**{"cloth.friction": mu}), body=body, workers=1).run(
+                args.bench / scene / "source", out, (split,)
+            )
             agree = label_agreement(want, _labels(out))
-            print(f"{scene:10s} {mu:6g} {agree.mean():7.3f} {len(agree):7d} {coverage(out):9.3f} {coverage(ref):16.3f}",
-                  flush=True)
+            print(
+                f"{scene:10s} {mu:6g} {agree.mean():7.3f} {len(agree):7d} {coverage(out):9.3f} {coverage(ref):16.3f}",
+                flush=True,
+            )
     return 0
 
 

@@ -16,7 +16,9 @@ from blanketgen.testing.scenes import write_fixture
 
 def run(base: Path) -> int:
     root, out = base / "pw3d", base / "out"
-    write_fixture(root, n_frames=30, size=(135, 240), subjects=2, valid=[1] * 10 + [0] * 2 + [1] * 6 + [0] * 8 + [1] * 4)
+    write_fixture(
+        root, n_frames=30, size=(135, 240), subjects=2, valid=[1] * 10 + [0] * 2 + [1] * 6 + [0] * 8 + [1] * 4
+    )
     cfg = base / "config.yaml"
     cfg.write_text("render:\n  samples: 8\n")
     t = time.perf_counter()

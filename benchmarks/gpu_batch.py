@@ -27,7 +27,9 @@ from blanketgen.simulate.base import BlanketInit, ClothJob, Collider
 
 
 def knee_jobs(k: int, frames: int, grid: int, settle: int) -> list[ClothJob]:
-    body = AnnyBody().pose(knee_bend_poses(max(frames, 2))[:frames], np.zeros(10), None, root_world=np.zeros((frames, 3)))
+    body = AnnyBody().pose(
+        knee_bend_poses(max(frames, 2))[:frames], np.zeros(10), None, root_world=np.zeros((frames, 3))
+    )
     E = np.tile(look_at(np.array([0.0, 2.0, 0.45]), np.zeros(3), np.array([0.0, 0.0, 1.0])), (frames, 1, 1))
     cfg = BlanketGenConfig().with_overrides(**{"cloth.grid_quads": grid, "schedule.settle_frames": settle})
     plan = plan_scene(body.vertices, body.joints, E, cfg.scene, grid)
@@ -35,8 +37,16 @@ def knee_jobs(k: int, frames: int, grid: int, settle: int) -> list[ClothJob]:
     for w in range(k):
         R = Rotation.from_rotvec(np.deg2rad(0.5 * w) * plan.normal).as_matrix().astype(np.float32)
         verts = body.vertices @ R.T
-        jobs.append(ClothJob((Collider(0, verts, body.faces),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads, cfg.scene.blanket_size_m),),
-                             plan, cfg.cloth, settle, fps=30.0))
+        jobs.append(
+            ClothJob(
+                (Collider(0, verts, body.faces),),
+                (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads, cfg.scene.blanket_size_m),),
+                plan,
+                cfg.cloth,
+                settle,
+                fps=30.0,
+            )
+        )
     return jobs
 
 

@@ -34,20 +34,50 @@ def fake_output(out: Path, frames: int, people_per_frame: float, rng: np.random.
     for image_id in range(frames):
         q, f = divmod(image_id, per_seq)
         seq, video = f"seq_{q:02d}", f"seq_{q:02d}_p0_f00000"
-        doc.add_image(image_id, f"test/{seq}/{video}/image_{f:05d}.jpg", 1080, 1920, source_sequence=seq, source_frame=f,
-                      video=video)
+        doc.add_image(
+            image_id,
+            f"test/{seq}/{video}/image_{f:05d}.jpg",
+            1080,
+            1920,
+            source_sequence=seq,
+            source_frame=f,
+            video=video,
+        )
         for p in range(1 + int(rng.uniform() < people_per_frame - 1)):
             kp = np.concatenate([rng.uniform(0, 1000, (17, 2)).round(2), rng.integers(0, 3, (17, 1))], axis=1)
-            doc.add_annotation(image_id, {"category_id": 1, "keypoints": kp.reshape(-1).tolist(), "bbox": [10.0, 20.0, 500.0, 900.0],
-                                          "person_id": p, "blanket_coverage": round(float(rng.uniform()), 4),
-                                          "hidden_by_blanket": ["left_knee"], "hidden_by_body": []})
+            doc.add_annotation(
+                image_id,
+                {
+                    "category_id": 1,
+                    "keypoints": kp.reshape(-1).tolist(),
+                    "bbox": [10.0, 20.0, 500.0, 900.0],
+                    "person_id": p,
+                    "blanket_coverage": round(float(rng.uniform()), 4),
+                    "hidden_by_blanket": ["left_knee"],
+                    "hidden_by_body": [],
+                },
+            )
     coco.write(FORMATS["coco_keypoints"].file(out, "test"), doc)
     for q in range(n_seq):
         n = min(per_seq, max(frames - q * per_seq, 0))
         stats.append(report.SubjectStats("test", f"seq_{q:02d}", 0, n + 10, 10, 0))
-        outcome = segments.SegmentOutcome(n, EndReason.END_OF_VALID_FRAMES, 0, 0.0, {}, 0, (0,), {"0": EndReason.END_OF_VALID_FRAMES}, 0)
-        segs.append(segments.SegmentSummary("test", f"seq_{q:02d}", 0, f"seq_{q:02d}_p0_f00000", 0, n, 0, "t", outcome,
-                                            coverage={"mean": 0.5, "min": 0.1, "max": 0.9} if n else None))
+        outcome = segments.SegmentOutcome(
+            n, EndReason.END_OF_VALID_FRAMES, 0, 0.0, {}, 0, (0,), {"0": EndReason.END_OF_VALID_FRAMES}, 0
+        )
+        segs.append(
+            segments.SegmentSummary(
+                "test",
+                f"seq_{q:02d}",
+                0,
+                f"seq_{q:02d}_p0_f00000",
+                0,
+                n,
+                0,
+                "t",
+                outcome,
+                coverage={"mean": 0.5, "min": 0.1, "max": 0.9} if n else None,
+            )
+        )
     segments.write(out / "segments.json", segments.SegmentsFile(segs, None, {}, "0" * 64, 2))
     report.write(out / "report.json", report.build_report(stats, segs))
 
@@ -71,7 +101,9 @@ def time_page(frames: int, people: float) -> dict:
             load = time.perf_counter() - t
             t = time.perf_counter()
             page.fill("#cov-min", "0.5")
-            page.wait_for_function("!document.getElementById('match-count').textContent.startsWith(" + f"'{frames} of')")
+            page.wait_for_function(
+                "!document.getElementById('match-count').textContent.startsWith(" + f"'{frames} of')"
+            )
             cov = time.perf_counter() - t
             t = time.perf_counter()
             page.select_option("#seq-filter", "test/seq_07")
@@ -81,8 +113,15 @@ def time_page(frames: int, people: float) -> dict:
                 page.keyboard.press("ArrowRight")
             step = (time.perf_counter() - t) / 200
             browser.close()
-        return {"frames": frames, "page_mb": size_mb, "build_s": build, "load_s": load, "coverage_filter_s": cov,
-                "sequence_filter_s": seq, "arrow_step_s": step}
+        return {
+            "frames": frames,
+            "page_mb": size_mb,
+            "build_s": build,
+            "load_s": load,
+            "coverage_filter_s": cov,
+            "sequence_filter_s": seq,
+            "arrow_step_s": step,
+        }
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

@@ -14,9 +14,9 @@ import time
 
 import numpy as np
 
-from blanketgen.mesh.raster import rasterize_depth
 from blanketgen.body.anny_model import AnnyBody
 from blanketgen.camera import Intrinsics, world_to_camera
+from blanketgen.mesh.raster import rasterize_depth
 from blanketgen.raster.renderer import RasterRenderer
 from blanketgen.runner.demo import knee_bend_poses, look_at
 
@@ -29,7 +29,9 @@ def main() -> int:
     E = look_at(np.array([0.0, 2.3, 0.45]), np.zeros(3), np.array([0.0, 0.0, 1.0]))
     v = world_to_camera(body.vertices[0], E)
     gl = RasterRenderer()
-    print(f"{'size':>10s} {'numpy s':>8s} {'GL s':>7s} {'ratio':>6s} {'coverage differs':>18s} {'p99.9 m':>9s} {'max m':>9s}")
+    print(
+        f"{'size':>10s} {'numpy s':>8s} {'GL s':>7s} {'ratio':>6s} {'coverage differs':>18s} {'p99.9 m':>9s} {'max m':>9s}"
+    )
     for size in args.sizes.split(","):
         W, H = (int(x) for x in size.split("x"))
         K = Intrinsics(1.05 * H, 1.05 * H, (W - 1) / 2, (H - 1) / 2, W, H)
@@ -38,13 +40,15 @@ def main() -> int:
         ta = time.perf_counter() - t
         gl.depth_maps(K, [(v, body.faces)])  # the first call compiles the shaders
         t = time.perf_counter()
-        b, = gl.depth_maps(K, [(v, body.faces)])
+        (b,) = gl.depth_maps(K, [(v, body.faces)])
         tb = time.perf_counter() - t
         ca, cb = np.isfinite(a), np.isfinite(b)
         both = ca & cb
         d = np.abs(a[both] - b[both])
-        print(f"{size:>10s} {ta:8.3f} {tb:7.3f} {ta / tb:6.1f} {f'{(ca != cb).sum()} of {ca.sum()}':>18s} "
-              f"{np.percentile(d, 99.9):9.1e} {d.max():9.1e}")
+        print(
+            f"{size:>10s} {ta:8.3f} {tb:7.3f} {ta / tb:6.1f} {f'{(ca != cb).sum()} of {ca.sum()}':>18s} "
+            f"{np.percentile(d, 99.9):9.1e} {d.max():9.1e}"
+        )
     return 0
 
 

@@ -77,18 +77,31 @@ def main() -> int:
     for scene in a.scenes.split(","):
         verts, faces, joints = scene_bodies(body_model, scene)
         plan = plan_scene(verts[:1], joints[:1], E[:1], cfg.scene, 20)
-        direction = {"slide": a.step * plan.bed.axes[1], "sink": 0.1 * plan.normal, "lift": -0.1 * plan.normal}.get(scene)
+        direction = {"slide": a.step * plan.bed.axes[1], "sink": 0.1 * plan.normal, "lift": -0.1 * plan.normal}.get(
+            scene
+        )
         if direction is not None:
             verts = verts + moving * direction[None, None, :]
         verts = verts.astype(np.float32)
-        job = ClothJob((Collider(0, verts, faces),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads, cfg.scene.blanket_size_m),), plan,
-                       cfg.cloth, cfg.schedule.settle_frames, fps=30.0)
+        job = ClothJob(
+            (Collider(0, verts, faces),),
+            (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads, cfg.scene.blanket_size_m),),
+            plan,
+            cfg.cloth,
+            cfg.schedule.settle_frames,
+            fps=30.0,
+        )
         for name in sorted(registered("cloth")):
             check = FrameQC(cfg.qc, cfg.cloth.blender.collision_distance_m, plan, [("person_0", verts, faces)])
             kept, reason = reason_of(name, job, check)
             rows.append((scene, name, kept, reason))
             print(f"{scene:6s} {name:8s} kept {kept:3d} of {FRAMES} frames, ended: {reason}", flush=True)
-    print("\n| scene | " + " | ".join(sorted(registered("cloth"))) + " | same reason |\n|---|" + "---|" * (len(registered("cloth")) + 1))
+    print(
+        "\n| scene | "
+        + " | ".join(sorted(registered("cloth")))
+        + " | same reason |\n|---|"
+        + "---|" * (len(registered("cloth")) + 1)
+    )
     for scene in dict.fromkeys(r[0] for r in rows):
         got = [(kept, reason) for s, _, kept, reason in rows if s == scene]
         cells = " | ".join(f"{reason} ({kept})" for kept, reason in got)

@@ -34,21 +34,29 @@ def compare_renderers(n: int, W: int, H: int, samples: int) -> list[dict]:
     """Drape the knee bend with Blender's cloth, render the same n frames with both
     renderers; per mode: seconds per frame each, IoU (worst frame), mean colour difference."""
     body_model = AnnyBody()
-    poses = knee_bend_poses(32)[10:10 + n]
+    poses = knee_bend_poses(32)[10 : 10 + n]
     body = body_model.pose(poses, np.zeros(10), None, root_world=np.zeros((n, 3)))
     E = np.tile(look_at(np.array([0.0, 2.3, 0.45]), np.zeros(3), np.array([0.0, 0.0, 1.0])), (n, 1, 1))
     cfg = BlanketGenConfig().with_overrides(**{"render.samples": samples})
     plan = plan_scene(body.vertices, body.joints, E, cfg.scene, cfg.cloth.grid_quads)
     t = time.perf_counter()
-    job = ClothJob((Collider(0, body.vertices, body.faces),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads, cfg.scene.blanket_size_m),), plan,
-                   cfg.cloth, cfg.schedule.settle_frames, fps=30.0)
+    job = ClothJob(
+        (Collider(0, body.vertices, body.faces),),
+        (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads, cfg.scene.blanket_size_m),),
+        plan,
+        cfg.cloth,
+        cfg.schedule.settle_frames,
+        fps=30.0,
+    )
     blanket = BlenderCloth().simulate(job)[:, 0]
     print(f"draped {n} frames ({cfg.cloth.grid_quads}^2 quads) in {time.perf_counter() - t:.1f} s")
     K = Intrinsics(1.05 * H, 1.05 * H, (W - 1) / 2.0, (H - 1) / 2.0, W, H)
     frames = [RenderFrame(E[i], [body.vertices[i]], [blanket[i]]) for i in range(n)]
     rows = []
     for mode in ("blanket", "source"):
-        rj = RenderJob(K, [body.faces], plan, (BlanketLook(0, plan.blanket_quads, (0.8, 0.25, 0.35)),), cfg.render, mode)
+        rj = RenderJob(
+            K, [body.faces], plan, (BlanketLook(0, plan.blanket_quads, (0.8, 0.25, 0.35)),), cfg.render, mode
+        )
         t = time.perf_counter()
         cycles = list(CyclesRenderer().render(rj, frames))
         tc = (time.perf_counter() - t) / n
@@ -61,8 +69,16 @@ def compare_renderers(n: int, W: int, H: int, samples: int) -> list[dict]:
             a, b = c[..., 3] > 0.5, r[..., 3] > 0.5
             ious.append((a & b).sum() / max((a | b).sum(), 1))
             diffs.append(np.abs(c[..., :3] - r[..., :3])[a & b].mean(0))
-        rows.append({"mode": mode, "cycles_s": tc, "raster_s": tr, "iou": float(min(ious)),
-                     "colour_diff": np.mean(diffs, axis=0).tolist(), "raster_on": raster_renderer.renderer_name})
+        rows.append(
+            {
+                "mode": mode,
+                "cycles_s": tc,
+                "raster_s": tr,
+                "iou": float(min(ious)),
+                "colour_diff": np.mean(diffs, axis=0).tolist(),
+                "raster_on": raster_renderer.renderer_name,
+            }
+        )
     return rows
 
 
@@ -77,9 +93,13 @@ def main() -> int:
     print(f"{'mode':8s} {'cycles s/f':>11s} {'raster s/f':>11s} {'ratio':>7s} {'IoU':>7s} {'colour diff (R G B)':>22s}")
     for r in rows:
         d = r["colour_diff"]
-        print(f"{r['mode']:8s} {r['cycles_s']:11.2f} {r['raster_s']:11.2f} {r['cycles_s'] / r['raster_s']:7.1f} {r['iou']:7.4f} "
-              f"{d[0]:8.3f} {d[1]:6.3f} {d[2]:6.3f}")
-    print(f"raster on: {rows[0]['raster_on']}; peak memory {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
+        print(
+            f"{r['mode']:8s} {r['cycles_s']:11.2f} {r['raster_s']:11.2f} {r['cycles_s'] / r['raster_s']:7.1f} {r['iou']:7.4f} "
+            f"{d[0]:8.3f} {d[1]:6.3f} {d[2]:6.3f}"
+        )
+    print(
+        f"raster on: {rows[0]['raster_on']}; peak memory {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB"
+    )
     return 0
 
 

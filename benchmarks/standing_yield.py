@@ -79,18 +79,24 @@ def run(out: Path, frames: int, swing: float, backends: list[str], extra: list[s
         rep = json.loads((dst / "report.json").read_text())
         segs = json.loads((dst / "segments.json").read_text())["segments"]
         kept = sum(s["frames"] for s in segs)
-        kept_shown = sum(shown.get((s["person_id"], f), False) for s in segs for f in range(s["start"], s["start"] + s["frames"]))
+        kept_shown = sum(
+            shown.get((s["person_id"], f), False) for s in segs for f in range(s["start"], s["start"] + s["frames"])
+        )
         ended = {k: v for k, v in rep["totals"].get("ended_by", {}).items() if v}
         dropped = {k: v for k, v in rep["totals"].get("dropped", {}).items() if v}
         pen = [s.get("penetration", {}) for s in segs]
         worst = max((c.get("max_mm") or 0.0 for p in pen for c in p.values() if isinstance(c, dict)), default=0.0)
         rows.append((backend, kept, kept_shown, ended, dropped, worst, wall))
-    print(f"\nstanding scene, camera {camera}: 2 subjects x {frames} frames = {total} subject-frames with a valid camera; seed's share {SEED_SHARE:.0%}")
+    print(
+        f"\nstanding scene, camera {camera}: 2 subjects x {frames} frames = {total} subject-frames with a valid camera; seed's share {SEED_SHARE:.0%}"
+    )
     n_shown = sum(shown.values())
     print(f"of which {n_shown} show the person in the picture (at least {MIN_JOINTS_SHOWN} of 24 joints in the image)")
     for backend, kept, kept_shown, ended, dropped, worst, wall in rows:
-        print(f"{backend:>5}: kept {kept}/{total} ({kept / total:.0%}, goal >= {SEED_SHARE:.0%}: {'met' if kept / total >= SEED_SHARE else 'not met'}); "
-              f"of those in the picture {kept_shown}/{n_shown} ({kept_shown / max(n_shown, 1):.0%}); segments ended by {ended}; frames dropped {dropped}; raw penetration max {worst:.1f} mm; {wall:.0f} s")
+        print(
+            f"{backend:>5}: kept {kept}/{total} ({kept / total:.0%}, goal >= {SEED_SHARE:.0%}: {'met' if kept / total >= SEED_SHARE else 'not met'}); "
+            f"of those in the picture {kept_shown}/{n_shown} ({kept_shown / max(n_shown, 1):.0%}); segments ended by {ended}; frames dropped {dropped}; raw penetration max {worst:.1f} mm; {wall:.0f} s"
+        )
     return 0
 
 
@@ -103,7 +109,9 @@ def main() -> int:
     ap.add_argument("--backends", default="blender,fast")
     ap.add_argument("--config", type=Path, help="a config for every backend's augment (for example qc thresholds)")
     a = ap.parse_args()
-    return run(a.out, a.frames, a.swing, a.backends.split(","), ["--config", str(a.config)] if a.config else [], a.camera)
+    return run(
+        a.out, a.frames, a.swing, a.backends.split(","), ["--config", str(a.config)] if a.config else [], a.camera
+    )
 
 
 if __name__ == "__main__":

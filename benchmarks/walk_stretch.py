@@ -41,7 +41,10 @@ def main() -> int:
         (write_circling(a.out, 40, a.swing) if a.camera == "circle" else write_standing(a.out, 40, 480, a.swing))
     pkl = next((a.out / "sequenceFiles").glob("*/*.pkl"))
     body = make_body_model("anny")
-    runs = [(f"{n} steps", {"cloth.newton.steps_per_frame": n, "cloth.newton.max_body_step_m": 0.0}) for n in map(int, a.steps.split(","))]
+    runs = [
+        (f"{n} steps", {"cloth.newton.steps_per_frame": n, "cloth.newton.max_body_step_m": 0.0})
+        for n in map(int, a.steps.split(","))
+    ]
     runs.append(("the rule", {}))
     for name, over in runs:
         cfg = BlanketGenConfig().with_overrides(**{"cloth.backend": "newton", **over})
@@ -55,9 +58,11 @@ def main() -> int:
 
         t = time.perf_counter()
         NewtonCloth().simulate(job, keep)
-        print(f"{name:>9} ({steps_per_sample(job) * job.substeps} a frame; bodies up to {1000 * job.furthest_move_m:.0f} mm a "
-              f"sample; {time.perf_counter() - t:.0f} s): p99 edge stretch {' '.join(f'{s:.2f}' for s in stretch)}; "
-              f"max {max(stretch):.2f}")
+        print(
+            f"{name:>9} ({steps_per_sample(job) * job.substeps} a frame; bodies up to {1000 * job.furthest_move_m:.0f} mm a "
+            f"sample; {time.perf_counter() - t:.0f} s): p99 edge stretch {' '.join(f'{s:.2f}' for s in stretch)}; "
+            f"max {max(stretch):.2f}"
+        )
     return 0
 
 

@@ -50,8 +50,11 @@ def main() -> None:
         frames = res.frames
         fps = frames / wall
         base = base or fps
-        print(f"workers {w}: {frames} frames in {wall:.1f} s = {fps:.3f} frames/s, ratio {fps / base:.2f}, "
-              f"output {digest(out / f'w{w}')}", flush=True)
+        print(
+            f"workers {w}: {frames} frames in {wall:.1f} s = {fps:.3f} frames/s, ratio {fps / base:.2f}, "
+            f"output {digest(out / f'w{w}')}",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

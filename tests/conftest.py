@@ -24,8 +24,17 @@ from blanketgen.testing.smpl_toy import write_toy_smpl
 
 # The scene builders live in blanketgen.testing (the benchmarks use them too); the tests
 # import them from here as well.
-__all__ = ["DETECTION_NOISE_PX_AT_1920", "TPOSE", "opencv_project", "realistic_poses2d", "smpl_fk", "write_circling",
-           "write_fixture", "write_standing", "write_toy_smpl"]
+__all__ = [
+    "DETECTION_NOISE_PX_AT_1920",
+    "TPOSE",
+    "opencv_project",
+    "realistic_poses2d",
+    "smpl_fk",
+    "write_circling",
+    "write_fixture",
+    "write_standing",
+    "write_toy_smpl",
+]
 
 # What makes a test heavy, by marker (pyproject's [tool.pytest.ini_options] describes each):
 # the fixtures that do that work, and the modules whose first import shows it was done.
@@ -84,12 +93,19 @@ def _fail_if_in_the_unit_tier_but_heavy(item: pytest.Item, modules_before: set[s
     first imports bpy, mediapipe or playwright in this process fails, naming the marker."""
     if any(item.get_closest_marker(m) is not None for m in TIER_MARKERS):
         return
-    done = {marker for module, marker in HEAVY_MODULES.items() if sys.modules.get(module) is not None and module not in modules_before}
+    done = {
+        marker
+        for module, marker in HEAVY_MODULES.items()
+        if sys.modules.get(module) is not None and module not in modules_before
+    }
     if _AnnyBuilds.count > builds_before:
         done.add("anny")
     if done:
-        pytest.fail(f"{item.nodeid} is in the unit tier but its work is heavy: mark it {', '.join(sorted(done))} "
-                    "(or request the fixture that does the work)", pytrace=False)
+        pytest.fail(
+            f"{item.nodeid} is in the unit tier but its work is heavy: mark it {', '.join(sorted(done))} "
+            "(or request the fixture that does the work)",
+            pytrace=False,
+        )
 
 
 @pytest.hookimpl(wrapper=True)
@@ -136,8 +152,11 @@ def anny_body():
 def snapshot(out: Path) -> dict:
     """Everything a user reads of an augmented root: every image by hash, the jsons,
     segments.json (less the input path) and report.json."""
-    files = {str(p.relative_to(out)): hashlib.md5(p.read_bytes()).hexdigest()
-             for p in sorted((out / "imageFiles").rglob("*")) if p.is_file()}
+    files = {
+        str(p.relative_to(out)): hashlib.md5(p.read_bytes()).hexdigest()
+        for p in sorted((out / "imageFiles").rglob("*"))
+        if p.is_file()
+    }
     jsons = {p.name: json.loads(p.read_text()) for p in sorted((out / "json").glob("*.json"))}
     seg = json.loads((out / "segments.json").read_text())
     seg.pop("pw3d_root")

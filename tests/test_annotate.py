@@ -9,10 +9,10 @@ from pycocotools.cocoeval import COCOeval
 
 from blanketgen.annotate.coco import CocoKeypointsJson, decode, person_annotation, rle, write
 from blanketgen.annotate.labels import HIDDEN, OUTSIDE, VISIBLE, label_frame
-from blanketgen.mesh.raster import owner_map, rasterize_depth
 from blanketgen.annotate.visibility import hidden_by_blanket
 from blanketgen.camera import Intrinsics
 from blanketgen.mesh.grid import grid, quads_to_triangles
+from blanketgen.mesh.raster import owner_map, rasterize_depth
 from blanketgen.mesh.rays import first_hit
 
 K = Intrinsics(100.0, 100.0, 49.5, 49.5, 100, 100)
@@ -22,8 +22,22 @@ def box(lo, hi):
     """A closed axis-aligned box mesh (8 vertices, 12 triangles)."""
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     v = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-    f = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-                  [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    f = np.array(
+        [
+            [0, 1, 3],
+            [0, 3, 2],
+            [4, 6, 7],
+            [4, 7, 5],
+            [0, 4, 5],
+            [0, 5, 1],
+            [2, 3, 7],
+            [2, 7, 6],
+            [0, 2, 6],
+            [0, 6, 4],
+            [1, 5, 7],
+            [1, 7, 3],
+        ]
+    )
     return v, f
 
 
@@ -117,10 +131,14 @@ def test_a_joint_under_the_blanket_is_hidden_and_one_beside_it_is_not():
     local, quads = grid((0.4, 0.4), 4)
     blanket = local + [0.0, 0.0, 1.5]  # a 40 cm square facing the camera, 1.5 m away
     tri = quads_to_triangles(quads)
-    joints = np.array([[0.0, 0.0, 2.0],   # behind the blanket
-                       [0.6, 0.0, 2.0],   # beside it
-                       [0.0, 0.0, 1.2],   # in front of it
-                       [0.0, 0.0, 2.0]])  # behind, but something held out covers the blanket there
+    joints = np.array(
+        [
+            [0.0, 0.0, 2.0],  # behind the blanket
+            [0.6, 0.0, 2.0],  # beside it
+            [0.0, 0.0, 1.2],  # in front of it
+            [0.0, 0.0, 2.0],
+        ]
+    )  # behind, but something held out covers the blanket there
     alpha = np.zeros((100, 100))
     alpha[35:65, 35:65] = 1.0
     alpha_occluded = alpha.copy()
@@ -138,7 +156,7 @@ def _person(rng, cx, cy):
     kp = np.stack([cx + rng.uniform(-20, 20, 17), cy + rng.uniform(-40, 40, 17)], 1)
     v = rng.choice([0, 1, 2], 17, p=[0.1, 0.3, 0.6])
     mask = np.zeros((100, 120), bool)
-    mask[int(cy) - 40:int(cy) + 40, int(cx) - 20:int(cx) + 20] = True
+    mask[int(cy) - 40 : int(cy) + 40, int(cx) - 20 : int(cx) + 20] = True
     blanket = mask & (np.arange(100)[:, None] > cy)
     return kp, v, mask & ~blanket, blanket
 
@@ -150,20 +168,37 @@ def test_coco_keypoints_json_self_evaluates_to_ap_one_and_masks_decode(tmp_path)
         js.add_image(image_id, f"train/seq/v/image_{image_id:05d}.jpg", 120, 100)
         for cx in (30.0, 85.0):
             kp, v, visible, blanket = _person(rng, cx, 50.0)
-            js.add_annotation(image_id, person_annotation(kp, v, [cx - 20, 10, 40, 80], float((visible | blanket).sum()), visible, blanket,
-                          v == 1, np.zeros(17, bool), blanket.sum() / (visible | blanket).sum(), person_id=int(cx > 50)))
+            js.add_annotation(
+                image_id,
+                person_annotation(
+                    kp,
+                    v,
+                    [cx - 20, 10, 40, 80],
+                    float((visible | blanket).sum()),
+                    visible,
+                    blanket,
+                    v == 1,
+                    np.zeros(17, bool),
+                    blanket.sum() / (visible | blanket).sum(),
+                    person_id=int(cx > 50),
+                ),
+            )
     path = tmp_path / "coco_keypoints_train.json"
     write(path, js)
     gt = COCO(str(path))
-    dets = [{"image_id": a["image_id"], "category_id": 1, "keypoints": a["keypoints"], "score": 1.0}
-            for a in json.loads(path.read_text())["annotations"]]
+    dets = [
+        {"image_id": a["image_id"], "category_id": 1, "keypoints": a["keypoints"], "score": 1.0}
+        for a in json.loads(path.read_text())["annotations"]
+    ]
     ev = COCOeval(gt, gt.loadRes(dets), "keypoints")
     ev.evaluate(), ev.accumulate(), ev.summarize()
     assert ev.stats[0] == pytest.approx(1.0)
     a = gt.anns[1]
     assert a["num_keypoints"] == sum(1 for x in a["keypoints"][2::3] if x > 0)
     assert all(a["keypoints"][3 * k] == 0 for k in range(17) if a["keypoints"][3 * k + 2] == 0)
-    assert gt.annToMask(a).sum() == decode(a["segmentation"]).sum() == 41 * 40  # rows 10-50 visible, 51-89 under the blanket
+    assert (
+        gt.annToMask(a).sum() == decode(a["segmentation"]).sum() == 41 * 40
+    )  # rows 10-50 visible, 51-89 under the blanket
     assert decode(a["blanket_segmentation"]).sum() == 39 * 40
     m = np.zeros((5, 7), bool)
     m[1:3, 2:6] = True

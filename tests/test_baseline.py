@@ -35,8 +35,20 @@ def test_blazepose_lands_on_the_labelled_joints_of_the_original_frames(demo_out)
 
 def test_a_plugged_in_model_is_scored_as_counted_by_hand(demo_out, tmp_path, capsys):
     dest = tmp_path / "base"
-    assert main(["baseline", str(demo_out / "augmented"), "--out", str(dest), "--model", "pose_stubs:bbox_centre",
-                 "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "baseline",
+                str(demo_out / "augmented"),
+                "--out",
+                str(dest),
+                "--model",
+                "pose_stubs:bbox_centre",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     assert "pck@0.05" in capsys.readouterr().out
     doc = _coco(demo_out)
     hits, found, total = {0.05: 0, 0.1: 0}, 0, 0
@@ -92,7 +104,10 @@ def test_baseline_errors_name_what_is_missing(demo_out, tmp_path, capsys):
     assert "no imageFiles/" in capsys.readouterr().err
     assert main(["baseline", str(demo_out / "augmented"), "--out", str(tmp_path), "--model", "nowhere"]) == 2
     assert "MODULE:FUNC" in capsys.readouterr().err
-    assert main(["baseline", str(demo_out / "augmented"), "--out", str(tmp_path), "--model", "pose_stubs:sixteen_points"]) == 2
+    assert (
+        main(["baseline", str(demo_out / "augmented"), "--out", str(tmp_path), "--model", "pose_stubs:sixteen_points"])
+        == 2
+    )
     err = capsys.readouterr().err
     assert "(17, 3)" in err and "image_00000.jpg" in err
 
@@ -104,4 +119,4 @@ def test_crop_pads_outside_the_image_and_keeps_pixels_in_place():
     x0, y0 = corner.astype(int)
     assert (x0, y0) == (-5, 1)
     assert (patch[:, :5] == 0).all()  # left of the image: black
-    assert np.array_equal(patch[:, 5:], rgb[y0:y0 + 10, 0:5])
+    assert np.array_equal(patch[:, 5:], rgb[y0 : y0 + 10, 0:5])

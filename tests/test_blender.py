@@ -18,7 +18,14 @@ pytestmark = [pytest.mark.slow, pytest.mark.blender]
 
 
 def _far_bed(n):
-    return ScenePlan(n, Frame3(50 * n, np.stack([np.cross(n, [1.0, 0, 0]), [1.0, 0, 0], n])), (0.2, 0.2), 0.1, np.zeros((0, 3)), np.zeros((0, 4), int))
+    return ScenePlan(
+        n,
+        Frame3(50 * n, np.stack([np.cross(n, [1.0, 0, 0]), [1.0, 0, 0], n])),
+        (0.2, 0.2),
+        0.1,
+        np.zeros((0, 3)),
+        np.zeros((0, 4), int),
+    )
 
 
 def test_a_point_rendered_by_cycles_lands_where_our_camera_projects_it():
@@ -33,7 +40,7 @@ def test_a_point_rendered_by_cycles_lands_where_our_camera_projects_it():
     patch = Frame3(centre, axes).to_world(local)
     cfg = BlanketGenConfig().with_overrides(**{"render.samples": 4, "render.subdivision_levels": 0})
     job = RenderJob(K, [], _far_bed(n), (BlanketLook(0, quads, (1.0, 1.0, 1.0)),), cfg.render, "blanket")
-    rgba, = CyclesRenderer().render(job, [RenderFrame(E, [], [patch])])
+    (rgba,) = CyclesRenderer().render(job, [RenderFrame(E, [], [patch])])
     a = rgba[..., 3]
     assert a.max() > 0.9 and (a > 0).sum() < 150
     ys, xs = np.mgrid[: a.shape[0], : a.shape[1]]
@@ -47,13 +54,19 @@ def draped(anny_body):
     from blanketgen.blender.cloth import BlenderCloth
 
     n = 5
-    poses = knee_bend_poses(32)[10:10 + n]
+    poses = knee_bend_poses(32)[10 : 10 + n]
     body = anny_body.pose(poses, np.zeros(10), None, root_world=np.zeros((n, 3)))
     E = np.tile(look_at(np.array([0.0, 2.0, 0.45]), np.zeros(3), np.array([0.0, 0.0, 1.0])), (n, 1, 1))
     cfg = BlanketGenConfig().with_overrides(**{"cloth.grid_quads": 45})
     plan = plan_scene(body.vertices, body.joints, E, cfg.scene, cfg.cloth.grid_quads)
-    job = ClothJob((Collider(0, body.vertices, body.faces),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads, cfg.scene.blanket_size_m),), plan,
-                   cfg.cloth, cfg.schedule.settle_frames, fps=30.0)
+    job = ClothJob(
+        (Collider(0, body.vertices, body.faces),),
+        (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads, cfg.scene.blanket_size_m),),
+        plan,
+        cfg.cloth,
+        cfg.schedule.settle_frames,
+        fps=30.0,
+    )
     blanket = BlenderCloth().simulate(job)
     assert blanket.shape[1] == 1  # one blanket
     blanket = blanket[:, 0]
@@ -66,10 +79,14 @@ def test_blanket_lies_on_the_body_and_never_inside_body_or_bed(draped):
     assert blanket.shape == (len(body.vertices), 46 * 46, 3) and np.isfinite(blanket).all()
     for i in range(len(blanket)):
         raw = signed_distance(blanket[i], body.vertices[i], body.faces)
-        assert raw.min() > -cfg.qc.max_penetration_m, f"frame {i}: the solver failed ({-raw.min() * 1000:.1f} mm inside)"
+        assert raw.min() > -cfg.qc.max_penetration_m, (
+            f"frame {i}: the solver failed ({-raw.min() * 1000:.1f} mm inside)"
+        )
         assert (raw < 0).sum() <= 10, f"frame {i}: {(raw < 0).sum()} vertices inside: more than a toe's worth"
         # What the pipeline keeps: the few vertices left inside thin parts projected out.
-        fixed, _, _ = resolve_penetration(blanket[i], body.vertices[i], body.faces, cfg.cloth.blender.collision_distance_m)
+        fixed, _, _ = resolve_penetration(
+            blanket[i], body.vertices[i], body.faces, cfg.cloth.blender.collision_distance_m
+        )
         sd = signed_distance(fixed, body.vertices[i], body.faces)
         assert sd.min() >= 0, f"frame {i}: a blanket vertex {-sd.min() * 1000:.2f} mm inside the body after projection"
         assert np.abs(sd).min() < shell + 0.005, f"frame {i}: the blanket should touch the body"
@@ -88,8 +105,10 @@ def test_render_composites_only_where_the_blanket_is(draped):
     body, plan, blanket, E, cfg = draped
     K = Intrinsics(60.0, 60.0, 31.5, 55.5, 64, 112)
     cfg = cfg.with_overrides(**{"render.samples": 2, "render.subdivision_levels": 1})
-    job = RenderJob(K, [body.faces], plan, (BlanketLook(0, plan.blanket_quads, (0.9, 0.1, 0.1)),), cfg.render, "blanket")
-    rgba, = CyclesRenderer().render(job, [RenderFrame(E[0], [body.vertices[0]], [blanket[0]])])
+    job = RenderJob(
+        K, [body.faces], plan, (BlanketLook(0, plan.blanket_quads, (0.9, 0.1, 0.1)),), cfg.render, "blanket"
+    )
+    (rgba,) = CyclesRenderer().render(job, [RenderFrame(E[0], [body.vertices[0]], [blanket[0]])])
     a = rgba[..., 3]
     assert 0.05 < (a > 0).mean() < 0.9  # the blanket covers part of the frame
     photo = np.random.default_rng(0).integers(0, 256, (112, 64, 3), dtype=np.uint8)
@@ -108,13 +127,31 @@ def test_asking_for_a_gpu_that_is_not_there_is_one_clear_line(tmp_path):
     import subprocess
     import sys
 
-    r = subprocess.run([sys.executable, "-m", "blanketgen.cli", "augment", "--pw3d-root", str(tmp_path / "pw3d"), "--out",
-                        str(tmp_path / "out"), "--device", "cuda:0", "--quiet"], check=False, capture_output=True, text=True,
-                       timeout=300)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "blanketgen.cli",
+            "augment",
+            "--pw3d-root",
+            str(tmp_path / "pw3d"),
+            "--out",
+            str(tmp_path / "out"),
+            "--device",
+            "cuda:0",
+            "--quiet",
+        ],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     errors = [line for line in r.stderr.splitlines() if "error:" in line]
     assert r.returncode == 2 and len(errors) == 1, r.stderr[-1500:]
     assert "--device cuda:0: Cycles sees no such OptiX or CUDA GPU" in errors[0] and "use --device cpu" in errors[0]
-    assert main(["augment", "--pw3d-root", str(tmp_path / "pw3d"), "--out", str(tmp_path / "o2"), "--device", "gpu"]) == 2
+    assert (
+        main(["augment", "--pw3d-root", str(tmp_path / "pw3d"), "--out", str(tmp_path / "o2"), "--device", "gpu"]) == 2
+    )
 
 
 def test_two_blankets_over_two_bodies_each_rest_on_their_own(anny_body):
@@ -124,7 +161,7 @@ def test_two_blankets_over_two_bodies_each_rest_on_their_own(anny_body):
     from blanketgen.scene.placement import plan_scene_all
 
     n = 3
-    poses = knee_bend_poses(32)[10:10 + n]
+    poses = knee_bend_poses(32)[10 : 10 + n]
     a = anny_body.pose(poses, np.zeros(10), None, root_world=np.zeros((n, 3)))
     shift = np.array([0.9, 0.0, 0.0], np.float32)
     E = np.tile(look_at(np.array([0.45, 2.6, 0.45]), np.array([0.45, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])), (n, 1, 1))
@@ -132,9 +169,14 @@ def test_two_blankets_over_two_bodies_each_rest_on_their_own(anny_body):
     cfg = BlanketGenConfig().with_overrides(**{"cloth.grid_quads": 20, "schedule.settle_frames": 10})
     people = [(a.vertices, a.joints), (a.vertices + shift, a.joints + shift)]
     plan, grids = plan_scene_all(people, E, cfg.scene, cfg.cloth.grid_quads)
-    job = ClothJob((Collider(0, people[0][0], a.faces), Collider(1, people[1][0], a.faces)),
-                   tuple(BlanketInit(k, g, plan.blanket_quads, cfg.scene.blanket_size_m) for k, g in enumerate(grids)), plan, cfg.cloth,
-                   cfg.schedule.settle_frames, fps=30.0)
+    job = ClothJob(
+        (Collider(0, people[0][0], a.faces), Collider(1, people[1][0], a.faces)),
+        tuple(BlanketInit(k, g, plan.blanket_quads, cfg.scene.blanket_size_m) for k, g in enumerate(grids)),
+        plan,
+        cfg.cloth,
+        cfg.schedule.settle_frames,
+        fps=30.0,
+    )
     out = BlenderCloth().simulate(job)
     assert out.shape == (n, 2, 21 * 21, 3) and np.isfinite(out).all()
     for k in range(2):
@@ -182,9 +224,11 @@ def test_raster_matches_cycles_on_the_same_blanket(draped):
     cfg = cfg.with_overrides(**{"render.samples": 16})
     frame = [RenderFrame(E[-1], [body.vertices[-1]], [blanket[-1]])]
     for mode in ("blanket", "source"):
-        job = RenderJob(K, [body.faces], plan, (BlanketLook(0, plan.blanket_quads, (0.8, 0.25, 0.35)),), cfg.render, mode)
-        cycles, = CyclesRenderer().render(job, frame)
-        raster, = RasterRenderer().render(job, frame)
+        job = RenderJob(
+            K, [body.faces], plan, (BlanketLook(0, plan.blanket_quads, (0.8, 0.25, 0.35)),), cfg.render, mode
+        )
+        (cycles,) = CyclesRenderer().render(job, frame)
+        (raster,) = RasterRenderer().render(job, frame)
         a, b = cycles[..., 3] > 0.5, raster[..., 3] > 0.5
         both = a & b
         assert both.sum() > 500

@@ -94,8 +94,13 @@ def test_anny_limb_mesh_lies_along_the_subjects_bones(anny_body):
     joints = smpl_fk(pose, np.zeros((1, 3)), SMPL_NEUTRAL_REST * 0.95)
     out = anny_body.pose(pose, np.zeros(10), np.zeros((1, 3)), joints_world=joints)
     # part, its bone, the median distance of its vertices from the bone's line, where along it they centre
-    limbs = ((1, (1, 4), 0.09, 0.42), (4, (4, 7), 0.06, 0.42), (16, (16, 18), 0.05, 0.30), (18, (18, 20), 0.035, 0.42),
-             (20, (20, 22), 0.05, None))
+    limbs = (
+        (1, (1, 4), 0.09, 0.42),
+        (4, (4, 7), 0.06, 0.42),
+        (16, (16, 18), 0.05, 0.30),
+        (18, (18, 20), 0.035, 0.42),
+        (20, (20, 22), 0.05, None),
+    )
     for part, (a, b), radius, centre in limbs:
         tri = out.faces[out.face_parts == part]
         v = out.vertices[0][np.unique(tri)].astype(np.float64)
@@ -259,7 +264,7 @@ def test_anny_with_smpl_files_is_shaped_by_each_subject_s_smpl_mesh(anny_with_to
     betas[0] = 2.0
     posed = body.pose(np.zeros((1, 72)), betas, np.zeros((1, 3)))
     mesh, joints = _toy_zero_pose(2.0)
-    (skeleton, surface), = body.seen
+    ((skeleton, surface),) = body.seen
     np.testing.assert_allclose(surface, mesh, atol=1e-5)
     np.testing.assert_allclose(skeleton - skeleton[0], joints, atol=1e-5)
     # The frames agree: anny's zero-pose joints are SMPL's, relative to the root, the pivots
@@ -275,7 +280,7 @@ def test_a_sequence_skeleton_that_is_not_smpl_s_for_the_betas_is_not_shaped_to_s
     _, joints = _toy_zero_pose(0.0)
     taller = joints * 1.1  # the sequence's subject: not what these betas give
     body.pose(np.zeros((1, 72)), np.zeros(10), np.zeros((1, 3)), joints_world=taller[None])
-    (skeleton, surface), = body.seen
+    ((skeleton, surface),) = body.seen
     assert surface is None and "fitted to the skeleton only" in caplog.text
     np.testing.assert_allclose(skeleton - skeleton[0], taller, atol=1e-6)
     body.pose(np.zeros((1, 72)), np.zeros(10), np.zeros((1, 3)), joints_world=joints[None] + 0.5)

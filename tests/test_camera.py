@@ -16,7 +16,7 @@ from conftest import DETECTION_NOISE_PX_AT_1920, opencv_project
 
 
 def test_joints_project_onto_the_fixtures_2d_ground_truth(fixture_root):
-    (split, path), = list_sequences(fixture_root)
+    ((split, path),) = list_sequences(fixture_root)
     seq = read_sequence(path, split, fixture_root)
     K = Intrinsics.from_matrix(seq.cameras.K[0], *seq.image_size)
     j = seq.subjects[0].joints_world
@@ -24,7 +24,10 @@ def test_joints_project_onto_the_fixtures_2d_ground_truth(fixture_root):
     root = j[:, 0]
     E = pin_extrinsics(seq.cameras.extrinsics, root)
     uv = project(np.stack([world_to_camera(j[i] - root[i], E[i]) for i in range(len(E))]), K)
-    assert np.abs(uv - [opencv_project(j[i], seq.cameras.K[i], seq.cameras.extrinsics[i]) for i in range(len(j))]).max() < 1e-6  # the fixture's own projection
+    assert (
+        np.abs(uv - [opencv_project(j[i], seq.cameras.K[i], seq.cameras.extrinsics[i]) for i in range(len(j))]).max()
+        < 1e-6
+    )  # the fixture's own projection
     gt = seq.subjects[0].poses2d  # (N, 3, 18) OpenPose layout, with detection noise and misses
     sigma = DETECTION_NOISE_PX_AT_1920 * max(seq.image_size) / 1920
     for op, smpl in ((12, 4), (0, 15), (9, 5)):  # left knee, nose ~ head, right knee

@@ -18,14 +18,20 @@ def _script(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([str(script), *args], check=False, capture_output=True, text=True, env=env, timeout=120)
 
 
-@pytest.mark.parametrize("args, usage, reason", [
-    (["augment", "--bogus"], "Usage: blanketgen augment [OPTIONS]", "No such option: --bogus"),
-    (["evaluate", "--pred", "p.json"], "Usage: blanketgen evaluate [OPTIONS]", "Missing option '--gt'"),
-    (["augment", "--pw3d-root", "r", "--out", "o", "--workers", "abc"], "Usage: blanketgen augment [OPTIONS]",
-     "Invalid value for '--workers'"),
-    (["frobnicate"], "Usage: blanketgen [OPTIONS] COMMAND [ARGS]...", "No such command 'frobnicate'"),
-    (["demo", "--backend", "seed"], "Usage: blanketgen demo [OPTIONS]", "'seed' is not one of 'blender', 'fast'"),
-])
+@pytest.mark.parametrize(
+    "args, usage, reason",
+    [
+        (["augment", "--bogus"], "Usage: blanketgen augment [OPTIONS]", "No such option: --bogus"),
+        (["evaluate", "--pred", "p.json"], "Usage: blanketgen evaluate [OPTIONS]", "Missing option '--gt'"),
+        (
+            ["augment", "--pw3d-root", "r", "--out", "o", "--workers", "abc"],
+            "Usage: blanketgen augment [OPTIONS]",
+            "Invalid value for '--workers'",
+        ),
+        (["frobnicate"], "Usage: blanketgen [OPTIONS] COMMAND [ARGS]...", "No such command 'frobnicate'"),
+        (["demo", "--backend", "seed"], "Usage: blanketgen demo [OPTIONS]", "'seed' is not one of 'blender', 'fast'"),
+    ],
+)
 def test_a_usage_error_is_the_usage_line_and_the_reason_with_exit_code_2(args, usage, reason):
     proc = _script(*args)
     assert proc.returncode == 2, proc.stderr

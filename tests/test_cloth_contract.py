@@ -27,14 +27,20 @@ FRAMES = 4
 
 
 def knee_job(anny_body, grid_quads: int) -> tuple[ClothJob, BlanketGenConfig]:
-    poses = knee_bend_poses(32)[10:10 + FRAMES]
+    poses = knee_bend_poses(32)[10 : 10 + FRAMES]
     body = anny_body.pose(poses, np.zeros(10), None, root_world=np.zeros((FRAMES, 3)))
     E = np.tile(look_at(np.array([0.0, 2.0, 0.45]), np.zeros(3), np.array([0.0, 0.0, 1.0])), (FRAMES, 1, 1))
     cfg = BlanketGenConfig().with_overrides(**{"cloth.grid_quads": grid_quads, "schedule.settle_frames": 40})
     plan = plan_scene(body.vertices, body.joints, E, cfg.scene, cfg.cloth.grid_quads)
     # the body's face parts, as the runner hands them on: they mark the hands and feet
-    return ClothJob((Collider(0, body.vertices, body.faces, body.face_parts),), (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads, cfg.scene.blanket_size_m),),
-                    plan, cfg.cloth, cfg.schedule.settle_frames, fps=30.0), cfg
+    return ClothJob(
+        (Collider(0, body.vertices, body.faces, body.face_parts),),
+        (BlanketInit(0, plan.blanket_vertices, plan.blanket_quads, cfg.scene.blanket_size_m),),
+        plan,
+        cfg.cloth,
+        cfg.schedule.settle_frames,
+        fps=30.0,
+    ), cfg
 
 
 @pytest.fixture(scope="module")
@@ -73,7 +79,9 @@ def test_the_blanket_rests_on_the_body_and_never_inside_it_beyond_the_tolerance(
         gap = cKDTree(body).query(b)[0]
         # A toe's worth of vertices may poke in; quality control projects those out.
         assert ins.sum() <= 10, f"{name} frame {k}: {ins.sum()} vertices inside the body"
-        assert gap[ins].max(initial=0.0) < cfg.qc.max_penetration_m, f"{name} frame {k}: a vertex deeper than the QC cut"
+        assert gap[ins].max(initial=0.0) < cfg.qc.max_penetration_m, (
+            f"{name} frame {k}: a vertex deeper than the QC cut"
+        )
         # Resting on it: vertices within the collider shell (+ 1 cm, the body's vertex spacing).
         near = gap < cfg.cloth.collider_thickness_m + 0.01
         assert near.sum() >= 3, f"{name} frame {k}: only {near.sum()} vertices touch the body"
@@ -86,14 +94,20 @@ def test_the_blanket_reaches_the_bed_and_never_enters_it_beyond_the_tolerance(dr
     L, W = plan.bed_size
     for k in range(FRAMES):
         u, w, n = _bed_local(out[k, 0], plan).T
-        depth = np.minimum.reduce([n, plan.bed_thickness - n, L / 2 - np.abs(u), W / 2 - np.abs(w)])  # to the nearest face
+        depth = np.minimum.reduce(
+            [n, plan.bed_thickness - n, L / 2 - np.abs(u), W / 2 - np.abs(w)]
+        )  # to the nearest face
         # Draped over the mattress's square edge, a row of vertices may sink into the corner
         # (Blender's: 64 vertices, up to 11 mm, after 40 settling frames); none may pass the
         # shell the solver keeps around colliders, and QC projects them out.
-        assert depth.max() < cfg.cloth.collider_thickness_m, f"{name} frame {k}: a vertex {depth.max() * 1000:.1f} mm inside the bed"
+        assert depth.max() < cfg.cloth.collider_thickness_m, (
+            f"{name} frame {k}: a vertex {depth.max() * 1000:.1f} mm inside the bed"
+        )
         over = (np.abs(u) < L / 2) & (np.abs(w) < W / 2)
         on_bed = over & (n > -(cfg.cloth.collider_thickness_m + 0.01))
-        assert on_bed.sum() >= 1, f"{name} frame {k}: the blanket does not reach the bed ({on_bed.sum()} vertices on it)"
+        assert on_bed.sum() >= 1, (
+            f"{name} frame {k}: the blanket does not reach the bed ({on_bed.sum()} vertices on it)"
+        )
 
 
 def test_newton_keeps_the_blanket_off_the_hands_and_feet_that_poked_through_it(draped, job):
@@ -162,7 +176,9 @@ def test_no_toe_or_finger_stands_out_through_a_coarse_blanket(name, anny_body):
         out_through = below & ~above
         # The knee bend's blanket is drawn over both feet and hands: most lie under it.
         assert above.mean() > 0.5, f"{name} frame {k}: the blanket covers only {above.mean():.0%} of the hands and feet"
-        assert not out_through.any(), f"{name} frame {k}: {out_through.sum()} hand or foot vertices stand out through the blanket"
+        assert not out_through.any(), (
+            f"{name} frame {k}: {out_through.sum()} hand or foot vertices stand out through the blanket"
+        )
 
 
 @pytest.mark.parametrize("name", sorted(registered("cloth")))
@@ -174,8 +190,18 @@ def test_the_blanket_lies_on_a_pillow_and_never_enters_it(name, job):
     cushion = pillow(plan.bed.origin, plan.bed.axes[0], -plan.normal, (0.35, 0.6, 0.1))
     local, quads = grid((0.8, 0.8), 16)
     rest = plan.bed.to_world(local + np.array([0.0, 0.0, -0.15]))  # 5 cm over the pillow's top
-    far = tuple(Collider(c.subject, c.vertices + np.float32(5.0) * plan.bed.axes[1].astype(np.float32), c.faces) for c in j.colliders)
-    drop = ClothJob(far, (BlanketInit(0, rest, quads, j.blankets[0].size_m),), replace(plan, props=(cushion,)), j.settings, settle_frames=20, fps=j.fps)
+    far = tuple(
+        Collider(c.subject, c.vertices + np.float32(5.0) * plan.bed.axes[1].astype(np.float32), c.faces)
+        for c in j.colliders
+    )
+    drop = ClothJob(
+        far,
+        (BlanketInit(0, rest, quads, j.blankets[0].size_m),),
+        replace(plan, props=(cushion,)),
+        j.settings,
+        settle_frames=20,
+        fps=j.fps,
+    )
     out = make_cloth(name).simulate(drop)
     for k in range(FRAMES):
         b = out[k, 0]
@@ -183,7 +209,9 @@ def test_the_blanket_lies_on_a_pillow_and_never_enters_it(name, job):
         assert not ins.any(), f"{name} frame {k}: {ins.sum()} vertices inside the pillow"
         gap = distance_to_mesh(b, cushion.vertices, cushion.triangles)
         on = gap < cfg.cloth.collider_thickness_m + 0.01
-        assert on.sum() >= 3, f"{name} frame {k}: only {on.sum()} vertices on the pillow (nearest {gap.min() * 1000:.0f} mm)"
+        assert on.sum() >= 3, (
+            f"{name} frame {k}: only {on.sum()} vertices on the pillow (nearest {gap.min() * 1000:.0f} mm)"
+        )
 
 
 def test_the_solver_stops_when_the_callback_says_so(job):
@@ -218,9 +246,14 @@ def test_batched_segments_each_come_out_as_if_simulated_alone(job):
 
     j, _ = job
     short = ClothJob(j.colliders, j.blankets, j.plan, j.settings, settle_frames=3, fps=j.fps)
-    shifted = ClothJob(tuple(Collider(c.subject, c.vertices + np.float32(0.3), c.faces) for c in j.colliders),
-                       tuple(BlanketInit(b.subject, b.rest_vertices + 0.3, b.quads, b.size_m) for b in j.blankets),
-                       j.plan, j.settings, settle_frames=2, fps=j.fps)
+    shifted = ClothJob(
+        tuple(Collider(c.subject, c.vertices + np.float32(0.3), c.faces) for c in j.colliders),
+        tuple(BlanketInit(b.subject, b.rest_vertices + 0.3, b.quads, b.size_m) for b in j.blankets),
+        j.plan,
+        j.settings,
+        settle_frames=2,
+        fps=j.fps,
+    )
     sim = NewtonCloth()
     alone = [sim.simulate(short), sim.simulate(shifted, lambda i, v: i < 1)]
     batched = sim.simulate_batch([short, shifted], [None, lambda i, v: i < 1])
@@ -258,10 +291,18 @@ def test_newton_takes_the_physical_cloth_settings_in_its_own_units(job):
     assert (model.edge_bending_properties.numpy()[:, 0] == 1.0).all()
     assert (model.shape_material_mu.numpy() == np.float32(0.25)).all() and model.soft_contact_mu == 0.25
     assert model.particle_mass.numpy() == pytest.approx(np.full(46 * 46, 57.76 / 46**2), rel=1e-6)
-    heavier = ClothJob(j.colliders, j.blankets, j.plan, j.settings.model_copy(update={"mass_per_area_kg_m2": 2 * j.settings.mass_per_area_kg_m2}),
-                       j.settle_frames, fps=j.fps)
+    heavier = ClothJob(
+        j.colliders,
+        j.blankets,
+        j.plan,
+        j.settings.model_copy(update={"mass_per_area_kg_m2": 2 * j.settings.mass_per_area_kg_m2}),
+        j.settle_frames,
+        fps=j.fps,
+    )
     with wp.ScopedDevice("cpu"):
-        assert _Worlds(wp, newton, [heavier]).solver.model.particle_mass.numpy() == pytest.approx(np.full(46 * 46, 2 * 57.76 / 46**2), rel=1e-6)
+        assert _Worlds(wp, newton, [heavier]).solver.model.particle_mass.numpy() == pytest.approx(
+            np.full(46 * 46, 2 * 57.76 / 46**2), rel=1e-6
+        )
 
 
 def test_segments_whose_model_wide_settings_differ_are_not_batched(job):
@@ -272,16 +313,41 @@ def test_segments_whose_model_wide_settings_differ_are_not_batched(job):
 
     j, _ = job
     assert NewtonCloth.batch_conflict([j, j]) is None
-    heavier = ClothJob(j.colliders, j.blankets, j.plan, j.settings.model_copy(update={"mass_per_area_kg_m2": 100.0}), j.settle_frames, fps=j.fps)
+    heavier = ClothJob(
+        j.colliders,
+        j.blankets,
+        j.plan,
+        j.settings.model_copy(update={"mass_per_area_kg_m2": 100.0}),
+        j.settle_frames,
+        fps=j.fps,
+    )
     assert NewtonCloth.batch_conflict([j, heavier]) is None  # vertex mass is per world
-    for field, value in (("friction", 0.5), ("newton.contact_ke", 1e4), ("collider_thickness_m", 0.01), ("newton.iterations", 2)):
-        other = ClothJob(j.colliders, j.blankets, j.plan, _updated(j.settings, field, value), j.settle_frames, fps=j.fps)
+    for field, value in (
+        ("friction", 0.5),
+        ("newton.contact_ke", 1e4),
+        ("collider_thickness_m", 0.01),
+        ("newton.iterations", 2),
+    ):
+        other = ClothJob(
+            j.colliders, j.blankets, j.plan, _updated(j.settings, field, value), j.settle_frames, fps=j.fps
+        )
         assert f"cloth.{field}" in (NewtonCloth.batch_conflict([j, other]) or ""), field
     faster = ClothJob(j.colliders, j.blankets, j.plan, j.settings, j.settle_frames, fps=60.0)
     assert "sample rate" in (NewtonCloth.batch_conflict([j, faster]) or "")
     with pytest.raises(ValueError, match="cloth.friction"):
-        NewtonCloth().simulate_batch([j, ClothJob(j.colliders, j.blankets, j.plan, j.settings.model_copy(update={"friction": 0.5}),
-                                                  j.settle_frames, fps=j.fps)])
+        NewtonCloth().simulate_batch(
+            [
+                j,
+                ClothJob(
+                    j.colliders,
+                    j.blankets,
+                    j.plan,
+                    j.settings.model_copy(update={"friction": 0.5}),
+                    j.settle_frames,
+                    fps=j.fps,
+                ),
+            ]
+        )
 
 
 def _sliding(j, samples: int = FRAMES, step_m: float = 0.1):
@@ -302,8 +368,14 @@ def _updated(settings, dotted: str, value):
 
 
 def _with(j, collider, **newton):
-    return ClothJob((collider,), j.blankets, j.plan, j.settings.model_copy(update={"newton": j.settings.newton.model_copy(update=newton)}),
-                    settle_frames=2, fps=j.fps)
+    return ClothJob(
+        (collider,),
+        j.blankets,
+        j.plan,
+        j.settings.model_copy(update={"newton": j.settings.newton.model_copy(update=newton)}),
+        settle_frames=2,
+        fps=j.fps,
+    )
 
 
 def test_newton_steps_follow_the_fastest_body_and_only_equal_steps_batch(job):
@@ -321,7 +393,9 @@ def test_newton_steps_follow_the_fastest_body_and_only_equal_steps_batch(job):
     assert steps_per_sample(_with(j, sliding, max_body_step_m=0.0001)) == 24 * MAX_STEP_MULTIPLE == 96  # capped
     assert steps_per_sample(_with(j, sliding, max_body_step_m=0.0)) == 24  # the limit off
     # Two samples a frame (60 Hz poses), 50 mm apart: 12 base steps a sample, 2 x 12 to keep 2.5 mm.
-    sixty = ClothJob((_sliding(j, 2 * FRAMES, 0.05),), j.blankets, j.plan, j.settings, settle_frames=2, fps=j.fps, substeps=2)
+    sixty = ClothJob(
+        (_sliding(j, 2 * FRAMES, 0.05),), j.blankets, j.plan, j.settings, settle_frames=2, fps=j.fps, substeps=2
+    )
     assert steps_per_sample(sixty) == 24
     assert batch_conflict([_with(j, sliding), _with(j, sliding)]) is None
     assert batch_conflict([_with(j, sliding), _with(j, sliding, max_body_step_m=0.003)]) is None  # other limit, same 48

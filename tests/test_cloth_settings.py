@@ -30,12 +30,16 @@ def test_the_default_cloth_is_blenders_tuned_cloth():
 
 def test_blenders_vertex_mass_follows_the_mass_per_area_and_the_grid():
     s = _blender()
-    doubled = s.blender_cloth(ClothConfig(mass_per_area_kg_m2=2 * ClothConfig().mass_per_area_kg_m2), SIZE, DEFAULT_VERTICES)
+    doubled = s.blender_cloth(
+        ClothConfig(mass_per_area_kg_m2=2 * ClothConfig().mass_per_area_kg_m2), SIZE, DEFAULT_VERTICES
+    )
     assert doubled.mass == pytest.approx(0.02, rel=1e-12)
     # 58 kg of cloth (its default weight) on a coarser grid: fewer, heavier vertices.
     coarse = s.blender_cloth(ClothConfig(), SIZE, 31 * 31)
     assert coarse.mass == pytest.approx(57.76 / 961, rel=1e-12) and coarse.mass * 961 == pytest.approx(57.76, rel=1e-12)
-    assert s.blender_cloth(ClothConfig(), (0.95, 1.5), DEFAULT_VERTICES).mass == pytest.approx(0.005, rel=1e-12)  # half the cloth
+    assert s.blender_cloth(ClothConfig(), (0.95, 1.5), DEFAULT_VERTICES).mass == pytest.approx(
+        0.005, rel=1e-12
+    )  # half the cloth
     assert s.collider_friction(ClothConfig(friction=0.5)) == 10.0
 
 
@@ -61,7 +65,18 @@ def test_a_synth_blanket_reaches_blender_as_its_preset_says(name):
     s = _blender()
     p = PRESETS[name]
     got = s.blender_cloth(ClothConfig(**p.cloth(30, SIZE)), SIZE, 31 * 31)
-    want = {"black_heavy": (0.01667, 25.0, 2.0), "white_light": (0.00533, 8.0, 0.2), "green_heavy": (0.01667, 25.0, 2.0),
-            "grey_heavy": (0.016, 24.0, 2.0), "orange_heavy": (0.01467, 22.0, 1.5)}[name]
+    want = {
+        "black_heavy": (0.01667, 25.0, 2.0),
+        "white_light": (0.00533, 8.0, 0.2),
+        "green_heavy": (0.01667, 25.0, 2.0),
+        "grey_heavy": (0.016, 24.0, 2.0),
+        "orange_heavy": (0.01467, 22.0, 1.5),
+    }[name]
     f = np.float32
-    assert (f(got.mass), f(got.tension), f(got.bending), f(got.air_damping), f(got.shear)) == (f(want[0]), f(want[1]), f(want[2]), f(0.5), f(5.0))
+    assert (f(got.mass), f(got.tension), f(got.bending), f(got.air_damping), f(got.shear)) == (
+        f(want[0]),
+        f(want[1]),
+        f(want[2]),
+        f(0.5),
+        f(5.0),
+    )

@@ -68,9 +68,17 @@ NUMERIC = {name: info for name, info in _leaf_fields().items() if _numeric_type(
 
 def test_the_numeric_fields_are_found():
     # The fields whose defaults the first layout's hash ignored are among those moved below.
-    assert {"cloth.newton.steps_per_frame", "cloth.newton.max_body_step_m", "cloth.newton.iterations", "cloth.newton.contact_ke",
-            "qc.min_blanket_coverage", "qc.max_view_turn_deg", "render.world_strength", "max_frames",
-            "seed"} <= set(NUMERIC) - set(UNHASHED)
+    assert {
+        "cloth.newton.steps_per_frame",
+        "cloth.newton.max_body_step_m",
+        "cloth.newton.iterations",
+        "cloth.newton.contact_ke",
+        "qc.min_blanket_coverage",
+        "qc.max_view_turn_deg",
+        "render.world_strength",
+        "max_frames",
+        "seed",
+    } <= set(NUMERIC) - set(UNHASHED)
     assert len(NUMERIC) > 40
 
 
@@ -82,9 +90,18 @@ def test_moving_a_numeric_default_changes_the_hash(name):
     assert moved.config_hash() != BlanketGenConfig().config_hash(), (name, value)
 
 
-@pytest.mark.parametrize("name,value", [("cloth.self_collision", True), ("render.denoise", True), ("schedule.use_60hz", False),
-                                        ("cover", "all"), ("output.size", (160, 90)), ("scene.bed_size_m", (2.0, 1.2)),
-                                        ("reference_json", "/data/hybrik")])
+@pytest.mark.parametrize(
+    "name,value",
+    [
+        ("cloth.self_collision", True),
+        ("render.denoise", True),
+        ("schedule.use_60hz", False),
+        ("cover", "all"),
+        ("output.size", (160, 90)),
+        ("scene.bed_size_m", (2.0, 1.2)),
+        ("reference_json", "/data/hybrik"),
+    ],
+)
 def test_moving_any_other_field_changes_the_hash(name, value):
     assert BlanketGenConfig().with_overrides(**{name: value}).config_hash() != BlanketGenConfig().config_hash()
 
@@ -120,7 +137,9 @@ def _begun(tmp_path, cfg: BlanketGenConfig) -> Manifest:
 def test_a_folder_of_another_config_is_refused_in_one_line_naming_each_field(tmp_path):
     begun = BlanketGenConfig().with_overrides(**{"cloth.newton.steps_per_frame": 20, "render.threads": 2})
     m = _begun(tmp_path, begun)
-    m.check_config(begun.with_overrides(**{"render.threads": 7}).config_hash(), begun.canonical())  # speed only: resumes
+    m.check_config(
+        begun.with_overrides(**{"render.threads": 7}).config_hash(), begun.canonical()
+    )  # speed only: resumes
     now = BlanketGenConfig().with_overrides(seed=3)
     with pytest.raises(ManifestError) as err:
         m.check_config(now.config_hash(), now.canonical())

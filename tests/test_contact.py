@@ -15,8 +15,22 @@ from test_runner import Blank, _run
 def _box(lo, hi):
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     v = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-    f = np.array([[0, 2, 3], [0, 3, 1], [4, 5, 7], [4, 7, 6], [0, 1, 5], [0, 5, 4],
-                  [2, 6, 7], [2, 7, 3], [0, 4, 6], [0, 6, 2], [1, 3, 7], [1, 7, 5]])
+    f = np.array(
+        [
+            [0, 2, 3],
+            [0, 3, 1],
+            [4, 5, 7],
+            [4, 7, 6],
+            [0, 1, 5],
+            [0, 5, 4],
+            [2, 6, 7],
+            [2, 7, 3],
+            [0, 4, 6],
+            [0, 6, 2],
+            [1, 3, 7],
+            [1, 7, 5],
+        ]
+    )
     return v, _outward(v, f)
 
 
@@ -151,7 +165,9 @@ def test_coverage_is_judged_on_the_whole_silhouette_even_at_the_frame_edge():
     body, faces = _box([-0.2, -0.8, 2.9], [0.2, 0.8, 3.1])  # a standing person-sized box 3 m ahead
     local, quads = grid((1.9, 0.9), 10)
     blanket = Frame3(np.array([0.0, 0.0, 2.85]), np.eye(3)[[1, 0, 2]]).to_world(local)  # 5 cm in front of it
-    plan = ScenePlan(np.array([0.0, 0.0, 1.0]), Frame3(np.array([0.0, 0.0, 3.5]), np.eye(3)), (3.0, 3.0), 0.3, blanket, quads)
+    plan = ScenePlan(
+        np.array([0.0, 0.0, 1.0]), Frame3(np.array([0.0, 0.0, 3.5]), np.eye(3)), (3.0, 3.0), 0.3, blanket, quads
+    )
     K = Intrinsics(100.0, 100.0, -4.0, 32.0, 48, 64)  # principal point left: the box spans x = -10.9 to 2.9 px
     qc = FrameQC(QcConfig(), 0.0005, plan, [("person_0", body[None], faces)], K=K, cameras=np.eye(4)[None])
     assert qc.coverage(0, blanket) > 0.9
@@ -170,16 +186,30 @@ def test_coverage_is_not_judged_on_a_person_out_of_the_picture():
     body, faces = _box([-0.2, -0.8, 2.9], [0.2, 0.8, 3.1])
     local, quads = grid((1.9, 0.9), 10)
     blanket = Frame3(np.array([0.0, 0.0, 2.85]), np.eye(3)[[1, 0, 2]]).to_world(local)
-    plan = ScenePlan(np.array([0.0, 0.0, 1.0]), Frame3(np.array([0.0, 0.0, 3.5]), np.eye(3)), (3.0, 3.0), 0.3, blanket, quads)
+    plan = ScenePlan(
+        np.array([0.0, 0.0, 1.0]), Frame3(np.array([0.0, 0.0, 3.5]), np.eye(3)), (3.0, 3.0), 0.3, blanket, quads
+    )
     beside = blanket + [2.0, 0.0, 0.0]
     far = QcConfig(falloff_distance_m=5.0)  # so that only the coverage check can cut the frame
     for cx in (-40.0, 60.0):  # the box wholly left (x = -46.9 to -33.1 px) or right (53.1 to 66.9) of the 48 px image
-        qc = FrameQC(far, 0.0005, plan, [("person_0", body[None], faces)],
-                     K=Intrinsics(100.0, 100.0, cx, 32.0, 48, 64), cameras=np.eye(4)[None])
+        qc = FrameQC(
+            far,
+            0.0005,
+            plan,
+            [("person_0", body[None], faces)],
+            K=Intrinsics(100.0, 100.0, cx, 32.0, 48, 64),
+            cameras=np.eye(4)[None],
+        )
         assert np.isnan(qc.coverage(0, beside))
         assert qc.check(0, beside) is not None  # kept
     # In the picture, the blanket beside the person is judged: the frame is cut.
-    seen = FrameQC(far, 0.0005, plan, [("person_0", body[None], faces)],
-                   K=Intrinsics(100.0, 100.0, 24.0, 32.0, 48, 64), cameras=np.eye(4)[None])
+    seen = FrameQC(
+        far,
+        0.0005,
+        plan,
+        [("person_0", body[None], faces)],
+        K=Intrinsics(100.0, 100.0, 24.0, 32.0, 48, 64),
+        cameras=np.eye(4)[None],
+    )
     assert seen.coverage(0, beside) == 0.0
     assert seen.check(0, beside) is None and seen.reason == "blanket_not_over_subject"

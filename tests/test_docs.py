@@ -21,7 +21,8 @@ def test_configuration_reference_is_current():
     page = ROOT / "docs" / "reference" / "configuration.md"
     assert page.exists(), f"{page} is missing: run `{config_reference.COMMAND}`"
     assert page.read_text() == config_reference.render_markdown(), (
-        f"{page.relative_to(ROOT)} is stale: regenerate it with `{config_reference.COMMAND}`")
+        f"{page.relative_to(ROOT)} is stale: regenerate it with `{config_reference.COMMAND}`"
+    )
 
 
 def test_configuration_reference_lists_every_field_with_its_range():
@@ -29,7 +30,7 @@ def test_configuration_reference_lists_every_field_with_its_range():
     # Fields of every section and the top level, with their default and range as declared.
     assert "| `cloth.grid_quads` | `int` | `75` | 4 ≤ x ≤ 400 |" in text
     assert "| `qc.max_stretch` | `float` | `1.5` | 1.0 < x ≤ 100.0 |" in text
-    assert "| `body_model` | `str` | `\"anny\"` | one of `anny`, `smpl` |" in text
+    assert '| `body_model` | `str` | `"anny"` | one of `anny`, `smpl` |' in text
     assert "| `output.size` | `tuple[int, int] \\| None` | `null` |" in text
     assert "| `cloth.newton.steps_per_frame` | `int` | `24` | 1 ≤ x ≤ 1000 |" in text  # a sub-section's
     for name in _leaves(config_reference.config.BlanketGenConfig):
@@ -57,21 +58,49 @@ def test_unhashed_fields_are_marked():
 def test_check_exits_1_with_one_line_when_stale(tmp_path):
     page = tmp_path / "configuration.md"
     page.write_text("old\n")
-    run = subprocess.run([sys.executable, "-m", "blanketgen.config_reference", "--check", "--out", str(page)],
-                         check=False, capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(ROOT / "src")})
+    run = subprocess.run(
+        [sys.executable, "-m", "blanketgen.config_reference", "--check", "--out", str(page)],
+        check=False,
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT / "src")},
+    )
     assert run.returncode == 1
     assert run.stderr.strip().count("\n") == 0 and config_reference.COMMAND in run.stderr
-    assert subprocess.run([sys.executable, "-m", "blanketgen.config_reference", "--out", str(page)],
-                          check=False, env={**os.environ, "PYTHONPATH": str(ROOT / "src")}).returncode == 0
+    assert (
+        subprocess.run(
+            [sys.executable, "-m", "blanketgen.config_reference", "--out", str(page)],
+            check=False,
+            env={**os.environ, "PYTHONPATH": str(ROOT / "src")},
+        ).returncode
+        == 0
+    )
     assert page.read_text() == config_reference.render_markdown()
 
 
-@pytest.mark.skipif(importlib.util.find_spec("mkdocs") is None or importlib.util.find_spec("material") is None,
-                    reason="mkdocs and mkdocs-material are not installed (pip install 'blanketgen[docs]')")
+@pytest.mark.skipif(
+    importlib.util.find_spec("mkdocs") is None or importlib.util.find_spec("material") is None,
+    reason="mkdocs and mkdocs-material are not installed (pip install 'blanketgen[docs]')",
+)
 def test_site_builds_strict(tmp_path):
-    run = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--quiet", "-f", str(ROOT / "mkdocs.yml"),
-                          "-d", str(tmp_path / "site")], check=False, capture_output=True, text=True,
-                         env={**os.environ, "NO_MKDOCS_2_WARNING": "1"})
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mkdocs",
+            "build",
+            "--strict",
+            "--quiet",
+            "-f",
+            str(ROOT / "mkdocs.yml"),
+            "-d",
+            str(tmp_path / "site"),
+        ],
+        check=False,
+        capture_output=True,
+        text=True,
+        env={**os.environ, "NO_MKDOCS_2_WARNING": "1"},
+    )
     assert run.returncode == 0, run.stdout + run.stderr
     assert (tmp_path / "site" / "reference" / "configuration" / "index.html").exists()
 

@@ -27,7 +27,9 @@ def test_demo_writes_a_drop_in_3dpw_root(demo_out):
         assert path.exists(), path
         assert Image.open(path).size == (img["width"], img["height"]) == (90, 160)
         assert img["sequence"] == "test/knee_bend"
-        assert (demo_out / "source" / "imageFiles" / img["source_sequence"] / f"image_{img['source_frame']:05d}.jpg").exists()
+        assert (
+            demo_out / "source" / "imageFiles" / img["source_sequence"] / f"image_{img['source_frame']:05d}.jpg"
+        ).exists()
     a = next(iter(db.anns.values()))
     assert len(a["smpl_param"]["shape"]) == 10 and len(a["smpl_param"]["pose"]) == 72
     assert np.array(a["h36m_joints"]).shape == (17, 3) and np.array(a["smpl_joint_cam"]).shape == (24, 3)
@@ -139,8 +141,25 @@ def test_backend_fast_runs_newton_cloth_and_the_raster_renderer(tmp_path, fixtur
     cfg = tmp_path / "c.yaml"
     cfg.write_text("cloth:\n  grid_quads: 12\nschedule:\n  settle_frames: 4\n")
     out = tmp_path / "o"
-    assert main(["augment", "--pw3d-root", str(fixture_root), "--out", str(out), "--config", str(cfg), "--backend", "fast",
-                 "--max-frames", "2", "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "augment",
+                "--pw3d-root",
+                str(fixture_root),
+                "--out",
+                str(out),
+                "--config",
+                str(cfg),
+                "--backend",
+                "fast",
+                "--max-frames",
+                "2",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     config = json.loads((out / "segments.json").read_text())["config"]
     assert (config["cloth"]["backend"], config["render"]["backend"]) == ("newton", "raster")
     assert json.loads((out / "json" / "3DPW_train.json").read_text())["images"]
@@ -169,8 +188,23 @@ def test_batched_newton_segments_give_the_frames_of_segments_simulated_alone(tmp
         cfg = tmp_path / f"c{k}.yaml"
         cfg.write_text(f"cloth:\n  grid_quads: 10\n  batch_segments: {k}\nschedule:\n  settle_frames: 3\n")
         outs[k] = tmp_path / f"o{k}"
-        assert main(["augment", "--pw3d-root", str(root), "--out", str(outs[k]), "--config", str(cfg), "--backend", "fast",
-                     "--quiet"]) == 0
+        assert (
+            main(
+                [
+                    "augment",
+                    "--pw3d-root",
+                    str(root),
+                    "--out",
+                    str(outs[k]),
+                    "--config",
+                    str(cfg),
+                    "--backend",
+                    "fast",
+                    "--quiet",
+                ]
+            )
+            == 0
+        )
     assert sizes == [1, 1, 2]  # alone: a call per subject's segment; batched: both in one model
     assert snapshot(outs[1]) == snapshot(outs[2])
 
@@ -183,7 +217,9 @@ def test_augment_interpolates_short_camera_gaps_and_cuts_long_ones(tmp_path):
     root = tmp_path / "pw3d"
     write_fixture(root, n_frames=10, size=(48, 64), valid=[1, 1, 0, 1, 1, 0, 0, 0, 1, 1])
     cfg = tmp_path / "c.yaml"
-    cfg.write_text("camera:\n  max_gap_frames: 1\ncloth:\n  settle_frames: 4\n  grid_quads: 20\nrender:\n  samples: 1\n")
+    cfg.write_text(
+        "camera:\n  max_gap_frames: 1\ncloth:\n  settle_frames: 4\n  grid_quads: 20\nrender:\n  samples: 1\n"
+    )
     out = tmp_path / "out"
     assert main(["augment", "--pw3d-root", str(root), "--out", str(out), "--config", str(cfg), "--quiet"]) == 0
     db = json.loads((out / "json" / "3DPW_train.json").read_text())
@@ -204,7 +240,9 @@ def test_report_counts_what_was_kept_and_why(tmp_path, capsys):
     root = tmp_path / "pw3d"
     write_fixture(root, n_frames=8, size=(48, 64), subjects=2, valid=[1, 1, 1, 0, 0, 0, 1, 1])
     cfg = tmp_path / "c.yaml"
-    cfg.write_text("camera:\n  max_gap_frames: 2\ncloth:\n  settle_frames: 3\n  grid_quads: 16\n  min_segment_stride: 2\nrender:\n  samples: 1\n")
+    cfg.write_text(
+        "camera:\n  max_gap_frames: 2\ncloth:\n  settle_frames: 3\n  grid_quads: 16\n  min_segment_stride: 2\nrender:\n  samples: 1\n"
+    )
     out = tmp_path / "out"
     assert main(["augment", "--pw3d-root", str(root), "--out", str(out), "--config", str(cfg), "--quiet"]) == 0
     rep = json.loads((out / "report.json").read_text())

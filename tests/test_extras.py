@@ -32,22 +32,37 @@ sys.exit(rc)
 
 def _run(args, cwd):
     env = {**os.environ, "PYTHONWARNINGS": "ignore"}
-    return subprocess.run([sys.executable, "-c", BLOCK, *args], check=False, cwd=cwd, capture_output=True, text=True, env=env, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-c", BLOCK, *args], check=False, cwd=cwd, capture_output=True, text=True, env=env, timeout=300
+    )
 
 
 def test_study_and_evaluation_tools_run_without_the_optional_groups(tmp_path):
     r = _run(["protocol", "plan", "--participants", "1", "--out", str(tmp_path / "plan.csv")], tmp_path)
     assert r.returncode == 0, r.stderr
     ratings = tmp_path / "ratings.csv"
-    ratings.write_text("respondent,recording,model,rating\n" + "".join(
-        f"r{i},rec{k},{m},{(i + k + (m == 'b')) % 10}\n" for i in range(3) for k in range(2) for m in ("a", "b")))
+    ratings.write_text(
+        "respondent,recording,model,rating\n"
+        + "".join(
+            f"r{i},rec{k},{m},{(i + k + (m == 'b')) % 10}\n" for i in range(3) for k in range(2) for m in ("a", "b")
+        )
+    )
     recs = tmp_path / "recs.csv"
     recs.write_text("recording,participant,bip,sequence,blanket\nrec0,p1,full,knee,black\nrec1,p1,half,knee,white\n")
     r = _run(["survey", str(ratings), "--recordings", str(recs), "--out", str(tmp_path / "survey")], tmp_path)
     assert r.returncode == 0, r.stderr
-    gt = {"images": [{"id": 0, "file_name": "a.jpg", "sequence": "s", "width": 10, "height": 10}],
-          "annotations": [{"id": 0, "image_id": 0, "bbox": [0, 0, 1, 1], "smpl_joint_cam": np.ones((24, 3)).tolist(),
-                           "h36m_joints": np.ones((17, 3)).tolist()}]}
+    gt = {
+        "images": [{"id": 0, "file_name": "a.jpg", "sequence": "s", "width": 10, "height": 10}],
+        "annotations": [
+            {
+                "id": 0,
+                "image_id": 0,
+                "bbox": [0, 0, 1, 1],
+                "smpl_joint_cam": np.ones((24, 3)).tolist(),
+                "h36m_joints": np.ones((17, 3)).tolist(),
+            }
+        ],
+    }
     (tmp_path / "gt.json").write_text(json.dumps(gt))
     (tmp_path / "p.json").write_text(json.dumps([{"image_id": 0, "joints": np.ones((17, 3)).tolist()}]))
     r = _run(["evaluate", "--gt", str(tmp_path / "gt.json"), "--pred", str(tmp_path / "p.json")], tmp_path)

@@ -13,22 +13,62 @@ from PIL import Image
 from blanketgen.datasets.pw3d import DatasetError, read_sequence
 from blanketgen.runner.context import load_frame
 
-KEYS = ["poses", "trans", "betas", "cam_poses", "cam_intrinsics", "campose_valid", "genders", "jointPositions",
-        "poses2d", "poses_60Hz", "trans_60Hz", "img_frame_ids", "sequence"]
+KEYS = [
+    "poses",
+    "trans",
+    "betas",
+    "cam_poses",
+    "cam_intrinsics",
+    "campose_valid",
+    "genders",
+    "jointPositions",
+    "poses2d",
+    "poses_60Hz",
+    "trans_60Hz",
+    "img_frame_ids",
+    "sequence",
+]
 # Every value each field is replaced by ("drop": the field removed). The fixture has 2
 # subjects, 6 frames and 60 Hz poses.
 JUNK = {
-    "drop": None, "none": None, "int": 7, "bigint": 10**12, "float": 1.5, "nan": float("nan"), "text": "ab", "empty_text": "",
-    "bytes": b"\x00\x01", "floats": [1.0, float("nan")], "empty_list": [], "empty_dict": {}, "wrong_shape": [np.zeros((3, 7))],
-    "nan_rows": [np.full((6, 72), np.nan)], "object_array": [np.zeros((6, 72), dtype=object)], "rank3": np.zeros((2, 2, 2)),
-    "ragged": [[1, 2], [3]], "with_none": [np.zeros((6, 72)), None], "strings": ["x"], "str_array": np.array(["a", "b"]),
-    "inf": [np.inf * np.ones((6, 3))], "zero_frames": [np.zeros((0, 72))], "rank2": np.zeros((6, 2)),
-    "short": [np.zeros((5, 72))] * 2, "one_subject_too_many": [np.zeros((6, 72))] * 3,
+    "drop": None,
+    "none": None,
+    "int": 7,
+    "bigint": 10**12,
+    "float": 1.5,
+    "nan": float("nan"),
+    "text": "ab",
+    "empty_text": "",
+    "bytes": b"\x00\x01",
+    "floats": [1.0, float("nan")],
+    "empty_list": [],
+    "empty_dict": {},
+    "wrong_shape": [np.zeros((3, 7))],
+    "nan_rows": [np.full((6, 72), np.nan)],
+    "object_array": [np.zeros((6, 72), dtype=object)],
+    "rank3": np.zeros((2, 2, 2)),
+    "ragged": [[1, 2], [3]],
+    "with_none": [np.zeros((6, 72)), None],
+    "strings": ["x"],
+    "str_array": np.array(["a", "b"]),
+    "inf": [np.inf * np.ones((6, 3))],
+    "zero_frames": [np.zeros((0, 72))],
+    "rank2": np.zeros((6, 2)),
+    "short": [np.zeros((5, 72))] * 2,
+    "one_subject_too_many": [np.zeros((6, 72))] * 3,
 }
 # The odd but valid: optional fields absent, and a sequence name that is a plain name.
-ACCEPTED = {("genders", "drop"), ("jointPositions", "drop"), ("jointPositions", "none"), ("poses2d", "drop"),
-            ("poses2d", "none"), ("img_frame_ids", "drop"), ("img_frame_ids", "none"), ("sequence", "drop"),
-            ("sequence", "text")}
+ACCEPTED = {
+    ("genders", "drop"),
+    ("jointPositions", "drop"),
+    ("jointPositions", "none"),
+    ("poses2d", "drop"),
+    ("poses2d", "none"),
+    ("img_frame_ids", "drop"),
+    ("img_frame_ids", "none"),
+    ("sequence", "drop"),
+    ("sequence", "text"),
+}
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +106,9 @@ def test_a_field_replaced_by_junk_is_refused_unless_listed_as_valid(clean, key, 
     path.unlink()
 
 
-@settings(max_examples=100, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=100, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 @given(cut=st.floats(0.0, 1.0), flips=st.lists(st.tuples(st.floats(0.0, 1.0), st.integers(0, 255)), max_size=6))
 def test_truncated_or_bit_flipped_pickles_are_clean_errors(clean, cut, flips):
     root, pkl, _ = clean

@@ -17,7 +17,9 @@ def _chromium() -> str:
     for name in ("chromium", "chromium-browser"):
         if path := shutil.which(name):
             return path
-    pytest.fail("no chromium on PATH: the browser test needs Debian's chromium (.ci/run installs it: apt-get install chromium)")
+    pytest.fail(
+        "no chromium on PATH: the browser test needs Debian's chromium (.ci/run installs it: apt-get install chromium)"
+    )
 
 
 @pytest.fixture(scope="module")
@@ -44,7 +46,9 @@ def test_the_browser_shows_the_first_frame_and_the_filter_changes_it(page_path, 
     from playwright.sync_api import sync_playwright
 
     coco = json.loads((demo_out / "augmented" / "json" / "coco_keypoints_test.json").read_text())
-    cov = sorted(round(a["blanket_coverage"], 3) for a in coco["annotations"])  # one person a frame; the page's rounding
+    cov = sorted(
+        round(a["blanket_coverage"], 3) for a in coco["annotations"]
+    )  # one person a frame; the page's rounding
     distinct = sorted(set(cov))
     threshold = (distinct[0] + distinct[1]) / 2 if len(distinct) > 1 else cov[0] + 0.0005
     first = min(coco["images"], key=lambda im: im["source_frame"])
@@ -55,11 +59,16 @@ def test_the_browser_shows_the_first_frame_and_the_filter_changes_it(page_path, 
             page = browser.new_page(viewport={"width": 1400, "height": 1200})
             page.on("pageerror", lambda e: errors.append(str(e)))
             page.goto(page_path.as_uri())
-            page.wait_for_function("['aug', 'orig'].every(id => { const i = document.getElementById(id); "
-                                   "return i && i.complete && i.naturalWidth > 0; })", timeout=15000)
+            page.wait_for_function(
+                "['aug', 'orig'].every(id => { const i = document.getElementById(id); "
+                "return i && i.complete && i.naturalWidth > 0; })",
+                timeout=15000,
+            )
             assert f"frame {first['source_frame']}" in page.inner_text("#current")
             assert page.inner_text("#match-count") == "3 of 3 frames"
-            assert page.locator("#labels circle").count() == sum(v > 0 for v in coco["annotations"][0]["keypoints"][2::3])
+            assert page.locator("#labels circle").count() == sum(
+                v > 0 for v in coco["annotations"][0]["keypoints"][2::3]
+            )
             SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
             page.screenshot(path=str(SCREENSHOT), full_page=True)
 

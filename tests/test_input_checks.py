@@ -17,11 +17,14 @@ from conftest import write_fixture
 
 def _png_claiming(width: int, height: int) -> bytes:
     """A PNG whose header claims width x height (a decompression bomb's header)."""
+
     def chunk(kind: bytes, data: bytes) -> bytes:
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
 
     ihdr = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
-    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(b"\x00" * 16)) + chunk(b"IEND", b"")
+    return (
+        b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(b"\x00" * 16)) + chunk(b"IEND", b"")
+    )
 
 
 @pytest.mark.parametrize("frame", [0, 2])
@@ -57,14 +60,19 @@ def _long_left_shin(j):
     return j
 
 
-@pytest.mark.parametrize("change, message", [
-    (lambda j: np.repeat(j[:, :1], 24, axis=1), r"all 24 joints within 0 mm of one point"),
-    (_scaled(0.1), r"a 0\.3\d m tall person"),
-    (_scaled(1.9), r"a 3\.0\d m tall person"),
-    (_long_left_shin, r"left and right shin of \d+ and \d+ mm"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (lambda j: np.repeat(j[:, :1], 24, axis=1), r"all 24 joints within 0 mm of one point"),
+        (_scaled(0.1), r"a 0\.3\d m tall person"),
+        (_scaled(1.9), r"a 3\.0\d m tall person"),
+        (_long_left_shin, r"left and right shin of \d+ and \d+ mm"),
+    ],
+)
 def test_joints_that_cannot_be_a_person_are_refused_naming_sequence_and_subject(tmp_path, change, message):
     root = _with_joints(tmp_path, change)
     cfg = BlanketGenConfig()
-    with pytest.raises(DatasetError, match=r"sequence fixture_seq subject 0: its joints are not a plausible person \(" + message):
+    with pytest.raises(
+        DatasetError, match=r"sequence fixture_seq subject 0: its joints are not a plausible person \(" + message
+    ):
         Augmenter(cfg, body=object()).run(root, tmp_path / "out", ("train",))  # refused before any body is built

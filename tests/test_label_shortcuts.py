@@ -6,11 +6,11 @@ checked against the whole computation written out here, on inputs with the awkwa
 
 import numpy as np
 
-from blanketgen.mesh.raster import owner_map
 from blanketgen.annotate.visibility import hidden_by_blanket, projected_near
 from blanketgen.camera import Intrinsics, project
 from blanketgen.composite import alpha_over
 from blanketgen.mesh.grid import grid, quads_to_triangles
+from blanketgen.mesh.raster import owner_map
 
 
 def test_alpha_over_blends_the_blanket_s_box_and_copies_the_photo_elsewhere():
@@ -30,7 +30,9 @@ def test_alpha_over_blends_the_blanket_s_box_and_copies_the_photo_elsewhere():
 
 def test_owner_map_is_the_argmin_of_the_depth_maps_with_ties_to_the_first():
     rng = np.random.default_rng(2)
-    maps = [np.where(rng.random((40, 50)) < 0.5, rng.integers(1, 4, (40, 50)).astype(np.float32), np.inf) for _ in range(3)]
+    maps = [
+        np.where(rng.random((40, 50)) < 0.5, rng.integers(1, 4, (40, 50)).astype(np.float32), np.inf) for _ in range(3)
+    ]
     for k in (1, 2, 3):
         stack = np.stack(maps[:k])
         first = np.argmin(stack, axis=0)  # ties (integer depths: many) to the lowest index
@@ -82,5 +84,7 @@ def test_a_blanket_triangle_reaching_behind_the_camera_still_hides_the_joint_beh
     joint's pixel; the ray meets it all the same (at z = 0.25 m), and it must count."""
     K = Intrinsics(60.0, 60.0, 40.0, 30.0, 80, 60)
     blanket = np.array([[-0.5, -0.5, 1.0], [0.5, -0.5, 1.0], [0.0, 0.5, -0.5]])
-    hidden, in_image = hidden_by_blanket(np.array([[0.0, 0.0, 1.0]]), blanket, np.array([[0, 1, 2]]), np.ones((60, 80), np.float32), K)
+    hidden, in_image = hidden_by_blanket(
+        np.array([[0.0, 0.0, 1.0]]), blanket, np.array([[0, 1, 2]]), np.ones((60, 80), np.float32), K
+    )
     assert in_image[0] and hidden[0]

@@ -81,24 +81,54 @@ def test_synth_depth_reaches_the_runner_only_through_its_public_replay():
 
 
 def test_the_cloth_backend_imports_no_renderer():
-    assert not {(a, b) for a, b in module_edges() if package(a) == "newton" and package(b) in ("render", "raster", "blender")}
+    assert not {
+        (a, b) for a, b in module_edges() if package(a) == "newton" and package(b) in ("render", "raster", "blender")
+    }
 
 
 def test_mesh_geometry_is_one_package_of_numpy_and_scipy_that_imports_only_the_camera():
     mesh = {m: t for m, t in MODULES.items() if package(m) == "mesh"}
-    assert {"blanketgen.mesh.inside", "blanketgen.mesh.closest", "blanketgen.mesh.grid", "blanketgen.mesh.subdivision",
-            "blanketgen.mesh.rays", "blanketgen.mesh.normals", "blanketgen.mesh.surface", "blanketgen.mesh.raster"} <= set(mesh)
+    assert {
+        "blanketgen.mesh.inside",
+        "blanketgen.mesh.closest",
+        "blanketgen.mesh.grid",
+        "blanketgen.mesh.subdivision",
+        "blanketgen.mesh.rays",
+        "blanketgen.mesh.normals",
+        "blanketgen.mesh.surface",
+        "blanketgen.mesh.raster",
+    } <= set(mesh)
     for mod, tree in mesh.items():
         for node in ast.walk(tree):
-            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
-                [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else [node.module or ""]
+                if isinstance(node, ast.ImportFrom)
+                else []
+            )
             for n in names:
-                assert n.split(".")[0] in ("__future__", "numpy", "scipy", "math") or package(_target(n)) in ("mesh", "camera"), (mod, n)
+                assert n.split(".")[0] in ("__future__", "numpy", "scipy", "math") or package(_target(n)) in (
+                    "mesh",
+                    "camera",
+                ), (mod, n)
     # The geometry is defined there and nowhere else.
     defined = {(m, f.name) for m, t in MODULES.items() for f in ast.walk(t) if isinstance(f, ast.FunctionDef)}
-    for name in ("winding_number", "inside", "distance_to_mesh", "closest_points", "signed_distance", "grid",
-                 "quads_to_triangles", "subdivide_grid", "grid_triangles", "ray_hits", "first_hit", "vertex_normals",
-                 "chamfer_m"):
+    for name in (
+        "winding_number",
+        "inside",
+        "distance_to_mesh",
+        "closest_points",
+        "signed_distance",
+        "grid",
+        "quads_to_triangles",
+        "subdivide_grid",
+        "grid_triangles",
+        "ray_hits",
+        "first_hit",
+        "vertex_normals",
+        "chamfer_m",
+    ):
         assert {package(m) for m, f in defined if f == name} == {"mesh"}, name
 
 

@@ -64,10 +64,15 @@ def _cos_at_elbow(f, shoulder, elbow, wrist):
 
 def test_torso_lean_lowers_the_side_of_the_bent_elbow_and_swaps():
     j = _joints(6, 2)
-    for k, low, high, bent, straight in ((0, 17, 16, (17, 19, 21), (16, 18, 20)), (1, 16, 17, (16, 18, 20), (17, 19, 21))):
+    for k, low, high, bent, straight in (
+        (0, 17, 16, (17, 19, 21), (16, 18, 20)),
+        (1, 16, 17, (16, 18, 20), (17, 19, 21)),
+    ):
         f = _at(j, k)
         assert f[low, 1] < f[high, 1] - 0.05  # leaning toward that side
-        assert _cos_at_elbow(f, *bent) < 0.3 and _cos_at_elbow(f, *straight) > 0.9  # one elbow bent (> 70 deg), the other near straight
+        assert (
+            _cos_at_elbow(f, *bent) < 0.3 and _cos_at_elbow(f, *straight) > 0.9
+        )  # one elbow bent (> 70 deg), the other near straight
 
 
 def test_belly_down_spread_faces_the_bed_and_spreads_arms_and_legs():
@@ -97,8 +102,10 @@ def test_feet_stretched_points_the_toes():
     assert np.dot(toe(_at(j, 1)), shin(_at(j, 1))) > np.dot(toe(_at(j, 0)), shin(_at(j, 0))) + 0.5
 
 
-@pytest.mark.parametrize(("bad", "message"), [({"movement": 9}, "movement must be one of 1-8"),
-                                              ({"movement": 2, "timing_s": 0.0}, "timing_s must be within")])
+@pytest.mark.parametrize(
+    ("bad", "message"),
+    [({"movement": 9}, "movement must be one of 1-8"), ({"movement": 2, "timing_s": 0.0}, "timing_s must be within")],
+)
 def test_movement_poses_name_the_bad_argument(bad, message):
     with pytest.raises(ValueError, match=message):
         movement_poses(**{"frames": 10, **bad})

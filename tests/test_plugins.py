@@ -47,7 +47,7 @@ class MarkedRaster:
         yield from self.inner.render(job, frames)
 '''
 
-PYPROJECT = '''
+PYPROJECT = """
 [build-system]
 requires = ["setuptools"]
 build-backend = "setuptools.build_meta"
@@ -64,7 +64,7 @@ still = "bgplug:StillCloth"
 
 [project.entry-points."blanketgen.renderers"]
 marked_raster = "bgplug:MarkedRaster"
-'''
+"""
 
 
 @pytest.fixture(scope="module")
@@ -75,8 +75,24 @@ def plugin_site(tmp_path_factory) -> Path:
     (pkg / "pyproject.toml").write_text(textwrap.dedent(PYPROJECT))
     (pkg / "bgplug.py").write_text(textwrap.dedent(PLUGIN))
     site = base / "site"
-    subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation", "--no-index",
-                    "--target", str(site), str(pkg)], check=True, capture_output=True, timeout=300)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--no-deps",
+            "--no-build-isolation",
+            "--no-index",
+            "--target",
+            str(site),
+            str(pkg),
+        ],
+        check=True,
+        capture_output=True,
+        timeout=300,
+    )
     return site
 
 
@@ -87,16 +103,38 @@ def test_a_plugin_installed_by_entry_point_runs_in_every_worker_process(plugin_s
     write_toy_smpl(tmp_path / "smpl")
     write_fixture(tmp_path / "pw3d", n_frames=4, size=(32, 48), subjects=2)
     cfg = tmp_path / "c.yaml"
-    cfg.write_text("cloth:\n  backend: still\nrender:\n  backend: marked_raster\nqc:\n  falloff_distance_m: 5.0\n"
-                   "schedule:\n  chunk_frames: 2\n")
+    cfg.write_text(
+        "cloth:\n  backend: still\nrender:\n  backend: marked_raster\nqc:\n  falloff_distance_m: 5.0\n"
+        "schedule:\n  chunk_frames: 2\n"
+    )
     markers = tmp_path / "markers"
     markers.mkdir()
     path = os.pathsep.join([str(plugin_site), str(SRC), os.environ.get("PYTHONPATH", "")])
-    proc = subprocess.Popen([sys.executable, "-m", "blanketgen.cli", "augment", "--pw3d-root", str(tmp_path / "pw3d"),
-                             "--out", str(tmp_path / "out"), "--body-model", "smpl", "--smpl-dir", str(tmp_path / "smpl"),
-                             "--config", str(cfg), "--workers", "2", "--quiet"],
-                            env={**os.environ, "PYTHONPATH": path, "BGPLUG_MARKERS": str(markers)},
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "blanketgen.cli",
+            "augment",
+            "--pw3d-root",
+            str(tmp_path / "pw3d"),
+            "--out",
+            str(tmp_path / "out"),
+            "--body-model",
+            "smpl",
+            "--smpl-dir",
+            str(tmp_path / "smpl"),
+            "--config",
+            str(cfg),
+            "--workers",
+            "2",
+            "--quiet",
+        ],
+        env={**os.environ, "PYTHONPATH": path, "BGPLUG_MARKERS": str(markers)},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     _, err = proc.communicate(timeout=600)
     assert proc.returncode == 0, err
     ran = {kind: {int(p.name.split("-")[1]) for p in markers.glob(f"{kind}-*")} for kind in ("cloth", "render")}
@@ -115,8 +153,10 @@ def test_an_unknown_backend_is_one_line_listing_the_entry_point_names():
         with pytest.raises(ConfigError) as err:
             load_config_dict({section: {"backend": name}})
         lines = [m for m in str(err.value).splitlines() if f"{section}.backend" in m]
-        assert len(lines) == 1 and f"{section}.backend {name!r} is not registered; allowed: {allowed}, or package.module:Class" \
-            in lines[0], str(err.value)
+        assert (
+            len(lines) == 1
+            and f"{section}.backend {name!r} is not registered; allowed: {allowed}, or package.module:Class" in lines[0]
+        ), str(err.value)
 
 
 def test_a_backend_whose_optional_group_is_missing_names_the_extra(monkeypatch):
@@ -125,8 +165,12 @@ def test_a_backend_whose_optional_group_is_missing_names_the_extra(monkeypatch):
 
     monkeypatch.delitem(sys.modules, "blanketgen.blender.cloth", raising=False)
     monkeypatch.setitem(sys.modules, "bpy", None)  # the module's own import fails
-    with pytest.raises(MissingExtra, match=r"cloth\.backend 'blender' needs the 'blender' extra .*pip install 'blanketgen\[blender\]'"):
+    with pytest.raises(
+        MissingExtra, match=r"cloth\.backend 'blender' needs the 'blender' extra .*pip install 'blanketgen\[blender\]'"
+    ):
         make_cloth("blender")
     monkeypatch.setitem(sys.modules, "warp", None)  # imported only when built: the class's ``extra`` names it
-    with pytest.raises(MissingExtra, match=r"cloth\.backend 'newton' needs the 'newton' extra .*pip install 'blanketgen\[newton\]'"):
+    with pytest.raises(
+        MissingExtra, match=r"cloth\.backend 'newton' needs the 'newton' extra .*pip install 'blanketgen\[newton\]'"
+    ):
         make_cloth("newton")

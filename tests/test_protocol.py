@@ -25,7 +25,10 @@ def test_each_participant_covers_blanket_and_bip_evenly():
 
 def test_cli_writes_csv_xlsx_and_click_tracks(tmp_path):
     out = tmp_path / "plan.csv"
-    assert main(["protocol", "plan", "--participants", "1", "--first-code", "IT11", "--out", str(out), "--click-track"]) == 0
+    assert (
+        main(["protocol", "plan", "--participants", "1", "--first-code", "IT11", "--out", str(out), "--click-track"])
+        == 0
+    )
     rows = list(csv.DictReader(out.read_text().splitlines()))
     assert len(rows) == 27 and rows[0]["participant"] == "IT11"
     assert (tmp_path / "plan.xlsx").exists()

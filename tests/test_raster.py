@@ -23,7 +23,14 @@ def raster():
 
 
 def _far_bed(n):
-    return ScenePlan(n, Frame3(50 * n, np.stack([np.cross(n, [1.0, 0, 0]), [1.0, 0, 0], n])), (0.2, 0.2), 0.1, np.zeros((0, 3)), np.zeros((0, 4), int))
+    return ScenePlan(
+        n,
+        Frame3(50 * n, np.stack([np.cross(n, [1.0, 0, 0]), [1.0, 0, 0], n])),
+        (0.2, 0.2),
+        0.1,
+        np.zeros((0, 3)),
+        np.zeros((0, 4), int),
+    )
 
 
 def _patch(E, centre, size=0.15, quads=2):
@@ -39,7 +46,7 @@ def test_a_point_rendered_lands_where_our_camera_projects_it(raster):
     patch, quads, n = _patch(E, centre)
     cfg = BlanketGenConfig().with_overrides(**{"render.subdivision_levels": 0})
     job = RenderJob(K, [], _far_bed(n), (BlanketLook(0, quads, (1.0, 1.0, 1.0)),), cfg.render, "blanket")
-    rgba, = raster.render(job, [RenderFrame(E, [], [patch])])
+    (rgba,) = raster.render(job, [RenderFrame(E, [], [patch])])
     a = rgba[..., 3]
     assert rgba.shape == (48, 64, 4) and rgba.dtype == np.float32
     assert a.max() > 0.99 and 0 < (a > 0).sum() < 150
@@ -63,14 +70,23 @@ def test_a_body_in_front_is_an_exact_holdout_and_alpha_is_straight(raster):
     tri = np.concatenate([body_q[:, [0, 1, 2]], body_q[:, [0, 2, 3]]])
     cfg = BlanketGenConfig().with_overrides(**{"render.subdivision_levels": 0})
     job = RenderJob(K, [tri], _far_bed(n), (BlanketLook(0, quads, (0.2, 0.6, 0.9)),), cfg.render, "blanket")
-    rgba, = raster.render(job, [RenderFrame(E, [body], [blanket])])
+    (rgba,) = raster.render(job, [RenderFrame(E, [body], [blanket])])
     a = rgba[..., 3]
     uv = project(world_to_camera(body, E), K)
     ys, xs = np.mgrid[:64, :64]
-    inside_body = (xs >= np.ceil(uv[:, 0].min()) + 1) & (xs <= np.floor(uv[:, 0].max()) - 1) & \
-        (ys >= np.ceil(uv[:, 1].min()) + 1) & (ys <= np.floor(uv[:, 1].max()) - 1)
+    inside_body = (
+        (xs >= np.ceil(uv[:, 0].min()) + 1)
+        & (xs <= np.floor(uv[:, 0].max()) - 1)
+        & (ys >= np.ceil(uv[:, 1].min()) + 1)
+        & (ys <= np.floor(uv[:, 1].max()) - 1)
+    )
     bl = project(world_to_camera(blanket, E), K)
-    inside_blanket = (xs >= bl[:, 0].min() + 1) & (xs <= bl[:, 0].max() - 1) & (ys >= bl[:, 1].min() + 1) & (ys <= bl[:, 1].max() - 1)
+    inside_blanket = (
+        (xs >= bl[:, 0].min() + 1)
+        & (xs <= bl[:, 0].max() - 1)
+        & (ys >= bl[:, 1].min() + 1)
+        & (ys <= bl[:, 1].max() - 1)
+    )
     assert (inside_body & inside_blanket).sum() > 100
     assert (a[inside_body & inside_blanket] == 0).all()
     assert (a[inside_blanket & ~inside_body & (xs < uv[:, 0].min() - 1)] == 1).all()

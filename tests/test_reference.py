@@ -25,17 +25,37 @@ def _hybrik_reference(pkl, path, skip_frame):
     for f in range(seq.num_frames):
         if f == skip_frame:
             continue
-        images.append({"id": len(images), "file_name": f"image_{f:05d}.jpg", "sequence": seq.name, "width": W, "height": H,
-                       "cam_param": {"focal": [K[0, 0] + 1.0, K[1, 1] + 1.0], "princpt": [K[0, 2], K[1, 2]]}})
+        images.append(
+            {
+                "id": len(images),
+                "file_name": f"image_{f:05d}.jpg",
+                "sequence": seq.name,
+                "width": W,
+                "height": H,
+                "cam_param": {"focal": [K[0, 0] + 1.0, K[1, 1] + 1.0], "princpt": [K[0, 2], K[1, 2]]},
+            }
+        )
         for q in reversed(range(seq.num_subjects)):
             E = seq.cameras.extrinsics[f]
             cam = seq.subjects[q].joints_world[f] @ E[:3, :3].T + E[:3, 3]
             uv = opencv_project(seq.subjects[q].joints_world[f], K, E)
-            anns.append({"id": len(anns), "image_id": images[-1]["id"], "bbox": [10.0, 20.0, 8.0, 16.0],
-                         "smpl_param": {"shape": [0.5] * 10, "pose": [0.01 * q] * 72, "trans": [9.0, 9.0, 9.0], "gender": "m"},
-                         "h36m_joints": (np.ones((17, 3)) * (q + 1)).tolist(), "smpl_joint_cam": cam.tolist(),
-                         "smpl_joint_img": np.concatenate([uv, cam[:, 2:]], 1).tolist(),
-                         "fitted_3d_pose": (cam + 0.001).tolist()})
+            anns.append(
+                {
+                    "id": len(anns),
+                    "image_id": images[-1]["id"],
+                    "bbox": [10.0, 20.0, 8.0, 16.0],
+                    "smpl_param": {
+                        "shape": [0.5] * 10,
+                        "pose": [0.01 * q] * 72,
+                        "trans": [9.0, 9.0, 9.0],
+                        "gender": "m",
+                    },
+                    "h36m_joints": (np.ones((17, 3)) * (q + 1)).tolist(),
+                    "smpl_joint_cam": cam.tolist(),
+                    "smpl_joint_img": np.concatenate([uv, cam[:, 2:]], 1).tolist(),
+                    "fitted_3d_pose": (cam + 0.001).tolist(),
+                }
+            )
     path.write_text(json.dumps({"images": images, "annotations": anns}))
     return seq
 
@@ -44,14 +64,24 @@ def test_reference_annotations_are_copied_by_person_and_rescaled(tmp_path):
     from blanketgen.body.smpl_model import SmplBody
 
     from conftest import write_toy_smpl
+
     write_toy_smpl(tmp_path / "smpl")
     body = SmplBody(tmp_path / "smpl")
     pkl = write_fixture(tmp_path / "pw3d", n_frames=4, size=(48, 64), subjects=2)
     (tmp_path / "ref").mkdir()
     seq = _hybrik_reference(pkl, tmp_path / "ref" / "3DPW_train_new.json", skip_frame=2)
-    cfg = BlanketGenConfig().with_overrides(**{"body_model": "smpl", "smpl_dir": str(tmp_path / "smpl"), "output.size": (24, 32),
-                                               "qc.falloff_distance_m": 5.0, "reference_json": str(tmp_path / "ref")})
-    Augmenter(cfg, body=body, simulator=Recorder(), renderer=Blank()).run(tmp_path / "pw3d", tmp_path / "out", ("train",))
+    cfg = BlanketGenConfig().with_overrides(
+        **{
+            "body_model": "smpl",
+            "smpl_dir": str(tmp_path / "smpl"),
+            "output.size": (24, 32),
+            "qc.falloff_distance_m": 5.0,
+            "reference_json": str(tmp_path / "ref"),
+        }
+    )
+    Augmenter(cfg, body=body, simulator=Recorder(), renderer=Blank()).run(
+        tmp_path / "pw3d", tmp_path / "out", ("train",)
+    )
     db = json.loads((tmp_path / "out" / "json" / "3DPW_train.json").read_text())
     ref = json.loads((tmp_path / "ref" / "3DPW_train_new.json").read_text())
     images = {im["id"]: im for im in db["images"]}
@@ -64,10 +94,15 @@ def test_reference_annotations_are_copied_by_person_and_rescaled(tmp_path):
             continue
         assert a["reference"] is True
         assert a["h36m_joints"] == (np.ones((17, 3)) * (q + 1)).tolist()  # the right person, whatever the order
-        r = next(r for r in ref["annotations"] if r["h36m_joints"][0][0] == q + 1 and
-                 ref["images"][r["image_id"]]["file_name"] == f"image_{f:05d}.jpg")
+        r = next(
+            r
+            for r in ref["annotations"]
+            if r["h36m_joints"][0][0] == q + 1 and ref["images"][r["image_id"]]["file_name"] == f"image_{f:05d}.jpg"
+        )
         assert a["smpl_param"] == r["smpl_param"] and a["fitted_3d_pose"] == r["fitted_3d_pose"]
-        assert np.allclose(np.asarray(a["smpl_joint_img"])[:, :2], (np.asarray(r["smpl_joint_img"])[:, :2] + 0.5) * 0.5 - 0.5)
+        assert np.allclose(
+            np.asarray(a["smpl_joint_img"])[:, :2], (np.asarray(r["smpl_joint_img"])[:, :2] + 0.5) * 0.5 - 0.5
+        )
         assert np.allclose(np.asarray(a["smpl_joint_img"])[:, 2], np.asarray(r["smpl_joint_img"])[:, 2])
         assert a["bbox"] == [5.0, 10.0, 4.0, 8.0] and a["area"] == 32.0
         assert "smpl_joint_visibility" in a  # our label fields stay
@@ -94,7 +129,9 @@ def test_without_a_reference_the_json_lists_what_it_approximates(tmp_path):
 def test_a_reference_person_near_two_subjects_is_an_error():
     j = np.zeros((24, 3))
     ref = ReferenceFrame({}, [{"id": 7, "smpl_joint_cam": (j + [0.05, 0, 0]).tolist()}], "ref.json")
-    with pytest.raises(ReferenceError, match=r"ref\.json: seq frame 3: reference annotation 7 is 50 mm from subject 0 and 50 mm"):
+    with pytest.raises(
+        ReferenceError, match=r"ref\.json: seq frame 3: reference annotation 7 is 50 mm from subject 0 and 50 mm"
+    ):
         match_people(ref, {0: j, 1: j + [0.1, 0, 0]}, "seq frame 3")
     assert match_people(ref, {0: j, 1: j + [2.0, 0, 0]}, "seq frame 3") == {0: ref.annotations[0]}
     assert match_people(ref, {1: j + [2.0, 0, 0]}, "seq frame 3") == {}  # nobody near: not copied
@@ -106,6 +143,10 @@ def test_a_missing_reference_file_fails_before_any_work(tmp_path):
     (tmp_path / "ref").mkdir()
     cfg = BlanketGenConfig().with_overrides(reference_json=str(tmp_path / "ref"))
     sim = Recorder()
-    with pytest.raises(ReferenceError, match=r"expected one json for split 'train' \(like 3DPW_train_new\.json\), found none"):
-        Augmenter(cfg, body=object(), simulator=sim, renderer=Blank()).run(tmp_path / "pw3d", tmp_path / "out", ("train",))
+    with pytest.raises(
+        ReferenceError, match=r"expected one json for split 'train' \(like 3DPW_train_new\.json\), found none"
+    ):
+        Augmenter(cfg, body=object(), simulator=sim, renderer=Blank()).run(
+            tmp_path / "pw3d", tmp_path / "out", ("train",)
+        )
     assert sim.jobs == []

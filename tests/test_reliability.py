@@ -38,7 +38,7 @@ class Tinted:
             h, w = job.intrinsics.height, job.intrinsics.width
             img = np.zeros((h, w, 4), np.float32)
             x = int(abs(fr.extrinsic[0, 3] * 10)) % (w - 8)
-            img[4:20, x:x + 8] = (0.2, 0.5, 0.9, 0.7)
+            img[4:20, x : x + 8] = (0.2, 0.5, 0.9, 0.7)
             yield img
 
 
@@ -51,10 +51,17 @@ def setup(tmp_path):
     write_toy_smpl(tmp_path / "smpl")
     root = tmp_path / "pw3d"
     write_fixture(root, n_frames=10, size=(48, 64), subjects=2, valid=[1, 1, 1, 1, 0, 0, 1, 1, 1, 1])
-    cfg = BlanketGenConfig().with_overrides(**{"body_model": "smpl", "smpl_dir": str(tmp_path / "smpl"),
-                                               "qc.falloff_distance_m": 5.0, "schedule.min_segment_stride": 4,
-                                               "schedule.chunk_frames": 2, "camera.max_gap_frames": 1,
-                                               "cloth.grid_quads": 20})  # a coarse blanket: quality control is quick
+    cfg = BlanketGenConfig().with_overrides(
+        **{
+            "body_model": "smpl",
+            "smpl_dir": str(tmp_path / "smpl"),
+            "qc.falloff_distance_m": 5.0,
+            "schedule.min_segment_stride": 4,
+            "schedule.chunk_frames": 2,
+            "camera.max_gap_frames": 1,
+            "cloth.grid_quads": 20,
+        }
+    )  # a coarse blanket: quality control is quick
     return root, cfg, SmplBody(tmp_path / "smpl")
 
 
@@ -65,8 +72,9 @@ def test_a_crashed_run_resumes_to_the_same_result(tmp_path, setup):
 
     out = tmp_path / "out"
     with pytest.raises(RuntimeError, match="render crashed"):
-        Augmenter(cfg, body=body, simulator=Still(), renderer=Tinted(fail_after=7, error=RuntimeError("render crashed"))).run(
-            root, out, ("train",))
+        Augmenter(
+            cfg, body=body, simulator=Still(), renderer=Tinted(fail_after=7, error=RuntimeError("render crashed"))
+        ).run(root, out, ("train",))
     assert not list((out / "imageFiles").rglob("*.partial"))  # the half-rendered video is not left behind
     jsons_point_at_existing_images(out)  # and the jsons list what was finished
     assert json.loads((out / "json" / "3DPW_train.json").read_text())["images"]
@@ -126,9 +134,17 @@ def _pkl(root: Path) -> Path:
     return next((root / "sequenceFiles" / "train").glob("*.pkl"))
 
 
-@pytest.mark.parametrize("damage", ["nan_pose", "short_trans", "wrong_shape", "missing_frame",
-                                    pytest.param("truncated_jpeg", marks=pytest.mark.blender),  # read after Cycles renders
-                                    "truncated_pickle"])
+@pytest.mark.parametrize(
+    "damage",
+    [
+        "nan_pose",
+        "short_trans",
+        "wrong_shape",
+        "missing_frame",
+        pytest.param("truncated_jpeg", marks=pytest.mark.blender),  # read after Cycles renders
+        "truncated_pickle",
+    ],
+)
 def test_bad_input_is_one_line_naming_the_file_and_earlier_output_survives(tmp_path, setup, damage, capsys):
     from blanketgen.cli import main
 

@@ -53,10 +53,16 @@ def _run(tmp_path, smpl_body, sim, overrides=None, out="out", **fixture):
 
     root = tmp_path / "pw3d"
     write_fixture(root, size=(48, 64), **fixture)
-    cfg = BlanketGenConfig().with_overrides(**{"body_model": "smpl", "smpl_dir": str(tmp_path / "smpl"),
-                                               "qc.falloff_distance_m": 5.0, "schedule.min_segment_stride": 2,
-                                               "cloth.grid_quads": 20,  # a coarse blanket: quality control is quick
-                                               **(overrides or {})})
+    cfg = BlanketGenConfig().with_overrides(
+        **{
+            "body_model": "smpl",
+            "smpl_dir": str(tmp_path / "smpl"),
+            "qc.falloff_distance_m": 5.0,
+            "schedule.min_segment_stride": 2,
+            "cloth.grid_quads": 20,  # a coarse blanket: quality control is quick
+            **(overrides or {}),
+        }
+    )
     result = Augmenter(cfg, body=smpl_body, simulator=sim, renderer=Blank()).run(root, tmp_path / out, ("train",))
     return result
 
@@ -76,7 +82,9 @@ class Batcher(Recorder):
         return [self.simulate(j, c) for j, c in zip(jobs, callbacks, strict=True)]
 
 
-def test_batch_segments_hands_several_subjects_segments_to_the_backend_at_once_with_the_same_output(tmp_path, smpl_body):
+def test_batch_segments_hands_several_subjects_segments_to_the_backend_at_once_with_the_same_output(
+    tmp_path, smpl_body
+):
     alone, batched = Recorder(), Batcher()
     a = _run(tmp_path, smpl_body, alone, n_frames=6, subjects=2, out="alone")
     b = _run(tmp_path, smpl_body, batched, {"cloth.batch_segments": 3}, n_frames=6, subjects=2, out="batched")

@@ -35,8 +35,20 @@ def two_people(tmp_path_factory):
 
 
 def _cli(root, out, cfg, *extra):
-    return [sys.executable, "-m", "blanketgen.cli", "augment", "--pw3d-root", str(root), "--out", str(out),
-            "--config", str(cfg), "--quiet", *extra]
+    return [
+        sys.executable,
+        "-m",
+        "blanketgen.cli",
+        "augment",
+        "--pw3d-root",
+        str(root),
+        "--out",
+        str(out),
+        "--config",
+        str(cfg),
+        "--quiet",
+        *extra,
+    ]
 
 
 def _finished_segments(out) -> int:
@@ -49,7 +61,9 @@ def _finished_segments(out) -> int:
         db.close()
 
 
-def test_sigkill_at_seeded_points_then_resume_reuses_finished_work_and_equals_an_uninterrupted_run(two_people, tmp_path):
+def test_sigkill_at_seeded_points_then_resume_reuses_finished_work_and_equals_an_uninterrupted_run(
+    two_people, tmp_path
+):
     import random
 
     root, cfg, ref = two_people
@@ -60,8 +74,12 @@ def test_sigkill_at_seeded_points_then_resume_reuses_finished_work_and_equals_an
     for attempt in range(3):
         before = set((out / "work").glob("*/chunk_*.json")) if out.exists() else set()
         wait_for = rng.randint(1, 3)
-        proc = subprocess.Popen(_cli(root, out, cfg, "--workers", "2"), start_new_session=True,
-                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        proc = subprocess.Popen(
+            _cli(root, out, cfg, "--workers", "2"),
+            start_new_session=True,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+        )
         deadline = time.time() + 300
         while time.time() < deadline and proc.poll() is None:
             if len(set((out / "work").glob("*/chunk_*.json")) - before) >= wait_for:
@@ -102,8 +120,23 @@ def test_demo_dataset_through_ray_equals_the_local_executor(tmp_path, anny_body)
     assert main(["augment", "--out", str(local), *common]) == 0
     one_frame_tasks = tmp_path / "chunks.yaml"  # scheduling only: must not change the output
     one_frame_tasks.write_text("schedule:\n  chunk_frames: 1\n")
-    assert main(["augment", "--out", str(ray_out), "--executor", "ray", "--workers", "2", "--config", str(one_frame_tasks),
-                 *common]) == 0
+    assert (
+        main(
+            [
+                "augment",
+                "--out",
+                str(ray_out),
+                "--executor",
+                "ray",
+                "--workers",
+                "2",
+                "--config",
+                str(one_frame_tasks),
+                *common,
+            ]
+        )
+        == 0
+    )
     assert snapshot(ray_out) == snapshot(local)
     assert snapshot(local)["json"]["3DPW_test.json"]["images"]
 
@@ -111,8 +144,10 @@ def test_demo_dataset_through_ray_equals_the_local_executor(tmp_path, anny_body)
 # Runs the rest of argv with SIGINT as a shell started from a terminal leaves it (default,
 # unblocked), whatever the test process passes on: in full-suite runs this session the
 # interrupted driver twice finished its run instead (rc 0), never when the test ran alone.
-FROM_A_TERMINAL = ("import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); "
-                   "signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT}); os.execv(sys.executable, [sys.executable, *sys.argv[1:]])")
+FROM_A_TERMINAL = (
+    "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); "
+    "signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT}); os.execv(sys.executable, [sys.executable, *sys.argv[1:]])"
+)
 
 
 def _sigint_state(pid: int) -> dict:
@@ -130,8 +165,13 @@ def test_ctrl_c_stops_cleanly_and_the_run_resumes(two_people, tmp_path):
     root, cfg, ref = two_people
     out = tmp_path / "out"
     cli = _cli(root, out, cfg, "--workers", "2")
-    proc = subprocess.Popen([cli[0], "-c", FROM_A_TERMINAL, *cli[1:]], start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [cli[0], "-c", FROM_A_TERMINAL, *cli[1:]],
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     # Interrupted mid-run: once the cloth has streamed its first frames (blanket_*.npy), with
     # the rest of the simulation and every render still to do. Waiting for the first rendered
     # chunk raced the end of the run (19 s in all): twice the run had finished when SIGINT came.
@@ -157,7 +197,12 @@ def test_cover_all_puts_a_blanket_over_each_person_in_one_video(two_people, tmp_
     root = tmp_path / "pw3d"
     write_fixture(root, n_frames=4, size=(96, 64), subjects=2, spacing=0.9)  # both people in view
     out = tmp_path / "all"
-    assert main(["augment", "--pw3d-root", str(root), "--out", str(out), "--config", str(cfg), "--cover", "all", "--quiet"]) == 0
+    assert (
+        main(
+            ["augment", "--pw3d-root", str(root), "--out", str(out), "--config", str(cfg), "--cover", "all", "--quiet"]
+        )
+        == 0
+    )
     segs = json.loads((out / "segments.json").read_text())["segments"]
     assert segs and all(s["video"].startswith("fixture_seq_all_f") and s["person_id"] == -1 for s in segs)
     assert all(sorted(s["covered"]) == [0, 1] and set(s["reasons"]) == {"0", "1"} for s in segs)

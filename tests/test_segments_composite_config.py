@@ -64,8 +64,17 @@ def test_composite_changes_pixels_only_where_alpha_is_positive():
 
 def test_config_defaults_are_the_seeds():
     c = BlanketGenConfig()
-    assert (c.cloth.grid_quads, c.render.subdivision_levels, c.cloth.blender.quality, c.cloth.blender.collision_quality) == (75, 2, 10, 15)
-    assert c.cloth.blender.collision_distance_m == 0.0005 and c.schedule.settle_frames == 24 and c.schedule.min_segment_stride == 48
+    assert (
+        c.cloth.grid_quads,
+        c.render.subdivision_levels,
+        c.cloth.blender.quality,
+        c.cloth.blender.collision_quality,
+    ) == (75, 2, 10, 15)
+    assert (
+        c.cloth.blender.collision_distance_m == 0.0005
+        and c.schedule.settle_frames == 24
+        and c.schedule.min_segment_stride == 48
+    )
     assert c.render.sheen_weight == 1.0 and c.render.specular_ior_level == 0.16
 
 
@@ -88,8 +97,22 @@ def test_quality_checks_on_constructed_geometry():
 
     # A unit cube, outward faces; points 0.1 inside and 0.2 outside.
     v = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
-    f = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-                  [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    f = np.array(
+        [
+            [0, 1, 3],
+            [0, 3, 2],
+            [4, 6, 7],
+            [4, 7, 5],
+            [0, 4, 5],
+            [0, 5, 1],
+            [2, 3, 7],
+            [2, 7, 6],
+            [0, 2, 6],
+            [0, 6, 4],
+            [1, 5, 7],
+            [1, 7, 3],
+        ]
+    )
     sd = signed_distance(np.array([[0.5, 0.5, 0.9], [0.5, 0.5, 1.2]]), v, f, k=8)
     assert np.allclose(sd, [-0.1, 0.2])
     fixed, depth, moved = resolve_penetration(np.array([[0.5, 0.5, 0.9], [0.5, 0.5, 1.2]]), v, f, offset=0.01)
@@ -126,7 +149,9 @@ def test_signed_distance_sign_matches_the_winding_number_near_the_body(anny_body
     from scipy.sparse.csgraph import connected_components
 
     e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]]])
-    _, label = connected_components(coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(len(v),) * 2), directed=False)
+    _, label = connected_components(
+        coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(len(v),) * 2), directed=False
+    )
     skin = np.argmax(np.bincount(label))
     f = f[label[f[:, 0]] == skin]
     used = np.unique(f)

@@ -16,12 +16,30 @@ def test_shards_load_in_a_dataloader_one_sample_per_person(demo_out, tmp_path, c
     import webdataset as wds
 
     shards = tmp_path / "shards"
-    assert main(["export", "webdataset", str(demo_out / "augmented"), "--out", str(shards), "--split", "test",
-                 "--shard-size", "2"]) == 0
+    assert (
+        main(
+            [
+                "export",
+                "webdataset",
+                str(demo_out / "augmented"),
+                "--out",
+                str(shards),
+                "--split",
+                "test",
+                "--shard-size",
+                "2",
+            ]
+        )
+        == 0
+    )
     assert "test: 2 shards" in capsys.readouterr().out
     urls = sorted(str(p) for p in shards.glob("test-*.tar"))
     # The README's loading snippet:
-    ds = wds.WebDataset(urls, shardshuffle=False).decode("torchrgb").to_tuple("__key__", "jpg", "hybrik.json", "coco.json")
+    ds = (
+        wds.WebDataset(urls, shardshuffle=False)
+        .decode("torchrgb")
+        .to_tuple("__key__", "jpg", "hybrik.json", "coco.json")
+    )
     loader = torch.utils.data.DataLoader(ds, batch_size=None, num_workers=0)
     got = list(loader)
 

@@ -30,8 +30,11 @@ def test_the_official_layout_poses_exactly_like_the_plain_file(tmp_path):
 
 
 def test_official_names_in_any_case_and_version_and_smplx_names(tmp_path):
-    names = {"neutral": "basicmodel_neutral_lbs_10_207_0_v1.1.0.pkl", "male": "basicmodel_m_lbs_10_207_0_v1.0.0.pkl",
-             "female": "basicModel_f_lbs_10_207_0_v1.0.0.pkl"}
+    names = {
+        "neutral": "basicmodel_neutral_lbs_10_207_0_v1.1.0.pkl",
+        "male": "basicmodel_m_lbs_10_207_0_v1.0.0.pkl",
+        "female": "basicModel_f_lbs_10_207_0_v1.0.0.pkl",
+    }
     for name in names.values():
         (tmp_path / name).write_bytes(b"")
     for gender, name in names.items():
@@ -87,8 +90,9 @@ def test_the_runner_poses_a_sequence_with_the_official_file_named_in_the_config(
 
     write_toy_smpl(tmp_path / "smpl", "basicModel_neutral_lbs_10_207_0_v1.0.0.pkl", official=True)
     write_fixture(tmp_path / "pw3d", n_frames=3, size=(48, 64))
-    cfg = BlanketGenConfig().with_overrides(**{"body_model": "smpl", "smpl_dir": str(tmp_path / "smpl"),
-                                               "qc.falloff_distance_m": 5.0})
+    cfg = BlanketGenConfig().with_overrides(
+        **{"body_model": "smpl", "smpl_dir": str(tmp_path / "smpl"), "qc.falloff_distance_m": 5.0}
+    )
     sim = Recorder()
     Augmenter(cfg, simulator=sim, renderer=Blank()).run(tmp_path / "pw3d", tmp_path / "out", ("train",))
     body = sim.jobs[0].colliders[0]

@@ -11,7 +11,12 @@ from blanketgen.study.survey import SurveyError, analyse
 
 def _write(tmp_path, rng_seed=0):
     rng = np.random.default_rng(rng_seed)
-    recs = [("IT01", "Half", "2", "1"), ("IT02", "Full", "6", "2"), ("IT03", "Half", "1", "3"), ("IT04", "Full", "4", "1")]
+    recs = [
+        ("IT01", "Half", "2", "1"),
+        ("IT02", "Full", "6", "2"),
+        ("IT03", "Half", "1", "3"),
+        ("IT04", "Full", "4", "1"),
+    ]
     with open(tmp_path / "rec.csv", "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["recording", "participant", "bip", "sequence", "blanket"])
@@ -23,7 +28,10 @@ def _write(tmp_path, rng_seed=0):
             base = 7.0 if bip == "Half" else 2.0
             a = float(np.clip(base + rng.normal(0, 1.5), 0, 10))
             b = float(np.clip(a + 0.3 + rng.normal(0, 0.5), 0, 10))
-            rows += [(f"r{resp}", f"rec{i}", "Pre-trained", round(a, 1)), (f"r{resp}", f"rec{i}", "Fine-tuned", round(b, 1))]
+            rows += [
+                (f"r{resp}", f"rec{i}", "Pre-trained", round(a, 1)),
+                (f"r{resp}", f"rec{i}", "Fine-tuned", round(b, 1)),
+            ]
     with open(tmp_path / "ratings.csv", "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["respondent", "recording", "model", "rating"])
@@ -52,7 +60,10 @@ def test_summary_matches_scipy_paired_t(tmp_path):
 def test_cli_writes_both_tables(tmp_path):
     _write(tmp_path)
     out = tmp_path / "out"
-    assert main(["survey", str(tmp_path / "ratings.csv"), "--recordings", str(tmp_path / "rec.csv"), "--out", str(out)]) == 0
+    assert (
+        main(["survey", str(tmp_path / "ratings.csv"), "--recordings", str(tmp_path / "rec.csv"), "--out", str(out)])
+        == 0
+    )
     summary = json.loads((out / "summary.json").read_text())
     assert set(summary) == {"Half", "Full", "Aggregate"}
     assert (out / "recordings.csv").read_text().startswith("recording,participant,bip")

@@ -18,7 +18,10 @@ from blanketgen.synth.subjects import sample_participants, split_of
 
 
 def test_the_kinect_cameras_have_the_published_fields_of_view_and_look_down_on_the_bed():
-    for K, fov in ((kinect.color_intrinsics(), kinect.COLOR_FOV_DEG), (kinect.depth_intrinsics(), kinect.DEPTH_FOV_DEG)):
+    for K, fov in (
+        (kinect.color_intrinsics(), kinect.COLOR_FOV_DEG),
+        (kinect.depth_intrinsics(), kinect.DEPTH_FOV_DEG),
+    ):
         # The image edges' rays, measured back through the intrinsics.
         h = 2 * np.degrees(np.arctan(K.width / 2 / K.fx))
         v = 2 * np.degrees(np.arctan(K.height / 2 / K.fy))
@@ -65,8 +68,14 @@ def test_a_protocol_plan_is_generated_exactly_and_the_blankets_are_five(tmp_path
     rows = plan(2, seed=4)
     assert len(recs) == len(rows) == 54
     for r, row in zip(recs, rows, strict=True):
-        assert (r.participant.code, r.movement, r.bip, r.bpm, r.lighting, r.hand) == \
-            (row.participant, row.movement, row.bip, row.bpm, row.lighting, row.hand)
+        assert (r.participant.code, r.movement, r.bip, r.bpm, r.lighting, r.hand) == (
+            row.participant,
+            row.movement,
+            row.bip,
+            row.bpm,
+            row.lighting,
+            row.hand,
+        )
     assert len({p.color for p in PRESETS.values()}) == 5
     assert parse_movements("knee bend,8") == [2, 8]
     with pytest.raises(ValueError, match="--movements"):
@@ -78,8 +87,31 @@ def tiny_synth(tmp_path_factory):
     out = tmp_path_factory.mktemp("synth")
     cfg = out / "cfg.yaml"
     cfg.write_text("cloth:\n  grid_quads: 24\nschedule:\n  settle_frames: 10\n")
-    assert main(["synth", "--out", str(out), "--movements", "8", "--bip", "off,full,half", "--timings", "1", "--bpm", "120",
-                 "--size", "192x108", "--backend", "fast", "--config", str(cfg), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "synth",
+                "--out",
+                str(out),
+                "--movements",
+                "8",
+                "--bip",
+                "off,full,half",
+                "--timings",
+                "1",
+                "--bpm",
+                "120",
+                "--size",
+                "192x108",
+                "--backend",
+                "fast",
+                "--config",
+                str(cfg),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     return out
 
 
@@ -88,7 +120,10 @@ def test_the_twin_has_the_augmented_poses_frame_by_frame_and_the_metadata(tiny_s
     meta = json.loads((tiny_synth / "recordings.json").read_text())
     assert {m["bip"] for m in meta.values()} == {"off", "full", "half"}
     config = json.loads((tiny_synth / "augmented" / "segments.json").read_text())["config"]
-    assert (config["cloth"]["backend"], config["render"]["backend"]) == ("newton", "raster")  # what --backend fast means
+    assert (config["cloth"]["backend"], config["render"]["backend"]) == (
+        "newton",
+        "raster",
+    )  # what --backend fast means
     hyb = json.loads((tiny_synth / "augmented" / "json" / "3DPW_test.json").read_text())
     by_image = {im["id"]: im for im in hyb["images"]}
     checked = 0
@@ -140,15 +175,31 @@ def test_a_sequence_s_scene_fields_are_read_and_malformed_ones_refused(tmp_path)
     from blanketgen.datasets.pw3d import DatasetError
     from blanketgen.datasets.scene_spec import SceneSpec
 
-    scene = {"bip": "half", "cloth": {"mass_per_area_kg_m2": 40.0}, "blanket_color": [0.1, 0.2, 0.3], "synthetic": True, "movement": 8,
-             "participant": {"code": "SY01"}}
+    scene = {
+        "bip": "half",
+        "cloth": {"mass_per_area_kg_m2": 40.0},
+        "blanket_color": [0.1, 0.2, 0.3],
+        "synthetic": True,
+        "movement": 8,
+        "participant": {"code": "SY01"},
+    }
     got = read_sequence(_with_scene(tmp_path, scene)).scene
-    assert got == SceneSpec(synthetic=True, bip="half", blanket_color=(0.1, 0.2, 0.3), cloth={"mass_per_area_kg_m2": 40.0},
-                            protocol={"bip": "half", "movement": 8, "participant": {"code": "SY01"}})
+    assert got == SceneSpec(
+        synthetic=True,
+        bip="half",
+        blanket_color=(0.1, 0.2, 0.3),
+        cloth={"mass_per_area_kg_m2": 40.0},
+        protocol={"bip": "half", "movement": 8, "participant": {"code": "SY01"}},
+    )
     assert read_sequence(_with_scene(tmp_path, None)).scene is None  # 3DPW's own files have none
-    for bad, field in (({"bip": np.zeros(3)}, "blanketgen_scene"), ({"bip": "sideways"}, "'bip'"),
-                       ({"blanket_colour": [0, 0, 0]}, "'blanket_colour'"), ({"blanket_color": [0.1, 0.2]}, "'blanket_color'"),
-                       ({"cloth": {"mass_per_area_kg_m2": -1.0}}, "'cloth'"), ({"qc": {"no_such_field": 1}}, "'qc'")):
+    for bad, field in (
+        ({"bip": np.zeros(3)}, "blanketgen_scene"),
+        ({"bip": "sideways"}, "'bip'"),
+        ({"blanket_colour": [0, 0, 0]}, "'blanket_colour'"),
+        ({"blanket_color": [0.1, 0.2]}, "'blanket_color'"),
+        ({"cloth": {"mass_per_area_kg_m2": -1.0}}, "'cloth'"),
+        ({"qc": {"no_such_field": 1}}, "'qc'"),
+    ):
         path = _with_scene(tmp_path, bad)
         with pytest.raises(DatasetError) as err:
             read_sequence(path)
@@ -167,7 +218,9 @@ def test_a_pillow_is_a_closed_outward_cushion_of_the_size_asked():
     edges = Counter(tuple(sorted(e)) for t in p.triangles.tolist() for e in ((t[0], t[1]), (t[1], t[2]), (t[2], t[0])))
     assert set(edges.values()) == {2}  # closed: every edge between two triangles
     lo, hi = p.vertices.min(0), p.vertices.max(0)
-    assert np.allclose(hi - lo, [0.6, 0.1, 0.35]) and np.allclose(lo[1], 0.0)  # across x, up y, along z; on the mattress
+    assert np.allclose(hi - lo, [0.6, 0.1, 0.35]) and np.allclose(
+        lo[1], 0.0
+    )  # across x, up y, along z; on the mattress
     # Off the mesh's grid lines: a ray along an edge is the crossing count's degenerate case.
     probe = centre + np.array([[0.013, 0.05, 0.007], [0.013, 0.12, 0.007], [0.35, 0.02, 0.007], [0.013, 0.05, -0.15]])
     assert winding_number(probe, p.vertices, p.triangles).tolist() == [1, 0, 0, 1]  # outward: +1 inside
@@ -187,17 +240,33 @@ def test_a_malformed_pillow_or_bed_in_a_sequence_is_a_one_line_error_naming_it(t
     (cushion,) = world_props(ctx)
     assert cushion.name == "pillow" and np.allclose(cushion.vertices.max(0) - cushion.vertices.min(0), [0.6, 0.1, 0.35])
     frame, size, thickness = world_bed(ctx)
-    assert size == (2.0, 0.9) and thickness == 0.15 and np.allclose(frame.axes[1], [1, 0, 0])  # down x head: the bed width axis
-    cases = [({"bed": flat, "pillow": spec}, "'pillow' is malformed") for spec in
-             ({"centre": [0, 0], "size": [0.35, 0.6, 0.1]}, {"size": [0.35, 0.6, 0.1]}, {"centre": [0, 0, 0], "size": [0.3, -1, 0.1]})]
+    assert (
+        size == (2.0, 0.9) and thickness == 0.15 and np.allclose(frame.axes[1], [1, 0, 0])
+    )  # down x head: the bed width axis
+    cases = [
+        ({"bed": flat, "pillow": spec}, "'pillow' is malformed")
+        for spec in (
+            {"centre": [0, 0], "size": [0.35, 0.6, 0.1]},
+            {"size": [0.35, 0.6, 0.1]},
+            {"centre": [0, 0, 0], "size": [0.3, -1, 0.1]},
+        )
+    ]
     cases.append(({"pillow": good}, "'pillow' is malformed (has no 'bed' to lay it on)"))
-    cases += [({"bed": broken}, "'bed' is malformed") for broken in
-              ({**flat, "down": [0, 0, -1]}, {k: v for k, v in flat.items() if k != "size"}, {**flat, "centre": [0, 0]})]
+    cases += [
+        ({"bed": broken}, "'bed' is malformed")
+        for broken in (
+            {**flat, "down": [0, 0, -1]},
+            {k: v for k, v in flat.items() if k != "size"},
+            {**flat, "centre": [0, 0]},
+        )
+    ]
     for scene, what in cases:
         path = _with_scene(tmp_path, scene)
         with pytest.raises(DatasetError) as err:
             read_sequence(path)
-        assert str(err.value).startswith(f"{path}: blanketgen_scene {what}") and "\n" not in str(err.value), str(err.value)
+        assert str(err.value).startswith(f"{path}: blanketgen_scene {what}") and "\n" not in str(err.value), str(
+            err.value
+        )
 
 
 @pytest.mark.slow
@@ -258,8 +327,11 @@ def test_depth_at_a_joint_s_pixel_is_what_a_ray_cast_against_the_meshes_finds(ti
     from blanketgen.scene.props import pillow_from_spec
 
     cfg = load_config(tiny_synth / "cfg.yaml")
-    seg = next(s for s in json.loads((tiny_synth / "augmented" / "segments.json").read_text())["segments"]
-               if "_full_" in s["video"] and s["frames"])
+    seg = next(
+        s
+        for s in json.loads((tiny_synth / "augmented" / "segments.json").read_text())["segments"]
+        if "_full_" in s["video"] and s["frames"]
+    )
     src = tiny_synth / "source"
     ctx = build_context(cfg, anny_body, src / "sequenceFiles" / "test" / f"{seg['sequence']}.pkl", "test", src)
     sc = segment_scene(ctx, cfg, 0, seg["start"], ctx.n)
@@ -286,10 +358,17 @@ def test_depth_at_a_joint_s_pixel_is_what_a_ray_cast_against_the_meshes_finds(ti
     centre = camera_center(E)
     for i in (0, seg["frames"] - 1):  # the first frame after settling and the last one written
         f = seg["start"] + i
-        tris = np.concatenate([body.vertices[f][body.faces], (blanket[i] + pelvis0)[quads_to_triangles(sc.plan.blanket_quads)],
-                               mattress]).astype(np.float64)
-        depth = np.asarray(Image.open(tiny_synth / "augmented" / "depth" / "test" / seg["sequence"] / seg["video"]
-                                      / f"depth_{f:05d}.png")).astype(float) / 1000.0
+        tris = np.concatenate(
+            [body.vertices[f][body.faces], (blanket[i] + pelvis0)[quads_to_triangles(sc.plan.blanket_quads)], mattress]
+        ).astype(np.float64)
+        depth = (
+            np.asarray(
+                Image.open(
+                    tiny_synth / "augmented" / "depth" / "test" / seg["sequence"] / seg["video"] / f"depth_{f:05d}.png"
+                )
+            ).astype(float)
+            / 1000.0
+        )
         for j in (15, 4, 0):  # head (visible), a knee and the pelvis (under the blanket)
             x, y = np.round(project(world_to_camera(body.joints[f, j][None], E), K)[0]).astype(int)
             ray_cam = np.array([(x - K.cx) / K.fx, (y - K.cy) / K.fy, 1.0])
@@ -306,8 +385,9 @@ def test_every_image_records_its_recording_s_protocol_in_both_jsons(tiny_synth):
         images = json.loads((tiny_synth / "augmented" / "json" / name).read_text())["images"]
         for im in images:
             want = meta[im["source_sequence"]]
-            assert {k: im["protocol"][k] for k in ("movement", "bip", "blanket", "bpm", "hand", "lighting")} == \
-                {k: want[k] for k in ("movement", "bip", "blanket", "bpm", "hand", "lighting")}
+            assert {k: im["protocol"][k] for k in ("movement", "bip", "blanket", "bpm", "hand", "lighting")} == {
+                k: want[k] for k in ("movement", "bip", "blanket", "bpm", "hand", "lighting")
+            }
             assert im["protocol"]["participant"]["code"] == want["participant"]["code"]
 
 
@@ -317,7 +397,9 @@ def test_a_half_pulled_blanket_starts_folded_over_the_shins_keeping_its_edge_len
     from blanketgen.synth.subjects import sample_participants
 
     skel = sample_participants(1)[0].skeleton()
-    joints = (skel - skel[0]) @ np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]]).T  # lying face up: head toward -Z, front up
+    joints = (skel - skel[0]) @ np.array(
+        [[1.0, 0, 0], [0, 0, 1], [0, -1, 0]]
+    ).T  # lying face up: head toward -Z, front up
     axes = np.array([[0.0, 0, -1], [-1.0, 0, 0], [0, -1.0, 0]])  # u toward the head, w, n down
     body = joints + [0.0, 0.1, 0.0]
     cfg = SceneConfig()
@@ -332,6 +414,8 @@ def test_a_half_pulled_blanket_starts_folded_over_the_shins_keeping_its_edge_len
     u = half @ axes[0]
     shins = 0.375 * (joints[4] + joints[5]) + 0.125 * (joints[7] + joints[8])
     toes = 0.5 * (joints[10] + joints[11])
-    assert u.max() == pytest.approx(shins @ axes[0]) and u.min() > toes @ axes[0] - 0.13  # from the shins to past the toes
+    assert (
+        u.max() == pytest.approx(shins @ axes[0]) and u.min() > toes @ axes[0] - 0.13
+    )  # from the shins to past the toes
     heights = np.unique(np.round(-(half @ axes[2]) / FOLD_LAYER_M, 6))
     assert len(heights) >= 3  # several layers, each above the one below

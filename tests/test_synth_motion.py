@@ -93,7 +93,9 @@ def test_belly_down_spread_facing_down_arms_and_legs_out_every_other_timing():
     front = np.cross(left, chest)  # the body's front (SMPL +Z)
     assert (front[:, 1] < -0.5 * np.linalg.norm(front, axis=1)).all()  # facing the mattress
     up_rest = joints(recording_motion(2, BPM, seed=3))
-    assert ((j[:, 15] - j[:, 0]) @ (up_rest[0, 15] - up_rest[0, 0]) > 0).all()  # the head at the bed's head, as lying face up
+    assert (
+        (j[:, 15] - j[:, 0]) @ (up_rest[0, 15] - up_rest[0, 0]) > 0
+    ).all()  # the head at the bed's head, as lying face up
     feet_apart = np.linalg.norm(j[b, 7] - j[b, 8], axis=1)
     hands_apart = np.linalg.norm(j[b, 20] - j[b, 21], axis=1)
     spread = np.arange(21) % 2 == 1
@@ -158,7 +160,9 @@ def test_mirror_is_an_involution_and_swaps_the_sides():
     p = np.random.default_rng(0).normal(size=(24, 3))
     assert np.allclose(mirror(mirror(p)), p)
     j, jm = (forward_kinematics(x.reshape(1, 72), np.zeros((1, 3)))[0] for x in (p, mirror(p)))
-    assert np.allclose(jm[[2, 1, 5, 4]] * [-1, 1, 1], j[[1, 2, 4, 5]], atol=0.02)  # SMPL's skeleton is symmetric to 1 cm
+    assert np.allclose(
+        jm[[2, 1, 5, 4]] * [-1, 1, 1], j[[1, 2, 4, 5]], atol=0.02
+    )  # SMPL's skeleton is symmetric to 1 cm
 
 
 def _angle(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:

@@ -46,7 +46,9 @@ class Intrinsics:
         """The same camera for a resized image (pixels scale, the field of view does not)."""
         sx, sy = width / self.width, height / self.height
         # Scale about pixel edges, not centres: (c + 0.5) * s - 0.5.
-        return Intrinsics(self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5, (self.cy + 0.5) * sy - 0.5, width, height)
+        return Intrinsics(
+            self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5, (self.cy + 0.5) * sy - 0.5, width, height
+        )
 
 
 def project(points_cam: np.ndarray, K: Intrinsics) -> np.ndarray:
@@ -135,7 +137,9 @@ def gl_projection(K: Intrinsics, near: float, far: float) -> np.ndarray:
     return P
 
 
-def smpl_to_camera(global_orient: np.ndarray, trans: np.ndarray, root_rest: np.ndarray, extrinsic: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def smpl_to_camera(
+    global_orient: np.ndarray, trans: np.ndarray, root_rest: np.ndarray, extrinsic: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Express a SMPL body's global orientation and translation in the camera frame.
 
     SMPL rotates about its root joint J0, not the origin, so the camera translation is
@@ -148,7 +152,9 @@ def smpl_to_camera(global_orient: np.ndarray, trans: np.ndarray, root_rest: np.n
     return orient, trans_cam
 
 
-def interpolate_gaps(extrinsics: np.ndarray, valid: np.ndarray, max_gap: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def interpolate_gaps(
+    extrinsics: np.ndarray, valid: np.ndarray, max_gap: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Fill short runs of invalid camera poses; leave long ones out.
 
     A run of at most ``max_gap`` invalid frames with valid frames on both sides gets its

@@ -13,7 +13,9 @@ def alpha_over(background: np.ndarray, render_rgba: np.ndarray) -> np.ndarray:
     """
     bg = np.asarray(background)
     if bg.shape[:2] != render_rgba.shape[:2]:
-        raise ValueError(f"render is {render_rgba.shape[1]}x{render_rgba.shape[0]} but the frame is {bg.shape[1]}x{bg.shape[0]}")
+        raise ValueError(
+            f"render is {render_rgba.shape[1]}x{render_rgba.shape[0]} but the frame is {bg.shape[1]}x{bg.shape[0]}"
+        )
     if bg.dtype != np.uint8:
         return _mix(bg, render_rgba)
     # Only the rows and columns the blanket reaches are mixed (at 1080 x 1920 the blend of

@@ -103,8 +103,10 @@ def _rows(model: type[BaseModel], defaults: dict, prefix: str, unhashed: set[str
         if dotted in unhashed:
             description = f"{description} *(not hashed)*".strip()
         default = f"`{json.dumps(defaults[name])}`"
-        rows.append(f"| `{dotted}` | `{_cell(_type_name(info.annotation))}` | {_cell(default)} | "
-                    f"{_cell(_allowed(info))} | {_cell(description)} |")
+        rows.append(
+            f"| `{dotted}` | `{_cell(_type_name(info.annotation))}` | {_cell(default)} | "
+            f"{_cell(_allowed(info))} | {_cell(description)} |"
+        )
     return rows
 
 

@@ -41,4 +41,3 @@ def require(extra: str, what: str) -> None:
             importlib.import_module(module)
         except ImportError:
             raise MissingExtra(missing_message(what, extra, module)) from None
-

@@ -117,8 +117,15 @@ def _write_mp4(path: Path, frames: list[np.ndarray], fps: int) -> None:
     tmp.replace(path)
 
 
-def write_preview(augmented: Path, split: str, out: Path | None = None, video: str | None = None,
-                  rows: int = 6, fps: int = 15, source: Path | None = None) -> list[Path]:
+def write_preview(
+    augmented: Path,
+    split: str,
+    out: Path | None = None,
+    video: str | None = None,
+    rows: int = 6,
+    fps: int = 15,
+    source: Path | None = None,
+) -> list[Path]:
     """Contact sheet of the split (unless one video is asked for) and an MP4 per video.
 
     out: a folder (default ``DIR/preview``), a ``.png`` for the contact sheet (MP4s beside
@@ -138,7 +145,9 @@ def write_preview(augmented: Path, split: str, out: Path | None = None, video: s
         v.sort(key=lambda im: im["source_frame"])
     if video is not None:
         if video not in videos:
-            raise PreviewError(f"no video '{video}' in split '{split}' (there are {len(videos)}: {', '.join(sorted(videos)[:5])}...)")
+            raise PreviewError(
+                f"no video '{video}' in split '{split}' (there are {len(videos)}: {', '.join(sorted(videos)[:5])}...)"
+            )
         videos = {video: videos[video]}
     if not videos:
         raise PreviewError(f"{augmented}: no generated frames in split '{split}' to preview")
@@ -158,7 +167,9 @@ def write_preview(augmented: Path, split: str, out: Path | None = None, video: s
     if video is None:
         all_images = [im for v in videos.values() for im in v]
         pick = np.unique(np.linspace(0, len(all_images) - 1, min(rows, len(all_images))).round().astype(int))
-        sheet = np.concatenate([_panel(augmented, source, all_images[i], anns[all_images[i]["id"]]) for i in pick], axis=0)
+        sheet = np.concatenate(
+            [_panel(augmented, source, all_images[i], anns[all_images[i]["id"]]) for i in pick], axis=0
+        )
         sheet_path = sheet_path or folder / f"contact_sheet_{split}.png"
         Image.fromarray(sheet).save(sheet_path)
         written.append(sheet_path)

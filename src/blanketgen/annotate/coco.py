@@ -48,19 +48,31 @@ def coco_view(labels, smpl_px: np.ndarray, face_px: np.ndarray) -> tuple[np.ndar
     return kp, labels.v[idx], labels.hidden_by_blanket[idx], labels.hidden_by_body[idx]
 
 
-def person_annotation(keypoints_px: np.ndarray, v: np.ndarray, bbox: list[float], area: float, visible_mask: np.ndarray,
-                      blanket_mask: np.ndarray, hidden_by_blanket: np.ndarray, hidden_by_body: np.ndarray, coverage: float,
-                      **extra: object) -> dict:
+def person_annotation(
+    keypoints_px: np.ndarray,
+    v: np.ndarray,
+    bbox: list[float],
+    area: float,
+    visible_mask: np.ndarray,
+    blanket_mask: np.ndarray,
+    hidden_by_blanket: np.ndarray,
+    hidden_by_body: np.ndarray,
+    coverage: float,
+    **extra: object,
+) -> dict:
     """One person's COCO annotation without its ids (see the module doc for the fields)."""
     kp = np.asarray(keypoints_px, dtype=np.float64).reshape(17, 2)
     v = np.asarray(v, dtype=int).reshape(17)
     flat = np.concatenate([np.where(v[:, None] > 0, np.round(kp, 2), 0.0), v[:, None]], axis=1)
     return {
-        "category_id": 1, "iscrowd": 0,
+        "category_id": 1,
+        "iscrowd": 0,
         "keypoints": [float(x) if k % 3 < 2 else int(x) for k, x in enumerate(flat.reshape(-1))],
         "num_keypoints": int((v > 0).sum()),
-        "bbox": [round(float(b), 2) for b in bbox], "area": float(area),
-        "segmentation": rle(visible_mask), "blanket_segmentation": rle(blanket_mask),
+        "bbox": [round(float(b), 2) for b in bbox],
+        "area": float(area),
+        "segmentation": rle(visible_mask),
+        "blanket_segmentation": rle(blanket_mask),
         "blanket_coverage": None if not np.isfinite(coverage) else round(float(coverage), 4),
         "hidden_by_blanket": [COCO17[k] for k in np.where(np.asarray(hidden_by_blanket) & (v > 0))[0]],
         "hidden_by_body": [COCO17[k] for k in np.where(np.asarray(hidden_by_body) & (v > 0))[0]],
@@ -71,8 +83,18 @@ def person_annotation(keypoints_px: np.ndarray, v: np.ndarray, bbox: list[float]
 def coco_person(labels, smpl_px: np.ndarray, face_px: np.ndarray, bbox: list[float], **extra: object) -> dict:
     """annotate.labels.SubjectLabels (24 SMPL joints + 5 face landmarks) -> COCO annotation."""
     kp, v, blanket, body = coco_view(labels, smpl_px, face_px)
-    return person_annotation(kp, v, bbox, float(labels.silhouette_px), labels.visible_mask, labels.blanket_over_mask,
-                             blanket, body, labels.coverage, **extra)
+    return person_annotation(
+        kp,
+        v,
+        bbox,
+        float(labels.silhouette_px),
+        labels.visible_mask,
+        labels.blanket_over_mask,
+        blanket,
+        body,
+        labels.coverage,
+        **extra,
+    )
 
 
 @dataclass
@@ -83,7 +105,9 @@ class CocoKeypointsJson:
     annotations: list[dict] = field(default_factory=list)
 
     def add_image(self, image_id: int, file_name: str, width: int, height: int, **extra: object) -> None:
-        self.images.append({"id": int(image_id), "file_name": file_name, "width": int(width), "height": int(height), **extra})
+        self.images.append(
+            {"id": int(image_id), "file_name": file_name, "width": int(width), "height": int(height), **extra}
+        )
 
     def add_annotation(self, image_id: int, ann: dict) -> dict:
         ann = {"id": len(self.annotations) + 1, "image_id": int(image_id), **ann}  # COCOeval reads id 0 as "unmatched"
@@ -95,7 +119,9 @@ INFO = {"description": "BlanketGen: blanket-occluded frames, keypoint visibility
 
 
 def write(path: Path, doc: CocoKeypointsJson) -> None:
-    write_json_atomic(path, {"info": INFO, "images": doc.images, "annotations": doc.annotations, "categories": [CATEGORY]})
+    write_json_atomic(
+        path, {"info": INFO, "images": doc.images, "annotations": doc.annotations, "categories": [CATEGORY]}
+    )
 
 
 def read(path: Path) -> CocoKeypointsJson:
@@ -111,13 +137,22 @@ def people(doc: CocoKeypointsJson, path: Path) -> list[LabelledPerson]:
         try:
             kp = np.asarray(a["keypoints"], dtype=np.float64).reshape(17, 3)
             x, y, w, h = (float(b) for b in a["bbox"])
-            out.append(LabelledPerson(
-                image_id=im["id"], annotation_id=a.get("id", n), person_id=int(a.get("person_id", k)),
-                sequence=im.get("source_sequence") or im.get("sequence", "?"), file_name=im["file_name"], label_joints=COCO17,
-                visibility=kp[:, 2].astype(int), hidden_by_blanket=np.isin(names, a.get("hidden_by_blanket", [])),
-                hidden_by_body=np.isin(names, a.get("hidden_by_body", [])),
-                coverage=coverage_value(a.get("blanket_coverage", im.get("blanket_coverage"))), bbox=(x, y, w, h),
-                keypoints_px=kp[:, :2]))
+            out.append(
+                LabelledPerson(
+                    image_id=im["id"],
+                    annotation_id=a.get("id", n),
+                    person_id=int(a.get("person_id", k)),
+                    sequence=im.get("source_sequence") or im.get("sequence", "?"),
+                    file_name=im["file_name"],
+                    label_joints=COCO17,
+                    visibility=kp[:, 2].astype(int),
+                    hidden_by_blanket=np.isin(names, a.get("hidden_by_blanket", [])),
+                    hidden_by_body=np.isin(names, a.get("hidden_by_body", [])),
+                    coverage=coverage_value(a.get("blanket_coverage", im.get("blanket_coverage"))),
+                    bbox=(x, y, w, h),
+                    keypoints_px=kp[:, :2],
+                )
+            )
         except (KeyError, ValueError, TypeError) as err:
             raise FormatError(f"{path}: annotation {a.get('id', n)} lacks or mangles a field ({err})") from None
     return out

@@ -18,8 +18,13 @@ from blanketgen.atomic import write_json_atomic
 def result_entry(image_id: int, person_id: int, keypoints: np.ndarray) -> dict:
     """(17, 3) [x, y, score] -> one results entry."""
     kp = np.asarray(keypoints, dtype=np.float64).reshape(17, 3)
-    return {"image_id": int(image_id), "category_id": 1, "person_id": int(person_id),
-            "keypoints": [round(float(v), 3) for v in kp.reshape(-1)], "score": round(float(kp[:, 2].mean()), 4)}
+    return {
+        "image_id": int(image_id),
+        "category_id": 1,
+        "person_id": int(person_id),
+        "keypoints": [round(float(v), 3) for v in kp.reshape(-1)],
+        "score": round(float(kp[:, 2].mean()), 4),
+    }
 
 
 def write(path: Path, results: list[dict]) -> None:

@@ -52,8 +52,10 @@ def _hybrik(frames: list[FrameRecord]) -> hybrik.HybrikJson:
     for rec in frames:
         doc.add_record(rec.image, rec.hybrik)
         approximated.update(rec.approximated)
-    doc.info = {"description": "BlanketGen: blanket-occluded frames; label fields beside HybrIK's own",
-                "approximated_fields": sorted(approximated)}
+    doc.info = {
+        "description": "BlanketGen: blanket-occluded frames; label fields beside HybrIK's own",
+        "approximated_fields": sorted(approximated),
+    }
     return doc
 
 
@@ -62,9 +64,16 @@ def _coco(frames: list[FrameRecord]) -> coco.CocoKeypointsJson:
     first = 0  # the HybrIK json's id of the frame's first annotation
     for image_id, rec in enumerate(frames):
         im = rec.image
-        doc.add_image(image_id, f"{im['sequence']}/{im['file_name']}", im["width"], im["height"],
-                      source_sequence=im["source_sequence"], source_frame=im["source_frame"], video=im["video"],
-                      **({"protocol": im["protocol"]} if "protocol" in im else {}))
+        doc.add_image(
+            image_id,
+            f"{im['sequence']}/{im['file_name']}",
+            im["width"],
+            im["height"],
+            source_sequence=im["source_sequence"],
+            source_frame=im["source_frame"],
+            video=im["video"],
+            **({"protocol": im["protocol"]} if "protocol" in im else {}),
+        )
         for k, ann in enumerate(rec.coco):
             doc.add_annotation(image_id, {**ann, "hybrik_annotation_id": first + k})
         first += len(rec.hybrik)
@@ -74,11 +83,18 @@ def _coco(frames: list[FrameRecord]) -> coco.CocoKeypointsJson:
 HYBRIK = Format("hybrik", "json/3DPW_{split}.json", True, _hybrik, hybrik.write, hybrik.read)
 COCO_KEYPOINTS = Format("coco_keypoints", "json/coco_keypoints_{split}.json", True, _coco, coco.write, coco.read)
 SEGMENTS = Format("segments", "segments.json", False, lambda run: run.segments, segments.write, segments.read)
-REPORT = Format("report", "report.json", False, lambda run: report.build_report(run.stats, run.segments.segments),
-                report.write, report.read)
+REPORT = Format(
+    "report",
+    "report.json",
+    False,
+    lambda run: report.build_report(run.stats, run.segments.segments),
+    report.write,
+    report.read,
+)
 # {split} is "<augmented|original>_<split>": the model on our frames and on the originals.
-COCO_RESULTS = Format("coco_results", "coco_results_{split}.json", True, list, coco_results.write, coco_results.read,
-                      stage="baseline")
+COCO_RESULTS = Format(
+    "coco_results", "coco_results_{split}.json", True, list, coco_results.write, coco_results.read, stage="baseline"
+)
 # {split} is the split; the writer numbers the shards (shards.SHARD_PATTERN).
 WEBDATASET = Format("webdataset", "{split}", True, shards.samples, shards.write, shards.read, stage="export")
 

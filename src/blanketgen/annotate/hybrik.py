@@ -26,8 +26,12 @@ from blanketgen.camera import Intrinsics, project, smpl_to_camera, world_to_came
 
 # Our per-annotation label fields (24 SMPL joints each), in the order they are written.
 VISIBILITY, HIDDEN_BY_BLANKET, HIDDEN_BY_BODY, IN_IMAGE, COVERAGE = (
-    "smpl_joint_visibility", "smpl_joint_hidden_by_blanket", "smpl_joint_hidden_by_body", "smpl_joint_in_image",
-    "blanket_coverage")
+    "smpl_joint_visibility",
+    "smpl_joint_hidden_by_blanket",
+    "smpl_joint_hidden_by_body",
+    "smpl_joint_in_image",
+    "blanket_coverage",
+)
 
 
 @dataclass
@@ -73,36 +77,64 @@ def to_camera(K: Intrinsics, extrinsic: np.ndarray, s: FrameGroundTruth) -> Came
     h36m = world_to_camera(s.h36m_world, extrinsic) if s.h36m_world is not None else h36m_from_smpl(j_cam)
     orient, trans_cam = smpl_to_camera(s.pose[:3], s.trans, s.root_rest, extrinsic)
     pts = project(world_to_camera(s.vertices_world, extrinsic), K) if s.vertices_world is not None else j_img[:, :2]
-    return CameraGroundTruth(s.person_id, j_cam, j_img, h36m, np.concatenate([orient, s.pose[3:]]), trans_cam, s.betas,
-                             s.gender, bbox_xywh(pts, K.width, K.height))
+    return CameraGroundTruth(
+        s.person_id,
+        j_cam,
+        j_img,
+        h36m,
+        np.concatenate([orient, s.pose[3:]]),
+        trans_cam,
+        s.betas,
+        s.gender,
+        bbox_xywh(pts, K.width, K.height),
+    )
 
 
 def label_fields(lab: SubjectLabels) -> dict:
     """Our label fields of one annotation, from the labels of its 24 SMPL joints."""
-    return {VISIBILITY: lab.v[:24].tolist(),
-            HIDDEN_BY_BLANKET: lab.hidden_by_blanket[:24].astype(int).tolist(),
-            HIDDEN_BY_BODY: lab.hidden_by_body[:24].astype(int).tolist(),
-            IN_IMAGE: lab.in_image[:24].astype(int).tolist(),
-            COVERAGE: None if np.isnan(lab.coverage) else round(lab.coverage, 4)}
+    return {
+        VISIBILITY: lab.v[:24].tolist(),
+        HIDDEN_BY_BLANKET: lab.hidden_by_blanket[:24].astype(int).tolist(),
+        HIDDEN_BY_BODY: lab.hidden_by_body[:24].astype(int).tolist(),
+        IN_IMAGE: lab.in_image[:24].astype(int).tolist(),
+        COVERAGE: None if np.isnan(lab.coverage) else round(lab.coverage, 4),
+    }
 
 
 def annotation(gt: CameraGroundTruth, labels: SubjectLabels | None = None) -> dict:
     """One annotation without its ids (given when the json is assembled)."""
     bbox = gt.bbox
     return {
-        "id": -1, "image_id": -1, "category_id": 1, "iscrowd": 0,
-        "bbox": bbox, "area": bbox[2] * bbox[3], "person_id": int(gt.person_id),
-        "smpl_param": {"shape": [float(b) for b in gt.betas[:10]], "pose": gt.pose_cam.tolist(), "trans": gt.trans_cam.tolist(),
-                       "gender": gt.gender},
-        "h36m_joints": gt.h36m_cam.tolist(), "smpl_joint_cam": gt.joints_cam.tolist(), "smpl_joint_img": gt.joints_img.tolist(),
+        "id": -1,
+        "image_id": -1,
+        "category_id": 1,
+        "iscrowd": 0,
+        "bbox": bbox,
+        "area": bbox[2] * bbox[3],
+        "person_id": int(gt.person_id),
+        "smpl_param": {
+            "shape": [float(b) for b in gt.betas[:10]],
+            "pose": gt.pose_cam.tolist(),
+            "trans": gt.trans_cam.tolist(),
+            "gender": gt.gender,
+        },
+        "h36m_joints": gt.h36m_cam.tolist(),
+        "smpl_joint_cam": gt.joints_cam.tolist(),
+        "smpl_joint_img": gt.joints_img.tolist(),
         **(label_fields(labels) if labels is not None else {}),
     }
 
 
 def image_entry(file_name: str, sequence: str, K: Intrinsics, **extra: object) -> dict:
     """One image of the json, without its id (given when the json is assembled)."""
-    return {"file_name": file_name, "sequence": sequence, "width": K.width, "height": K.height,
-            "cam_param": {"focal": [K.fx, K.fy], "princpt": [K.cx, K.cy]}, **extra}
+    return {
+        "file_name": file_name,
+        "sequence": sequence,
+        "width": K.width,
+        "height": K.height,
+        "cam_param": {"focal": [K.fx, K.fy], "princpt": [K.cx, K.cy]},
+        **extra,
+    }
 
 
 @dataclass
@@ -126,8 +158,15 @@ class HybrikJson:
 
 
 def write(path: Path, doc: HybrikJson) -> None:
-    write_json_atomic(path, {"info": doc.info, "images": doc.images, "annotations": doc.annotations,
-                             "categories": [{"id": 1, "name": "person"}]})
+    write_json_atomic(
+        path,
+        {
+            "info": doc.info,
+            "images": doc.images,
+            "annotations": doc.annotations,
+            "categories": [{"id": 1, "name": "person"}],
+        },
+    )
 
 
 def read(path: Path) -> HybrikJson:
@@ -141,16 +180,23 @@ def people(doc: HybrikJson, path: Path) -> list[LabelledPerson]:
     out: list[LabelledPerson] = []
     for n, k, im, a in each_annotation(doc.images, doc.annotations, path):
         try:
-            out.append(LabelledPerson(
-                image_id=im["id"], annotation_id=a.get("id", n), person_id=int(a.get("person_id", k)),
-                sequence=im.get("source_sequence") or im.get("sequence", "?"),
-                file_name=f"{im.get('sequence', '')}/{im['file_name']}".lstrip("/"), label_joints=SMPL24,
-                visibility=np.asarray(a.get(VISIBILITY, [2] * 24), dtype=int).reshape(24),
-                hidden_by_blanket=np.asarray(a.get(HIDDEN_BY_BLANKET, [0] * 24), dtype=bool).reshape(24),
-                hidden_by_body=np.asarray(a.get(HIDDEN_BY_BODY, [0] * 24), dtype=bool).reshape(24),
-                coverage=coverage_value(a.get(COVERAGE, im.get(COVERAGE))), bbox=_bbox(a.get("bbox", (0.0, 0.0, 0.0, 0.0))),
-                smpl_joints_cam=np.asarray(a["smpl_joint_cam"], dtype=np.float64).reshape(24, 3),
-                h36m_joints_cam=np.asarray(a["h36m_joints"], dtype=np.float64).reshape(17, 3)))
+            out.append(
+                LabelledPerson(
+                    image_id=im["id"],
+                    annotation_id=a.get("id", n),
+                    person_id=int(a.get("person_id", k)),
+                    sequence=im.get("source_sequence") or im.get("sequence", "?"),
+                    file_name=f"{im.get('sequence', '')}/{im['file_name']}".lstrip("/"),
+                    label_joints=SMPL24,
+                    visibility=np.asarray(a.get(VISIBILITY, [2] * 24), dtype=int).reshape(24),
+                    hidden_by_blanket=np.asarray(a.get(HIDDEN_BY_BLANKET, [0] * 24), dtype=bool).reshape(24),
+                    hidden_by_body=np.asarray(a.get(HIDDEN_BY_BODY, [0] * 24), dtype=bool).reshape(24),
+                    coverage=coverage_value(a.get(COVERAGE, im.get(COVERAGE))),
+                    bbox=_bbox(a.get("bbox", (0.0, 0.0, 0.0, 0.0))),
+                    smpl_joints_cam=np.asarray(a["smpl_joint_cam"], dtype=np.float64).reshape(24, 3),
+                    h36m_joints_cam=np.asarray(a["h36m_joints"], dtype=np.float64).reshape(17, 3),
+                )
+            )
         except (KeyError, ValueError, TypeError) as err:
             raise FormatError(f"{path}: annotation {a.get('id', n)} lacks or mangles a field ({err})") from None
     return out

@@ -30,10 +30,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from blanketgen.mesh.raster import owner_map, rasterize_depth
 from blanketgen.annotate.visibility import hidden_by_blanket, occluder_thickness, projected_near
 from blanketgen.body.joints import SMPL_PARENTS
 from blanketgen.camera import Intrinsics, project
+from blanketgen.mesh.raster import owner_map, rasterize_depth
 
 VISIBLE, HIDDEN, OUTSIDE = 2, 1, 0
 _BODY_DEPTH_TOLERANCE_M = 0.01  # another body must be this much nearer than the keypoint
@@ -56,10 +56,17 @@ class SubjectLabels:
     coverage: float  # blanket_over / silhouette, NaN when the subject is not in view
 
 
-def label_frame(K: Intrinsics, bodies_cam: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray | None]], joints_cam: list[np.ndarray],
-                landmarks_cam: list[np.ndarray], alpha: np.ndarray, blanket_cam: np.ndarray | None,
-                blanket_triangles: np.ndarray | None, threshold: float = 0.5,
-                depths: list[np.ndarray] | None = None) -> list[SubjectLabels]:
+def label_frame(
+    K: Intrinsics,
+    bodies_cam: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray | None]],
+    joints_cam: list[np.ndarray],
+    landmarks_cam: list[np.ndarray],
+    alpha: np.ndarray,
+    blanket_cam: np.ndarray | None,
+    blanket_triangles: np.ndarray | None,
+    threshold: float = 0.5,
+    depths: list[np.ndarray] | None = None,
+) -> list[SubjectLabels]:
     """Labels for every subject of one frame.
 
     bodies_cam: per subject (vertices (V, 3), faces (F, 3), face_parts (F,) or None) in the camera
@@ -96,8 +103,14 @@ def label_frame(K: Intrinsics, bodies_cam: Sequence[tuple[np.ndarray, np.ndarray
         if len(px):
             near = _faces_near_rays(v, f, pts[px], K)
             own = [_own_parts(int(k)) if (k < nj and parts is not None and nj == 24) else set() for k in px]
-            thick[px] = occluder_thickness(pts[px], tri[near], margin[px], px >= nj,
-                                           triangle_parts=None if parts is None else np.asarray(parts)[near], own_parts=own)
+            thick[px] = occluder_thickness(
+                pts[px],
+                tri[near],
+                margin[px],
+                px >= nj,
+                triangle_parts=None if parts is None else np.asarray(parts)[near],
+                own_parts=own,
+            )
         self_hidden = thick >= _MIN_OCCLUDER_M
         by_body = (other | self_hidden) & in_image
         by_blanket &= in_image
@@ -105,8 +118,18 @@ def label_frame(K: Intrinsics, bodies_cam: Sequence[tuple[np.ndarray, np.ndarray
         mine = owner == q
         silhouette = int(mine.sum())
         over = mine & blanket
-        out.append(SubjectLabels(v_, by_blanket, by_body, in_image, mine & ~blanket, over, silhouette,
-                                 float(over.sum() / silhouette) if silhouette else float("nan")))
+        out.append(
+            SubjectLabels(
+                v_,
+                by_blanket,
+                by_body,
+                in_image,
+                mine & ~blanket,
+                over,
+                silhouette,
+                float(over.sum() / silhouette) if silhouette else float("nan"),
+            )
+        )
     return out
 
 

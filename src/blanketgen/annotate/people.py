@@ -50,7 +50,11 @@ def read_json(path: Path) -> object:
 def read_coco_like(path: Path, what: str) -> dict:
     """A json with ``images`` and ``annotations`` (both our formats are COCO-shaped)."""
     data = read_json(path)
-    if not isinstance(data, dict) or not isinstance(data.get("images"), list) or not isinstance(data.get("annotations"), list):
+    if (
+        not isinstance(data, dict)
+        or not isinstance(data.get("images"), list)
+        or not isinstance(data.get("annotations"), list)
+    ):
         raise FormatError(f"{path}: not a {what} json (needs 'images' and 'annotations' lists)")
     return data
 
@@ -63,7 +67,9 @@ def each_annotation(images: list[dict], annotations: list[dict], path: Path) -> 
     for n, a in enumerate(annotations):
         im = by_id.get(a.get("image_id"))
         if im is None:
-            raise FormatError(f"{path}: annotation {a.get('id', n)} points at image {a.get('image_id')}, which is not listed")
+            raise FormatError(
+                f"{path}: annotation {a.get('id', n)} points at image {a.get('image_id')}, which is not listed"
+            )
         k = count[im["id"]] = count.get(im["id"], -1) + 1
         yield n, k, im, a
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 from blanketgen.annotate.people import FormatError, read_json
 from blanketgen.atomic import write_json_atomic
@@ -28,9 +29,13 @@ def write_chunk(path: Path, records: list[FrameRecord]) -> None:
 
 
 def read_chunk(path: Path) -> list[FrameRecord]:
-    data = read_json(path)
+    data: Any = read_json(path)
     try:
-        return [FrameRecord(r["image"], r["hybrik"], r["coco"], r["coverage"], r.get("approximated", []))
-                for r in data["records"]]  # type: ignore[index]
+        return [
+            FrameRecord(r["image"], r["hybrik"], r["coco"], r["coverage"], r.get("approximated", []))
+            for r in data["records"]
+        ]
     except (KeyError, TypeError) as err:
-        raise FormatError(f"{path}: not a BlanketGen chunk file ({err}); delete OUT/work and the manifest to start over") from None
+        raise FormatError(
+            f"{path}: not a BlanketGen chunk file ({err}); delete OUT/work and the manifest to start over"
+        ) from None

@@ -43,13 +43,17 @@ def reference_file(path: Path, split: str, splits: tuple[str, ...]) -> Path:
     path = Path(path)
     if path.is_file():
         if len(splits) > 1:
-            raise ReferenceError(f"--reference-json {path} is one file, but {len(splits)} splits are augmented "
-                                 f"({', '.join(splits)}); give HybrIK's json folder (3DPW_<split>*.json)")
+            raise ReferenceError(
+                f"--reference-json {path} is one file, but {len(splits)} splits are augmented "
+                f"({', '.join(splits)}); give HybrIK's json folder (3DPW_<split>*.json)"
+            )
         return path
     found = sorted(p for p in path.glob("*.json") if re.search(rf"(^|_){split}(_|\.|$)", p.name.lower()))
     if len(found) != 1:
-        raise ReferenceError(f"--reference-json {path}: expected one json for split '{split}' (like 3DPW_{split}_new.json), "
-                             f"found {', '.join(p.name for p in found) or 'none'}")
+        raise ReferenceError(
+            f"--reference-json {path}: expected one json for split '{split}' (like 3DPW_{split}_new.json), "
+            f"found {', '.join(p.name for p in found) or 'none'}"
+        )
     return found[0]
 
 
@@ -71,7 +75,9 @@ def load_reference(path: Path) -> dict[tuple[str, int], ReferenceFrame]:
         frames[key] = ReferenceFrame(im, [], str(path))
     for a in data["annotations"]:
         if a.get("image_id") not in images:
-            raise ReferenceError(f"{path}: annotation {a.get('id')} points at image {a.get('image_id')}, which is not listed")
+            raise ReferenceError(
+                f"{path}: annotation {a.get('id')} points at image {a.get('image_id')}, which is not listed"
+            )
         key = images[a["image_id"]]
         missing = [k for k in ("smpl_joint_cam",) if k not in a]
         if missing:
@@ -90,8 +96,10 @@ def match_people(ref: ReferenceFrame, joints_cam: dict[int, np.ndarray], where: 
         if not dist or dist[0][0] > MATCH_MAX_M:
             continue
         if len(dist) > 1 and dist[1][0] < AMBIGUOUS_RATIO * dist[0][0] and dist[1][0] < MATCH_MAX_M:
-            raise ReferenceError(f"{ref.source}: {where}: reference annotation {a.get('id')} is {dist[0][0] * 1000:.0f} mm from "
-                                 f"subject {dist[0][1]} and {dist[1][0] * 1000:.0f} mm from subject {dist[1][1]}: ambiguous")
+            raise ReferenceError(
+                f"{ref.source}: {where}: reference annotation {a.get('id')} is {dist[0][0] * 1000:.0f} mm from "
+                f"subject {dist[0][1]} and {dist[1][0] * 1000:.0f} mm from subject {dist[1][1]}: ambiguous"
+            )
         if dist[0][1] in out:
             raise ReferenceError(f"{ref.source}: {where}: two reference annotations match subject {dist[0][1]}")
         out[dist[0][1]] = a

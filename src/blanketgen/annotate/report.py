@@ -20,8 +20,13 @@ from blanketgen.simulate.contact import merge
 
 # Dissertation 4.7: 134,422 frames generated, 38,023 excluded (66 failed videos: 14,332
 # frames; 172 videos with frozen cameras: 23,691 frames), 96,399 kept in 1,037 videos.
-SEED = {"frames_generated": 134422, "frames_kept": 96399, "videos": 1037, "excluded_failed_simulation": 14332,
-        "excluded_invalid_camera": 23691}
+SEED = {
+    "frames_generated": 134422,
+    "frames_kept": 96399,
+    "videos": 1037,
+    "excluded_failed_simulation": 14332,
+    "excluded_invalid_camera": 23691,
+}
 
 
 @dataclass(frozen=True)
@@ -50,8 +55,11 @@ def _summary(stats: list[SubjectStats], segments: list[SegmentSummary]) -> dict:
     offsets = [s.pose2d_offset_px for s in stats if s.pose2d_offset_px is not None]
     written = sum(seg.subject_frames for seg in segments)
     return {
-        "frames_in": frames_in, "frames_written": written, "kept_ratio": written / frames_in if frames_in else 0.0,
-        "videos": sum(1 for seg in segments if seg.frames), "empty_segments": sum(1 for seg in segments if not seg.frames),
+        "frames_in": frames_in,
+        "frames_written": written,
+        "kept_ratio": written / frames_in if frames_in else 0.0,
+        "videos": sum(1 for seg in segments if seg.frames),
+        "empty_segments": sum(1 for seg in segments if not seg.frames),
         "camera_interpolated": sum(seg.camera_interpolated for seg in segments),
         "projected_vertices": sum(seg.outcome.projected_vertices for seg in segments),
         "dropped": dict(sorted((k, v) for k, v in dropped.items() if v)),
@@ -59,8 +67,10 @@ def _summary(stats: list[SubjectStats], segments: list[SegmentSummary]) -> dict:
         "coverage_mean": float(np.average(covered, weights=weights)) if covered else None,
         "coverage_range": [float(min(covered)), float(max(covered))] if covered else None,
         "pose2d_offset_px": max(offsets) if offsets else None,  # the worst subject's median, original pixels
-        "penetration": {name: {k: v for k, v in d.items() if k != "histogram_0.1mm"}
-                        for name, d in merge([seg.outcome.penetration for seg in segments]).items()},
+        "penetration": {
+            name: {k: v for k, v in d.items() if k != "histogram_0.1mm"}
+            for name, d in merge([seg.outcome.penetration for seg in segments]).items()
+        },
         "inside_after_projection": sum(seg.outcome.inside_after_projection for seg in segments),
         "inside_rendered": sum(seg.outcome.inside_rendered for seg in segments),
     }
@@ -73,12 +83,17 @@ def build_report(stats: list[SubjectStats], segments: list[SegmentSummary]) -> d
         sg = [s for s in segments if s.split == split]
         by_split[split]["totals"] = _summary(st, sg)
         for name in sorted({s.sequence for s in st}):
-            by_split[split]["sequences"][name] = _summary([s for s in st if s.sequence == name],
-                                                          [s for s in sg if s.sequence == name])
+            by_split[split]["sequences"][name] = _summary(
+                [s for s in st if s.sequence == name], [s for s in sg if s.sequence == name]
+            )
     total = _summary(stats, segments)
     seed_ratio = SEED["frames_kept"] / SEED["frames_generated"]
-    return {"totals": total, "splits": dict(by_split),
-            "seed": {**SEED, "kept_ratio": seed_ratio}, "kept_ratio_vs_seed": total["kept_ratio"] - seed_ratio}
+    return {
+        "totals": total,
+        "splits": dict(by_split),
+        "seed": {**SEED, "kept_ratio": seed_ratio},
+        "kept_ratio_vs_seed": total["kept_ratio"] - seed_ratio,
+    }
 
 
 def write(path: Path, report: dict) -> None:

@@ -35,8 +35,14 @@ class SegmentOutcome:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> SegmentOutcome:
         """The record from ``dataclasses.asdict``'s form (read back from json)."""
-        return cls(**{**data, "reason": EndReason(data["reason"]), "covered": tuple(data["covered"]),
-                      "reasons": {k: EndReason(v) for k, v in data["reasons"].items()}})
+        return cls(
+            **{
+                **data,
+                "reason": EndReason(data["reason"]),
+                "covered": tuple(data["covered"]),
+                "reasons": {k: EndReason(v) for k, v in data["reasons"].items()},
+            }
+        )
 
 
 @dataclass(frozen=True)
@@ -84,9 +90,27 @@ class SegmentSummary:
 
 
 # segments.json's entry: the summary and its outcome in one flat object, in this order.
-_ENTRY = ("split", "sequence", "person_id", "video", "start", "end", "frames", "reason", "frames_skipped_after",
-          "projected_vertices", "max_penetration_mm", "task_id", "camera_interpolated", "coverage", "penetration",
-          "inside_after_projection", "covered", "reasons", "inside_rendered")
+_ENTRY = (
+    "split",
+    "sequence",
+    "person_id",
+    "video",
+    "start",
+    "end",
+    "frames",
+    "reason",
+    "frames_skipped_after",
+    "projected_vertices",
+    "max_penetration_mm",
+    "task_id",
+    "camera_interpolated",
+    "coverage",
+    "penetration",
+    "inside_after_projection",
+    "covered",
+    "reasons",
+    "inside_rendered",
+)
 _OUTCOME = frozenset(SegmentOutcome.__dataclass_fields__)
 
 
@@ -111,15 +135,25 @@ class SegmentsFile:
 
 
 def write(path: Path, doc: SegmentsFile) -> None:
-    write_json_atomic(path, {"segments": [_entry(s) for s in doc.segments], "pw3d_root": doc.pw3d_root,
-                             "config": doc.config, "config_hash": doc.config_hash, "output_version": doc.output_version})
+    write_json_atomic(
+        path,
+        {
+            "segments": [_entry(s) for s in doc.segments],
+            "pw3d_root": doc.pw3d_root,
+            "config": doc.config,
+            "config_hash": doc.config_hash,
+            "output_version": doc.output_version,
+        },
+    )
 
 
 def read(path: Path) -> SegmentsFile:
-    data = read_json(path)
+    data: Any = read_json(path)
     try:
-        segs = [_from_entry(s) for s in data["segments"]]  # type: ignore[index]
-        return SegmentsFile(segs, data.get("pw3d_root"), data["config"], data["config_hash"],  # type: ignore[attr-defined,index]
-                            data.get("output_version", 1))  # type: ignore[attr-defined]  # none: version 1
+        segs = [_from_entry(s) for s in data["segments"]]
+        # A file without output_version was written under version 1.
+        return SegmentsFile(
+            segs, data.get("pw3d_root"), data["config"], data["config_hash"], data.get("output_version", 1)
+        )
     except (KeyError, TypeError, AttributeError, ValueError) as err:
         raise FormatError(f"{path}: not a BlanketGen segments.json ({err})") from None

@@ -58,16 +58,23 @@ def samples(src: ShardSource) -> Shards:
         for n, _k, im, a in each_annotation(cc["images"], cc["annotations"], coco_path):
             h = a.get("hybrik_annotation_id")
             if h is None or not 0 <= h < len(hyb["annotations"]):
-                raise FormatError(f"{coco_path}: annotation {a.get('id', n)} names no HybrIK annotation (hybrik_annotation_id)")
+                raise FormatError(
+                    f"{coco_path}: annotation {a.get('id', n)} names no HybrIK annotation (hybrik_annotation_id)"
+                )
             ha = hyb["annotations"][h]
             image = out / "imageFiles" / im["file_name"]
             try:
                 data = image.read_bytes()
             except OSError as err:
                 raise FormatError(f"{image}: cannot read the image of annotation {a.get('id', n)} ({err})") from None
-            yield {"__key__": _key(im.get("video", "v"), int(im.get("source_frame", im["id"])), int(a.get("person_id", 0))),
-                   "jpg": data, "hybrik.json": {"image": hyb_images[ha["image_id"]], "annotation": ha},
-                   "coco.json": {"image": im, "annotation": a}}
+            yield {
+                "__key__": _key(
+                    im.get("video", "v"), int(im.get("source_frame", im["id"])), int(a.get("person_id", 0))
+                ),
+                "jpg": data,
+                "hybrik.json": {"image": hyb_images[ha["image_id"]], "annotation": ha},
+                "coco.json": {"image": im, "annotation": a},
+            }
 
     return Shards(gen(), src.shard_size)
 
@@ -85,7 +92,9 @@ def write(prefix: Path, doc: Shards) -> int:
     tmp.mkdir(parents=True)
     count = 0
     try:
-        with wds.ShardWriter(str(tmp / SHARD_PATTERN.format(split=prefix.name)), maxcount=doc.shard_size, verbose=0) as sink:
+        with wds.ShardWriter(
+            str(tmp / SHARD_PATTERN.format(split=prefix.name)), maxcount=doc.shard_size, verbose=0
+        ) as sink:
             for s in doc.samples:
                 sink.write(s)
                 count += 1

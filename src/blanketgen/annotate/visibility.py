@@ -13,9 +13,15 @@ from blanketgen.camera import Intrinsics, project
 from blanketgen.mesh.rays import first_hit, ray_hits
 
 
-def occluder_thickness(points: np.ndarray, triangles: np.ndarray, margin_m: np.ndarray | float = 0.0,
-                       on_surface: np.ndarray | bool = False, chunk: int = 4096, triangle_parts: np.ndarray | None = None,
-                       own_parts: list | None = None) -> np.ndarray:
+def occluder_thickness(
+    points: np.ndarray,
+    triangles: np.ndarray,
+    margin_m: np.ndarray | float = 0.0,
+    on_surface: np.ndarray | bool = False,
+    chunk: int = 4096,
+    triangle_parts: np.ndarray | None = None,
+    own_parts: list | None = None,
+) -> np.ndarray:
     """(R,) metres of closed surface the segment camera -> point passes through before it.
 
     The (F, 3, 3) triangles form closed skin; its crossings before the point, taken in
@@ -31,7 +37,7 @@ def occluder_thickness(points: np.ndarray, triangles: np.ndarray, margin_m: np.n
     tri = np.asarray(triangles, dtype=np.float64)
     dist = np.maximum(np.linalg.norm(p, axis=1), 1e-9)
     t_max = 1.0 - np.asarray(margin_m, dtype=np.float64) / dist
-    hits = [ray_hits(p, tri[s:s + chunk]) for s in range(0, len(tri), chunk)] or [np.full((len(p), 0), np.inf)]
+    hits = [ray_hits(p, tri[s : s + chunk]) for s in range(0, len(tri), chunk)] or [np.full((len(p), 0), np.inf)]
     t = np.concatenate(hits, axis=1)
     if triangle_parts is not None and own_parts is not None:
         for r, own in enumerate(own_parts):
@@ -50,8 +56,14 @@ def occluder_thickness(points: np.ndarray, triangles: np.ndarray, margin_m: np.n
     return out
 
 
-def hidden_by_blanket(joints_cam: np.ndarray, blanket_cam: np.ndarray, blanket_triangles: np.ndarray, alpha: np.ndarray,
-                      K: Intrinsics, threshold: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+def hidden_by_blanket(
+    joints_cam: np.ndarray,
+    blanket_cam: np.ndarray,
+    blanket_triangles: np.ndarray,
+    alpha: np.ndarray,
+    K: Intrinsics,
+    threshold: float = 0.5,
+) -> tuple[np.ndarray, np.ndarray]:
     """(J, 3) joints and (M, 3) blanket vertices in the camera frame, (F, 3) vertex indices,
     the blanket render's alpha (H, W) -> (hidden (J,), in_image (J,)) boolean arrays."""
     j = np.asarray(joints_cam, dtype=np.float64)
@@ -74,7 +86,9 @@ def hidden_by_blanket(joints_cam: np.ndarray, blanket_cam: np.ndarray, blanket_t
     return in_front & shown, in_image
 
 
-def projected_near(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray, K: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
+def projected_near(
+    vertices: np.ndarray, faces: np.ndarray, points: np.ndarray, K: Intrinsics
+) -> tuple[np.ndarray, np.ndarray]:
     """(front (F,), near (F,)): the triangles wholly in front of the camera (z > 1 mm), and
     those whose image bounding box holds some point's projection, a pixel's margin around
     it. A camera ray to a point can cross a triangle in front only if it is near. Each vertex

@@ -8,4 +8,6 @@ so that the rest of BlanketGen works without Blender installed.
 try:
     import bpy  # noqa: F401
 except ImportError as err:  # pragma: no cover - depends on the environment
-    raise ImportError("BlanketGen's Blender backend needs the 'bpy' module (pip install bpy==5.0.1, Python 3.11)") from err
+    raise ImportError(
+        "BlanketGen's Blender backend needs the 'bpy' module (pip install bpy==5.0.1, Python 3.11)"
+    ) from err

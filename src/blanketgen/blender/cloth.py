@@ -49,7 +49,9 @@ class BlenderCloth:
         bs.collider(bed, cfg.collider_thickness_m, friction)
         for prop in job.plan.props:  # static furniture (a synthetic scene's pillow)
             bs.collider(bs.mesh_object(prop.name, prop.vertices, prop.triangles), cfg.collider_thickness_m, friction)
-        blankets = [self._blanket("blanket" if k == 0 else f"blanket_{k}", b, cfg, total) for k, b in enumerate(job.blankets)]
+        blankets = [
+            self._blanket("blanket" if k == 0 else f"blanket_{k}", b, cfg, total) for k, b in enumerate(job.blankets)
+        ]
         if len(blankets) > 1:  # blankets rest on one another: each is a collider for the others too
             for o in blankets:
                 bs.collider(o, cfg.blender.collision_distance_m, friction)

@@ -24,7 +24,9 @@ from blanketgen.render.registry import check_mode
 log = logging.getLogger(__name__)
 
 
-def _principled(name: str, color: tuple[float, float, float], roughness: float, sheen: float = 0.0, specular: float = 0.5) -> bpy.types.Material:
+def _principled(
+    name: str, color: tuple[float, float, float], roughness: float, sheen: float = 0.0, specular: float = 0.5
+) -> bpy.types.Material:
     mat = bpy.data.materials.new(name)
     mat.use_nodes = True
     bsdf = mat.node_tree.nodes.get("Principled BSDF")
@@ -133,7 +135,9 @@ class CyclesRenderer:
                 sub.render_levels = rc.subdivision_levels
                 sub.boundary_smooth = "PRESERVE_CORNERS"  # the surface render.subdivision computes
                 o.modifiers.new("Solidify", "SOLIDIFY").thickness = 0.004
-                o.data.materials.append(_principled(f"blanket_{k}", color, rc.roughness, rc.sheen_weight, rc.specular_ior_level))
+                o.data.materials.append(
+                    _principled(f"blanket_{k}", color, rc.roughness, rc.sheen_weight, rc.specular_ior_level)
+                )
                 for p in o.data.polygons:
                     p.use_smooth = True
                 blankets.append(o)
@@ -176,7 +180,9 @@ def _select_gpu(device: str, announce: bool = False) -> str:
                 log.info("Cycles renders on %s (%s)", gpus[index].name, backend)
             return str(gpus[index].name)
     found = ", ".join(seen) or "none (only the CPU)"
-    raise DeviceError(f"--device {device}: Cycles sees no such OptiX or CUDA GPU (GPUs found: {found}); use --device cpu")
+    raise DeviceError(
+        f"--device {device}: Cycles sees no such OptiX or CUDA GPU (GPUs found: {found}); use --device cpu"
+    )
 
 
 def _matrix(m: np.ndarray):

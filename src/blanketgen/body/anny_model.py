@@ -108,8 +108,11 @@ class AnnyBody:
         self.face_parts = face_parts_from_weights(self.faces, self._smpl_part_weights())
         idx = self.model.vertex_bone_indices.cpu().numpy()
         self._weights = np.zeros((idx.shape[0], len(self.labels)))  # (V, B) skinning weights
-        np.add.at(self._weights, (np.repeat(np.arange(idx.shape[0]), idx.shape[1]), idx.reshape(-1)),
-                  self.model.vertex_bone_weights.cpu().numpy().reshape(-1))
+        np.add.at(
+            self._weights,
+            (np.repeat(np.arange(idx.shape[0]), idx.shape[1]), idx.reshape(-1)),
+            self.model.vertex_bone_weights.cpu().numpy().reshape(-1),
+        )
         # anny's own COCO regressor, for the face landmarks the SMPL skeleton does not have.
         self._face = anny.KeypointsRegressor.coco(self.model, labels=list(COCO17[:5]))
 
@@ -133,7 +136,9 @@ class AnnyBody:
     def _rest_model(self, phenotype: dict[str, float]) -> dict[str, Any]:
         torch = self._torch
         kwargs = {k: torch.tensor([v], dtype=torch.float64) for k, v in phenotype.items()}
-        coeffs = self.model._get_phenotype_blendshape_coefficients(*self.model.get_tensor_inputs(None, kwargs, None, None)[1:])
+        coeffs = self.model._get_phenotype_blendshape_coefficients(
+            *self.model.get_tensor_inputs(None, kwargs, None, None)[1:]
+        )
         return self.model.get_rest_model(coeffs)
 
     def _residual(self, rest: dict[str, Any], skeleton: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -158,7 +163,9 @@ class AnnyBody:
             return self._fits[key]
 
         def cost(x: np.ndarray) -> float:
-            return float(np.sum(self._residual(self._rest_model(dict(zip(FITTED_PHENOTYPES, x, strict=True))), skeleton)[2] ** 2))
+            return float(
+                np.sum(self._residual(self._rest_model(dict(zip(FITTED_PHENOTYPES, x, strict=True))), skeleton)[2] ** 2)
+            )
 
         x0 = np.full(len(FITTED_PHENOTYPES), 0.5)
         best = minimize(cost, x0, method="L-BFGS-B", bounds=[(0.0, 1.0)] * len(x0), options={"maxiter": 50})
@@ -166,9 +173,13 @@ class AnnyBody:
         if surface is not None:
             phenotype = self._fit_surface(phenotype, skeleton, np.asarray(surface, dtype=np.float64))
         fit = self._conform(phenotype, skeleton)
-        log.info("anny fitted to the subject's skeleton: %s; its own joints were %.1f mm off on average (at most %.1f mm) "
-                 "before its bones and mesh were moved onto them", phenotype, 1000 * fit.residual_m.mean(),
-                 1000 * fit.residual_m.max())
+        log.info(
+            "anny fitted to the subject's skeleton: %s; its own joints were %.1f mm off on average (at most %.1f mm) "
+            "before its bones and mesh were moved onto them",
+            phenotype,
+            1000 * fit.residual_m.mean(),
+            1000 * fit.residual_m.max(),
+        )
         self._fits[key] = fit
         return fit
 
@@ -196,8 +207,13 @@ class AnnyBody:
         before = cost(x0)
         best = minimize(cost, x0, method="Powell", bounds=[(0.0, 1.0)] * len(x0), options={"xtol": 1e-2, "maxfev": 200})
         fitted = {**phenotype, **dict(zip(SURFACE_PHENOTYPES, (round(float(v), 3) for v in best.x), strict=True))}
-        log.info("anny's shape fitted to the subject's SMPL mesh: %s; surface distance %.1f mm -> %.1f mm (chamfer, "
-                 "zero pose)", {k: fitted[k] for k in SURFACE_PHENOTYPES}, 1000 * before, 1000 * float(best.fun))
+        log.info(
+            "anny's shape fitted to the subject's SMPL mesh: %s; surface distance %.1f mm -> %.1f mm (chamfer, "
+            "zero pose)",
+            {k: fitted[k] for k in SURFACE_PHENOTYPES},
+            1000 * before,
+            1000 * float(best.fun),
+        )
         return fitted
 
     def _conform(self, phenotype: dict[str, float], skeleton: np.ndarray) -> AnnyFit:
@@ -219,8 +235,16 @@ class AnnyBody:
         before = np.linalg.norm(v0[edges[:, 0]] - v0[edges[:, 1]], axis=-1)
         after = np.linalg.norm((v0 + shift)[edges[:, 0]] - (v0 + shift)[edges[:, 1]], axis=-1)
         common = move[self._joint_index].mean(0)  # see _residual
-        return AnnyFit(phenotype, C, rest["rest_bone_poses"][0, :, :3, :3].cpu().numpy(), poses, vertices,
-                       residual, np.linalg.norm(shift - common, axis=-1), after / np.maximum(before, 1e-9) - 1.0)
+        return AnnyFit(
+            phenotype,
+            C,
+            rest["rest_bone_poses"][0, :, :3, :3].cpu().numpy(),
+            poses,
+            vertices,
+            residual,
+            np.linalg.norm(shift - common, axis=-1),
+            after / np.maximum(before, 1e-9) - 1.0,
+        )
 
     def skeleton_residual(self, phenotype: dict[str, float], skeleton: np.ndarray) -> np.ndarray:
         """(24,) metres: anny's skeleton at ``phenotype`` against ``skeleton`` (as AnnyFit.residual_m)."""
@@ -236,7 +260,9 @@ class AnnyBody:
     def root_rest(self, betas: np.ndarray, gender: str = "neutral") -> np.ndarray:
         return SMPL_NEUTRAL_J0.copy() if self._smpl is None else self._smpl.root_rest(betas, gender)
 
-    def _smpl_surface(self, skeleton: np.ndarray | None, betas: np.ndarray, gender: str) -> tuple[np.ndarray, np.ndarray | None]:
+    def _smpl_surface(
+        self, skeleton: np.ndarray | None, betas: np.ndarray, gender: str
+    ) -> tuple[np.ndarray, np.ndarray | None]:
         """(the skeleton to fit: SMPL's for ``betas`` when the sequence gives none, and SMPL's
         mesh of the subject to fit the shape to, or None when it is not the subject's)."""
         surface, joints = self._smpl.zero_pose(betas, gender)
@@ -244,13 +270,24 @@ class AnnyBody:
             return joints, surface
         gap = float(np.linalg.norm((skeleton - skeleton[0]) - joints, axis=-1).mean())
         if gap > SURFACE_MAX_SKELETON_GAP_M:
-            log.warning("SMPL's joints for the subject's betas lie %.0f mm (mean) from the sequence's skeleton: anny's "
-                        "shape is fitted to the skeleton only, not to SMPL's mesh", 1000 * gap)
+            log.warning(
+                "SMPL's joints for the subject's betas lie %.0f mm (mean) from the sequence's skeleton: anny's "
+                "shape is fitted to the skeleton only, not to SMPL's mesh",
+                1000 * gap,
+            )
             return skeleton, None
         return skeleton, surface
 
-    def pose(self, poses: np.ndarray, betas: np.ndarray, trans: np.ndarray, gender: str = "neutral",
-             root_world: np.ndarray | None = None, joints_world: np.ndarray | None = None, hand: str | None = None) -> PosedBodies:
+    def pose(
+        self,
+        poses: np.ndarray,
+        betas: np.ndarray,
+        trans: np.ndarray,
+        gender: str = "neutral",
+        root_world: np.ndarray | None = None,
+        joints_world: np.ndarray | None = None,
+        hand: str | None = None,
+    ) -> PosedBodies:
         check_hand(hand)
         poses = np.asarray(poses, dtype=np.float64).reshape(-1, 72)
         skeleton = None
@@ -264,9 +301,13 @@ class AnnyBody:
             skeleton, surface = self._smpl_surface(skeleton, betas, gender)
         if root_world is None:
             root_world = np.asarray(trans, dtype=np.float64) + self.root_rest(betas, gender)
-        return self.pose_fitted(self.fit(SMPL_NEUTRAL_REST if skeleton is None else skeleton, surface), poses, root_world, hand)
+        return self.pose_fitted(
+            self.fit(SMPL_NEUTRAL_REST if skeleton is None else skeleton, surface), poses, root_world, hand
+        )
 
-    def pose_fitted(self, fit: AnnyFit, poses: np.ndarray, root_world: np.ndarray, hand: str | None = None) -> PosedBodies:
+    def pose_fitted(
+        self, fit: AnnyFit, poses: np.ndarray, root_world: np.ndarray, hand: str | None = None
+    ) -> PosedBodies:
         """``poses`` on anny as ``fit`` shaped it, the root bone at ``root_world`` (N, 3), the
         fingers in ``hand`` position (body.hands; None: anny's rest hand, fingers straight)."""
         torch = self._torch
@@ -283,9 +324,16 @@ class AnnyBody:
             H[:, :, :3, :3] = D[s:e]
             H[:, 0, :3, 3] = np.asarray(root_world[s:e]) @ A.T
             transforms, bone_poses = self.model.get_bone_transforms(torch.from_numpy(H), fit.rest_bone_poses)
-            v = self.model.get_skinned_vertices(bone_transforms=transforms, rest_vertices=fit.rest_vertices.expand(e - s, -1, -1))
+            v = self.model.get_skinned_vertices(
+                bone_transforms=transforms, rest_vertices=fit.rest_vertices.expand(e - s, -1, -1)
+            )
             face.append(self._face({"vertices": v}).detach().cpu().numpy() @ A)
             verts.append((v.detach().cpu().numpy() @ A).astype(np.float32))  # back to the dataset's axes
             joints.append(bone_poses[:, self._joint_index, :3, 3].detach().cpu().numpy() @ A)
-        return PosedBodies(np.concatenate(verts), self.faces, np.concatenate(joints), face=np.concatenate(face),
-                           face_parts=self.face_parts)
+        return PosedBodies(
+            np.concatenate(verts),
+            self.faces,
+            np.concatenate(joints),
+            face=np.concatenate(face),
+            face_parts=self.face_parts,
+        )

@@ -32,8 +32,16 @@ def face_parts_from_weights(faces: np.ndarray, vertex_part_weights: np.ndarray) 
 class BodyModel(Protocol):
     name: str
 
-    def pose(self, poses: np.ndarray, betas: np.ndarray, trans: np.ndarray, gender: str = "neutral",
-             root_world: np.ndarray | None = None, joints_world: np.ndarray | None = None, hand: str | None = None) -> PosedBodies:
+    def pose(
+        self,
+        poses: np.ndarray,
+        betas: np.ndarray,
+        trans: np.ndarray,
+        gender: str = "neutral",
+        root_world: np.ndarray | None = None,
+        joints_world: np.ndarray | None = None,
+        hand: str | None = None,
+    ) -> PosedBodies:
         """poses (N, 72) axis-angle, betas (10,), trans (N, 3). A model that cannot read
         betas (anny) uses the dataset's joint positions instead: root_world (N, 3) places
         the pelvis, joints_world (N, 24, 3) sizes the body. SMPL ignores both. ``hand``

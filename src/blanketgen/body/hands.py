@@ -26,8 +26,20 @@ from scipy.spatial.transform import Rotation
 HAND_POSITIONS: dict[str, dict[int, tuple[float, float, float, float]]] = {
     "relaxed": {1: (5, 8, 8, 0), 2: (14, 18, 8, 0), 3: (16, 20, 8, 0), 4: (18, 22, 10, 0), 5: (20, 24, 10, 0)},
     "fingers spread": {1: (0, 0, 0, 25), 2: (0, 0, 0, 15), 3: (0, 0, 0, 0), 4: (0, 0, 0, -15), 5: (0, 0, 0, -30)},
-    "fingers stretched touching": {1: (0, 0, 0, -8), 2: (0, 0, 0, -4), 3: (0, 0, 0, 0), 4: (0, 0, 0, 4), 5: (0, 0, 0, 8)},
-    "closed fist": {1: (20, 35, 35, -15), 2: (65, 80, 45, 0), 3: (65, 80, 45, 0), 4: (65, 80, 45, 0), 5: (65, 80, 45, 0)},
+    "fingers stretched touching": {
+        1: (0, 0, 0, -8),
+        2: (0, 0, 0, -4),
+        3: (0, 0, 0, 0),
+        4: (0, 0, 0, 4),
+        5: (0, 0, 0, 8),
+    },
+    "closed fist": {
+        1: (20, 35, 35, -15),
+        2: (65, 80, 45, 0),
+        3: (65, 80, 45, 0),
+        4: (65, 80, 45, 0),
+        5: (65, 80, 45, 0),
+    },
 }
 
 
@@ -45,7 +57,9 @@ def finger_rotations(position: str, labels: list[str]) -> dict[int, np.ndarray]:
             for seg, flex in zip((1, 2, 3), (f1, f2, f3), strict=True):
                 z = mirror * spread if seg == 1 else 0.0
                 if flex or z:
-                    out[labels.index(f"finger{finger}-{seg}.{side}")] = Rotation.from_euler("xz", [flex, z], degrees=True).as_matrix()
+                    out[labels.index(f"finger{finger}-{seg}.{side}")] = Rotation.from_euler(
+                        "xz", [flex, z], degrees=True
+                    ).as_matrix()
     return out
 
 

@@ -64,10 +64,30 @@ def driver_joint(bone: str) -> int:
 
 # SMPL joint -> anny bone whose head is that joint.
 SMPL_JOINT_BONES = (
-    "root", "upperleg01.L", "upperleg01.R", "spine04", "lowerleg01.L", "lowerleg01.R", "spine02",
-    "foot.L", "foot.R", "spine01", "toe3-1.L", "toe3-1.R", "neck01", "clavicle.L", "clavicle.R",
-    "head", "upperarm01.L", "upperarm01.R", "lowerarm01.L", "lowerarm01.R", "wrist.L", "wrist.R",
-    "finger3-1.L", "finger3-1.R",
+    "root",
+    "upperleg01.L",
+    "upperleg01.R",
+    "spine04",
+    "lowerleg01.L",
+    "lowerleg01.R",
+    "spine02",
+    "foot.L",
+    "foot.R",
+    "spine01",
+    "toe3-1.L",
+    "toe3-1.R",
+    "neck01",
+    "clavicle.L",
+    "clavicle.R",
+    "head",
+    "upperarm01.L",
+    "upperarm01.R",
+    "lowerarm01.L",
+    "lowerarm01.R",
+    "wrist.L",
+    "wrist.R",
+    "finger3-1.L",
+    "finger3-1.R",
 )
 
 
@@ -88,8 +108,26 @@ def minimal_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 # The SMPL joint that ends the segment each joint drives; joints absent here (pelvis,
 # toes, head, hands) end no segment of their own: the pelvis keeps anny's direction, the
 # others take their parent joint's offset.
-CHAIN_END = {1: 4, 2: 5, 4: 7, 5: 8, 7: 10, 8: 11, 3: 6, 6: 9, 9: 12, 12: 15, 13: 16, 14: 17,
-             16: 18, 17: 19, 18: 20, 19: 21, 20: 22, 21: 23}
+CHAIN_END = {
+    1: 4,
+    2: 5,
+    4: 7,
+    5: 8,
+    7: 10,
+    8: 11,
+    3: 6,
+    6: 9,
+    9: 12,
+    12: 15,
+    13: 16,
+    14: 17,
+    16: 18,
+    17: 19,
+    18: 20,
+    19: 21,
+    20: 22,
+    21: 23,
+}
 # Joints left where anny has them (relative to their parent joint) when anny is moved
 # onto a subject's skeleton. SMPL's toe and hand joints are regressed points on its mesh,
 # not pivots: moving one of them would pull one toe or finger away from the others.
@@ -111,7 +149,9 @@ def segment_offsets(bone_labels: list[str], rest_heads: np.ndarray, skeleton: np
     for j, p in enumerate(SMPL_PARENTS):  # parents first
         if j in CHAIN_END:
             end = CHAIN_END[j]
-            per_joint[j] = minimal_rotation(joint_heads[end] - joint_heads[j], A_SMPL_TO_ANNY @ (skeleton[end] - skeleton[j]))
+            per_joint[j] = minimal_rotation(
+                joint_heads[end] - joint_heads[j], A_SMPL_TO_ANNY @ (skeleton[end] - skeleton[j])
+            )
         elif p >= 0:  # toes, head: turned with the foot or neck they hang from
             per_joint[j] = per_joint[p]
     return per_joint[[driver_joint(b) for b in bone_labels]]
@@ -123,12 +163,17 @@ def aligned_joints(bone_labels: list[str], rest_heads: np.ndarray, offsets: np.n
     index = [bone_labels.index(b) for b in SMPL_JOINT_BONES]
     pos = np.empty((24, 3))
     for j, p in enumerate(SMPL_PARENTS):
-        pos[j] = rest_heads[index[j]] if p < 0 else pos[p] + offsets[index[p]] @ (rest_heads[index[j]] - rest_heads[index[p]])
+        pos[j] = (
+            rest_heads[index[j]]
+            if p < 0
+            else pos[p] + offsets[index[p]] @ (rest_heads[index[j]] - rest_heads[index[p]])
+        )
     return pos
 
 
-def conformed_heads(bone_labels: list[str], bone_parents: list[int], rest_heads: np.ndarray, offsets: np.ndarray,
-                    skeleton: np.ndarray) -> np.ndarray:
+def conformed_heads(
+    bone_labels: list[str], bone_parents: list[int], rest_heads: np.ndarray, offsets: np.ndarray, skeleton: np.ndarray
+) -> np.ndarray:
     """(B, 3) anny rest bone heads moved so that, posed through ``offsets`` at SMPL's zero
     pose, each joint bone not in EXTREMITIES sits where ``skeleton`` ((24, 3), SMPL axes) has
     that joint relative to the pelvis; posed, such a joint then follows SMPL's kinematics
@@ -183,12 +228,16 @@ def conformed_heads(bone_labels: list[str], bone_parents: list[int], rest_heads:
             delta[b] = delta[above]
             continue
         seg = rest_heads[below] - rest_heads[above]
-        t = float(np.clip(np.dot(rest_heads[b] - rest_heads[above], seg) / max(float(np.dot(seg, seg)), 1e-12), 0.0, 1.0))
+        t = float(
+            np.clip(np.dot(rest_heads[b] - rest_heads[above], seg) / max(float(np.dot(seg, seg)), 1e-12), 0.0, 1.0)
+        )
         delta[b] = (1.0 - t) * delta[above] + t * delta[below]
     return rest_heads + delta
 
 
-def anny_world_orientations(poses: np.ndarray, bone_labels: list[str], rest_rotations: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+def anny_world_orientations(
+    poses: np.ndarray, bone_labels: list[str], rest_rotations: np.ndarray, offsets: np.ndarray
+) -> np.ndarray:
     """(N, 72) SMPL poses -> (N, B, 3, 3) anny bone world orientations D_b = G_b R_b."""
     G_smpl = world_rotations(poses)
     A = A_SMPL_TO_ANNY

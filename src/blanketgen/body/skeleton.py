@@ -21,18 +21,34 @@ from blanketgen.body.joints import SMPL_PARENTS
 # with the pelvis at the template's J0 to 0.1 mm. A public SMPL-H T-pose listing agrees
 # with it within 2 cm per joint. Used for the demo's and the tests' ``jointPositions`` and
 # as the body's skeleton when a sequence gives poses but no joints.
-SMPL_NEUTRAL_REST = np.array([
-    [-0.0022, -0.2408, 0.0286],
-    [0.07, -0.33, 0.02], [-0.07, -0.33, 0.02], [0.0, -0.13, 0.0],  # hips, spine1
-    [0.11, -0.71, 0.02], [-0.11, -0.71, 0.02], [0.0, 0.0, 0.03],  # knees, spine2
-    [0.07, -1.11, -0.02], [-0.07, -1.11, -0.02], [0.0, 0.05, 0.03],  # ankles, spine3
-    [0.12, -1.17, 0.1], [-0.12, -1.17, 0.1], [0.0, 0.27, 0.0],  # feet, neck
-    [0.08, 0.18, 0.0], [-0.08, 0.18, 0.0], [0.0, 0.34, 0.05],  # collars, head
-    [0.18, 0.21, -0.01], [-0.18, 0.21, -0.01],  # shoulders
-    [0.44, 0.19, -0.03], [-0.44, 0.19, -0.03],  # elbows
-    [0.7, 0.2, -0.01], [-0.7, 0.2, -0.01],  # wrists
-    [0.78, 0.19, -0.01], [-0.78, 0.19, -0.01],  # hands
-])
+SMPL_NEUTRAL_REST = np.array(
+    [
+        [-0.0022, -0.2408, 0.0286],
+        [0.07, -0.33, 0.02],
+        [-0.07, -0.33, 0.02],
+        [0.0, -0.13, 0.0],  # hips, spine1
+        [0.11, -0.71, 0.02],
+        [-0.11, -0.71, 0.02],
+        [0.0, 0.0, 0.03],  # knees, spine2
+        [0.07, -1.11, -0.02],
+        [-0.07, -1.11, -0.02],
+        [0.0, 0.05, 0.03],  # ankles, spine3
+        [0.12, -1.17, 0.1],
+        [-0.12, -1.17, 0.1],
+        [0.0, 0.27, 0.0],  # feet, neck
+        [0.08, 0.18, 0.0],
+        [-0.08, 0.18, 0.0],
+        [0.0, 0.34, 0.05],  # collars, head
+        [0.18, 0.21, -0.01],
+        [-0.18, 0.21, -0.01],  # shoulders
+        [0.44, 0.19, -0.03],
+        [-0.44, 0.19, -0.03],  # elbows
+        [0.7, 0.2, -0.01],
+        [-0.7, 0.2, -0.01],  # wrists
+        [0.78, 0.19, -0.01],
+        [-0.78, 0.19, -0.01],  # hands
+    ]
+)
 SMPL_NEUTRAL_J0 = SMPL_NEUTRAL_REST[0].copy()
 
 

@@ -90,8 +90,10 @@ class _SmplUnpickler(pickle.Unpickler):
 
     def find_class(self, module: str, name: str) -> Any:
         if (module, name) not in _ALLOWED:
-            raise SmplFileError(f"{self.source}: refused to load global '{module}.{name}'; a SMPL model file holds only "
-                                "arrays (numpy, chumpy.ch.Ch, scipy sparse) and strings")
+            raise SmplFileError(
+                f"{self.source}: refused to load global '{module}.{name}'; a SMPL model file holds only "
+                "arrays (numpy, chumpy.ch.Ch, scipy sparse) and strings"
+            )
         target = _ALLOWED[(module, name)]
         if target is None:
             target = super().find_class(module, name)
@@ -152,5 +154,7 @@ def find_smpl_file(folder: Path, gender: str) -> Path:
         m, n = _SMPLX_NAME.match(name), _OFFICIAL.match(name)
         if (m and m.group(1) == gender) or (n and n.group(1) == _SHORT[gender]):
             return p
-    raise SmplFileError(f"{folder}: no SMPL {gender} model file (looked for SMPL_{gender.upper()}.pkl / .npz and "
-                        f"basicmodel_{_SHORT[gender]}_lbs_10_207_0_v*.pkl, any case)")
+    raise SmplFileError(
+        f"{folder}: no SMPL {gender} model file (looked for SMPL_{gender.upper()}.pkl / .npz and "
+        f"basicmodel_{_SHORT[gender]}_lbs_10_207_0_v*.pkl, any case)"
+    )

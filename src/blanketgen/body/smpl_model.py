@@ -81,8 +81,16 @@ class SmplBody:
         root = body.joints[0, 0]
         return (body.vertices[0] - root).astype(np.float64), (body.joints[0] - root).astype(np.float64)
 
-    def pose(self, poses: np.ndarray, betas: np.ndarray, trans: np.ndarray, gender: str = "neutral",
-             root_world: np.ndarray | None = None, joints_world: np.ndarray | None = None, hand: str | None = None) -> PosedBodies:
+    def pose(
+        self,
+        poses: np.ndarray,
+        betas: np.ndarray,
+        trans: np.ndarray,
+        gender: str = "neutral",
+        root_world: np.ndarray | None = None,
+        joints_world: np.ndarray | None = None,
+        hand: str | None = None,
+    ) -> PosedBodies:
         import torch
 
         m = self._model(gender)
@@ -90,7 +98,8 @@ class SmplBody:
         n = pose_t.shape[0]
         out = m(
             betas=torch.as_tensor(np.asarray(betas, dtype=np.float32)[None, :10]).expand(n, -1),
-            global_orient=pose_t[:, :3], body_pose=pose_t[:, 3:],
+            global_orient=pose_t[:, :3],
+            body_pose=pose_t[:, 3:],
             transl=torch.as_tensor(np.asarray(trans, dtype=np.float32).reshape(-1, 3)),
         )
         faces = np.asarray(m.faces, dtype=np.int32)

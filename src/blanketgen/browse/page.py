@@ -23,7 +23,10 @@ from blanketgen.body.joints import COCO17, COCO_SKELETON
 
 TEMPLATE = Path(__file__).with_name("template.html")
 # Dissertation Table 6.1: HybrIK's PA-MPJPE (mm), pre-trained and fine-tuned on BlanketGen-3DPW.
-TABLE_6_1 = {"pre-trained": {"3DPW": 44.97, "BlanketGen-3DPW": 52.70}, "fine-tuned": {"3DPW": 50.95, "BlanketGen-3DPW": 52.46}}
+TABLE_6_1 = {
+    "pre-trained": {"3DPW": 44.97, "BlanketGen-3DPW": 52.70},
+    "fine-tuned": {"3DPW": 50.95, "BlanketGen-3DPW": 52.46},
+}
 HISTOGRAM_BINS = 20
 # Keypoint states in the page: outside the image, hidden by a body, visible, hidden by the blanket.
 OUTSIDE, BODY, VISIBLE, BLANKET = 0, 1, 2, 3
@@ -40,8 +43,10 @@ def _rel(target: Path, start: Path) -> str:
 def _person(a: dict) -> list:
     kp = np.asarray(a["keypoints"], dtype=np.float64).reshape(17, 3)
     blanket = set(a.get("hidden_by_blanket", []))
-    state = [OUTSIDE if v <= 0 else VISIBLE if v == 2 else BLANKET if COCO17[k] in blanket else BODY
-             for k, v in enumerate(kp[:, 2])]
+    state = [
+        OUTSIDE if v <= 0 else VISIBLE if v == 2 else BLANKET if COCO17[k] in blanket else BODY
+        for k, v in enumerate(kp[:, 2])
+    ]
     flat = [x for k in range(17) for x in (round(float(kp[k, 0]), 1), round(float(kp[k, 1]), 1), state[k])]
     return [int(a.get("person_id", 0)), [round(float(b), 1) for b in a["bbox"]], flat]
 
@@ -68,15 +73,32 @@ def _frames(out: Path, page_dir: Path, source: Path | None) -> tuple[list, list,
             orig = None
             if source is not None and im.get("source_sequence"):
                 orig = _rel(source / "imageFiles" / im["source_sequence"], page_dir)
-            key = (split, im.get("source_sequence", im.get("sequence", "?")), im.get("video", folder), folder, orig,
-                   im["width"], im["height"])
+            key = (
+                split,
+                im.get("source_sequence", im.get("sequence", "?")),
+                im.get("video", folder),
+                folder,
+                orig,
+                im["width"],
+                im["height"],
+            )
             v = videos.setdefault(key, len(videos))
-            covs = [float(a["blanket_coverage"]) for a in people.get(im["id"], []) if a.get("blanket_coverage") is not None]
+            covs = [
+                float(a["blanket_coverage"]) for a in people.get(im["id"], []) if a.get("blanket_coverage") is not None
+            ]
             cov = max(covs) if covs else im.get("blanket_coverage")  # the most covered person's (the video's subject)
-            frames.append([v, int(im.get("source_frame", 0)), name, None if cov is None else round(float(cov), 3),
-                           [_person(a) for a in people.get(im["id"], [])]])
-    video_rows = [[s, q, v, _rel(out / "imageFiles" / folder, page_dir), orig, w, h]
-                  for (s, q, v, folder, orig, w, h) in videos]
+            frames.append(
+                [
+                    v,
+                    int(im.get("source_frame", 0)),
+                    name,
+                    None if cov is None else round(float(cov), 3),
+                    [_person(a) for a in people.get(im["id"], [])],
+                ]
+            )
+    video_rows = [
+        [s, q, v, _rel(out / "imageFiles" / folder, page_dir), orig, w, h] for (s, q, v, folder, orig, w, h) in videos
+    ]
     return video_rows, frames, coverages
 
 
@@ -85,10 +107,21 @@ def _sequences(report: dict, segments: list) -> list[dict]:
     for split, data in report["splits"].items():
         for name, s in data["sequences"].items():
             ended = [g for g in segments if g.split == split and g.sequence == name]
-            rows.append({"split": split, "sequence": name, "frames_in": s["frames_in"], "frames_written": s["frames_written"],
-                         "kept_ratio": s["kept_ratio"], "videos": s["videos"], "dropped": s["dropped"],
-                         "ended_by": s["ended_by"], "coverage_mean": s["coverage_mean"],
-                         "inside_rendered": s.get("inside_rendered"), "segments": len(ended)})
+            rows.append(
+                {
+                    "split": split,
+                    "sequence": name,
+                    "frames_in": s["frames_in"],
+                    "frames_written": s["frames_written"],
+                    "kept_ratio": s["kept_ratio"],
+                    "videos": s["videos"],
+                    "dropped": s["dropped"],
+                    "ended_by": s["ended_by"],
+                    "coverage_mean": s["coverage_mean"],
+                    "inside_rendered": s.get("inside_rendered"),
+                    "segments": len(ended),
+                }
+            )
     return rows
 
 
@@ -101,11 +134,14 @@ def _baseline(path: Path | None, page_dir: Path) -> dict | None:
     data = read_json(path / "baseline.json")
     need = ("model", "split", "people", "miss_rate", "seconds_per_inference", "results")
     if not isinstance(data, dict) or any(k not in data for k in need):
-        raise HtmlReportError(f"{path / 'baseline.json'}: not a baseline.json of this version (needs {', '.join(need)}); "
-                              "run blanketgen baseline again")
+        raise HtmlReportError(
+            f"{path / 'baseline.json'}: not a baseline.json of this version (needs {', '.join(need)}); "
+            "run blanketgen baseline again"
+        )
     return {k: data[k] for k in ("model", "split", "people", "miss_rate", "seconds_per_inference")} | {
         "rows": table_rows(data["results"]),
-        "plot": _rel(path / "baseline.png", page_dir) if (path / "baseline.png").exists() else None}
+        "plot": _rel(path / "baseline.png", page_dir) if (path / "baseline.png").exists() else None,
+    }
 
 
 def write_html_report(out: Path, baseline: Path | None = None) -> Path:
@@ -123,13 +159,20 @@ def write_html_report(out: Path, baseline: Path | None = None) -> Path:
     counts, edges = np.histogram(coverages, bins=HISTOGRAM_BINS, range=(0.0, 1.0))
     base = _baseline(baseline if baseline is not None else out / "baseline", page_dir)
     data = {
-        "title": f"BlanketGen output: {out.resolve().name}", "made": time.strftime("%Y-%m-%d %H:%M"),
-        "out": str(out.resolve()), "source": str(source) if source else None,
-        "totals": report["totals"], "seed": {**SEED, "kept_ratio": SEED["frames_kept"] / SEED["frames_generated"]},
-        "table_6_1": TABLE_6_1, "sequences": _sequences(report, seg.segments),
+        "title": f"BlanketGen output: {out.resolve().name}",
+        "made": time.strftime("%Y-%m-%d %H:%M"),
+        "out": str(out.resolve()),
+        "source": str(source) if source else None,
+        "totals": report["totals"],
+        "seed": {**SEED, "kept_ratio": SEED["frames_kept"] / SEED["frames_generated"]},
+        "table_6_1": TABLE_6_1,
+        "sequences": _sequences(report, seg.segments),
         "histogram": {"edges": edges.round(3).tolist(), "counts": counts.tolist()},
-        "baseline": base, "videos": videos, "frames": frames,
-        "keypoints": list(COCO17), "skeleton": [[i - 1, j - 1] for i, j in COCO_SKELETON],
+        "baseline": base,
+        "videos": videos,
+        "frames": frames,
+        "keypoints": list(COCO17),
+        "skeleton": [[i - 1, j - 1] for i, j in COCO_SKELETON],
     }
     blob = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
     html = TEMPLATE.read_text().replace("__BLANKETGEN_DATA__", blob)

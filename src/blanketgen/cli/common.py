@@ -19,7 +19,9 @@ log = logging.getLogger("blanketgen")
 
 
 def setup_logging(out: Path | None, quiet: bool) -> None:
-    handlers: list[logging.Handler] = [RichHandler(console=console, show_path=False, level=logging.WARNING if quiet else logging.INFO)]
+    handlers: list[logging.Handler] = [
+        RichHandler(console=console, show_path=False, level=logging.WARNING if quiet else logging.INFO)
+    ]
     if out is not None:
         (out / "logs").mkdir(parents=True, exist_ok=True)
         fh = logging.FileHandler(out / "logs" / "blanketgen.log")
@@ -66,7 +68,9 @@ BACKEND_PRESETS: dict[Preset, dict[str, str]] = {
     Preset.blender: {"cloth.backend": "blender", "render.backend": "cycles"},
     Preset.fast: {"cloth.backend": "newton", "render.backend": "raster"},
 }
-BACKEND_HELP = "blender (Blender cloth + Cycles) or fast (newton VBD cloth + raster): sets cloth.backend and render.backend"
+BACKEND_HELP = (
+    "blender (Blender cloth + Cycles) or fast (newton VBD cloth + raster): sets cloth.backend and render.backend"
+)
 
 
 def backend_overrides(backend: Preset | None) -> dict[str, str]:

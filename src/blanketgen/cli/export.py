@@ -16,8 +16,12 @@ app.add_typer(export_app, name="export")
 def webdataset(
     out: Path = typer.Argument(..., help="a BlanketGen output folder (an augmented root)"),
     shards: Path = typer.Option(..., "--out", help="folder for the tar shards"),
-    split: str = typer.Option("train,validation,test", "--split", help="split(s), comma-separated; absent ones are skipped"),
-    shard_size: int = typer.Option(1000, "--shard-size", min=1, max=10_000_000, help="samples (annotated people) per shard"),
+    split: str = typer.Option(
+        "train,validation,test", "--split", help="split(s), comma-separated; absent ones are skipped"
+    ),
+    shard_size: int = typer.Option(
+        1000, "--shard-size", min=1, max=10_000_000, help="samples (annotated people) per shard"
+    ),
 ) -> None:
     """webdataset tar shards, one sample per annotated person: jpg, hybrik.json, coco.json."""
     from blanketgen.annotate.formats import FORMATS
@@ -43,4 +47,6 @@ def webdataset(
             typer.echo(f"{s}: no annotated people, no shards written")
             continue
         files = shard_files(fmt.file(shards, s))
-        typer.echo(f"{s}: {len(files)} shard{'s' if len(files) != 1 else ''} in {shards.resolve()} ({files[0].name} ...)")
+        typer.echo(
+            f"{s}: {len(files)} shard{'s' if len(files) != 1 else ''} in {shards.resolve()} ({files[0].name} ...)"
+        )

@@ -14,8 +14,9 @@ from blanketgen.cli.tables import baseline_table, metrics_table, report_table
 def report(
     out: Path = typer.Argument(..., help="a BlanketGen output folder (an augmented root)"),
     html: bool = typer.Option(False, "--html", help="also write OUT/report/index.html, a page to browse the output"),
-    baseline_dir: Path | None = typer.Option(None, "--baseline", help="with --html: a folder `blanketgen baseline` wrote "
-                                             "(default OUT/baseline when present)"),
+    baseline_dir: Path | None = typer.Option(
+        None, "--baseline", help="with --html: a folder `blanketgen baseline` wrote (default OUT/baseline when present)"
+    ),
 ) -> None:
     """Print the run report of an augmented dataset (frames kept and dropped, by reason); --html: a browsable page."""
     from blanketgen.annotate.formats import FORMATS
@@ -41,8 +42,12 @@ def report(
 def preview(
     out: Path = typer.Argument(..., help="a BlanketGen output folder (an augmented root)"),
     split: str = typer.Option("test", "--split", help="train, validation or test"),
-    video: str | None = typer.Option(None, "--video", help="one generated video, e.g. courtyard_basketball_00_p0_f00000"),
-    file: Path | None = typer.Option(None, "--out", help="folder, contact-sheet .png, or with --video an .mp4 (default DIR/preview)"),
+    video: str | None = typer.Option(
+        None, "--video", help="one generated video, e.g. courtyard_basketball_00_p0_f00000"
+    ),
+    file: Path | None = typer.Option(
+        None, "--out", help="folder, contact-sheet .png, or with --video an .mp4 (default DIR/preview)"
+    ),
     rows: int = typer.Option(6, "--rows", min=1, max=100, help="frames on the contact sheet"),
 ) -> None:
     """Draw the labels: masks and keypoints (visible / hidden by blanket / hidden by a body)."""
@@ -91,9 +96,12 @@ def baseline(
     out: Path = typer.Argument(..., help="a BlanketGen output folder (an augmented root)"),
     dest: Path = typer.Option(..., "--out", help="folder for the COCO results, baseline.json and baseline.png"),
     split: str = typer.Option("test", "--split", help="train, validation or test"),
-    model: str = typer.Option("blazepose", "--model", help="blazepose, or MODULE:FUNC: f(rgb, bbox) -> COCO-17 [x, y, score]"),
-    source_root: Path | None = typer.Option(None, "--source-root", help="the input 3DPW root (default: as segments.json "
-                                            "records it)"),
+    model: str = typer.Option(
+        "blazepose", "--model", help="blazepose, or MODULE:FUNC: f(rgb, bbox) -> COCO-17 [x, y, score]"
+    ),
+    source_root: Path | None = typer.Option(
+        None, "--source-root", help="the input 3DPW root (default: as segments.json records it)"
+    ),
     quiet: bool = typer.Option(False, "--quiet", help="no progress bar"),
 ) -> None:
     """Run a 2D pose model on the augmented frames and on their originals; PCK and NME, original vs augmented."""
@@ -110,8 +118,15 @@ def baseline(
     with Progress(console=console, disable=quiet, transient=True) as bar:
         task = bar.add_task(f"{model} on {split}", total=None)
         try:
-            run = run_baseline(out, dest, split, net, model, source_root,
-                               progress=lambda n, total: bar.update(task, completed=n, total=total))
+            run = run_baseline(
+                out,
+                dest,
+                split,
+                net,
+                model,
+                source_root,
+                progress=lambda n, total: bar.update(task, completed=n, total=total),
+            )
         except BaselineError as err:
             fail(str(err))
     summary = run.summary()

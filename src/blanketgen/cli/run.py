@@ -9,7 +9,17 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from blanketgen.cli.common import BACKEND_HELP, Preset, app, backend_overrides, console, fail, log, parse_size, setup_logging
+from blanketgen.cli.common import (
+    BACKEND_HELP,
+    Preset,
+    app,
+    backend_overrides,
+    console,
+    fail,
+    log,
+    parse_size,
+    setup_logging,
+)
 from blanketgen.config import ConfigError, load_config
 from blanketgen.datasets.pw3d import SPLITS, DatasetError
 from blanketgen.extras import MissingExtra
@@ -41,14 +51,20 @@ def augment(
     seed: int | None = typer.Option(None, "--seed", help="seed of the blanket colours"),
     workers: int = typer.Option(1, "--workers", min=1, max=1024, help="parallel worker processes, one renderer each"),
     executor: str = typer.Option("local", "--executor", help="local or ray"),
-    ray_address: str | None = typer.Option(None, "--ray-address", help="an existing Ray cluster (default: start a local one)"),
-    render_gpus: float = typer.Option(0.0, "--render-gpus", min=0.0, max=8.0, help="GPUs each Ray render task asks for"),
+    ray_address: str | None = typer.Option(
+        None, "--ray-address", help="an existing Ray cluster (default: start a local one)"
+    ),
+    render_gpus: float = typer.Option(
+        0.0, "--render-gpus", min=0.0, max=8.0, help="GPUs each Ray render task asks for"
+    ),
     device: str | None = typer.Option(None, "--device", help="cpu (default), cuda or cuda:N: where the backends run"),
     backend: Preset | None = typer.Option(None, "--backend", help=BACKEND_HELP + " (default: the config's, blender)"),
-    cover: str | None = typer.Option(None, "--cover", help="each (a video per subject) or all (every subject under its own "
-                                     "blanket)"),
-    reference_json: Path | None = typer.Option(None, "--reference-json", help="HybrIK's 3DPW json folder (or one file for one "
-                                               "split): copy its annotations"),
+    cover: str | None = typer.Option(
+        None, "--cover", help="each (a video per subject) or all (every subject under its own blanket)"
+    ),
+    reference_json: Path | None = typer.Option(
+        None, "--reference-json", help="HybrIK's 3DPW json folder (or one file for one split): copy its annotations"
+    ),
     quiet: bool = typer.Option(False, "--quiet", help="no progress bar; warnings and errors only"),
 ) -> None:
     """Augment a 3DPW-format root with simulated blankets (re-run the same command to resume)."""
@@ -60,11 +76,20 @@ def augment(
     from blanketgen.runner.worker import one_torch_thread
 
     try:
-        cfg = load_config(config).with_overrides(**{
-            "body_model": body_model, "smpl_dir": str(smpl_dir) if smpl_dir else None, "max_frames": max_frames,
-            "output.size": parse_size(size), "render.samples": samples, "seed": seed, "device": device,
-            "reference_json": str(reference_json) if reference_json else None, "cover": cover, **backend_overrides(backend),
-        })
+        cfg = load_config(config).with_overrides(
+            **{
+                "body_model": body_model,
+                "smpl_dir": str(smpl_dir) if smpl_dir else None,
+                "max_frames": max_frames,
+                "output.size": parse_size(size),
+                "render.samples": samples,
+                "seed": seed,
+                "device": device,
+                "reference_json": str(reference_json) if reference_json else None,
+                "cover": cover,
+                **backend_overrides(backend),
+            }
+        )
     except ConfigError as err:
         fail(str(err))
     try:
@@ -77,19 +102,31 @@ def augment(
     t = time.perf_counter()
     one_torch_thread()  # the driver poses bodies too
     try:
-        aug = Augmenter(cfg, workers=workers, executor=executor, ray_address=ray_address, render_gpus=render_gpus,
-                        progress=None if quiet else RunProgress(console))
+        aug = Augmenter(
+            cfg,
+            workers=workers,
+            executor=executor,
+            ray_address=ray_address,
+            render_gpus=render_gpus,
+            progress=None if quiet else RunProgress(console),
+        )
         result = aug.run(pw3d_root, out, split_list, names)
     except RunInterrupted as err:
-        fail(f"{err}; finished videos are kept in {out} and the jsons list them; re-run the same command to resume",
-             code=130 if str(err) == "interrupted" else 2)
+        fail(
+            f"{err}; finished videos are kept in {out} and the jsons list them; re-run the same command to resume",
+            code=130 if str(err) == "interrupted" else 2,
+        )
     except (DatasetError, ConfigError, FileNotFoundError, ManifestError, MissingExtra, ValueError) as err:
         fail(str(err))
     if not quiet:
         console.print(stage_table(result.times))
         console.print(report_table(result.report))
-    resumed = (f" ({result.skipped_segments} finished by an earlier run, {result.reused_simulations} of the others' "
-               "simulations reused)" if result.skipped_segments or result.reused_simulations else "")
+    resumed = (
+        f" ({result.skipped_segments} finished by an earlier run, {result.reused_simulations} of the others' "
+        "simulations reused)"
+        if result.skipped_segments or result.reused_simulations
+        else ""
+    )
     console.print(f"{len(result.segments)} videos{resumed}, {result.frames} frames in {time.perf_counter() - t:.0f} s")
     typer.echo(f"augmented dataset: {out.resolve()}")
 
@@ -104,10 +141,17 @@ def demo(
     workers: int = typer.Option(1, "--workers", min=1, max=64, help="parallel worker processes, one renderer each"),
     device: str = typer.Option("cpu", "--device", help="cpu, cuda or cuda:N: where the backends run"),
     backend: Preset = typer.Option(Preset.blender, "--backend", help=BACKEND_HELP),
-    renderer: str | None = typer.Option(None, "--renderer", help="render.backend for the source video and the blanket layer, "
-                                        "over --backend's: cycles (Blender) or raster (OpenGL, ~10x faster)"),
-    baseline: bool = typer.Option(True, "--baseline/--no-baseline", help="score BlazePose on the original and augmented "
-                                  "frames, and write the HTML report"),
+    renderer: str | None = typer.Option(
+        None,
+        "--renderer",
+        help="render.backend for the source video and the blanket layer, "
+        "over --backend's: cycles (Blender) or raster (OpenGL, ~10x faster)",
+    ),
+    baseline: bool = typer.Option(
+        True,
+        "--baseline/--no-baseline",
+        help="score BlazePose on the original and augmented frames, and write the HTML report",
+    ),
     quiet: bool = typer.Option(False, "--quiet"),
 ) -> None:
     """Make a small 3DPW-format sequence, augment it, write a before/after preview, a pose-model baseline and an HTML report."""
@@ -124,8 +168,15 @@ def demo(
     setup_logging(out, quiet)
     t = time.perf_counter()
     try:
-        cfg = load_config(None).with_overrides(**{"render.samples": samples, "seed": seed, "device": device,
-                                                  **backend_overrides(backend), **({"render.backend": renderer} if renderer else {})})
+        cfg = load_config(None).with_overrides(
+            **{
+                "render.samples": samples,
+                "seed": seed,
+                "device": device,
+                **backend_overrides(backend),
+                **({"render.backend": renderer} if renderer else {}),
+            }
+        )
         one_torch_thread()  # the driver poses bodies too
         body = make_body_model(cfg.body_model, cfg.smpl_dir)
         log.info("writing the knee-bend source sequence (%d frames, %dx%d)", frames, *wh)
@@ -137,15 +188,18 @@ def demo(
         shutil.rmtree(out / "augmented")
     t_aug = time.perf_counter()
     result = Augmenter(cfg, body=body, workers=workers, progress=None if quiet else RunProgress(console)).run(
-        out / "source", out / "augmented", (DEMO_SPLIT,))
+        out / "source", out / "augmented", (DEMO_SPLIT,)
+    )
     t_aug = time.perf_counter() - t_aug
     previews = write_preview(out / "augmented", DEMO_SPLIT, out / "preview")
     if not quiet:
         console.print(stage_table(result.times))
     page = _demo_baseline(out / "augmented", quiet) if baseline else None
     wall = time.perf_counter() - t
-    console.print(f"demo finished in {wall:.0f} s (source video {src.seconds:.0f} s; augment {t_aug:.0f} s for {result.frames} "
-                  f"frames, {result.frames / max(t_aug, 1e-9):.3f} frames/s with {workers} worker{'s' if workers > 1 else ''})")
+    console.print(
+        f"demo finished in {wall:.0f} s (source video {src.seconds:.0f} s; augment {t_aug:.0f} s for {result.frames} "
+        f"frames, {result.frames / max(t_aug, 1e-9):.3f} frames/s with {workers} worker{'s' if workers > 1 else ''})"
+    )
     typer.echo(f"source 3DPW root:    {(out / 'source').resolve()}")
     typer.echo(f"augmented 3DPW root: {(out / 'augmented').resolve()}")
     for p in previews:

@@ -13,7 +13,9 @@ from blanketgen.cli.common import app, console, fail
 @app.command()
 def survey(
     ratings: Path = typer.Argument(..., help="RATINGS.csv: respondent,recording,model,rating (0-10)"),
-    recordings: Path = typer.Option(..., "--recordings", help="RECORDINGS.csv: recording,participant,bip,sequence,blanket"),
+    recordings: Path = typer.Option(
+        ..., "--recordings", help="RECORDINGS.csv: recording,participant,bip,sequence,blanket"
+    ),
     out: Path = typer.Option(Path("survey_out"), "--out", help="folder for recordings.csv and summary.json"),
     baseline: str | None = typer.Option(None, "--baseline", help="model whose ratings are subtracted"),
 ) -> None:
@@ -35,7 +37,9 @@ def survey(
     for col in ("BIP", *models, "difference", "pairs"):
         t.add_column(col)
     for g, s in summary.items():
-        t.add_row(g, *(f"{s['means'][m]:.2f}" for m in models), f"{s['difference']:.2f} ± {s['ci95']:.2f}", str(s["n_pairs"]))
+        t.add_row(
+            g, *(f"{s['means'][m]:.2f}" for m in models), f"{s['difference']:.2f} ± {s['ci95']:.2f}", str(s["n_pairs"])
+        )
     console.print(t)
     for p in write_outputs(per_recording, summary, out):
         typer.echo(f"wrote {p}")

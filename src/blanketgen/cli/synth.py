@@ -17,14 +17,23 @@ def synth(
     movements: str = typer.Option("all", "--movements", help="all, or numbers / names: 1,2 or 'knee bend'"),
     subjects: int = typer.Option(1, "--subjects", min=1, max=10000, help="participants (one per bed)"),
     bip: str = typer.Option("off,full,half", "--bip", help="blanket initial positions: off, full, half"),
-    blankets: str = typer.Option("white_light", "--blankets", help="comma-separated presets: black_heavy, white_light, "
-                                 "green_heavy, grey_heavy, orange_heavy"),
+    blankets: str = typer.Option(
+        "white_light",
+        "--blankets",
+        help="comma-separated presets: black_heavy, white_light, green_heavy, grey_heavy, orange_heavy",
+    ),
     bpm: str = typer.Option("30-120", "--bpm", help="timing range, beats per minute (0.5-2 s per timing)"),
-    timings: int = typer.Option(20, "--timings", min=1, max=1000, help="position changes per recording (the protocol's 20)"),
+    timings: int = typer.Option(
+        20, "--timings", min=1, max=1000, help="position changes per recording (the protocol's 20)"
+    ),
     size: str | None = typer.Option(None, "--size", help="WxH of the colour frames (default the Kinect's 1920x1080)"),
-    config: Path | None = typer.Option(None, "--config", help="YAML config (see README); the preset's values go over it"),
+    config: Path | None = typer.Option(
+        None, "--config", help="YAML config (see README); the preset's values go over it"
+    ),
     backend: Preset | None = typer.Option(None, "--backend", help=BACKEND_HELP + " (default: the config's, blender)"),
-    seed: int | None = typer.Option(None, "--seed", min=0, help="seed of participants, motion variation and timings (0)"),
+    seed: int | None = typer.Option(
+        None, "--seed", min=0, help="seed of participants, motion variation and timings (0)"
+    ),
     workers: int = typer.Option(1, "--workers", min=1, max=64, help="parallel worker processes"),
     preset: str | None = typer.Option(None, "--preset", help="demo: 8 movements x 3 BIPs, few timings, small frames"),
     quiet: bool = typer.Option(False, "--quiet"),
@@ -61,8 +70,13 @@ def synth(
             names = [b.strip() for b in blankets.split(",") if b.strip()]
             if preset == "demo":  # a different blanket per movement, all five shown; the same participants throughout
                 people = sample_participants(subjects, seed)
-                recs = [r for k, m in enumerate(moves) for r in plans.balanced(subjects, [m], bips, [list(PRESETS)[k % len(PRESETS)]],
-                                                                                span, seed + 100 * k, n_timings, people)]
+                recs = [
+                    r
+                    for k, m in enumerate(moves)
+                    for r in plans.balanced(
+                        subjects, [m], bips, [list(PRESETS)[k % len(PRESETS)]], span, seed + 100 * k, n_timings, people
+                    )
+                ]
             else:
                 recs = plans.balanced(subjects, moves, bips, names, span, seed, n_timings)
     except (ConfigError, ValueError) as err:
@@ -78,8 +92,10 @@ def synth(
     except (MissingExtra, DatasetError, ConfigError, ValueError) as err:
         fail(str(err))
     wall = time.perf_counter() - t
-    console.print(f"{len(recs)} recordings, {res.frames} blanketed frames in {wall:.0f} s: "
-                  + ", ".join(f"{k} {v:.1f} s" for k, v in res.seconds.items()))
+    console.print(
+        f"{len(recs)} recordings, {res.frames} blanketed frames in {wall:.0f} s: "
+        + ", ".join(f"{k} {v:.1f} s" for k, v in res.seconds.items())
+    )
     typer.echo(f"twin (no blanket):   {(out / 'source').resolve()}")
     typer.echo(f"augmented:           {(out / 'augmented').resolve()}")
     for p in res.files:

@@ -14,8 +14,16 @@ def report_table(report: dict) -> Table:
     def row(split: str, name: str, s: dict) -> None:
         cov = "-" if s["coverage_mean"] is None else f"{100 * s['coverage_mean']:.0f} %"
         drop = ", ".join(f"{k}: {v}" for k, v in s["dropped"].items()) or "-"
-        t.add_row(split, name, str(s["frames_in"]), str(s["frames_written"]), f"{100 * s['kept_ratio']:.1f} %", str(s["videos"]),
-                  drop, cov)
+        t.add_row(
+            split,
+            name,
+            str(s["frames_in"]),
+            str(s["frames_written"]),
+            f"{100 * s['kept_ratio']:.1f} %",
+            str(s["videos"]),
+            drop,
+            cov,
+        )
 
     for split, data in report["splits"].items():
         for name, s in data["sequences"].items():
@@ -23,9 +31,16 @@ def report_table(report: dict) -> Table:
         row(split, "[b]all[/b]", data["totals"])
     row("", "[b]run[/b]", report["totals"])
     seed = report["seed"]
-    t.add_row("", "seed (4.7)", str(seed["frames_generated"]), str(seed["frames_kept"]), f"{100 * seed['kept_ratio']:.1f} %",
-              str(seed["videos"]), f"failed sims: {seed['excluded_failed_simulation']}, frozen camera: {seed['excluded_invalid_camera']}",
-              "-")
+    t.add_row(
+        "",
+        "seed (4.7)",
+        str(seed["frames_generated"]),
+        str(seed["frames_kept"]),
+        f"{100 * seed['kept_ratio']:.1f} %",
+        str(seed["videos"]),
+        f"failed sims: {seed['excluded_failed_simulation']}, frozen camera: {seed['excluded_invalid_camera']}",
+        "-",
+    )
     return t
 
 
@@ -34,8 +49,10 @@ def metrics_table(result: dict) -> Table:
 
     is3d = result["kind"] == "3d"
     cols = ["mpjpe_mm", "pa_mpjpe_mm", "pck@150mm", "auc"] if is3d else ["pck@0.05", "pck@0.1", "nme"]
-    table = Table(title=f"{result['people']} people, {'3D' if is3d else '2D'} ({len(result['joints'])} joints)"
-                  + (f", {result['missing']} without prediction" if result["missing"] else ""))
+    table = Table(
+        title=f"{result['people']} people, {'3D' if is3d else '2D'} ({len(result['joints'])} joints)"
+        + (f", {result['missing']} without prediction" if result["missing"] else "")
+    )
     for c in ["group", "subset", "people", "joints", *cols]:
         table.add_column(c, justify="left" if c in ("group", "subset") else "right")
     for r in flat_rows(result):
@@ -51,17 +68,21 @@ def baseline_table(summary: dict, per_joint: bool = False) -> Table:
     from blanketgen.hpe.baseline import table_rows
 
     miss = summary["miss_rate"]
-    t = Table(title=f"{summary['model']} on {summary['split']}, original vs BlanketGen frames"
-              + (" (per joint)" if per_joint else ""),
-              caption=f"{summary['people']} people; not found: {100 * miss['original']:.1f} % of originals, "
-              f"{100 * miss['augmented']:.1f} % of augmented; {summary['seconds']:.0f} s "
-              f"({summary['seconds_per_inference']:.2f} s per crop)")
+    t = Table(
+        title=f"{summary['model']} on {summary['split']}, original vs BlanketGen frames"
+        + (" (per joint)" if per_joint else ""),
+        caption=f"{summary['people']} people; not found: {100 * miss['original']:.1f} % of originals, "
+        f"{100 * miss['augmented']:.1f} % of augmented; {summary['seconds']:.0f} s "
+        f"({summary['seconds_per_inference']:.2f} s per crop)",
+    )
     metrics = ("pck@0.05", "pck@0.1", "nme")
     for c in ("group", "subset", "joints", *(f"{m}\n{v[:4]}." for m in metrics for v in ("original", "augmented"))):
         t.add_column(c, justify="left" if c in ("group", "subset") else "right")
     for r in table_rows(summary["results"]):
         if (r["group"] == "per_joint") != per_joint:
             continue
-        vals = ["-" if r[f"{v} {m}"] is None else f"{r[f'{v} {m}']:.3f}" for m in metrics for v in ("original", "augmented")]
+        vals = [
+            "-" if r[f"{v} {m}"] is None else f"{r[f'{v} {m}']:.3f}" for m in metrics for v in ("original", "augmented")
+        ]
         t.add_row(r["group"], r["subset"], str(r["joints"]), *vals)
     return t

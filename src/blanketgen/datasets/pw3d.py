@@ -39,7 +39,9 @@ IMAGE_ERRORS: tuple[type[Exception], ...] = (OSError, SyntaxError, ValueError, I
 FPS = 30.0  # 3DPW's images and poses (its IMU poses are 60 Hz: poses_60Hz)
 
 
-def _array(data: dict, key: str, path: Path, shape_tail: tuple[int, ...], n: int | None = None, subject: int | None = None) -> np.ndarray:
+def _array(
+    data: dict, key: str, path: Path, shape_tail: tuple[int, ...], n: int | None = None, subject: int | None = None
+) -> np.ndarray:
     where = f"{path}: field '{key}'" + (f" (subject {subject})" if subject is not None else "")
     try:
         value = data[key] if subject is None else data[key][subject]
@@ -67,15 +69,25 @@ def _read_60hz(data: dict, path: Path, n: int, n_subj: int) -> tuple[list | None
             ids = np.asarray(data["img_frame_ids"], dtype=np.float64)
         except (TypeError, ValueError):
             raise DatasetError(f"{path}: field 'img_frame_ids' is not a list of frame numbers") from None
-        if ids.ndim != 1 or len(ids) != n or not np.isfinite(ids).all() or (ids < 0).any() or (ids != np.round(ids)).any() \
-                or (np.diff(ids) <= 0).any():
-            raise DatasetError(f"{path}: field 'img_frame_ids' must be {n} increasing non-negative whole numbers (one per "
-                               f"image), got shape {ids.shape}")
+        if (
+            ids.ndim != 1
+            or len(ids) != n
+            or not np.isfinite(ids).all()
+            or (ids < 0).any()
+            or (ids != np.round(ids)).any()
+            or (np.diff(ids) <= 0).any()
+        ):
+            raise DatasetError(
+                f"{path}: field 'img_frame_ids' must be {n} increasing non-negative whole numbers (one per "
+                f"image), got shape {ids.shape}"
+            )
         frame_ids = ids.astype(int)
     has_p, has_t = data.get("poses_60Hz") is not None, data.get("trans_60Hz") is not None
     if has_p != has_t:
-        raise DatasetError(f"{path}: fields 'poses_60Hz' and 'trans_60Hz' come together; this file has only "
-                           f"'{'poses_60Hz' if has_p else 'trans_60Hz'}'")
+        raise DatasetError(
+            f"{path}: fields 'poses_60Hz' and 'trans_60Hz' come together; this file has only "
+            f"'{'poses_60Hz' if has_p else 'trans_60Hz'}'"
+        )
     if not has_p:
         return None, None, frame_ids
     p60 = [_array(data, "poses_60Hz", path, (72,), None, s) for s in range(n_subj)]
@@ -83,8 +95,10 @@ def _read_60hz(data: dict, path: Path, n: int, n_subj: int) -> tuple[list | None
     if frame_ids is not None:
         for s in range(n_subj):
             if frame_ids.max() >= len(p60[s]):
-                raise DatasetError(f"{path}: field 'img_frame_ids' points at 60 Hz sample {int(frame_ids.max())}, but "
-                                   f"'poses_60Hz' (subject {s}) has {len(p60[s])}")
+                raise DatasetError(
+                    f"{path}: field 'img_frame_ids' points at 60 Hz sample {int(frame_ids.max())}, but "
+                    f"'poses_60Hz' (subject {s}) has {len(p60[s])}"
+                )
     return p60, t60, frame_ids
 
 
@@ -144,16 +158,24 @@ def _read_sequence(path: Path, split: str | None, root: Path | str | None) -> Se
     for s in range(n_subj):
         b = np.asarray(data["betas"][s], dtype=np.float64)
         if b.ndim != 1 or b.size < 10 or not np.isfinite(b[:10]).all():
-            raise DatasetError(f"{path}: field 'betas' (subject {s}) must be one row of at least 10 finite values, got shape {b.shape}")
+            raise DatasetError(
+                f"{path}: field 'betas' (subject {s}) must be one row of at least 10 finite values, got shape {b.shape}"
+            )
         betas.append(b[:10].copy())
     valid = []
     for s in range(n_subj):
         v = np.asarray(data["campose_valid"][s]).reshape(-1)
         if v.shape[0] != n:
-            raise DatasetError(f"{path}: field 'campose_valid' (subject {s}) has {v.shape[0]} frames, cam_poses has {n}")
+            raise DatasetError(
+                f"{path}: field 'campose_valid' (subject {s}) has {v.shape[0]} frames, cam_poses has {n}"
+            )
         valid.append(v.astype(bool))
     genders = data.get("genders", ["n"] * n_subj)
-    if not isinstance(genders, (list, tuple)) or len(genders) != n_subj or not all(isinstance(g, (str, bytes)) for g in genders):
+    if (
+        not isinstance(genders, (list, tuple))
+        or len(genders) != n_subj
+        or not all(isinstance(g, (str, bytes)) for g in genders)
+    ):
         raise DatasetError(f"{path}: field 'genders' must be a list of {n_subj} strings ('m', 'f' or 'n')")
     genders = [g.decode() if isinstance(g, bytes) else g for g in genders]
 
@@ -174,17 +196,39 @@ def _read_sequence(path: Path, split: str | None, root: Path | str | None) -> Se
     name = data.get("sequence", path.stem)
     if isinstance(name, bytes):
         name = name.decode("utf-8", "replace")
-    if (not isinstance(name, str) or not name or len(name) > 200 or "/" in name or "\\" in name or name in (".", "..")
-            or not name.isprintable()):
-        raise DatasetError(f"{path}: field 'sequence' must be the sequence's name (a plain folder name under imageFiles/), "
-                           f"got {str(name)[:40]!r}")
+    if (
+        not isinstance(name, str)
+        or not name
+        or len(name) > 200
+        or "/" in name
+        or "\\" in name
+        or name in (".", "..")
+        or not name.isprintable()
+    ):
+        raise DatasetError(
+            f"{path}: field 'sequence' must be the sequence's name (a plain folder name under imageFiles/), "
+            f"got {str(name)[:40]!r}"
+        )
     off = np.abs(cam_poses[:, 3] - [0.0, 0.0, 0.0, 1.0]).max(axis=1) > 1e-9
     if off.any():
-        raise DatasetError(f"{path}: field 'cam_poses' must be rigid transforms (last row 0, 0, 0, 1) at frame "
-                           f"{int(np.argmax(off))}")
-    subjects = tuple(Subject("smpl", betas[s], genders[s], poses[s], trans[s], valid[s], joints[s] if joints else None,
-                             poses2d[s] if poses2d else None, p60[s] if p60 else None, t60[s] if t60 else None)
-                     for s in range(n_subj))
+        raise DatasetError(
+            f"{path}: field 'cam_poses' must be rigid transforms (last row 0, 0, 0, 1) at frame {int(np.argmax(off))}"
+        )
+    subjects = tuple(
+        Subject(
+            "smpl",
+            betas[s],
+            genders[s],
+            poses[s],
+            trans[s],
+            valid[s],
+            joints[s] if joints else None,
+            poses2d[s] if poses2d else None,
+            p60[s] if p60 else None,
+            t60[s] if t60 else None,
+        )
+        for s in range(n_subj)
+    )
     cameras = Cameras(np.repeat(K[None], n, axis=0), cam_poses[:, :3, :3].copy(), cam_poses[:, :3, 3].copy())
     root = Path(root) if root is not None else path.parent.parent.parent
     image_dir = root / "imageFiles" / name
@@ -197,8 +241,18 @@ def _read_sequence(path: Path, split: str | None, root: Path | str | None) -> Se
                     size = im.size
             except IMAGE_ERRORS as err:
                 raise DatasetError(f"{frames.paths[0]}: unreadable image ({type(err).__name__}: {err})") from None
-    return Sequence(name=name, split=split or path.parent.name, path=path, fps=float(fps), subjects=subjects, cameras=cameras,
-                    frames=frames, image_size=size, frame_60hz=frame_ids, scene=_scene(data, path))
+    return Sequence(
+        name=name,
+        split=split or path.parent.name,
+        path=path,
+        fps=float(fps),
+        subjects=subjects,
+        cameras=cameras,
+        frames=frames,
+        image_size=size,
+        frame_60hz=frame_ids,
+        scene=_scene(data, path),
+    )
 
 
 def _scene(data: dict, path: Path) -> SceneSpec | None:
@@ -210,7 +264,9 @@ def _scene(data: dict, path: Path) -> SceneSpec | None:
         raise DatasetError(str(err)) from None
 
 
-def list_sequences(root: Path | str, splits: tuple[str, ...] = SPLITS, names: set[str] | None = None) -> list[tuple[str, Path]]:
+def list_sequences(
+    root: Path | str, splits: tuple[str, ...] = SPLITS, names: set[str] | None = None
+) -> list[tuple[str, Path]]:
     """(split, pickle path) pairs under ``ROOT/sequenceFiles``, sorted for reproducibility."""
     root = Path(root)
     base = root / "sequenceFiles"
@@ -226,7 +282,9 @@ def list_sequences(root: Path | str, splits: tuple[str, ...] = SPLITS, names: se
     if names is not None:
         missing = names - {p.stem for _, p in out}
         if missing:
-            raise DatasetError(f"{root}: sequences not found in splits {','.join(splits)}: {', '.join(sorted(missing))}")
+            raise DatasetError(
+                f"{root}: sequences not found in splits {','.join(splits)}: {', '.join(sorted(missing))}"
+            )
     return out
 
 

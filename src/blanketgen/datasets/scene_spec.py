@@ -13,8 +13,18 @@ from pydantic import BaseModel, ValidationError
 from blanketgen.config import ClothConfig, QcConfig, RenderConfig
 
 # What a synthetic sequence's images record of its protocol (synth.recordings), in this order.
-PROTOCOL_FIELDS = ("movement", "movement_name", "bip", "blanket", "lighting", "lighting_name", "hand", "bpm", "timings",
-                   "participant")
+PROTOCOL_FIELDS = (
+    "movement",
+    "movement_name",
+    "bip",
+    "blanket",
+    "lighting",
+    "lighting_name",
+    "hand",
+    "bpm",
+    "timings",
+    "participant",
+)
 BIPS = ("off", "full", "half")  # blanket initial positions: none, to the neck, over the shins and feet
 # Written for whoever reads the pickle; the runner uses neither.
 DESCRIPTIVE_FIELDS = ("split", "blanket_preset")
@@ -120,7 +130,9 @@ def parse_scene(value: object, path: object) -> SceneSpec | None:
     known = {"synthetic", "blanket_color", "bed", "pillow", *SECTIONS, *PROTOCOL_FIELDS, *DESCRIPTIVE_FIELDS}
     unknown = sorted(set(value) - known)
     if unknown:
-        raise ValueError(f"{path}: blanketgen_scene has an unknown field '{unknown[0]}'; allowed: {', '.join(sorted(known))}")
+        raise ValueError(
+            f"{path}: blanketgen_scene has an unknown field '{unknown[0]}'; allowed: {', '.join(sorted(known))}"
+        )
     key = ""
     try:
         key = "bip"
@@ -145,5 +157,13 @@ def parse_scene(value: object, path: object) -> SceneSpec | None:
             sections[key] = _section(key, value[key]) if value.get(key) else {}
     except (TypeError, ValueError) as err:
         raise ValueError(f"{path}: blanketgen_scene '{key}' is malformed ({' '.join(str(err).split())})") from None
-    return SceneSpec(synthetic=bool(value.get("synthetic", False)), bip=bip, hand=hand, blanket_color=rgb,  # type: ignore[arg-type]
-                     bed=bed, pillow=pillow, protocol={k: value[k] for k in PROTOCOL_FIELDS if k in value}, **sections)
+    return SceneSpec(
+        synthetic=bool(value.get("synthetic", False)),
+        bip=bip,
+        hand=hand,
+        blanket_color=rgb,  # type: ignore[arg-type]
+        bed=bed,
+        pillow=pillow,
+        protocol={k: value[k] for k in PROTOCOL_FIELDS if k in value},
+        **sections,
+    )

@@ -51,9 +51,16 @@ class Baseline:
     files: list[Path]
 
     def summary(self) -> dict:
-        return {"split": self.split, "model": self.model, "people": self.people, "images": self.images,
-                "seconds": round(self.seconds, 2), "seconds_per_inference": round(self.seconds / max(2 * self.people, 1), 4),
-                "miss_rate": {v: self.missed[v] / max(self.people, 1) for v in VARIANTS}, "results": self.results}
+        return {
+            "split": self.split,
+            "model": self.model,
+            "people": self.people,
+            "images": self.images,
+            "seconds": round(self.seconds, 2),
+            "seconds_per_inference": round(self.seconds / max(2 * self.people, 1), 4),
+            "miss_rate": {v: self.missed[v] / max(self.people, 1) for v in VARIANTS},
+            "results": self.results,
+        }
 
 
 def source_root_of(out: Path, given: Path | None) -> Path:
@@ -80,12 +87,21 @@ def _read_rgb(path: Path, size: tuple[int, int] | None = None) -> np.ndarray:
     except OSError as err:
         raise BaselineError(f"{path}: cannot read the frame ({err})") from None
     if size is not None and img.size != size:
-        img = img.resize(size, Image.Resampling.LANCZOS)  # the original at the augmented frame's size, as runner.context.load_frame
+        img = img.resize(
+            size, Image.Resampling.LANCZOS
+        )  # the original at the augmented frame's size, as runner.context.load_frame
     return np.asarray(img)
 
 
-def run_baseline(out: Path, dest: Path, split: str, model: PoseModel, model_name: str, source_root: Path | None = None,
-                 progress: Callable[[int, int], None] | None = None) -> Baseline:
+def run_baseline(
+    out: Path,
+    dest: Path,
+    split: str,
+    model: PoseModel,
+    model_name: str,
+    source_root: Path | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> Baseline:
     out, dest = Path(out), Path(dest)
     coco_path = FORMATS["coco_keypoints"].file(out, split)
     try:
@@ -102,9 +118,13 @@ def run_baseline(out: Path, dest: Path, split: str, model: PoseModel, model_name
     preds: dict[str, dict[int, np.ndarray]] = {v: {} for v in VARIANTS}
     for n, im in enumerate(doc.images):
         after = _read_rgb(out / "imageFiles" / im["file_name"])
-        frames = {"augmented": after,
-                  "original": _read_rgb(source / "imageFiles" / im["source_sequence"] / IMAGE_NAME.format(im["source_frame"]),
-                                        (after.shape[1], after.shape[0]))}
+        frames = {
+            "augmented": after,
+            "original": _read_rgb(
+                source / "imageFiles" / im["source_sequence"] / IMAGE_NAME.format(im["source_frame"]),
+                (after.shape[1], after.shape[0]),
+            ),
+        }
         for a in anns[im["id"]]:
             row = _row(gt, im["id"], int(a.get("person_id", 0)))
             for variant, rgb in frames.items():
@@ -124,8 +144,16 @@ def run_baseline(out: Path, dest: Path, split: str, model: PoseModel, model_name
     for v in VARIANTS:
         files.append(fmt.file(dest, f"{v}_{split}"))
         fmt.write(files[-1], found[v])
-    run = Baseline(split, model_name, len(gt.ann_keys), len(doc.images), seconds,
-                   {v: len(gt.ann_keys) - len(found[v]) for v in VARIANTS}, results, files)
+    run = Baseline(
+        split,
+        model_name,
+        len(gt.ann_keys),
+        len(doc.images),
+        seconds,
+        {v: len(gt.ann_keys) - len(found[v]) for v in VARIANTS},
+        results,
+        files,
+    )
     write_json_atomic(dest / "baseline.json", run.summary())
     run.files += [dest / "baseline.json", plot(run, dest / "baseline.png")]
     return run
@@ -137,8 +165,10 @@ def _checked(kp: object, model: str, image: str, variant: str) -> np.ndarray:
     except (TypeError, ValueError):
         a = np.zeros(0)
     if a.shape != (17, 3) or not np.isfinite(a).all():
-        raise BaselineError(f"--model {model} on the {variant} frame of {image}: expected (17, 3) finite [x, y, score] "
-                            f"(COCO-17) or None, got shape {a.shape}" + ("" if a.shape != (17, 3) else " with NaN or inf"))
+        raise BaselineError(
+            f"--model {model} on the {variant} frame of {image}: expected (17, 3) finite [x, y, score] "
+            f"(COCO-17) or None, got shape {a.shape}" + ("" if a.shape != (17, 3) else " with NaN or inf")
+        )
     return a
 
 

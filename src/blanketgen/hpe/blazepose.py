@@ -33,8 +33,13 @@ class BlazePose:
         import mediapipe as mp
 
         with fd_silenced(2):  # TFLite's and MediaPipe's start-up notices, printed from C
-            self._pose = mp.solutions.pose.Pose(static_image_mode=True, model_complexity=1, smooth_landmarks=False,
-                                                enable_segmentation=False, min_detection_confidence=min_detection_confidence)
+            self._pose = mp.solutions.pose.Pose(
+                static_image_mode=True,
+                model_complexity=1,
+                smooth_landmarks=False,
+                enable_segmentation=False,
+                min_detection_confidence=min_detection_confidence,
+            )
         self._calls = 0  # the graph's threads log their start-up notices during the first few images
 
     def __call__(self, rgb: np.ndarray) -> np.ndarray | None:

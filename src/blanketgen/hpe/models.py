@@ -17,7 +17,9 @@ PoseModel = Callable[[np.ndarray, tuple[float, float, float, float]], "np.ndarra
 CROP_SCALE = 1.25  # the bbox enlarged around its centre, as top-down HPE models are fed
 
 
-def crop(rgb: np.ndarray, bbox: tuple[float, float, float, float], scale: float = CROP_SCALE) -> tuple[np.ndarray, np.ndarray]:
+def crop(
+    rgb: np.ndarray, bbox: tuple[float, float, float, float], scale: float = CROP_SCALE
+) -> tuple[np.ndarray, np.ndarray]:
     """The square crop of side ``scale`` x the bbox's longer side around its centre, padded
     with black where it leaves the image -> (crop, its top-left corner in image px)."""
     x, y, w, h = bbox
@@ -27,7 +29,7 @@ def crop(rgb: np.ndarray, bbox: tuple[float, float, float, float], scale: float 
     H, W = rgb.shape[:2]
     sx0, sy0, sx1, sy1 = max(x0, 0), max(y0, 0), min(x0 + side, W), min(y0 + side, H)
     if sx1 > sx0 and sy1 > sy0:
-        out[sy0 - y0:sy1 - y0, sx0 - x0:sx1 - x0] = rgb[sy0:sy1, sx0:sx1]
+        out[sy0 - y0 : sy1 - y0, sx0 - x0 : sx1 - x0] = rgb[sy0:sy1, sx0:sx1]
     return out, np.array([x0, y0], dtype=np.float64)
 
 
@@ -57,7 +59,9 @@ def load_model(spec: str) -> PoseModel:
 
     factory = spec in registered("pose_models") or spec.endswith("()")
     if spec not in registered("pose_models") and ":" not in spec:
-        raise ValueError(f"--model {spec}: allowed {allowed('pose_models')}, or MODULE:FUNC (a function of an RGB image and a bbox)")
+        raise ValueError(
+            f"--model {spec}: allowed {allowed('pose_models')}, or MODULE:FUNC (a function of an RGB image and a bbox)"
+        )
     obj = load("pose_models", spec.removesuffix("()"), f"--model {spec}")
     model = obj() if factory else obj
     if not callable(model):

@@ -51,7 +51,9 @@ def _incident_triangles(f: np.ndarray, n_vertices: int) -> np.ndarray:
     return inc
 
 
-def closest_points(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, k: int = 8) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def closest_points(
+    points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, k: int = 8
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Signed distance (P,), closest surface point (P, 3) and its pseudonormal (P, 3).
 
     The closest point is searched among the triangles around the k nearest vertices
@@ -76,8 +78,9 @@ def closest_points(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, 
         if not len(idx):
             continue
         tri = f[t[idx]]
-        closest, normal = _closest_on_triangle(p[idx], v[tri[:, 0]], v[tri[:, 1]], v[tri[:, 2]],
-                                               fn[t[idx]], en[t[idx]], vn[tri])
+        closest, normal = _closest_on_triangle(
+            p[idx], v[tri[:, 0]], v[tri[:, 1]], v[tri[:, 2]], fn[t[idx]], en[t[idx]], vn[tri]
+        )
         d = np.linalg.norm(p[idx] - closest, axis=1)
         better = d < best[idx] - 1e-12
         sel = idx[better]
@@ -97,8 +100,11 @@ def _closest_on_triangle(p, a, b, c, face_n, edge_n, vert_n):
     edge_n (P, 3, 3) for edges ab, bc, ca; vert_n (P, 3, 3) for a, b, c.
     """
     ab, ac, ap = b - a, c - a, p - a
-    d00 = (ab * ab).sum(1); d01 = (ab * ac).sum(1); d11 = (ac * ac).sum(1)
-    d20 = (ap * ab).sum(1); d21 = (ap * ac).sum(1)
+    d00 = (ab * ab).sum(1)
+    d01 = (ab * ac).sum(1)
+    d11 = (ac * ac).sum(1)
+    d20 = (ap * ab).sum(1)
+    d21 = (ap * ac).sum(1)
     den = np.maximum(d00 * d11 - d01 * d01, 1e-30)
     vb = (d11 * d20 - d01 * d21) / den
     wb = (d00 * d21 - d01 * d20) / den

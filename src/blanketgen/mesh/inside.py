@@ -42,7 +42,7 @@ def winding_number(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, 
     hi = np.floor((tri[:, :, :2].max(axis=1) - origin) / cell).astype(np.int64)
     width = int(hi[:, 0].max()) + 1
     # (cell, triangle) pairs for every cell a triangle's xy box touches.
-    span = (hi - lo + 1)
+    span = hi - lo + 1
     counts = span[:, 0] * span[:, 1]
     t_idx = np.repeat(np.arange(len(f)), counts)
     k = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
@@ -93,13 +93,17 @@ def solid_angle_winding_number(points: np.ndarray, vertices: np.ndarray, faces: 
     out = np.zeros(len(p))
     step = max(1, _CHUNK // max(1, len(tri)))
     for s in range(0, len(p), step):
-        r = tri[None] - p[s:s + step, None, None]  # (B, F, 3, 3) corners relative to the point
+        r = tri[None] - p[s : s + step, None, None]  # (B, F, 3, 3) corners relative to the point
         a, b, c = r[:, :, 0], r[:, :, 1], r[:, :, 2]
         la, lb, lc = (np.linalg.norm(x, axis=-1) for x in (a, b, c))
         det = np.einsum("bfi,bfi->bf", a, np.cross(b, c))
-        den = (la * lb * lc + np.einsum("bfi,bfi->bf", a, b) * lc + np.einsum("bfi,bfi->bf", b, c) * la
-               + np.einsum("bfi,bfi->bf", c, a) * lb)
-        out[s:s + step] = np.arctan2(det, den).sum(axis=1) / (2.0 * np.pi)
+        den = (
+            la * lb * lc
+            + np.einsum("bfi,bfi->bf", a, b) * lc
+            + np.einsum("bfi,bfi->bf", b, c) * la
+            + np.einsum("bfi,bfi->bf", c, a) * lb
+        )
+        out[s : s + step] = np.arctan2(det, den).sum(axis=1) / (2.0 * np.pi)
     return out
 
 
@@ -135,9 +139,9 @@ def distance_to_mesh(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray
     out = np.full(len(p), np.inf)
     step = max(1, _CHUNK // max(1, len(tri)))
     for s in range(0, len(p), step):
-        q = p[s:s + step, None]  # (B, 1, 3)
+        q = p[s : s + step, None]  # (B, 1, 3)
         a, b, c = tri[None, :, 0], tri[None, :, 1], tri[None, :, 2]
-        out[s:s + step] = np.sqrt(_sq_dist_triangles(q, a, b, c).min(axis=1))
+        out[s : s + step] = np.sqrt(_sq_dist_triangles(q, a, b, c).min(axis=1))
     return out
 
 
@@ -161,7 +165,9 @@ def _sq_dist_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarra
     best = np.where(face, d * d * nn, np.inf)
     for e0, e1 in ((a, b), (b, c), (c, a)):
         e = e1 - e0
-        t = np.clip(np.einsum("...i,...i->...", p - e0, e) / np.maximum(np.einsum("...i,...i->...", e, e), 1e-30), 0.0, 1.0)
+        t = np.clip(
+            np.einsum("...i,...i->...", p - e0, e) / np.maximum(np.einsum("...i,...i->...", e, e), 1e-30), 0.0, 1.0
+        )
         diff = p - (e0 + t[..., None] * e)
         best = np.minimum(best, np.einsum("...i,...i->...", diff, diff))
     return best

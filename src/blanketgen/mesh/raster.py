@@ -64,6 +64,7 @@ def _fill(depth, width, p, iz, x0, y0, w, n, area) -> None:
     x = x0[tri] + off % w[tri]
     y = y0[tri] + off // w[tri]
     P = p[tri]
+
     # Barycentric weights from edge functions, normalised by the signed area.
     def edge(i: int, j: int) -> np.ndarray:
         return (P[:, j, 0] - P[:, i, 0]) * (y - P[:, i, 1]) - (P[:, j, 1] - P[:, i, 1]) * (x - P[:, i, 0])

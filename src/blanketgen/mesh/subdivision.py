@@ -61,5 +61,7 @@ def grid_size(vertex_count: int) -> int:
     """n for an (n+1)^2 vertex grid; an error for a count that is no square."""
     side = math.isqrt(vertex_count)
     if side * side != vertex_count or side < 2:
-        raise ValueError(f"a blanket of {vertex_count} vertices is no square grid; the raster renderer subdivides grids only")
+        raise ValueError(
+            f"a blanket of {vertex_count} vertices is no square grid; the raster renderer subdivides grids only"
+        )
     return side - 1

@@ -30,8 +30,13 @@ def joint_errors(pred: np.ndarray, gt: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.asarray(pred, float) - np.asarray(gt, float), axis=-1)
 
 
-def mpjpe(pred: np.ndarray, gt: np.ndarray, per_joint: bool = False, root: int | None = None,
-          visible: np.ndarray | None = None):
+def mpjpe(
+    pred: np.ndarray,
+    gt: np.ndarray,
+    per_joint: bool = False,
+    root: int | None = None,
+    visible: np.ndarray | None = None,
+):
     """Mean per-joint position error; ``root`` subtracts that joint from both first."""
     pred, gt = _check(pred, gt, (3,))
     if root is not None:
@@ -69,8 +74,9 @@ def pck(pred: np.ndarray, gt: np.ndarray, threshold: float, per_joint: bool = Fa
     return _masked_mean((joint_errors(pred, gt) < threshold).astype(float), visible, per_joint)
 
 
-def auc(pred: np.ndarray, gt: np.ndarray, thresholds: np.ndarray, per_joint: bool = False,
-        visible: np.ndarray | None = None):
+def auc(
+    pred: np.ndarray, gt: np.ndarray, thresholds: np.ndarray, per_joint: bool = False, visible: np.ndarray | None = None
+):
     """Area under the PCK curve over ``thresholds``, normalised to [0, 1] (mean PCK)."""
     pred, gt = _check(pred, gt, (3,))
     err = joint_errors(pred, gt)
@@ -103,8 +109,14 @@ def pa_mpjae(pred_rot: np.ndarray, gt_rot: np.ndarray, per_joint: bool = False):
     return _reduce(_angles_deg(np.swapaxes(aligned, -1, -2) @ gt), per_joint)
 
 
-def pck_2d(pred: np.ndarray, gt: np.ndarray, threshold: float, norm: np.ndarray | None = None,
-           visible: np.ndarray | None = None, per_joint: bool = False):
+def pck_2d(
+    pred: np.ndarray,
+    gt: np.ndarray,
+    threshold: float,
+    norm: np.ndarray | None = None,
+    visible: np.ndarray | None = None,
+    per_joint: bool = False,
+):
     """2D PCK: distance below ``threshold`` x ``norm`` (per frame, e.g. bbox size; pixels if None).
 
     ``visible`` (N, J) selects the labelled joints; the mean is over those.

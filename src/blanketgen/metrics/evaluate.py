@@ -39,18 +39,29 @@ def _summary(P: np.ndarray, G: np.ndarray, mask: np.ndarray, kind: str, scale: n
     if scale is not None:  # 2D; NaN predictions (nobody found) fail every PCK threshold
         found = mask & np.isfinite(P).all(-1)
         pcks = {f"pck@{t}": pck_2d(P, G, t, scale, mask) for t in PCK2D}
-        return {"joints": n, **pcks, "nme": nme(np.where(found[..., None], P, G), G, scale, found) if found.any() else None,
-                "missed": int(n - found.sum())}
-    return {"joints": n, "mpjpe_mm": mpjpe(P, G, visible=mask), "pa_mpjpe_mm": pa_mpjpe(P, G, visible=mask),
-            f"pck@{PCK_MM:.0f}mm": pck(P, G, PCK_MM, visible=mask), "auc": auc(P, G, AUC_MM, visible=mask)}
+        return {
+            "joints": n,
+            **pcks,
+            "nme": nme(np.where(found[..., None], P, G), G, scale, found) if found.any() else None,
+            "missed": int(n - found.sum()),
+        }
+    return {
+        "joints": n,
+        "mpjpe_mm": mpjpe(P, G, visible=mask),
+        "pa_mpjpe_mm": pa_mpjpe(P, G, visible=mask),
+        f"pck@{PCK_MM:.0f}mm": pck(P, G, PCK_MM, visible=mask),
+        "auc": auc(P, G, AUC_MM, visible=mask),
+    }
 
 
 def evaluate(gt: GroundTruth, preds: dict[int, np.ndarray], allow_missing: bool = False) -> dict:
     missing = [r for r in range(len(gt.ann_keys)) if r not in preds]
     if missing and not allow_missing:
         i, _k = gt.ann_keys[missing[0]]
-        raise EvaluationError(f"{len(missing)} of {len(gt.ann_keys)} ground-truth people have no prediction "
-                              f"(first: image {i}, person {gt.person_ids[missing[0]]}); pass --allow-missing to skip them")
+        raise EvaluationError(
+            f"{len(missing)} of {len(gt.ann_keys)} ground-truth people have no prediction "
+            f"(first: image {i}, person {gt.person_ids[missing[0]]}); pass --allow-missing to skip them"
+        )
     rows = np.array(sorted(preds))
     J = len(gt.joint_names)
     picked = []
@@ -60,7 +71,7 @@ def evaluate(gt: GroundTruth, preds: dict[int, np.ndarray], allow_missing: bool 
             p = _select_3d(p, J, r)
         elif p.shape[0] != 17:
             raise EvaluationError(f"prediction for image {gt.ann_keys[r][0]} has {p.shape[0]} keypoints, COCO has 17")
-        picked.append(p[:, :gt.joints.shape[2]])
+        picked.append(p[:, : gt.joints.shape[2]])
     P = np.array(picked)
     G = gt.joints[rows]
     vis, hb, hd = gt.visibility[rows], gt.hidden_blanket[rows], gt.hidden_body[rows]
@@ -78,12 +89,22 @@ def evaluate(gt: GroundTruth, preds: dict[int, np.ndarray], allow_missing: bool 
         return {**summary(np.broadcast_to(m[:, None], vis.shape)), "people": int(m.sum())}
 
     column = np.arange(J)[None, :]
-    result: dict[str, Any] = {"kind": gt.kind, "joints": list(gt.joint_names), "people": len(rows), "missing": len(missing),
-              "all": summary(labelled),
-              "visibility": {"visible": summary(vis == 2), "hidden_by_blanket": summary(hb),
-                             "hidden_by_body": summary(hd & ~hb), "outside_image": summary(vis == 0)},
-              "coverage": {}, "sequence": {},
-              "per_joint": {n: summary(np.broadcast_to(column == j, vis.shape)) for j, n in enumerate(gt.joint_names)}}
+    result: dict[str, Any] = {
+        "kind": gt.kind,
+        "joints": list(gt.joint_names),
+        "people": len(rows),
+        "missing": len(missing),
+        "all": summary(labelled),
+        "visibility": {
+            "visible": summary(vis == 2),
+            "hidden_by_blanket": summary(hb),
+            "hidden_by_body": summary(hd & ~hb),
+            "outside_image": summary(vis == 0),
+        },
+        "coverage": {},
+        "sequence": {},
+        "per_joint": {n: summary(np.broadcast_to(column == j, vis.shape)) for j, n in enumerate(gt.joint_names)},
+    }
     cov = gt.coverage[rows]
     for lo, hi in itertools.pairwise(COVERAGE_BINS):
         result["coverage"][f"{lo:.1f}-{min(hi, 1.0):.1f}"] = people((cov >= lo) & (cov < hi))
@@ -93,7 +114,10 @@ def evaluate(gt: GroundTruth, preds: dict[int, np.ndarray], allow_missing: bool 
     for name in sorted(set(seqs)):
         result["sequence"][name] = people(seqs == name)
     if gt.kind == "3d":
-        result["pck_curve_mm"] = {"thresholds": AUC_MM.tolist(), "pck": [pck(P, G, t, visible=labelled) for t in AUC_MM]}
+        result["pck_curve_mm"] = {
+            "thresholds": AUC_MM.tolist(),
+            "pck": [pck(P, G, t, visible=labelled) for t in AUC_MM],
+        }
     else:
         ts = np.linspace(0, 0.2, 21)
         result["pck_curve_bbox"] = {"thresholds": ts.tolist(), "pck": [pck_2d(P, G, t, scale, labelled) for t in ts]}
@@ -111,5 +135,7 @@ def _select_3d(p: np.ndarray, J: int, r: int) -> np.ndarray:
             return p  # HybrIK's 14 evaluation joints, root-relative already
     elif J == 24 and n in (24, 29):
         return (p - p[0])[:24]
-    raise EvaluationError(f"prediction row {r}: {n} joints, but --joints {'h36m14' if J == 14 else 'smpl24'} "
-                          f"needs {'17 (Human3.6M) or 14' if J == 14 else '24 (SMPL)'}")
+    raise EvaluationError(
+        f"prediction row {r}: {n} joints, but --joints {'h36m14' if J == 14 else 'smpl24'} "
+        f"needs {'17 (Human3.6M) or 14' if J == 14 else '24 (SMPL)'}"
+    )

@@ -62,13 +62,20 @@ def load_ground_truth(path: Path, joints: str = "h36m14") -> GroundTruth:
         keys.append((p.image_id, count.get(p.image_id, 0)))
         count[p.image_id] = keys[-1][1] + 1
     gt = GroundTruth(
-        kind, tuple(names), keys, [p.person_id for p in people], np.array([j for j, _ in rows]),
+        kind,
+        tuple(names),
+        keys,
+        [p.person_id for p in people],
+        np.array([j for j, _ in rows]),
         np.array([p.visibility[sel] for p, (_, sel) in zip(people, rows, strict=True)]),
         np.array([p.hidden_by_blanket[sel] for p, (_, sel) in zip(people, rows, strict=True)]),
         np.array([p.hidden_by_body[sel] for p, (_, sel) in zip(people, rows, strict=True)]),
-        np.array([p.coverage for p in people]), [p.sequence for p in people],
+        np.array([p.coverage for p in people]),
+        [p.sequence for p in people],
         np.array([max(p.bbox[2], p.bbox[3], 1.0) if kind == "2d" else 1.0 for p in people]),
-        [p.file_name for p in people], [p.annotation_id for p in people])
+        [p.file_name for p in people],
+        [p.annotation_id for p in people],
+    )
     for i, (image_id, _) in enumerate(gt.ann_keys):
         gt.by_image.setdefault(image_id, []).append(i)
     return gt

@@ -61,7 +61,9 @@ def _as_joints(value, where: str) -> np.ndarray:
 def load_predictions(path: Path, gt: GroundTruth, pred_units: str = "m") -> dict[int, np.ndarray]:
     """Row index of the ground truth -> predicted joints (J, 3) metres / (17, 2) px."""
     path = Path(path)
-    entries: list[tuple[int | None, int | None, int | None, np.ndarray, str | None]] = []  # image, person, ann, joints, img_name
+    entries: list[
+        tuple[int | None, int | None, int | None, np.ndarray, str | None]
+    ] = []  # image, person, ann, joints, img_name
     if path.suffix == ".npz":
         try:
             npz = np.load(path, allow_pickle=False)
@@ -76,8 +78,10 @@ def load_predictions(path: Path, gt: GroundTruth, pred_units: str = "m") -> dict
                 raise EvaluationError(f"{path}: {len(ids)} image ids but {len(js)} joint sets")
             if len(pids) != len(ids):
                 raise EvaluationError(f"{path}: {len(ids)} image ids but {len(pids)} person ids")
-            entries = [(int(i), None if p is None else int(p), None, _as_joints(j, f"{path}[{k}]"), None)
-                       for k, (i, p, j) in enumerate(zip(ids, pids, js, strict=True))]
+            entries = [
+                (int(i), None if p is None else int(p), None, _as_joints(j, f"{path}[{k}]"), None)
+                for k, (i, p, j) in enumerate(zip(ids, pids, js, strict=True))
+            ]
         else:
             entries = [(int(k), None, None, _as_joints(npz[k], f"{path}[{k}]"), None) for k in npz.files]
     else:
@@ -100,7 +104,9 @@ def load_predictions(path: Path, gt: GroundTruth, pred_units: str = "m") -> dict
                 if "image_id" not in e and "annotation_id" not in e:
                     raise EvaluationError(f"{where}: no image_id")
                 joints = e.get("keypoints", e)
-                j = _as_joints(np.asarray(joints, dtype=np.float64).reshape(-1, 3)[:, :2] if "keypoints" in e else joints, where)
+                j = _as_joints(
+                    np.asarray(joints, dtype=np.float64).reshape(-1, 3)[:, :2] if "keypoints" in e else joints, where
+                )
                 entries.append((e.get("image_id"), e.get("person_id"), e.get("annotation_id"), j, None))
         else:
             raise EvaluationError(f"{path}: expected a json list or object of predictions")
@@ -129,7 +135,9 @@ def _match(entries, gt: GroundTruth, path: Path) -> dict[int, np.ndarray]:
         elif ann_id is not None:
             rows = [r for r, i in enumerate(gt.ann_ids) if i == int(ann_id)]
             if not rows:
-                raise EvaluationError(f"{path}: prediction for annotation {ann_id}, which the ground truth does not have")
+                raise EvaluationError(
+                    f"{path}: prediction for annotation {ann_id}, which the ground truth does not have"
+                )
             key = ("ann", ann_id)
         else:
             rows = gt.by_image.get(int(image_id), [])
@@ -138,7 +146,9 @@ def _match(entries, gt: GroundTruth, path: Path) -> dict[int, np.ndarray]:
             if person is not None:
                 rows = [r for r in rows if gt.person_ids[r] == int(person)]
                 if not rows:
-                    raise EvaluationError(f"{path}: prediction for image {image_id} person {person}, not in the ground truth")
+                    raise EvaluationError(
+                        f"{path}: prediction for image {image_id} person {person}, not in the ground truth"
+                    )
             elif gt.kind == "2d" and len(rows) > 1:
                 pending_2d.setdefault(int(image_id), []).append(joints)
                 continue

@@ -28,12 +28,20 @@ import numpy as np
 from blanketgen.device import DeviceError
 from blanketgen.mesh.grid import quads_to_triangles
 from blanketgen.newton import settings as vs
-from blanketgen.newton.settings import base_steps, batch_conflict, feet_margin, particle_mass, step_multiple, steps_per_sample
+from blanketgen.newton.settings import (
+    base_steps,
+    batch_conflict,
+    feet_margin,
+    particle_mass,
+    step_multiple,
+    steps_per_sample,
+)
 from blanketgen.scene.placement import ScenePlan
 from blanketgen.silence import fd_silenced
 from blanketgen.simulate.base import ClothJob, FrameCallback
 
 log = logging.getLogger(__name__)
+
 
 def _warp(device: str):
     """warp and newton, imported quietly (warp prints a banner and compiles on first use)."""
@@ -60,7 +68,9 @@ class NewtonCloth:
     def simulate(self, job: ClothJob, on_frame: FrameCallback | None = None) -> np.ndarray:
         return self.simulate_batch([job], [on_frame])[0]
 
-    def simulate_batch(self, jobs: list[ClothJob], callbacks: list[FrameCallback | None] | None = None) -> list[np.ndarray]:
+    def simulate_batch(
+        self, jobs: list[ClothJob], callbacks: list[FrameCallback | None] | None = None
+    ) -> list[np.ndarray]:
         """Several segments as separate worlds of one model, stepped together (what fills a
         GPU). They must share the body sample rate and the VBD settings, and each holds one
         blanket (VBD's blanket-blanket contact does not separate worlds). A segment whose
@@ -94,36 +104,66 @@ class _Worlds:
             c = job.settings
             g = c.gravity_m_s2 * np.asarray(job.plan.normal, dtype=np.float64)
             b.begin_world(gravity=tuple(float(x) for x in g))
-            shape = newton.ModelBuilder.ShapeConfig(ke=c.newton.contact_ke, kd=0.0, mu=c.friction, has_shape_collision=False)
-            hands, feet = (newton.ModelBuilder.ShapeConfig(ke=c.newton.contact_ke, kd=0.0, mu=c.friction,
-                                                           has_shape_collision=False, margin=m)
-                           for m in (vs.EXTREMITY_MARGIN_M, feet_margin(job)))
+            shape = newton.ModelBuilder.ShapeConfig(
+                ke=c.newton.contact_ke, kd=0.0, mu=c.friction, has_shape_collision=False
+            )
+            hands, feet = (
+                newton.ModelBuilder.ShapeConfig(
+                    ke=c.newton.contact_ke, kd=0.0, mu=c.friction, has_shape_collision=False, margin=m
+                )
+                for m in (vs.EXTREMITY_MARGIN_M, feet_margin(job))
+            )
             meshes, shapes, owners = [], [], []
             for k, col in enumerate(job.colliders):
                 faces = np.asarray(col.faces)
                 parts = [(faces, shape)]
-                for mask, config in ((col.thin & ~col.feet, hands), (col.feet, feet)):  # the hands and feet again, inflated
+                for mask, config in (
+                    (col.thin & ~col.feet, hands),
+                    (col.feet, feet),
+                ):  # the hands and feet again, inflated
                     if mask.any():
                         parts.append((faces[mask], config))
                 for tris, config in parts:
-                    mesh = newton.Mesh(np.asarray(col.vertices[0], np.float32), tris.astype(np.int32).ravel(),
-                                       compute_inertia=False, is_solid=True)
+                    mesh = newton.Mesh(
+                        np.asarray(col.vertices[0], np.float32),
+                        tris.astype(np.int32).ravel(),
+                        compute_inertia=False,
+                        is_solid=True,
+                    )
                     shapes.append(b.add_shape_mesh(body=-1, mesh=mesh, cfg=config))
                     meshes.append(mesh)
                     owners.append(k)
             _add_bed(wp, b, job.plan, shape)
             for prop in job.plan.props:  # static: finalize() may share one mesh between worlds
-                b.add_shape_mesh(body=-1, mesh=newton.Mesh(np.asarray(prop.vertices, np.float32), np.asarray(prop.triangles, np.int32).ravel(),
-                                                           compute_inertia=False, is_solid=True), cfg=shape)
+                b.add_shape_mesh(
+                    body=-1,
+                    mesh=newton.Mesh(
+                        np.asarray(prop.vertices, np.float32),
+                        np.asarray(prop.triangles, np.int32).ravel(),
+                        compute_inertia=False,
+                        is_solid=True,
+                    ),
+                    cfg=shape,
+                )
             ranges = []
             for init in job.blankets:
                 first = b.particle_count
                 ke = c.stretch_stiffness_n_m
-                b.add_cloth_mesh(pos=wp.vec3(0.0, 0.0, 0.0), rot=wp.quat_identity(), scale=1.0, vel=wp.vec3(0.0, 0.0, 0.0),
-                                 vertices=[wp.vec3(*map(float, v)) for v in init.rest_vertices],
-                                 indices=quads_to_triangles(init.quads).ravel().tolist(), density=1.0, tri_ke=ke, tri_ka=ke,
-                                 tri_kd=1e-4, edge_ke=c.bend_stiffness_n, edge_kd=1e-3,
-                                 particle_radius=c.collider_thickness_m)
+                b.add_cloth_mesh(
+                    pos=wp.vec3(0.0, 0.0, 0.0),
+                    rot=wp.quat_identity(),
+                    scale=1.0,
+                    vel=wp.vec3(0.0, 0.0, 0.0),
+                    vertices=[wp.vec3(*map(float, v)) for v in init.rest_vertices],
+                    indices=quads_to_triangles(init.quads).ravel().tolist(),
+                    density=1.0,
+                    tri_ke=ke,
+                    tri_ka=ke,
+                    tri_kd=1e-4,
+                    edge_ke=c.bend_stiffness_n,
+                    edge_kd=1e-3,
+                    particle_radius=c.collider_thickness_m,
+                )
                 ranges.append((first, b.particle_count))
             b.end_world()
             self.meshes.append(meshes)
@@ -143,10 +183,15 @@ class _Worlds:
         self._own_body_meshes(wp, model)
         pipeline = newton.CollisionPipeline(model, broad_phase="nxn", soft_contact_gap=cfg.collider_thickness_m)
         self_contact = len(jobs) == 1 and len(jobs[0].blankets) > 1  # blankets rest on one another
-        self.solver = newton.solvers.SolverVBD(model, iterations=cfg.newton.iterations, collision_pipeline=pipeline,
-                                               particle_enable_tile_solve=False, particle_enable_self_contact=self_contact,
-                                               particle_self_contact_margin=cfg.collider_thickness_m,
-                                               particle_self_contact_gap=cfg.collider_thickness_m)
+        self.solver = newton.solvers.SolverVBD(
+            model,
+            iterations=cfg.newton.iterations,
+            collision_pipeline=pipeline,
+            particle_enable_tile_solve=False,
+            particle_enable_self_contact=self_contact,
+            particle_self_contact_margin=cfg.collider_thickness_m,
+            particle_self_contact_gap=cfg.collider_thickness_m,
+        )
         self.state, self.next = model.state(), model.state()
         self.control = model.control()
 
@@ -170,7 +215,11 @@ class _Worlds:
             own = []
             for mesh, k in zip(meshes, shapes, strict=True):
                 points = wp.array(np.asarray(mesh.vertices, np.float32), dtype=wp.vec3)
-                m = wp.Mesh(points=points, velocities=wp.zeros_like(points), indices=wp.array(np.asarray(mesh.indices, np.int32).ravel(), dtype=wp.int32))
+                m = wp.Mesh(
+                    points=points,
+                    velocities=wp.zeros_like(points),
+                    indices=wp.array(np.asarray(mesh.indices, np.int32).ravel(), dtype=wp.int32),
+                )
                 ptr[k] = m.id
                 own.append(m)
             self.warp_meshes.append(own)
@@ -182,12 +231,20 @@ class _Worlds:
         steps = steps_per_sample(first)  # the batch's, checked equal by batch_conflict
         base = base_steps(first)
         if steps > base:
-            log.info("bodies move up to %.0f mm a sample: %d solver steps a sample, not %d (cloth.newton.max_body_step_m)",
-                     1000 * first.furthest_move_m, steps, base)
+            log.info(
+                "bodies move up to %.0f mm a sample: %d solver steps a sample, not %d (cloth.newton.max_body_step_m)",
+                1000 * first.furthest_move_m,
+                steps,
+                base,
+            )
         if step_multiple(first) > vs.MAX_STEP_MULTIPLE:
-            log.warning("bodies move up to %.0f mm a sample: %.1f mm a step even at %dx the solver steps; the blanket "
-                        "may stretch (quality control cuts it then)", 1000 * first.furthest_move_m,
-                        1000 * first.furthest_move_m / steps, vs.MAX_STEP_MULTIPLE)
+            log.warning(
+                "bodies move up to %.0f mm a sample: %.1f mm a step even at %dx the solver steps; the blanket "
+                "may stretch (quality control cuts it then)",
+                1000 * first.furthest_move_m,
+                1000 * first.furthest_move_m / steps,
+                vs.MAX_STEP_MULTIPLE,
+            )
         rate = first.fps * sub  # body samples per second
         dt = 1.0 / (rate * steps)
         settle = [j.settle_frames * sub for j in self.jobs]
@@ -215,8 +272,10 @@ class _Worlds:
                     out[w].append(v)
             if not any(live):
                 break
-        return [np.stack(o) if o else np.zeros((0, len(j.blankets), len(j.blankets[0].rest_vertices), 3), np.float32)
-                for o, j in zip(out, self.jobs, strict=True)]
+        return [
+            np.stack(o) if o else np.zeros((0, len(j.blankets), len(j.blankets[0].rest_vertices), 3), np.float32)
+            for o, j in zip(out, self.jobs, strict=True)
+        ]
 
     @staticmethod
     def _keep(on_frame: FrameCallback | None, k: int, v: np.ndarray) -> bool:
@@ -245,4 +304,6 @@ def _add_bed(wp, builder, plan: ScenePlan, shape) -> None:
         axes[2] = -axes[2]
     centre = np.asarray(plan.bed.origin) + np.asarray(plan.bed.axes)[2] * T / 2
     rot = wp.quat_from_matrix(wp.mat33(*axes.T.ravel().tolist()))
-    builder.add_shape_box(body=-1, xform=wp.transform(wp.vec3(*map(float, centre)), rot), hx=L / 2, hy=W / 2, hz=T / 2, cfg=shape)
+    builder.add_shape_box(
+        body=-1, xform=wp.transform(wp.vec3(*map(float, centre)), rot), hx=L / 2, hy=W / 2, hz=T / 2, cfg=shape
+    )

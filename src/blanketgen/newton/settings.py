@@ -94,6 +94,8 @@ def batch_conflict(jobs: list[ClothJob]) -> str | None:
     steps = [steps_per_sample(j) for j in jobs]
     for k, n in enumerate(steps):
         if n != steps[0]:
-            return (f"batched segment {k}: its bodies' speed takes {n} solver steps a body sample, segment 0's "
-                    f"{steps[0]} (cloth.newton.max_body_step_m)")
+            return (
+                f"batched segment {k}: its bodies' speed takes {n} solver steps a body sample, segment 0's "
+                f"{steps[0]} (cloth.newton.max_body_step_m)"
+            )
     return None

@@ -153,8 +153,10 @@ class RasterRenderer:
         try:
             self.ctx = moderngl.create_standalone_context(require=330, **kwargs)
         except Exception as err:  # noqa: BLE001 - moderngl raises plain Exceptions
-            raise DeviceError(f"--device {device}: no OpenGL 3.3 context through EGL ({err}); "
-                              "on a CPU machine install Mesa's EGL (libegl1 libegl-mesa0 libgl1-mesa-dri)") from None
+            raise DeviceError(
+                f"--device {device}: no OpenGL 3.3 context through EGL ({err}); "
+                "on a CPU machine install Mesa's EGL (libegl1 libegl-mesa0 libgl1-mesa-dri)"
+            ) from None
         self.device = device
         self.renderer_name = self.ctx.info.get("GL_RENDERER", "?")
         # Any: moderngl types program[name] as a union that only a Uniform satisfies.
@@ -188,7 +190,11 @@ class RasterRenderer:
         shadow = ctx.depth_texture((SHADOW_SIZE, SHADOW_SIZE))
         shadow.compare_func = "<="
         shadow.filter = (ctx.LINEAR, ctx.LINEAR)
-        targets = (ctx.framebuffer([ms_color], ms_depth), ctx.framebuffer([color]), ctx.framebuffer(depth_attachment=shadow))
+        targets = (
+            ctx.framebuffer([ms_color], ms_depth),
+            ctx.framebuffer([color]),
+            ctx.framebuffer(depth_attachment=shadow),
+        )
         held: list[Any] = []  # one frame's buffers; everything is released however the loop ends
         try:
             for frame in frames:
@@ -205,18 +211,30 @@ class RasterRenderer:
         """The frame's meshes: (vertices, triangles, (colour, roughness, sheen), or None for a holdout)."""
         holdout = job.mode == "blanket"
         items: list[tuple[np.ndarray, np.ndarray, tuple | None]] = [
-            (np.asarray(v, np.float64), f, None if holdout else (*SKIN, 0.0)) for v, f in zip(frame.bodies, job.body_faces, strict=True)]
+            (np.asarray(v, np.float64), f, None if holdout else (*SKIN, 0.0))
+            for v, f in zip(frame.bodies, job.body_faces, strict=True)
+        ]
         bed_v, bed_q = job.plan.bed_box()
-        items.append((bed_v, np.concatenate([bed_q[:, [0, 1, 2]], bed_q[:, [0, 2, 3]]]), None if holdout else (*SHEET, 0.0)))
+        items.append(
+            (bed_v, np.concatenate([bed_q[:, [0, 1, 2]], bed_q[:, [0, 2, 3]]]), None if holdout else (*SHEET, 0.0))
+        )
         items += [(p.vertices, p.triangles, None if holdout else (p.color, SHEET[1], 0.0)) for p in job.plan.props]
         if job.mode in ("blanket", "scene"):
             rc, levels = job.settings, job.settings.subdivision_levels
             for look, v in zip(job.blankets, frame.blankets, strict=True):
                 n = grid_size(int(np.max(look.quads)) + 1)
-                items.append((subdivide_grid(v, n, levels), grid_triangles(n * 2**levels), (look.color, rc.roughness, rc.sheen_weight)))
+                items.append(
+                    (
+                        subdivide_grid(v, n, levels),
+                        grid_triangles(n * 2**levels),
+                        (look.color, rc.roughness, rc.sheen_weight),
+                    )
+                )
         return items
 
-    def _frame(self, job: RenderJob, frame: RenderFrame, targets: tuple, color: Any, shadow: Any, held: list[Any]) -> np.ndarray:
+    def _frame(
+        self, job: RenderJob, frame: RenderFrame, targets: tuple, color: Any, shadow: Any, held: list[Any]
+    ) -> np.ndarray:
         K, rc, ctx, E = job.intrinsics, job.settings, self.ctx, frame.extrinsic
         fbo, resolved, shadow_fbo = targets
         items = self._items(job, frame)

@@ -56,5 +56,4 @@ class RenderJob:
 
 
 class Renderer(Protocol):
-    def render(self, job: RenderJob, frames: Iterable[RenderFrame]) -> Iterator[np.ndarray]:
-        ...
+    def render(self, job: RenderJob, frames: Iterable[RenderFrame]) -> Iterator[np.ndarray]: ...

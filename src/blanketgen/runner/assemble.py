@@ -21,12 +21,16 @@ def _summary(rec: SegmentSummary, frames: list[FrameRecord]) -> SegmentSummary:
     """The manifest's record with what its frames say (camera interpolation, coverage)."""
     cov = [r.coverage for r in frames if r.coverage is not None]
     interpolated = sum(int(r.image.get("camera_interpolated", False)) for r in frames)
-    return replace(rec, camera_interpolated=interpolated,
-                   coverage={"mean": float(np.mean(cov)), "min": min(cov), "max": max(cov)} if cov else None)
+    return replace(
+        rec,
+        camera_interpolated=interpolated,
+        coverage={"mean": float(np.mean(cov)), "min": min(cov), "max": max(cov)} if cov else None,
+    )
 
 
-def assemble(out: Path, manifest: Manifest, stats: list[SubjectStats], splits: list[str], config: dict,
-             config_hash: str) -> dict[str, Any]:
+def assemble(
+    out: Path, manifest: Manifest, stats: list[SubjectStats], splits: list[str], config: dict, config_hash: str
+) -> dict[str, Any]:
     """Writes every registered format; returns the run-level documents by format name."""
     frames: dict[str, list[FrameRecord]] = {s: [] for s in splits}
     summaries = []
@@ -35,8 +39,9 @@ def assemble(out: Path, manifest: Manifest, stats: list[SubjectStats], splits: l
         seg_frames = [r for chunk in rec.chunks for r in read_chunk(out / chunk)]
         frames.setdefault(rec.split, []).extend(seg_frames)
         summaries.append(_summary(rec, seg_frames))
-    run = RunDocs(SegmentsFile(summaries, manifest.get_meta("pw3d_root"), config, config_hash, config["output_version"]),
-                  stats)
+    run = RunDocs(
+        SegmentsFile(summaries, manifest.get_meta("pw3d_root"), config, config_hash, config["output_version"]), stats
+    )
     docs = {}
     for fmt in FORMATS.values():
         if fmt.stage != "run":

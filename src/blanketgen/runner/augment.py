@@ -41,7 +41,6 @@ from blanketgen.simulate.base import ClothSimulator
 log = logging.getLogger(__name__)
 
 
-
 @dataclass
 class RunResult:
     out: Path
@@ -59,12 +58,26 @@ class RunResult:
 class Augmenter:
     """Plans the tasks, hands them to an executor, records what finished, writes the outputs."""
 
-    def __init__(self, cfg: BlanketGenConfig, body: BodyModel | None = None, simulator: ClothSimulator | None = None,
-                 renderer: Renderer | None = None, workers: int = 1, executor: str = "local", ray_address: str | None = None,
-                 render_gpus: float = 0.0, progress: RunProgress | None = None) -> None:
+    def __init__(
+        self,
+        cfg: BlanketGenConfig,
+        body: BodyModel | None = None,
+        simulator: ClothSimulator | None = None,
+        renderer: Renderer | None = None,
+        workers: int = 1,
+        executor: str = "local",
+        ray_address: str | None = None,
+        render_gpus: float = 0.0,
+        progress: RunProgress | None = None,
+    ) -> None:
         check_executor(executor)
         self.cfg = cfg
-        self.workers, self.executor_kind, self.ray_address, self.render_gpus = workers, executor, ray_address, render_gpus
+        self.workers, self.executor_kind, self.ray_address, self.render_gpus = (
+            workers,
+            executor,
+            ray_address,
+            render_gpus,
+        )
         if workers > 1 and not cfg.render.threads:  # share the cores between the workers' renderers
             self.cfg = cfg.with_overrides(**{"render.threads": max(1, (os.cpu_count() or 1) // workers)})
         self.worker = Worker(self.cfg, body, simulator, renderer)
@@ -96,8 +109,10 @@ class Augmenter:
                 skipped, reused = self._schedule(plan.chains, root, out, manifest)
             finally:  # whatever stopped the run, the outputs list exactly the finished videos
                 docs = assemble(out, manifest, plan.stats, used, self.cfg.canonical(), self.chash)
-                write_json_atomic(out / "logs" / "timing.json", {"stage_seconds_per_frame": self.times.per_frame(),
-                                                                 "stage_seconds": dict(self.times.seconds)})
+                write_json_atomic(
+                    out / "logs" / "timing.json",
+                    {"stage_seconds_per_frame": self.times.per_frame(), "stage_seconds": dict(self.times.seconds)},
+                )
             return RunResult(out, docs["segments"].segments, self.times, docs["report"], skipped, reused)
         finally:
             manifest.close()
@@ -107,8 +122,16 @@ class Augmenter:
         if self.progress:
             self.progress.start(sum(c.run_end - c.run_start for c in chains))
         (out / "logs").mkdir(exist_ok=True)
-        executor = make_executor(self.executor_kind, self.cfg, self.worker, self.workers, self.ray_address, self.render_gpus,
-                                 str(out / "logs"), str(out))
+        executor = make_executor(
+            self.executor_kind,
+            self.cfg,
+            self.worker,
+            self.workers,
+            self.ray_address,
+            self.render_gpus,
+            str(out / "logs"),
+            str(out),
+        )
         if self.progress:
             self.progress.executor(executor.name)
         try:

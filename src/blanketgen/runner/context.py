@@ -81,10 +81,22 @@ def build_context(cfg: BlanketGenConfig, body: BodyModel, pkl: Path, split: str,
         if subject.joints_world is None:
             _check_skeleton(seq, p, bodies[p].joints)
     between = [_pose_between(cfg, body, seq, p, n, bodies[p]) for p in range(seq.num_subjects)]
-    tracks = [CameraTrack(*interpolate_gaps(seq.cameras.extrinsics[:n], subject.valid[:n], cfg.camera.max_gap_frames))
-              for subject in seq.subjects]
-    ctx = SequenceContext(seq, K, n, bodies, between, tracks, [], [body.root_rest(sb.betas, sb.gender) for sb in seq.subjects], seq.fps,
-                          body.name)
+    tracks = [
+        CameraTrack(*interpolate_gaps(seq.cameras.extrinsics[:n], subject.valid[:n], cfg.camera.max_gap_frames))
+        for subject in seq.subjects
+    ]
+    ctx = SequenceContext(
+        seq,
+        K,
+        n,
+        bodies,
+        between,
+        tracks,
+        [],
+        [body.root_rest(sb.betas, sb.gender) for sb in seq.subjects],
+        seq.fps,
+        body.name,
+    )
     ctx.fast = [_too_fast(cfg, ctx, p) for p in range(seq.num_subjects)]
     return ctx
 
@@ -92,8 +104,10 @@ def build_context(cfg: BlanketGenConfig, body: BodyModel, pkl: Path, split: str,
 def _check_skeleton(seq: Sequence, p: int, joints: np.ndarray) -> None:
     problem = skeleton_problem(joints)
     if problem is not None:
-        raise DatasetError(f"{seq.path}: sequence {seq.name} subject {p}: its joints are not a plausible person ({problem}); "
-                           "check jointPositions and the poses")
+        raise DatasetError(
+            f"{seq.path}: sequence {seq.name} subject {p}: its joints are not a plausible person ({problem}); "
+            "check jointPositions and the poses"
+        )
 
 
 def _check_cameras(seq: Sequence) -> np.ndarray:
@@ -101,7 +115,9 @@ def _check_cameras(seq: Sequence) -> np.ndarray:
     one pinhole camera, so a zooming or distorting lens, or another body model, is refused."""
     for p, subject in enumerate(seq.subjects):
         if subject.model != "smpl":
-            raise DatasetError(f"{seq.path}: subject {p} is a {subject.model} body; the runner poses SMPL parameters only")
+            raise DatasetError(
+                f"{seq.path}: subject {p} is a {subject.model} body; the runner poses SMPL parameters only"
+            )
     K = seq.cameras.fixed_intrinsics()
     if K is None:
         raise DatasetError(f"{seq.path}: the camera intrinsics change between frames; the runner needs one camera")
@@ -122,8 +138,10 @@ def _check_frames(seq: Sequence, cfg: BlanketGenConfig) -> None:
     n = seq.num_frames if cfg.max_frames is None else min(seq.num_frames, cfg.max_frames)
     missing = [f for f in range(n) if not frame_path(seq, f).exists()]
     if missing:
-        raise DatasetError(f"{seq.path}: {len(missing)} of {n} frames have no image in {frame_path(seq, 0).parent} "
-                           f"(first missing: {frame_path(seq, missing[0]).name}); the pickle and the image folder disagree")
+        raise DatasetError(
+            f"{seq.path}: {len(missing)} of {n} frames have no image in {frame_path(seq, 0).parent} "
+            f"(first missing: {frame_path(seq, missing[0]).name}); the pickle and the image folder disagree"
+        )
 
 
 def load_frame(seq: Sequence, frame: int, size: tuple[int, int]) -> np.ndarray:
@@ -137,7 +155,9 @@ def load_frame(seq: Sequence, frame: int, size: tuple[int, int]) -> np.ndarray:
     except FileNotFoundError:
         raise DatasetError(f"{path}: missing frame {frame} of sequence {seq.name}") from None
     except IMAGE_ERRORS as err:
-        raise DatasetError(f"{path}: unreadable frame {frame} of sequence {seq.name} ({type(err).__name__}: {err})") from None
+        raise DatasetError(
+            f"{path}: unreadable frame {frame} of sequence {seq.name} ({type(err).__name__}: {err})"
+        ) from None
 
 
 def _hand(seq: Sequence) -> str | None:
@@ -159,7 +179,9 @@ def _pose(body: BodyModel, seq: Sequence, p: int, n: int) -> PosedBodies:
     return posed
 
 
-def _pose_between(cfg: BlanketGenConfig, body: BodyModel, seq: Sequence, p: int, n: int, posed: PosedBodies) -> PosedBodies | None:
+def _pose_between(
+    cfg: BlanketGenConfig, body: BodyModel, seq: Sequence, p: int, n: int, posed: PosedBodies
+) -> PosedBodies | None:
     """The body half a frame before each video frame, from 3DPW's 60 Hz poses.
 
     ``img_frame_ids`` maps each image to its 60 Hz sample; the sample before it is the
@@ -184,11 +206,14 @@ def _pose_between(cfg: BlanketGenConfig, body: BodyModel, seq: Sequence, p: int,
     if sb.joints_world is not None:
         skeleton = rest_skeleton(sb.poses[:n], sb.joints_world[:n])
         joints = forward_kinematics(sb.poses_60hz[j], root - skeleton[0], skeleton)
-    return body.pose(sb.poses_60hz[j], sb.betas, sb.trans_60hz[j], sb.gender, root_world=root,
-                     joints_world=joints, hand=_hand(seq))
+    return body.pose(
+        sb.poses_60hz[j], sb.betas, sb.trans_60hz[j], sb.gender, root_world=root, joints_world=joints, hand=_hand(seq)
+    )
 
 
-def collider_samples(body: PosedBodies, between: PosedBodies | None, frames: np.ndarray, root: np.ndarray, root_mid: np.ndarray) -> np.ndarray:
+def collider_samples(
+    body: PosedBodies, between: PosedBodies | None, frames: np.ndarray, root: np.ndarray, root_mid: np.ndarray
+) -> np.ndarray:
     """(T * s, V, 3) pinned collider samples: [between, at frame] per frame (s = 2), or
     the frames alone (s = 1). The segment's first frame has no earlier motion to show."""
     at = body.vertices[frames] - root[:, None].astype(np.float32)

@@ -34,7 +34,9 @@ DEMO_SEQUENCE = "knee_bend"
 DEMO_SPLIT = "test"
 
 
-def knee_bend_poses(n_frames: int, amplitude: float = np.deg2rad(55.0), timing_s: float = 1.0, fps: float = 30.0) -> np.ndarray:
+def knee_bend_poses(
+    n_frames: int, amplitude: float = np.deg2rad(55.0), timing_s: float = 1.0, fps: float = 30.0
+) -> np.ndarray:
     """(n, 72) SMPL poses: lying on the back, the bent knee swapping sides every ``timing_s``.
 
     The speed is the protocol's (one position change per timing, 0.5-2 s in BlanketSet),
@@ -91,8 +93,14 @@ class DemoSource:
     seconds: float
 
 
-def make_demo_source(root: Path, frames: int, size: tuple[int, int], cfg: BlanketGenConfig, body: BodyModel | None = None,
-                     renderer: Renderer | None = None) -> DemoSource:
+def make_demo_source(
+    root: Path,
+    frames: int,
+    size: tuple[int, int],
+    cfg: BlanketGenConfig,
+    body: BodyModel | None = None,
+    renderer: Renderer | None = None,
+) -> DemoSource:
     """Write the knee-bend sequence as a 3DPW root under ``root`` (pickle + frames rendered
     by ``cfg.render.backend`` with the run's render settings)."""
     t0 = time.perf_counter()
@@ -105,7 +113,9 @@ def make_demo_source(root: Path, frames: int, size: tuple[int, int], cfg: Blanke
     # The joints are what real 3DPW has: SMPL's kinematics of the poses on SMPL's neutral
     # skeleton, not the body model's own joints (which would make any fit error zero).
     # Place the pelvis so the body's back rests on the mattress (y = 0) in the first frame.
-    first = body.pose(poses[:1], np.zeros(10), np.zeros((1, 3)), joints_world=forward_kinematics(poses[:1], -SMPL_NEUTRAL_J0[None]))
+    first = body.pose(
+        poses[:1], np.zeros(10), np.zeros((1, 3)), joints_world=forward_kinematics(poses[:1], -SMPL_NEUTRAL_J0[None])
+    )
     lift = 0.005 - float(first.vertices[0, :, 1].min())
     trans = np.tile([0.0, lift, 0.0], (frames, 1)) - SMPL_NEUTRAL_J0
     joints = forward_kinematics(poses, trans)
@@ -122,11 +132,21 @@ def make_demo_source(root: Path, frames: int, size: tuple[int, int], cfg: Blanke
     j_cam = world_to_camera(joints, E)
     poses2d = detections(project(j_cam, K), max(W, H), np.random.default_rng(0))
     seq = {
-        "sequence": DEMO_SEQUENCE, "betas": [np.zeros(10)], "poses": [poses], "trans": [trans],
-        "poses_60Hz": [poses_60], "trans_60Hz": [np.repeat(trans, 2, axis=0)],
-        "betas_clothed": [np.zeros(10)], "v_template_clothed": [None], "genders": ["n"], "texture_maps": [None],
-        "poses2d": [poses2d], "jointPositions": [joints.reshape(frames, 72)],
-        "img_frame_ids": frame_ids, "cam_poses": cams, "campose_valid": [np.ones(frames, dtype=bool)],
+        "sequence": DEMO_SEQUENCE,
+        "betas": [np.zeros(10)],
+        "poses": [poses],
+        "trans": [trans],
+        "poses_60Hz": [poses_60],
+        "trans_60Hz": [np.repeat(trans, 2, axis=0)],
+        "betas_clothed": [np.zeros(10)],
+        "v_template_clothed": [None],
+        "genders": ["n"],
+        "texture_maps": [None],
+        "poses2d": [poses2d],
+        "jointPositions": [joints.reshape(frames, 72)],
+        "img_frame_ids": frame_ids,
+        "cam_poses": cams,
+        "campose_valid": [np.ones(frames, dtype=bool)],
         "cam_intrinsics": K.matrix,
     }
     pkl = write_sequence(root, DEMO_SPLIT, seq)
@@ -143,5 +163,7 @@ def make_demo_source(root: Path, frames: int, size: tuple[int, int], cfg: Blanke
     img_dir = Path(root) / "imageFiles" / DEMO_SEQUENCE
     img_dir.mkdir(parents=True, exist_ok=True)
     for i, rgba in enumerate(renderer.render(job, (RenderFrame(E, [posed.vertices[i]]) for i in range(frames)))):
-        Image.fromarray((np.clip(rgba[..., :3], 0, 1) * 255).round().astype(np.uint8)).save(img_dir / IMAGE_NAME.format(i), quality=95)
+        Image.fromarray((np.clip(rgba[..., :3], 0, 1) * 255).round().astype(np.uint8)).save(
+            img_dir / IMAGE_NAME.format(i), quality=95
+        )
     return DemoSource(Path(root), pkl, frames, time.perf_counter() - t0)

@@ -38,8 +38,7 @@ class Executor(Protocol):
         """The finished task's result, or its exception raised here."""
         ...
 
-    def shutdown(self, wait: bool = True) -> None:
-        ...
+    def shutdown(self, wait: bool = True) -> None: ...
 
 
 class _FutureExecutor:
@@ -83,8 +82,9 @@ class ProcessExecutor(_FutureExecutor):
 
     def __init__(self, cfg: BlanketGenConfig, workers: int, log_dir: str | None = None) -> None:
         ctx = multiprocessing.get_context("spawn")
-        self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=init_process,
-                                        initargs=(cfg.model_dump_json(), log_dir))
+        self.pool = ProcessPoolExecutor(
+            max_workers=workers, mp_context=ctx, initializer=init_process, initargs=(cfg.model_dump_json(), log_dir)
+        )
         self.capacity = workers
         self.name = f"local, {workers} processes"
 
@@ -131,9 +131,11 @@ def check_shared_folder(out: str, seen: dict[str, bool]) -> None:
     """``seen``: per Ray node, whether it read the marker the driver wrote into ``out``."""
     blind = sorted(node for node, ok in seen.items() if not ok)
     if blind:
-        raise SharedFolderError(f"Ray node(s) {', '.join(blind)} cannot see the output folder {out}: every worker writes its "
-                                "frames there, so --out must be a folder shared by all machines (NFS, a cluster file system) "
-                                "at the same path")
+        raise SharedFolderError(
+            f"Ray node(s) {', '.join(blind)} cannot see the output folder {out}: every worker writes its "
+            "frames there, so --out must be a folder shared by all machines (NFS, a cluster file system) "
+            "at the same path"
+        )
 
 
 class RayExecutor:
@@ -141,8 +143,14 @@ class RayExecutor:
     given, a share of a GPU (``render_gpus``), so a cluster keeps both kinds busy. Workers
     write into OUT themselves: at start, every node must read a marker the driver wrote."""
 
-    def __init__(self, cfg: BlanketGenConfig, address: str | None = None, workers: int | None = None,
-                 render_gpus: float = 0.0, out: str | None = None) -> None:
+    def __init__(
+        self,
+        cfg: BlanketGenConfig,
+        address: str | None = None,
+        workers: int | None = None,
+        render_gpus: float = 0.0,
+        out: str | None = None,
+    ) -> None:
         require("ray", "--executor ray")
         import ray
 
@@ -179,9 +187,15 @@ class RayExecutor:
         try:
             probe = self.ray.remote(num_cpus=0)(_marker_seen)
             nodes = [n for n in self.ray.nodes() if n.get("Alive")]
-            refs = {n["NodeManagerAddress"]: probe.options(scheduling_strategy=NodeAffinitySchedulingStrategy(n["NodeID"], soft=False))
-                    .remote(str(marker), token) for n in nodes}
-            seen = {f"{addr} ({host})": ok for addr, (host, ok) in zip(refs, self.ray.get(list(refs.values())), strict=True)}
+            refs = {
+                n["NodeManagerAddress"]: probe.options(
+                    scheduling_strategy=NodeAffinitySchedulingStrategy(n["NodeID"], soft=False)
+                ).remote(str(marker), token)
+                for n in nodes
+            }
+            seen = {
+                f"{addr} ({host})": ok for addr, (host, ok) in zip(refs, self.ray.get(list(refs.values())), strict=True)
+            }
         finally:
             marker.unlink(missing_ok=True)
         check_shared_folder(out, seen)
@@ -213,8 +227,16 @@ def check_executor(kind: str) -> None:
         raise ValueError(f"--executor {kind}: allowed {', '.join(EXECUTORS)}")
 
 
-def make_executor(kind: str, cfg: BlanketGenConfig, worker: Worker, workers: int, ray_address: str | None = None,
-                  render_gpus: float = 0.0, log_dir: str | None = None, out: str | None = None) -> Executor:
+def make_executor(
+    kind: str,
+    cfg: BlanketGenConfig,
+    worker: Worker,
+    workers: int,
+    ray_address: str | None = None,
+    render_gpus: float = 0.0,
+    log_dir: str | None = None,
+    out: str | None = None,
+) -> Executor:
     check_executor(kind)
     if kind == "ray":
         return RayExecutor(cfg, ray_address, workers if workers > 1 else None, render_gpus, out)

@@ -52,8 +52,11 @@ def config_changes(before: dict, now: dict) -> list[str]:
     where a side lacks it; the output version is left out (it is named on its own)."""
     a, b = _leaves(before), _leaves(now)
     keys = sorted((a.keys() | b.keys()) - {"output_version", *UNHASHED})
-    return [f"{key} {_show(a.get(key, _ABSENT))} -> {_show(b.get(key, _ABSENT))}" for key in keys
-            if a.get(key, _ABSENT) != b.get(key, _ABSENT)]
+    return [
+        f"{key} {_show(a.get(key, _ABSENT))} -> {_show(b.get(key, _ABSENT))}"
+        for key in keys
+        if a.get(key, _ABSENT) != b.get(key, _ABSENT)
+    ]
 
 
 class Manifest:
@@ -65,7 +68,9 @@ class Manifest:
             self.db.execute("PRAGMA synchronous=FULL")
             self.db.executescript(SCHEMA)
         except sqlite3.DatabaseError as err:
-            raise ManifestError(f"{self.path}: not a readable BlanketGen manifest ({err}); move it away to start over") from None
+            raise ManifestError(
+                f"{self.path}: not a readable BlanketGen manifest ({err}); move it away to start over"
+            ) from None
 
     def check_config(self, config_hash: str, canonical: dict) -> None:
         """Refuse to mix outputs of two configurations (or output versions) in one folder:
@@ -74,17 +79,23 @@ class Manifest:
         if row is None:
             with self.db:
                 self.db.execute("INSERT INTO meta VALUES ('config_hash', ?)", (config_hash,))
-                self.db.execute("INSERT OR REPLACE INTO meta VALUES ('config', ?)", (json.dumps(canonical, sort_keys=True),))
-                self.db.execute("INSERT OR REPLACE INTO meta VALUES ('output_version', ?)", (str(canonical["output_version"]),))
+                self.db.execute(
+                    "INSERT OR REPLACE INTO meta VALUES ('config', ?)", (json.dumps(canonical, sort_keys=True),)
+                )
+                self.db.execute(
+                    "INSERT OR REPLACE INTO meta VALUES ('output_version', ?)", (str(canonical["output_version"]),)
+                )
             return
         if row[0] == config_hash:
             return
         before = json.loads(self.get_meta("config") or "{}")
         version = self.get_meta("output_version") or "1"
         changed = config_changes(before, canonical)
-        raise ManifestError(f"{self.path.parent} was begun under another configuration (output version {version}, now "
-                            f"{canonical['output_version']}; {'; '.join(changed) or 'no field differs'}); resume with the same "
-                            "options or choose a new --out")
+        raise ManifestError(
+            f"{self.path.parent} was begun under another configuration (output version {version}, now "
+            f"{canonical['output_version']}; {'; '.join(changed) or 'no field differs'}); resume with the same "
+            "options or choose a new --out"
+        )
 
     def set_meta(self, key: str, value: str) -> None:
         with self.db:
@@ -98,22 +109,29 @@ class Manifest:
         row = self.db.execute("SELECT result FROM tasks WHERE id = ? AND state = 'done'", (task_id,)).fetchone()
         return None if row is None else json.loads(row[0])
 
-    def done(self, task_id: str, kind: str, split: str, sequence: str, subject: int, start: int, result: dict,
-             data: str = "") -> None:
+    def done(
+        self, task_id: str, kind: str, split: str, sequence: str, subject: int, start: int, result: dict, data: str = ""
+    ) -> None:
         with self.db:
-            self.db.execute("INSERT OR REPLACE INTO tasks VALUES (?, ?, ?, ?, ?, ?, ?, 'done', ?, ?)",
-                            (task_id, kind, split, sequence, int(subject), int(start), data, json.dumps(result), time.time()))
+            self.db.execute(
+                "INSERT OR REPLACE INTO tasks VALUES (?, ?, ?, ?, ?, ?, ?, 'done', ?, ?)",
+                (task_id, kind, split, sequence, int(subject), int(start), data, json.dumps(result), time.time()),
+            )
 
     def forget_stale(self, split: str, sequence: str, data: str) -> int:
         """Drop what was made from an earlier version of this sequence file: it is redone."""
         with self.db:
-            cur = self.db.execute("DELETE FROM tasks WHERE split = ? AND sequence = ? AND data != ?", (split, sequence, data))
+            cur = self.db.execute(
+                "DELETE FROM tasks WHERE split = ? AND sequence = ? AND data != ?", (split, sequence, data)
+            )
         return cur.rowcount
 
     def segments(self) -> list[dict]:
         """Finished segments in a fixed order (split, sequence, subject, start)."""
-        rows = self.db.execute("SELECT result FROM tasks WHERE kind = 'segment' AND state = 'done' "
-                               "ORDER BY split, sequence, subject, start").fetchall()
+        rows = self.db.execute(
+            "SELECT result FROM tasks WHERE kind = 'segment' AND state = 'done' "
+            "ORDER BY split, sequence, subject, start"
+        ).fetchall()
         return [json.loads(r[0]) for r in rows]
 
     def close(self) -> None:

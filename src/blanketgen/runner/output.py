@@ -43,6 +43,10 @@ def prepare_output(out: Path, root: Path) -> None:
 
 def disk_error(err: OSError, out: Path) -> RunInterrupted:
     if err.errno == errno.ENOSPC:
-        return RunInterrupted(f"disk full writing under {out} ({err.filename or err}); finished videos are kept: "
-                              "free some space and re-run the same command to resume")
-    return RunInterrupted(f"cannot write under {out}: {err}; finished videos are kept, re-run the same command to resume")
+        return RunInterrupted(
+            f"disk full writing under {out} ({err.filename or err}); finished videos are kept: "
+            "free some space and re-run the same command to resume"
+        )
+    return RunInterrupted(
+        f"cannot write under {out}: {err}; finished videos are kept, re-run the same command to resume"
+    )

@@ -73,7 +73,9 @@ def plan_run(items: list[tuple[str, Path]], root: Path, worker: Worker, times: S
         t = time.perf_counter()
         ctx = worker.context(split, str(pkl), str(root))
         times.add("body", time.perf_counter() - t, ctx.n * ctx.seq.num_subjects)
-        if ctx.seq.scene is not None and ctx.seq.scene.bip == "off":  # a synthetic recording without a blanket: its twin is all there is
+        if (
+            ctx.seq.scene is not None and ctx.seq.scene.bip == "off"
+        ):  # a synthetic recording without a blanket: its twin is all there is
             log.info("%s: blanket initial position 'off', nothing to simulate", ctx.seq.name)
             continue
         digest = file_digest(Path(pkl))
@@ -87,15 +89,29 @@ def plan_run(items: list[tuple[str, Path]], root: Path, worker: Worker, times: S
         for p in range(ctx.seq.num_subjects):
             usable, fast = ctx.tracks[p].usable, ctx.fast[p]
             if fast.any():
-                log.info("%s subject %d: %d frames move faster than the cloth solver can follow; cut there",
-                         ctx.seq.name, p, int((fast & usable).sum()))
+                log.info(
+                    "%s subject %d: %d frames move faster than the cloth solver can follow; cut there",
+                    ctx.seq.name,
+                    p,
+                    int((fast & usable).sum()),
+                )
             if (~usable).any():
-                log.info("%s subject %d: %d frames without a usable camera pose are not generated",
-                         ctx.seq.name, p, int((~usable).sum()))
+                log.info(
+                    "%s subject %d: %d frames without a usable camera pose are not generated",
+                    ctx.seq.name,
+                    p,
+                    int((~usable).sum()),
+                )
             if worker.cfg.cover == "each":
                 for a, b in valid_runs(usable_frames(ctx, p)):
                     chains.append(Chain(split, ctx.seq.name, str(pkl), p, a, b, len(chains), digest))
-            stats.append(SubjectStats(split, ctx.seq.name, p, ctx.n, int((~usable).sum()), int((fast & usable).sum()), offsets[p]))
+            stats.append(
+                SubjectStats(
+                    split, ctx.seq.name, p, ctx.n, int((~usable).sum()), int((fast & usable).sum()), offsets[p]
+                )
+            )
             if offsets[p] is None:
-                log.warning("%s subject %d: no confident poses2d detections; the 2D self-check was skipped", ctx.seq.name, p)
+                log.warning(
+                    "%s subject %d: no confident poses2d detections; the 2D self-check was skipped", ctx.seq.name, p
+                )
     return Plan(chains, stats)

@@ -17,7 +17,14 @@ from blanketgen.annotate.coco import coco_person
 from blanketgen.annotate.hybrik import FrameGroundTruth, annotation, image_entry, to_camera
 from blanketgen.annotate.labels import label_frame
 from blanketgen.annotate.records import FrameRecord
-from blanketgen.annotate.reference import ReferenceFrame, load_reference, match_people, reference_file, rescaled, rescaled_camera
+from blanketgen.annotate.reference import (
+    ReferenceFrame,
+    load_reference,
+    match_people,
+    reference_file,
+    rescaled,
+    rescaled_camera,
+)
 from blanketgen.body.base import PosedBodies
 from blanketgen.body.joints import coco_from_smpl
 from blanketgen.camera import project, world_to_camera
@@ -52,8 +59,17 @@ def approximated_fields(ctx: SequenceContext) -> list[str]:
     return fields + (["bbox", "smpl_param.shape"] if ctx.body_model != "smpl" else [])
 
 
-def render_chunk(ctx: SequenceContext, cfg: BlanketGenConfig, renderer: Renderer, p: int, start: int, run_end: int,
-                 blanket: np.ndarray, chunk: tuple[int, int], video_dir: Path) -> tuple[list[FrameRecord], dict[str, float]]:
+def render_chunk(
+    ctx: SequenceContext,
+    cfg: BlanketGenConfig,
+    renderer: Renderer,
+    p: int,
+    start: int,
+    run_end: int,
+    blanket: np.ndarray,
+    chunk: tuple[int, int],
+    video_dir: Path,
+) -> tuple[list[FrameRecord], dict[str, float]]:
     """Render frames chunk = [a, b) (indices into the segment), composite, write JPEGs into
     video_dir, and return one record per frame: the image entry and every usable subject's
     HybrIK and COCO annotations (ids are given when the jsons are assembled).
@@ -63,7 +79,9 @@ def render_chunk(ctx: SequenceContext, cfg: BlanketGenConfig, renderer: Renderer
     sc = segment_scene(ctx, cfg, p, start, run_end)
     blankets = blanket if blanket.ndim == 4 else blanket[:, None]
     synthetic = seq.scene is not None and seq.scene.synthetic
-    colors = blanket_colors(cfg, seq.name, p, start, len(sc.covered), seq.scene.blanket_color if seq.scene is not None else None)
+    colors = blanket_colors(
+        cfg, seq.name, p, start, len(sc.covered), seq.scene.blanket_color if seq.scene is not None else None
+    )
     a, b = chunk
     looks = tuple(BlanketLook(q, sc.plan.blanket_quads, c) for q, c in zip(sc.covered, colors, strict=True))
     settings = sequence_settings(ctx, cfg.render, "render")
@@ -94,56 +112,121 @@ def render_chunk(ctx: SequenceContext, cfg: BlanketGenConfig, renderer: Renderer
     name = video_name(seq.name, p, start)
     pin = sc.covered[0]
     depth_maps = getattr(renderer, "depth_maps", None)  # a renderer that draws the labels' depth maps faster than numpy
-    records = [_frame_record(ctx, cfg, sc.covered if p == ALL else None, pin, start, a + k, rgba, blankets[a + k].reshape(-1, 3),
-                             sc.E[a + k], triangles, name, depth_maps) for k, rgba in enumerate(renders)]
+    records = [
+        _frame_record(
+            ctx,
+            cfg,
+            sc.covered if p == ALL else None,
+            pin,
+            start,
+            a + k,
+            rgba,
+            blankets[a + k].reshape(-1, 3),
+            sc.E[a + k],
+            triangles,
+            name,
+            depth_maps,
+        )
+        for k, rgba in enumerate(renders)
+    ]
     seconds["labels"] = time.perf_counter() - t
     return records, seconds
 
 
-def _frame_record(ctx: SequenceContext, cfg: BlanketGenConfig, all_covered: list[int] | None, pin: int, start: int, i: int,
-                  rgba: np.ndarray, blanket: np.ndarray, E: np.ndarray, triangles: np.ndarray, name: str,
-                  depth_maps: Callable | None = None) -> FrameRecord:
+def _frame_record(
+    ctx: SequenceContext,
+    cfg: BlanketGenConfig,
+    all_covered: list[int] | None,
+    pin: int,
+    start: int,
+    i: int,
+    rgba: np.ndarray,
+    blanket: np.ndarray,
+    E: np.ndarray,
+    triangles: np.ndarray,
+    name: str,
+    depth_maps: Callable | None = None,
+) -> FrameRecord:
     """One frame's image entry and labels; ``all_covered``: the subjects of a --cover all video."""
     seq, K = ctx.seq, ctx.K
     covered = all_covered or [pin]
     f = start + i
     cam = ctx.tracks[pin].extrinsics[f]
     bodies = [(world_to_camera(bd.vertices[f], cam), bd.faces, bd.face_parts) for bd in ctx.bodies]
-    labels = label_frame(K, bodies, [world_to_camera(bd.joints[f], cam) for bd in ctx.bodies],
-                         [world_to_camera(_landmarks(bd, f), cam) for bd in ctx.bodies],
-                         rgba[..., 3], world_to_camera(blanket, E), triangles,
-                         depths=depth_maps(K, [(v, fc) for v, fc, _ in bodies]) if depth_maps is not None else None)
+    labels = label_frame(
+        K,
+        bodies,
+        [world_to_camera(bd.joints[f], cam) for bd in ctx.bodies],
+        [world_to_camera(_landmarks(bd, f), cam) for bd in ctx.bodies],
+        rgba[..., 3],
+        world_to_camera(blanket, E),
+        triangles,
+        depths=depth_maps(K, [(v, fc) for v, fc, _ in bodies]) if depth_maps is not None else None,
+    )
     covs = [labels[q].coverage for q in covered if not np.isnan(labels[q].coverage)]
     cov = float(np.mean(covs)) if covs else float("nan")
     hybrik, coco = [], []
     ref = reference_frame(cfg, seq, f)
     usable = [q for q in range(len(ctx.bodies)) if ctx.tracks[q].usable[f]]  # the others' poses are not registered here
-    matched = match_people(ref, {q: world_to_camera(ctx.bodies[q].joints[f], cam) for q in usable},
-                           f"sequence {seq.name} frame {f}") if ref is not None else {}
+    matched = (
+        match_people(
+            ref, {q: world_to_camera(ctx.bodies[q].joints[f], cam) for q in usable}, f"sequence {seq.name} frame {f}"
+        )
+        if ref is not None
+        else {}
+    )
     for q in usable:
         bd, lab = ctx.bodies[q], labels[q]
-        gt = to_camera(K, cam, FrameGroundTruth(
-            person_id=q, pose=seq.subjects[q].poses[f], betas=seq.subjects[q].betas, trans=seq.subjects[q].trans[f],
-            gender=seq.subjects[q].gender,
-            joints_world=bd.joints[f], root_rest=ctx.root_rest[q], vertices_world=bd.vertices[f],
-            h36m_world=bd.h36m[f] if bd.h36m is not None else None))
+        gt = to_camera(
+            K,
+            cam,
+            FrameGroundTruth(
+                person_id=q,
+                pose=seq.subjects[q].poses[f],
+                betas=seq.subjects[q].betas,
+                trans=seq.subjects[q].trans[f],
+                gender=seq.subjects[q].gender,
+                joints_world=bd.joints[f],
+                root_rest=ctx.root_rest[q],
+                vertices_world=bd.vertices[f],
+                h36m_world=bd.h36m[f] if bd.h36m is not None else None,
+            ),
+        )
         ann = annotation(gt, lab)
         if cfg.reference_json is not None:  # HybrIK's own annotation of this person, where it has one
-            ann = {**ann, **rescaled(matched[q], ref.image, K.width, K.height), "reference": True} if q in matched and ref \
+            ann = (
+                {**ann, **rescaled(matched[q], ref.image, K.width, K.height), "reference": True}
+                if q in matched and ref
                 else {**ann, "reference": False}
+            )
             ann["area"] = ann["bbox"][2] * ann["bbox"][3]
         hybrik.append(ann)
-        coco.append(coco_person(lab, gt.joints_img[:, :2], project(world_to_camera(_landmarks(bd, f), cam), K),
-                                gt.bbox, person_id=q, video=name, source_frame=f))
+        coco.append(
+            coco_person(
+                lab,
+                gt.joints_img[:, :2],
+                project(world_to_camera(_landmarks(bd, f), cam), K),
+                gt.bbox,
+                person_id=q,
+                video=name,
+                source_frame=f,
+            )
+        )
     extra: dict = {"covered": covered} if all_covered else {}
     if seq.scene is not None and seq.scene.synthetic:  # a synthetic recording's protocol facts, on every image
         extra["protocol"] = dict(seq.scene.protocol)
-    image = image_entry(f"{name}/{IMAGE_NAME.format(f)}", f"{seq.split}/{seq.name}", K,
-                        source_sequence=seq.name, source_frame=int(f), video=name,
-                        camera_interpolated=bool(ctx.tracks[pin].interpolated[f]),
-                        blanket_coverage=None if np.isnan(cov) else round(cov, 4), **extra)
+    image = image_entry(
+        f"{name}/{IMAGE_NAME.format(f)}",
+        f"{seq.split}/{seq.name}",
+        K,
+        source_sequence=seq.name,
+        source_frame=int(f),
+        video=name,
+        camera_interpolated=bool(ctx.tracks[pin].interpolated[f]),
+        blanket_coverage=None if np.isnan(cov) else round(cov, 4),
+        **extra,
+    )
     if ref is not None:
         image["cam_param"] = rescaled_camera(ref.image, K.width, K.height)
     approximated = approximated_fields(ctx) if len(matched) < len(usable) else []
     return FrameRecord(image, hybrik, coco, None if np.isnan(cov) else float(cov), approximated)
-

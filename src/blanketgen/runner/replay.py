@@ -35,4 +35,6 @@ def written_segments(cfg: BlanketGenConfig, body: BodyModel, source: Path, out: 
         if not s.frames:
             continue
         ctx = build_context(cfg, body, source / "sequenceFiles" / s.split / f"{s.sequence}.pkl", s.split, source)
-        yield WrittenSegment(s, segment_scene(ctx, cfg, s.person_id, s.start, ctx.n), np.load(work_dir(out, s.task_id) / "blanket.npy"))
+        yield WrittenSegment(
+            s, segment_scene(ctx, cfg, s.person_id, s.start, ctx.n), np.load(work_dir(out, s.task_id) / "blanket.npy")
+        )

@@ -48,12 +48,19 @@ def sequence_settings(ctx: SequenceContext, section: Section, name: str) -> Sect
     try:
         return type(section).model_validate({**section.model_dump(), **own})
     except ValidationError as err:
-        raise DatasetError(f"{ctx.seq.path}: blanketgen_scene['{name}'] is not a valid {name} section ({err.errors()[0]['msg']})") \
-            from None
+        raise DatasetError(
+            f"{ctx.seq.path}: blanketgen_scene['{name}'] is not a valid {name} section ({err.errors()[0]['msg']})"
+        ) from None
 
 
-def blanket_colors(cfg: BlanketGenConfig, seq: str, subject: int, start: int, count: int,
-                   preset: tuple[float, float, float] | None = None) -> list[tuple[float, float, float]]:
+def blanket_colors(
+    cfg: BlanketGenConfig,
+    seq: str,
+    subject: int,
+    start: int,
+    count: int,
+    preset: tuple[float, float, float] | None = None,
+) -> list[tuple[float, float, float]]:
     """Base colours, uniform in RGB per blanket (seed 4.5), fixed by the seed and the video;
     a synthetic sequence's blanket preset (``preset``, its RGB) when it has one."""
     if preset is not None:
@@ -109,22 +116,38 @@ def segment_scene(ctx: SequenceContext, cfg: BlanketGenConfig, p: int, start: in
     props = world_props(ctx)
     # The subject's pelvis each frame; with a bed of its own (a synthetic scene) the first
     # frame's, so that the bed, fixed in the world, stays fixed in the pinned frame too.
-    root = ctx.bodies[pin].joints[frames, 0] if bed is None else np.repeat(ctx.bodies[pin].joints[frames[:1], 0], len(frames), 0)
+    root = (
+        ctx.bodies[pin].joints[frames, 0]
+        if bed is None
+        else np.repeat(ctx.bodies[pin].joints[frames[:1], 0], len(frames), 0)
+    )
     E = pin_extrinsics(ctx.tracks[pin].extrinsics[frames], root)
     order = covered + [q for q in range(len(ctx.bodies)) if q not in covered]
-    bodies = [(q, ctx.bodies[q].vertices[frames] - root[:, None].astype(np.float32), ctx.bodies[q].faces) for q in order]
+    bodies = [
+        (q, ctx.bodies[q].vertices[frames] - root[:, None].astype(np.float32), ctx.bodies[q].faces) for q in order
+    ]
     joints = {q: ctx.bodies[q].joints[frames] - root[:, None] for q in covered}
     bip = ctx.seq.scene.bip if ctx.seq.scene is not None and ctx.seq.scene.bip is not None else "full"
     if bed is not None and p != ALL:
         frame, size, thickness = bed
-        plan = plan_on_bed(bodies[0][1], joints[p], Frame3(frame.origin - root[0], frame.axes), size, thickness, cfg.scene,
-                           cfg.cloth.grid_quads, bip)
+        plan = plan_on_bed(
+            bodies[0][1],
+            joints[p],
+            Frame3(frame.origin - root[0], frame.axes),
+            size,
+            thickness,
+            cfg.scene,
+            cfg.cloth.grid_quads,
+            bip,
+        )
         plan = replace(plan, props=tuple(prop.shifted(-root[0]) for prop in props))
         return SegmentScene(frames, covered, bodies, E, plan, [plan.blanket_vertices], root)
     if p != ALL:
         plan = plan_scene(bodies[0][1], joints[p], E, cfg.scene, cfg.cloth.grid_quads, bip)
         return SegmentScene(frames, covered, bodies, E, plan, [plan.blanket_vertices], root)
-    plan, grids = plan_scene_all([(bodies[k][1], joints[q]) for k, q in enumerate(covered)], E, cfg.scene, cfg.cloth.grid_quads)
+    plan, grids = plan_scene_all(
+        [(bodies[k][1], joints[q]) for k, q in enumerate(covered)], E, cfg.scene, cfg.cloth.grid_quads
+    )
     return SegmentScene(frames, covered, bodies, E, plan, grids, root)
 
 
@@ -135,8 +158,14 @@ def world_props(ctx: SequenceContext) -> list[Prop]:
     if scene is None or scene.pillow is None or scene.bed is None:
         return []
     spec, bed = scene.pillow, scene.bed
-    return [pillow(np.asarray(spec.centre, float), np.asarray(bed.head_axis, dtype=np.float64),
-                   -np.asarray(bed.down, dtype=np.float64), spec.size)]
+    return [
+        pillow(
+            np.asarray(spec.centre, float),
+            np.asarray(bed.head_axis, dtype=np.float64),
+            -np.asarray(bed.down, dtype=np.float64),
+            spec.size,
+        )
+    ]
 
 
 def world_bed(ctx: SequenceContext) -> tuple[Frame3, tuple[float, float], float] | None:

@@ -57,8 +57,17 @@ class _Pending:
 
 
 class Scheduler:
-    def __init__(self, cfg: BlanketGenConfig, chash: str, manifest: Manifest, executor: Executor, root: Path, out: Path,
-                 times: StageTimes, progress: RunProgress | None) -> None:
+    def __init__(
+        self,
+        cfg: BlanketGenConfig,
+        chash: str,
+        manifest: Manifest,
+        executor: Executor,
+        root: Path,
+        out: Path,
+        times: StageTimes,
+        progress: RunProgress | None,
+    ) -> None:
         self.cfg, self.chash, self.manifest, self.executor = cfg, chash, manifest, executor
         self.root, self.out, self.times, self.progress = root, out, times, progress
         self.queue: list[Task] = []  # render tasks first (they free memory), then simulations
@@ -105,7 +114,7 @@ class Scheduler:
             return task
         queued = [t for t in self.queue if isinstance(t, SimulateTask)]
         k = min(self.cfg.cloth.batch_segments, -(-(len(queued) + 1) // max(1, free)))
-        more = queued[:k - 1]
+        more = queued[: k - 1]
         if not more:
             return task
         for t in more:
@@ -143,11 +152,15 @@ class Scheduler:
 
     def _open(self, chain: Chain, start: int, sid: str) -> _Pending:
         """A segment about to be made: whatever an interrupted run left of it is discarded."""
-        ref = SegmentRef(sid, str(self.out), str(self.root), chain.pkl, chain.split, chain.subject, start, chain.run_end,
-                         chain.index)
+        ref = SegmentRef(
+            sid, str(self.out), str(self.root), chain.pkl, chain.split, chain.subject, start, chain.run_end, chain.index
+        )
         shutil.rmtree(self._partial(ref), ignore_errors=True)
         wd = work_dir(self.out, sid)
-        for old in [*wd.glob("chunk_*.json"), *wd.glob("blanket_*.npy")]:  # and streamed chunks of an unfinished simulation
+        for old in [
+            *wd.glob("chunk_*.json"),
+            *wd.glob("blanket_*.npy"),
+        ]:  # and streamed chunks of an unfinished simulation
             old.unlink()
         seg = self.pending[sid] = _Pending(ref, chain)
         return seg
@@ -168,8 +181,10 @@ class Scheduler:
             refs = task.segments if isinstance(task, SimulateBatchTask) else (task.segment,)
             what = ", ".join(video_name(self.chains[r.chain].seq, r.subject, r.start) for r in refs)
             what += " (simulated together)" if len(refs) > 1 else ""
-            raise RunInterrupted(f"{task.kind} task of {what} failed ({type(err).__name__}: {err}); "
-                                 f"details in {self.out / 'logs' / 'blanketgen.log'}") from err
+            raise RunInterrupted(
+                f"{task.kind} task of {what} failed ({type(err).__name__}: {err}); "
+                f"details in {self.out / 'logs' / 'blanketgen.log'}"
+            ) from err
 
     def _done(self, task: Task, res: Result) -> None:
         if isinstance(res, SimBatchResult):
@@ -181,8 +196,16 @@ class Scheduler:
         chain = self.chains[ref.chain]
         if isinstance(res, SimResult):
             self.times.add("simulate", res.seconds["simulate"], res.simulated_frames)
-            self.manifest.done(ref.id + ":sim", "simulate", chain.split, chain.seq, chain.subject, ref.start, as_dict(res),
-                               chain.digest)
+            self.manifest.done(
+                ref.id + ":sim",
+                "simulate",
+                chain.split,
+                chain.seq,
+                chain.subject,
+                ref.start,
+                as_dict(res),
+                chain.digest,
+            )
             self._simulated(self.pending[ref.id], res)
             after = self._next(chain, ref.start, res.outcome.end, res.outcome.reason)
             self._tick(after - res.outcome.end, None)
@@ -213,8 +236,13 @@ class Scheduler:
         seg.sim = sim
         m = sim.outcome.end - seg.ref.start
         if m == 0:
-            log.warning("%s subject %d: no frame kept from frame %d (%s)", seg.chain.seq, seg.chain.subject, seg.ref.start,
-                        sim.outcome.reason)
+            log.warning(
+                "%s subject %d: no frame kept from frame %d (%s)",
+                seg.chain.seq,
+                seg.chain.subject,
+                seg.ref.start,
+                sim.outcome.reason,
+            )
         size = self.cfg.schedule.chunk_frames
         while seg.enqueued < m:
             self._enqueue(seg, seg.enqueued, min(seg.enqueued + size, m))
@@ -233,9 +261,21 @@ class Scheduler:
                 shutil.rmtree(final)
             os.replace(self._partial(ref), final)
         after = self._next(chain, ref.start, end, sim.outcome.reason)
-        record = SegmentSummary(chain.split, chain.seq, chain.subject, name, ref.start, m, after - end, ref.id, sim.outcome,
-                                chunks=tuple(seg.chunk_files[k] for k in sorted(seg.chunk_files)))
-        self.manifest.done(ref.id, "segment", chain.split, chain.seq, chain.subject, ref.start, record.as_dict(), chain.digest)
+        record = SegmentSummary(
+            chain.split,
+            chain.seq,
+            chain.subject,
+            name,
+            ref.start,
+            m,
+            after - end,
+            ref.id,
+            sim.outcome,
+            chunks=tuple(seg.chunk_files[k] for k in sorted(seg.chunk_files)),
+        )
+        self.manifest.done(
+            ref.id, "segment", chain.split, chain.seq, chain.subject, ref.start, record.as_dict(), chain.digest
+        )
         del self.pending[ref.id]
         if m:
             log.info("%s: frames %d-%d (%s)", name, ref.start, end - 1, sim.outcome.reason)

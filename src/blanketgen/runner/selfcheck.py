@@ -37,7 +37,9 @@ def pose2d_offset_px(ctx: SequenceContext, p: int) -> float | None:
     dists = []
     for f in np.where(valid)[0]:
         cam = world_to_camera(ctx.bodies[p].joints[f][smpl], seq.cameras.extrinsics[f])
-        uv = project(cam, Intrinsics.from_matrix(seq.cameras.K[f], *seq.image_size))  # poses2d are in the original images
+        uv = project(
+            cam, Intrinsics.from_matrix(seq.cameras.K[f], *seq.image_size)
+        )  # poses2d are in the original images
         seen = (det[f, 2, ops] >= MIN_CONFIDENCE) & (cam[:, 2] > 0)
         dists.extend(np.linalg.norm(uv[seen] - det[f, :2, ops][seen], axis=1))
     return round(float(np.median(dists)), 2) if dists else None
@@ -57,5 +59,6 @@ def check_sequence(ctx: SequenceContext, qc: QcConfig) -> list[float | None]:
             raise DatasetError(
                 f"{ctx.seq.path}: sequence {ctx.seq.name} subject {p}: our projected ground-truth joints lie a median "
                 f"{off:.1f} px from the sequence's poses2d (limit {limit:.1f} px at {max(ctx.seq.image_size)} px, "
-                "qc.max_pose2d_offset_px): a camera, frame or body-model convention does not match; nothing was simulated")
+                "qc.max_pose2d_offset_px): a camera, frame or body-model convention does not match; nothing was simulated"
+            )
     return offsets

@@ -51,8 +51,14 @@ class PreparedSegment:
     outcome: Callable[[float], Simulated]  # the solver's seconds -> the simulated segment
 
 
-def prepare_segment(ctx: SequenceContext, cfg: BlanketGenConfig, p: int, start: int, run_end: int,
-                    on_chunk: Callable[[int, np.ndarray], None] | None = None) -> PreparedSegment:
+def prepare_segment(
+    ctx: SequenceContext,
+    cfg: BlanketGenConfig,
+    p: int,
+    start: int,
+    run_end: int,
+    on_chunk: Callable[[int, np.ndarray], None] | None = None,
+) -> PreparedSegment:
     """on_chunk(first, blankets) is called each time schedule.chunk_frames more frames have
     passed quality control, so their rendering can start while the cloth goes on."""
     sc = segment_scene(ctx, cfg, p, start, run_end)
@@ -62,14 +68,26 @@ def prepare_segment(ctx: SequenceContext, cfg: BlanketGenConfig, p: int, start: 
     between = ctx.between_samples()
     mid = between[pin]
     root_mid = mid.joints[sc.frames, 0] if mid is not None and world_bed(ctx) is None else root
-    colliders = [Collider(q, collider_samples(ctx.bodies[q], between[q], sc.frames, root, root_mid), f, ctx.bodies[q].face_parts)
-                 for q, _, f in sc.bodies]
+    colliders = [
+        Collider(q, collider_samples(ctx.bodies[q], between[q], sc.frames, root, root_mid), f, ctx.bodies[q].face_parts)
+        for q, _, f in sc.bodies
+    ]
     plan = sc.plan
     named = [(f"person_{q}", v, f) for q, v, f in sc.bodies]
     qc = sequence_settings(ctx, cfg.qc, "qc")
-    checks = [FrameQC(qc, cfg.cloth.blender.collision_distance_m, plan, [named[k]] + named[:k] + named[k + 1:], K=ctx.K, cameras=sc.E,
-                      roots=ctx.bodies[q].joints[sc.frames, 0] - root, render_levels=cfg.render.subdivision_levels)
-              for k, q in enumerate(sc.covered)]
+    checks = [
+        FrameQC(
+            qc,
+            cfg.cloth.blender.collision_distance_m,
+            plan,
+            [named[k]] + named[:k] + named[k + 1 :],
+            K=ctx.K,
+            cameras=sc.E,
+            roots=ctx.bodies[q].joints[sc.frames, 0] - root,
+            render_levels=cfg.render.subdivision_levels,
+        )
+        for k, q in enumerate(sc.covered)
+    ]
     resolved: list[np.ndarray] = []  # blankets per kept frame, pushed out of the bodies and the bed where needed
 
     def on_frame(i: int, blankets: np.ndarray) -> bool:
@@ -99,14 +117,31 @@ def prepare_segment(ctx: SequenceContext, cfg: BlanketGenConfig, p: int, start: 
             own_end = start + m == covered_end(ctx, [q], start, run_end)
             reasons[str(q)] = c.reason if c.reason != valid else valid if own_end else EndReason.ANOTHER_SUBJECT_ENDED
         result = SegmentOutcome(
-            end=start + m, reason=reason, projected_vertices=sum(c.projected for c in checks),
+            end=start + m,
+            reason=reason,
+            projected_vertices=sum(c.projected for c in checks),
             max_penetration_mm=round(1000 * max(c.deepest_m for c in checks), 2),
-            penetration=merge([c.tally.summary() for c in checks]), inside_after_projection=sum(c.inside_after for c in checks),
-            covered=tuple(sc.covered), reasons=reasons, inside_rendered=sum(c.inside_rendered for c in checks))
+            penetration=merge([c.tally.summary() for c in checks]),
+            inside_after_projection=sum(c.inside_after for c in checks),
+            covered=tuple(sc.covered),
+            reasons=reasons,
+            inside_rendered=sum(c.inside_rendered for c in checks),
+        )
         return Simulated(result, blanket, seconds)
 
-    inits = tuple(BlanketInit(q, rest, plan.blanket_quads, cfg.scene.blanket_size_m) for q, rest in zip(sc.covered, sc.blankets, strict=True))
-    job = ClothJob(tuple(colliders), inits, plan, sequence_settings(ctx, cfg.cloth, "cloth"), cfg.schedule.settle_frames, ctx.fps, substeps=sub)
+    inits = tuple(
+        BlanketInit(q, rest, plan.blanket_quads, cfg.scene.blanket_size_m)
+        for q, rest in zip(sc.covered, sc.blankets, strict=True)
+    )
+    job = ClothJob(
+        tuple(colliders),
+        inits,
+        plan,
+        sequence_settings(ctx, cfg.cloth, "cloth"),
+        cfg.schedule.settle_frames,
+        ctx.fps,
+        substeps=sub,
+    )
     return PreparedSegment(job, on_frame, outcome)
 
 

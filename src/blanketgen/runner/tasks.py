@@ -91,12 +91,18 @@ class RenderResult:
 
 Task = SimulateTask | SimulateBatchTask | RenderTask
 Result = SimResult | SimBatchResult | RenderResult
-_TYPES: dict[str, type] = {c.__name__: c for c in (SegmentRef, SimulateTask, SimulateBatchTask, RenderTask, SimResult,
-                                                   SimBatchResult, RenderResult)}
+_TYPES: dict[str, type] = {
+    c.__name__: c
+    for c in (SegmentRef, SimulateTask, SimulateBatchTask, RenderTask, SimResult, SimBatchResult, RenderResult)
+}
 # (record, field) -> the record type that field holds (one, or a tuple of them)
-_NESTED: dict[tuple[type, str], type] = {(SimulateTask, "segment"): SegmentRef, (RenderTask, "segment"): SegmentRef,
-                                         (SimulateBatchTask, "segments"): SegmentRef, (SimBatchResult, "results"): SimResult,
-                                         (SimResult, "outcome"): SegmentOutcome}
+_NESTED: dict[tuple[type, str], type] = {
+    (SimulateTask, "segment"): SegmentRef,
+    (RenderTask, "segment"): SegmentRef,
+    (SimulateBatchTask, "segments"): SegmentRef,
+    (SimBatchResult, "results"): SimResult,
+    (SimResult, "outcome"): SegmentOutcome,
+}
 
 
 def as_dict(record: Any) -> dict:

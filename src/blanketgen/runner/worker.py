@@ -49,8 +49,13 @@ class Worker:
     """Holds what is costly to build once per process: the body model, the backends, and
     the last sequences' posed bodies."""
 
-    def __init__(self, cfg: BlanketGenConfig, body: BodyModel | None = None, simulator: ClothSimulator | None = None,
-                 renderer: Renderer | None = None) -> None:
+    def __init__(
+        self,
+        cfg: BlanketGenConfig,
+        body: BodyModel | None = None,
+        simulator: ClothSimulator | None = None,
+        renderer: Renderer | None = None,
+    ) -> None:
         self.cfg = cfg
         self._body, self._simulator, self._renderer = body, simulator, renderer
         self._contexts: OrderedDict[tuple[str, str], SequenceContext] = OrderedDict()
@@ -111,13 +116,28 @@ class Worker:
         def streamer(wd: Path):
             return lambda a, frames: save_npy_atomic(wd / f"blanket_{a:05d}.npy", frames)
 
-        prepared = [prepare_segment(self._segment_context(seg), self.cfg, seg.subject, seg.start, seg.run_end,
-                                    on_chunk=streamer(work_dir(seg.out, seg.id))) for seg in refs]
+        prepared = [
+            prepare_segment(
+                self._segment_context(seg),
+                self.cfg,
+                seg.subject,
+                seg.start,
+                seg.run_end,
+                on_chunk=streamer(work_dir(seg.out, seg.id)),
+            )
+            for seg in refs
+        ]
         results = []
         for seg, sim in zip(refs, simulate_together(prepared, self.simulator), strict=True):
             save_npy_atomic(work_dir(seg.out, seg.id) / "blanket.npy", sim.blanket)
-            results.append(SimResult(sim.outcome, {"simulate": sim.seconds},
-                                     (sim.outcome.end - seg.start) + self.cfg.schedule.settle_frames, self.name))
+            results.append(
+                SimResult(
+                    sim.outcome,
+                    {"simulate": sim.seconds},
+                    (sim.outcome.end - seg.start) + self.cfg.schedule.settle_frames,
+                    self.name,
+                )
+            )
         return SimBatchResult(tuple(results))
 
     def _render(self, task: RenderTask) -> RenderResult:
@@ -135,8 +155,9 @@ class Worker:
             blanket[a:b] = part
         video_dir = Path(task.video_dir)
         video_dir.mkdir(parents=True, exist_ok=True)
-        records, seconds = render_chunk(ctx, self.cfg, self.renderer, seg.subject, seg.start, seg.run_end, blanket,
-                                        task.chunk, video_dir)
+        records, seconds = render_chunk(
+            ctx, self.cfg, self.renderer, seg.subject, seg.start, seg.run_end, blanket, task.chunk, video_dir
+        )
         path = wd / f"chunk_{a:05d}.json"
         write_chunk(path, records)
         return RenderResult(len(records), str(path.relative_to(seg.out)), seconds, self.name)

@@ -51,13 +51,21 @@ class ScenePlan:
         """The bed cuboid as 8 vertices and 6 quads (top face first, facing the camera)."""
         L, W = self.bed_size
         T = self.bed_thickness
-        corners = np.array([[su * L / 2, sw * W / 2, sn] for sn in (0.0, T) for su, sw in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+        corners = np.array(
+            [[su * L / 2, sw * W / 2, sn] for sn in (0.0, T) for su, sw in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+        )
         quads = np.array([[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]])
         return self.bed.to_world(corners), quads
 
 
-def plan_scene(vertices: np.ndarray, joints: np.ndarray, extrinsics: np.ndarray, cfg: SceneConfig, grid_quads: int,
-               bip: str = "full") -> ScenePlan:
+def plan_scene(
+    vertices: np.ndarray,
+    joints: np.ndarray,
+    extrinsics: np.ndarray,
+    cfg: SceneConfig,
+    grid_quads: int,
+    bip: str = "full",
+) -> ScenePlan:
     """Place bed and blanket for a segment.
 
     vertices (T, V, 3) and joints (T, 24, 3) of the pinned subject over the segment's
@@ -91,8 +99,16 @@ def plan_scene(vertices: np.ndarray, joints: np.ndarray, extrinsics: np.ndarray,
     return ScenePlan(n, bed, cfg.bed_size_m, cfg.bed_thickness_m, blanket, quads)
 
 
-def plan_on_bed(vertices: np.ndarray, joints: np.ndarray, bed: Frame3, size: tuple[float, float], thickness: float,
-                cfg: SceneConfig, grid_quads: int, bip: str = "full") -> ScenePlan:
+def plan_on_bed(
+    vertices: np.ndarray,
+    joints: np.ndarray,
+    bed: Frame3,
+    size: tuple[float, float],
+    thickness: float,
+    cfg: SceneConfig,
+    grid_quads: int,
+    bip: str = "full",
+) -> ScenePlan:
     """Place a blanket on a bed the scene already has (a synthetic scene's mattress, in the
     pinned frame): gravity along the bed's normal, the blanket over the first frame's body."""
     blanket, quads = blanket_grid(vertices[0], joints[0], bed.axes, cfg, grid_quads, bip)
@@ -102,8 +118,9 @@ def plan_on_bed(vertices: np.ndarray, joints: np.ndarray, bed: Frame3, size: tup
 BLANKET_POSITIONS = ("full", "half")  # BlanketSet's blanket initial positions with a blanket (its third: off)
 
 
-def blanket_grid(vertices: np.ndarray, joints: np.ndarray, axes: np.ndarray, cfg: SceneConfig,
-                 grid_quads: int, bip: str = "full") -> tuple[np.ndarray, np.ndarray]:
+def blanket_grid(
+    vertices: np.ndarray, joints: np.ndarray, axes: np.ndarray, cfg: SceneConfig, grid_quads: int, bip: str = "full"
+) -> tuple[np.ndarray, np.ndarray]:
     """One person's flat blanket (first frame (V, 3), (24, 3)), oriented like the bed
     (``axes`` rows u, w, n): centred across the body at the pelvis, a short distance in
     front of its nearest vertex, its top edge a margin below the head (``bip`` full, the
@@ -116,7 +133,9 @@ def blanket_grid(vertices: np.ndarray, joints: np.ndarray, axes: np.ndarray, cfg
     near = float((np.asarray(vertices, dtype=np.float64) @ n).min())
     L, W = cfg.blanket_size_m
     if bip == "half":
-        top_u = (0.375 * (joints[4] + joints[5]) + 0.125 * (joints[7] + joints[8]) - root) @ u  # a quarter down the shins
+        top_u = (
+            0.375 * (joints[4] + joints[5]) + 0.125 * (joints[7] + joints[8]) - root
+        ) @ u  # a quarter down the shins
     else:
         top_u = (head - root) @ u - cfg.blanket_top_margin_m
     centre = root + (top_u - L / 2) * u - (root @ n) * n + (near - cfg.blanket_offset_m) * n
@@ -146,8 +165,9 @@ def _folded(local: np.ndarray, length: float, panel: float) -> np.ndarray:
     return out
 
 
-def plan_scene_all(people: list[tuple[np.ndarray, np.ndarray]], extrinsics: np.ndarray, cfg: SceneConfig,
-                   grid_quads: int) -> tuple[ScenePlan, list[np.ndarray]]:
+def plan_scene_all(
+    people: list[tuple[np.ndarray, np.ndarray]], extrinsics: np.ndarray, cfg: SceneConfig, grid_quads: int
+) -> tuple[ScenePlan, list[np.ndarray]]:
     """Bed and one blanket per person, every person covered (``--cover all``).
 
     people: (vertices (T, V, 3), joints (T, 24, 3)) per covered person, pinned, the first

@@ -33,7 +33,9 @@ class Prop:
         return Prop(self.name, self.vertices + np.asarray(offset, float), self.triangles, self.color)
 
 
-def pillow(centre: np.ndarray, along: np.ndarray, up: np.ndarray, size: tuple[float, float, float], n: int = 16) -> Prop:
+def pillow(
+    centre: np.ndarray, along: np.ndarray, up: np.ndarray, size: tuple[float, float, float], n: int = 16
+) -> Prop:
     """A pillow resting on a surface: ``centre`` is the middle of its bottom, ``along`` the
     bed's long axis, ``up`` away from the mattress; ``size`` is (along, across, height).
     Its top and bottom share the seam, so the mesh is closed (winding numbers inside it are 1)."""
@@ -58,7 +60,9 @@ def pillow(centre: np.ndarray, along: np.ndarray, up: np.ndarray, size: tuple[fl
     top, bottom = quads(idx), quads(bottom_idx)[:, ::-1]
     tris = np.concatenate([q[:, [0, 1, 2]] for q in (top, bottom)] + [q[:, [0, 2, 3]] for q in (top, bottom)])
     verts = np.asarray(centre, float) + local[:, :1] * u + local[:, 1:2] * w + local[:, 2:] * up_
-    tris = tris[np.abs(np.cross(verts[tris[:, 1]] - verts[tris[:, 0]], verts[tris[:, 2]] - verts[tris[:, 0]])).sum(1) > 0]
+    tris = tris[
+        np.abs(np.cross(verts[tris[:, 1]] - verts[tris[:, 0]], verts[tris[:, 2]] - verts[tris[:, 0]])).sum(1) > 0
+    ]
     return Prop("pillow", verts, tris, PILLOW_COLOR)
 
 

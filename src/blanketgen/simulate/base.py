@@ -111,7 +111,9 @@ class BatchClothSimulator(ClothSimulator, Protocol):
     """A backend that can step several segments together as separate worlds of one model
     (``cloth.batch_segments``: on a GPU one segment leaves most of it idle)."""
 
-    def simulate_batch(self, jobs: list[ClothJob], callbacks: list[FrameCallback | None] | None = None) -> list[np.ndarray]:
+    def simulate_batch(
+        self, jobs: list[ClothJob], callbacks: list[FrameCallback | None] | None = None
+    ) -> list[np.ndarray]:
         """Each job's ``simulate`` result, the same bytes as simulated alone."""
         ...
 

@@ -26,7 +26,9 @@ def mesh_depths(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> 
     return np.abs(closest_points(np.asarray(points)[ins], vertices, faces)[0])
 
 
-def box_depths(points: np.ndarray, origin: np.ndarray, axes: np.ndarray, size: tuple[float, float], thickness: float) -> np.ndarray:
+def box_depths(
+    points: np.ndarray, origin: np.ndarray, axes: np.ndarray, size: tuple[float, float], thickness: float
+) -> np.ndarray:
     """Depths (m) of the points inside the bed's cuboid: the distance to its nearest face."""
     _, faces = box_local(points, origin, axes, size, thickness)
     ins = inside_box(points, origin, axes, size, thickness, margin=0.0)
@@ -58,8 +60,13 @@ def summarize(hist: dict[int, int], max_mm: float) -> dict:
     """{vertex_frames, p50_mm, p95_mm, max_mm, histogram}: percentiles at bin resolution
     (the bin's upper edge), the maximum exact."""
     n = sum(hist.values())
-    out: dict = {"vertex_frames": n, "p50_mm": None, "p95_mm": None, "max_mm": round(max_mm, 2) if n else None,
-                 "histogram_0.1mm": {str(k): hist[k] for k in sorted(hist)}}
+    out: dict = {
+        "vertex_frames": n,
+        "p50_mm": None,
+        "p95_mm": None,
+        "max_mm": round(max_mm, 2) if n else None,
+        "histogram_0.1mm": {str(k): hist[k] for k in sorted(hist)},
+    }
     if n:
         keys = sorted(hist)
         cum = np.cumsum([hist[k] for k in keys])

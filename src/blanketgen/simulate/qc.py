@@ -13,11 +13,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from blanketgen.mesh.raster import owner_map, rasterize_depth
 from blanketgen.camera import Intrinsics, camera_center, project, world_to_camera
 from blanketgen.config import QcConfig
 from blanketgen.mesh.grid import quads_to_triangles
 from blanketgen.mesh.inside import inside
+from blanketgen.mesh.raster import owner_map, rasterize_depth
 from blanketgen.mesh.subdivision import grid_size, subdivide_grid
 from blanketgen.scene.placement import ScenePlan
 from blanketgen.simulate.contact import ContactTally, box_depths, mesh_depths

@@ -7,7 +7,9 @@ import numpy as np
 from blanketgen.mesh.closest import closest_points
 
 
-def resolve_penetration(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, offset: float) -> tuple[np.ndarray, float, int]:
+def resolve_penetration(
+    points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, offset: float
+) -> tuple[np.ndarray, float, int]:
     """Move points that are inside the mesh onto its surface, ``offset`` outside.
 
     Blender's cloth leaves a few vertices inside thin, moving parts (toes and fingers,
@@ -28,13 +30,28 @@ def box_local(points, frame_origin, axes, size, depth):
     local = (np.asarray(points, dtype=np.float64) - frame_origin) @ np.asarray(axes).T
     L, W = size
     # Distance to each face, positive inside: -u, +u, -w, +w, top (toward the camera), bottom.
-    faces = np.stack([local[:, 0] + L / 2, L / 2 - local[:, 0], local[:, 1] + W / 2, W / 2 - local[:, 1],
-                      local[:, 2], depth - local[:, 2]], axis=1)
+    faces = np.stack(
+        [
+            local[:, 0] + L / 2,
+            L / 2 - local[:, 0],
+            local[:, 1] + W / 2,
+            W / 2 - local[:, 1],
+            local[:, 2],
+            depth - local[:, 2],
+        ],
+        axis=1,
+    )
     return local, faces
 
 
-def inside_box(points: np.ndarray, frame_origin: np.ndarray, axes: np.ndarray, size: tuple[float, float], depth: float,
-               margin: float = 0.003) -> np.ndarray:
+def inside_box(
+    points: np.ndarray,
+    frame_origin: np.ndarray,
+    axes: np.ndarray,
+    size: tuple[float, float],
+    depth: float,
+    margin: float = 0.003,
+) -> np.ndarray:
     """Which points lie inside a cuboid (the bed): within its footprint and past its top face.
 
     The box spans ``size`` along axes[0], axes[1] around ``frame_origin`` and ``depth``
@@ -45,8 +62,14 @@ def inside_box(points: np.ndarray, frame_origin: np.ndarray, axes: np.ndarray, s
     return (faces > margin).all(axis=1)
 
 
-def resolve_box(points: np.ndarray, frame_origin: np.ndarray, axes: np.ndarray, size: tuple[float, float], depth: float,
-                offset: float) -> tuple[np.ndarray, float, int]:
+def resolve_box(
+    points: np.ndarray,
+    frame_origin: np.ndarray,
+    axes: np.ndarray,
+    size: tuple[float, float],
+    depth: float,
+    offset: float,
+) -> tuple[np.ndarray, float, int]:
     """Move points inside the cuboid out through its nearest face, ``offset`` beyond it.
 
     The blanket squeezed between a sliding foot and the bed ends up a few millimetres in

@@ -64,4 +64,3 @@ def nearest_distance(blanket: np.ndarray, body: np.ndarray) -> float:
 def fell_off(blanket: np.ndarray, body: np.ndarray, threshold_m: float) -> bool:
     """The blanket's nearest vertex is farther than threshold_m from the body (seed 4.4)."""
     return nearest_distance(blanket, body) > threshold_m
-

@@ -33,7 +33,9 @@ def _root(*turns: tuple[str, float]) -> tuple[float, float, float]:
 
 
 FACE_UP = _root(("x", -np.pi / 2))
-FACE_DOWN = _root(("x", -np.pi / 2), ("y", np.pi))  # face up turned over about the body's long axis: the head stays at the bed's head
+FACE_DOWN = _root(
+    ("x", -np.pi / 2), ("y", np.pi)
+)  # face up turned over about the body's long axis: the head stays at the bed's head
 ON_SIDE = _root(("x", -np.pi / 2), ("y", np.pi / 2))
 ARMS_DOWN: Key = {16: (0.0, 0.0, -1.25), 17: (0.0, 0.0, 1.25), 18: (0.0, -0.15, 0.0), 19: (0.0, 0.15, 0.0)}
 REST: Key = {0: FACE_UP, **ARMS_DOWN}
@@ -75,15 +77,19 @@ def _lean(side: float) -> Key:
     protocol's pose: the forearm is not laid flat on the bed."""
     spine = (0.0, 0.0, 0.1 * side)
     elbow_r, elbow_l = ((0.0, 1.6, 0.0), (0.0, -0.2, 0.0)) if side > 0 else ((0.0, 0.2, 0.0), (0.0, -1.6, 0.0))
-    return _with(REST, j0=_root(("x", -np.pi / 2), ("y", -0.35 * side)), j3=spine, j6=spine, j9=spine, j18=elbow_l, j19=elbow_r)
+    return _with(
+        REST, j0=_root(("x", -np.pi / 2), ("y", -0.35 * side)), j3=spine, j6=spine, j9=spine, j18=elbow_l, j19=elbow_r
+    )
 
 
 # One cycle of key poses per movement, one key per timing.
 MOVEMENT_KEYS: dict[int, list[Key]] = {
     1: [REST, {**REST, **_LEFT_FOOT_ON_RIGHT_KNEE}, REST, {**REST, **_RIGHT_FOOT_ON_LEFT_KNEE}],
     2: [{**REST, **_RIGHT_KNEE_UP}, {**REST, **_LEFT_KNEE_UP}],
-    3: [_with(ARMS_DOWN, j0=ON_SIDE, **{f"j{k}": v for k, v in {**_leg(1, 0.8, 1.57), **_leg(2, 0.3, 0.0)}.items()}),
-        _with(ARMS_DOWN, j0=ON_SIDE, **{f"j{k}": v for k, v in {**_leg(1, 0.3, 0.0), **_leg(2, 0.8, 1.57)}.items()})],
+    3: [
+        _with(ARMS_DOWN, j0=ON_SIDE, **{f"j{k}": v for k, v in {**_leg(1, 0.8, 1.57), **_leg(2, 0.3, 0.0)}.items()}),
+        _with(ARMS_DOWN, j0=ON_SIDE, **{f"j{k}": v for k, v in {**_leg(1, 0.3, 0.0), **_leg(2, 0.8, 1.57)}.items()}),
+    ],
     4: [REST, {**REST, **_RIGHT_IN_FRONT}, REST, {**REST, **_LEFT_IN_FRONT}],
     5: [_with(ARMS_DOWN, j0=FACE_DOWN), _with(_SPREAD, j0=FACE_DOWN)],
     6: [_lean(1.0), _lean(-1.0)],
@@ -101,7 +107,9 @@ def _array(key: Key) -> np.ndarray:
 
 def check_movement(movement: int) -> None:
     if movement not in MOVEMENT_KEYS:
-        raise ValueError(f"movement must be one of 1-8 ({', '.join(f'{k} {v}' for k, v in MOVEMENTS.items())}), got {movement!r}")
+        raise ValueError(
+            f"movement must be one of 1-8 ({', '.join(f'{k} {v}' for k, v in MOVEMENTS.items())}), got {movement!r}"
+        )
 
 
 def min_jerk(s: np.ndarray) -> np.ndarray:
@@ -130,7 +138,9 @@ def movement_poses(movement: int, frames: int, fps: float = 30.0, timing_s: floa
         raise ValueError(f"timing_s must be within 0.1-10 s, got {timing_s!r}")
     keys = [_array(k) for k in MOVEMENT_KEYS[movement]]
     t = np.arange(frames) / (fps * timing_s)  # in timings
-    targets = np.stack([keys[k % len(keys)] for k in range(int(np.floor(t[-1])) + 2)]) if frames else np.zeros((2, 24, 3))
+    targets = (
+        np.stack([keys[k % len(keys)] for k in range(int(np.floor(t[-1])) + 2)]) if frames else np.zeros((2, 24, 3))
+    )
     return key_track(targets, t)
 
 

@@ -17,8 +17,16 @@ from pathlib import Path
 
 import numpy as np
 
-MOVEMENTS = {1: "Foot to knee", 2: "Knee bend", 3: "Swinging legs", 4: "Hands to shoulders",
-             5: "Belly-down spread", 6: "Torso lean", 7: "Stretched arms", 8: "Feet stretched"}
+MOVEMENTS = {
+    1: "Foot to knee",
+    2: "Knee bend",
+    3: "Swinging legs",
+    4: "Hands to shoulders",
+    5: "Belly-down spread",
+    6: "Torso lean",
+    7: "Stretched arms",
+    8: "Feet stretched",
+}
 BIPS = ("off", "full", "half")  # no blanket, fully covering, pulled down to the lower legs
 BLANKETS = (1, 2, 3)
 TIMINGS_PER_RECORDING = 20
@@ -40,7 +48,7 @@ class Recording:
 
 def participant_code(first: str, k: int) -> str:
     prefix = first.rstrip("0123456789")
-    digits = first[len(prefix):]
+    digits = first[len(prefix) :]
     if not prefix or not digits:
         raise ValueError(f"--first-code must be letters then digits, like IT01, got {first!r}")
     return f"{prefix}{int(digits) + k:0{len(digits)}d}"
@@ -63,8 +71,20 @@ def plan(participants: int, first_code: str = "IT01", seed: int = 0) -> list[Rec
                 for bip in BIPS:
                     n += 1
                     name = f"{code}mov{m}blank{b}lights{lighting}hand{hand}bip{bip}"
-                    out.append(Recording(code, n, m, bip, b, lighting, hand, bpm, name,
-                                         f"k4arecorder -d NFOV_2X2BINNED -r 30 {name}.mkv"))
+                    out.append(
+                        Recording(
+                            code,
+                            n,
+                            m,
+                            bip,
+                            b,
+                            lighting,
+                            hand,
+                            bpm,
+                            name,
+                            f"k4arecorder -d NFOV_2X2BINNED -r 30 {name}.mkv",
+                        )
+                    )
     return out
 
 

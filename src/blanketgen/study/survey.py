@@ -51,8 +51,13 @@ def paired(first: np.ndarray, second: np.ndarray, names: tuple[str, str]) -> Pai
         raise SurveyError(f"need at least 2 pairs for a confidence interval, got {n}")
     res = stats.ttest_rel(second, first)
     lo, hi = res.confidence_interval(0.95)
-    return PairedSummary({names[0]: float(first.mean()), names[1]: float(second.mean())}, float(d.mean()),
-                         float((hi - lo) / 2.0), n, float(res.pvalue))
+    return PairedSummary(
+        {names[0]: float(first.mean()), names[1]: float(second.mean())},
+        float(d.mean()),
+        float((hi - lo) / 2.0),
+        n,
+        float(res.pvalue),
+    )
 
 
 def analyse(ratings_csv: Path, recordings_csv: Path, baseline: str | None = None) -> tuple[list[dict], dict]:
@@ -60,7 +65,9 @@ def analyse(ratings_csv: Path, recordings_csv: Path, baseline: str | None = None
     recs = {r["recording"]: r for r in _read(recordings_csv, RECORDING_COLUMNS)}
     models = sorted({r["model"] for r in ratings})
     if len(models) != 2:
-        raise SurveyError(f"{ratings_csv}: expected ratings of exactly two models, found {len(models)}: {', '.join(models)}")
+        raise SurveyError(
+            f"{ratings_csv}: expected ratings of exactly two models, found {len(models)}: {', '.join(models)}"
+        )
     if baseline is not None:
         if baseline not in models:
             raise SurveyError(f"--baseline {baseline} is not one of the models: {', '.join(models)}")
@@ -74,10 +81,14 @@ def analyse(ratings_csv: Path, recordings_csv: Path, baseline: str | None = None
         if not 0 <= value <= 10:
             raise SurveyError(f"{ratings_csv}, row {r['_row']}: rating {value} outside 0-10")
         if r["recording"] not in recs:
-            raise SurveyError(f"{ratings_csv}, row {r['_row']}: recording {r['recording']!r} is not in {recordings_csv}")
+            raise SurveyError(
+                f"{ratings_csv}, row {r['_row']}: recording {r['recording']!r} is not in {recordings_csv}"
+            )
         key = (r["respondent"], r["recording"])
         if r["model"] in table.setdefault(key, {}):
-            raise SurveyError(f"{ratings_csv}, row {r['_row']}: respondent {r['respondent']} rated {r['recording']} with {r['model']} twice")
+            raise SurveyError(
+                f"{ratings_csv}, row {r['_row']}: respondent {r['respondent']} rated {r['recording']} with {r['model']} twice"
+            )
         table[key][r["model"]] = value
 
     pairs = [(resp, rec, v[models[0]], v[models[1]]) for (resp, rec), v in table.items() if len(v) == 2]
@@ -87,16 +98,31 @@ def analyse(ratings_csv: Path, recordings_csv: Path, baseline: str | None = None
         if not vals:
             continue
         a, b = np.array(vals).T
-        per_recording.append({"recording": rec["recording"], "participant": rec["participant"], "bip": rec["bip"],
-                              "sequence": rec["sequence"], "blanket": rec["blanket"], models[0]: float(a.mean()),
-                              models[1]: float(b.mean()), "n_pairs": len(vals)})
+        per_recording.append(
+            {
+                "recording": rec["recording"],
+                "participant": rec["participant"],
+                "bip": rec["bip"],
+                "sequence": rec["sequence"],
+                "blanket": rec["blanket"],
+                models[0]: float(a.mean()),
+                models[1]: float(b.mean()),
+                "n_pairs": len(vals),
+            }
+        )
     summary = {}
     groups = sorted({recs[rec]["bip"] for _, rec, _, _ in pairs})
     for g in groups + ["Aggregate"]:
         sel = [(a, b) for _, rec, a, b in pairs if g == "Aggregate" or recs[rec]["bip"] == g]
         a, b = np.array(sel).T
         s = paired(a, b, (models[0], models[1]))
-        summary[g] = {"means": s.means, "difference": s.difference, "ci95": s.ci95, "n_pairs": s.n_pairs, "p_value": s.p_value}
+        summary[g] = {
+            "means": s.means,
+            "difference": s.difference,
+            "ci95": s.ci95,
+            "n_pairs": s.n_pairs,
+            "p_value": s.p_value,
+        }
     return per_recording, summary
 
 

@@ -37,24 +37,32 @@ class BlanketPreset:
         default drag per vertex, bending stiffness by thickness."""
         ratio = self.mass_kg / REFERENCE_MASS_KG
         per_area = (grid_quads + 1) ** 2 / (size_m[0] * size_m[1])  # vertices per square metre
-        return {"mass_per_area_kg_m2": round(VERTEX_MASS_KG * ratio, 5) * per_area,
-                "stretch_stiffness_n_m": STRETCH_N_M * ratio,
-                "air_damping_n_s_m3": VERTEX_DRAG_N_S_M * per_area, "bend_stiffness_n": self.bend_stiffness_n}
+        return {
+            "mass_per_area_kg_m2": round(VERTEX_MASS_KG * ratio, 5) * per_area,
+            "stretch_stiffness_n_m": STRETCH_N_M * ratio,
+            "air_damping_n_s_m3": VERTEX_DRAG_N_S_M * per_area,
+            "bend_stiffness_n": self.bend_stiffness_n,
+        }
 
     def metadata(self) -> dict:
         return {"name": self.name, "color": list(self.color), "mass_kg": self.mass_kg, "thickness_m": self.thickness_m}
 
 
-PRESETS: dict[str, BlanketPreset] = {p.name: p for p in (
-    BlanketPreset("black_heavy", (0.02, 0.02, 0.022), 2.5, 0.006, 4.0),
-    BlanketPreset("white_light", (0.8, 0.8, 0.76), 0.8, 0.002, 0.4),
-    BlanketPreset("green_heavy", (0.05, 0.25, 0.07), 2.5, 0.006, 4.0),
-    BlanketPreset("grey_heavy", (0.22, 0.22, 0.23), 2.4, 0.006, 4.0),
-    BlanketPreset("orange_heavy", (0.8, 0.25, 0.03), 2.2, 0.005, 3.0),
-)}
+PRESETS: dict[str, BlanketPreset] = {
+    p.name: p
+    for p in (
+        BlanketPreset("black_heavy", (0.02, 0.02, 0.022), 2.5, 0.006, 4.0),
+        BlanketPreset("white_light", (0.8, 0.8, 0.76), 0.8, 0.002, 0.4),
+        BlanketPreset("green_heavy", (0.05, 0.25, 0.07), 2.5, 0.006, 4.0),
+        BlanketPreset("grey_heavy", (0.22, 0.22, 0.23), 2.4, 0.006, 4.0),
+        BlanketPreset("orange_heavy", (0.8, 0.25, 0.03), 2.2, 0.005, 3.0),
+    )
+}
 # The protocol's blanket numbers 1-3, before and after the restrictions lifted (5.2.3.1).
-PROTOCOL_BLANKETS = {"before": ("black_heavy", "white_light", "green_heavy"),
-                     "after": ("grey_heavy", "white_light", "orange_heavy")}
+PROTOCOL_BLANKETS = {
+    "before": ("black_heavy", "white_light", "green_heavy"),
+    "after": ("grey_heavy", "white_light", "orange_heavy"),
+}
 
 
 def preset(name: str) -> BlanketPreset:

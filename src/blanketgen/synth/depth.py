@@ -24,11 +24,11 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from blanketgen.mesh.raster import owner_map, rasterize_depth
 from blanketgen.body.base import BodyModel
 from blanketgen.camera import world_to_camera
 from blanketgen.config import BlanketGenConfig
 from blanketgen.mesh.grid import quads_to_triangles
+from blanketgen.mesh.raster import owner_map, rasterize_depth
 from blanketgen.runner.replay import written_segments
 from blanketgen.synth import kinect
 
@@ -68,9 +68,13 @@ def write_depth(out: Path, cfg: BlanketGenConfig, body: BodyModel) -> list[Path]
         folder.mkdir(parents=True, exist_ok=True)
         for i in range(s.frames):
             E = relative @ sc.E[i]
-            meshes = [(v[i], f, "body") for _, v, f in sc.bodies] + [(blanket[i], tris, "blanket"),
-                                                                     (bed_v, quads_to_triangles(bed_q), "bed")]
-            meshes += [(prop.vertices, prop.triangles, "bed") for prop in sc.plan.props]  # the pillow: cloth like the sheet
+            meshes = [(v[i], f, "body") for _, v, f in sc.bodies] + [
+                (blanket[i], tris, "blanket"),
+                (bed_v, quads_to_triangles(bed_q), "bed"),
+            ]
+            meshes += [
+                (prop.vertices, prop.triangles, "bed") for prop in sc.plan.props
+            ]  # the pillow: cloth like the sheet
             depths = [rasterize_depth(world_to_camera(np.asarray(v, np.float64), E), f, Kd) for v, f, _ in meshes]
             owner, nearest = owner_map(depths)
             albedo = np.array([ALBEDO[kind] for _, _, kind in meshes])[np.maximum(owner, 0)]

@@ -73,8 +73,9 @@ def _varied(key: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return out
 
 
-def recording_motion(movement: int, bpm: int, seed: int = 0, timings: int = TIMINGS_PER_RECORDING,
-                     side: str | None = None) -> Motion:
+def recording_motion(
+    movement: int, bpm: int, seed: int = 0, timings: int = TIMINGS_PER_RECORDING, side: str | None = None
+) -> Motion:
     """The 60 Hz poses of one recording of ``movement`` (1-8) at ``bpm``."""
     check_movement(movement)
     if not BPM_RANGE[0] <= bpm <= BPM_RANGE[1]:

@@ -22,8 +22,12 @@ from blanketgen.synth.motion import BPM_RANGE
 from blanketgen.synth.subjects import Participant, sample_participants, split_of
 
 HANDS = ("relaxed", "fingers spread", "fingers stretched touching", "closed fist")  # by the plan's two bits
-LIGHTING = {"00": "blinds down, lights off", "01": "blinds down, lights on", "10": "blinds up, lights off",
-            "11": "blinds up, lights on"}
+LIGHTING = {
+    "00": "blinds down, lights off",
+    "01": "blinds down, lights on",
+    "10": "blinds up, lights off",
+    "11": "blinds up, lights on",
+}
 
 
 @dataclass(frozen=True)
@@ -44,9 +48,19 @@ class SynthRecording:
         return f"{self.participant.code}_mov{self.movement}_{self.bip}_{self.blanket}"
 
     def metadata(self) -> dict:
-        return {"movement": self.movement, "movement_name": MOVEMENTS[self.movement], "bip": self.bip, "blanket": self.blanket,
-                "lighting": self.lighting, "lighting_name": LIGHTING[self.lighting], "hand": HANDS[int(self.hand, 2)],
-                "bpm": self.bpm, "timings": self.timings, "participant": self.participant.metadata(), "split": self.split}
+        return {
+            "movement": self.movement,
+            "movement_name": MOVEMENTS[self.movement],
+            "bip": self.bip,
+            "blanket": self.blanket,
+            "lighting": self.lighting,
+            "lighting_name": LIGHTING[self.lighting],
+            "hand": HANDS[int(self.hand, 2)],
+            "bpm": self.bpm,
+            "timings": self.timings,
+            "participant": self.participant.metadata(),
+            "split": self.split,
+        }
 
 
 def parse_movements(value: str) -> list[int]:
@@ -77,8 +91,16 @@ def parse_bpm(value: str) -> tuple[int, int]:
     return a, b
 
 
-def balanced(subjects: int, movements: list[int], bips: list[str], blankets: list[str], bpm: tuple[int, int], seed: int = 0,
-             timings: int = TIMINGS_PER_RECORDING, people: list[Participant] | None = None) -> list[SynthRecording]:
+def balanced(
+    subjects: int,
+    movements: list[int],
+    bips: list[str],
+    blankets: list[str],
+    bpm: tuple[int, int],
+    seed: int = 0,
+    timings: int = TIMINGS_PER_RECORDING,
+    people: list[Participant] | None = None,
+) -> list[SynthRecording]:
     """Every movement x blanket position x blanket once, dealt to the participants in turn,
     the deal shifted by one person every round (a Latin-square order), so no participant
     (and no split) gets one blanket position or blanket only; lighting, hand and timing
@@ -95,8 +117,20 @@ def balanced(subjects: int, movements: list[int], bips: list[str], blankets: lis
     out = []
     for k, (m, bip, blanket) in enumerate(itertools.product(movements, bips, blankets)):
         q = (k + k // subjects) % subjects
-        out.append(SynthRecording(people[q], split_of(q, subjects), m, bip, blanket, f"{rng.integers(0, 4):02b}",
-                                  f"{rng.integers(0, 4):02b}", int(rng.integers(bpm[0], bpm[1] + 1)), timings, seed + k))
+        out.append(
+            SynthRecording(
+                people[q],
+                split_of(q, subjects),
+                m,
+                bip,
+                blanket,
+                f"{rng.integers(0, 4):02b}",
+                f"{rng.integers(0, 4):02b}",
+                int(rng.integers(bpm[0], bpm[1] + 1)),
+                timings,
+                seed + k,
+            )
+        )
     return out
 
 
@@ -120,9 +154,28 @@ def from_plan(path: Path, seed: int = 0, timings: int = TIMINGS_PER_RECORDING) -
             m, bpm, blanket = int(r["movement"]), int(r["bpm"]), int(r["blanket"])
         except ValueError:
             raise ValueError(f"{where}: movement, blanket and bpm must be integers") from None
-        if m not in MOVEMENTS or r["bip"] not in BIPS or not 1 <= blanket <= 3 or {r["hand"], r["lighting"]} - set(LIGHTING):
-            raise ValueError(f"{where}: movement 1-8, bip {'/'.join(BIPS)}, blanket 1-3, lighting and hand two bits each expected")
+        if (
+            m not in MOVEMENTS
+            or r["bip"] not in BIPS
+            or not 1 <= blanket <= 3
+            or {r["hand"], r["lighting"]} - set(LIGHTING)
+        ):
+            raise ValueError(
+                f"{where}: movement 1-8, bip {'/'.join(BIPS)}, blanket 1-3, lighting and hand two bits each expected"
+            )
         q = codes.index(r["participant"])
-        out.append(SynthRecording(people[r["participant"]], split_of(q, len(codes)), m, r["bip"],
-                                  PROTOCOL_BLANKETS["before"][blanket - 1], r["lighting"], r["hand"], bpm, timings, seed + n))
+        out.append(
+            SynthRecording(
+                people[r["participant"]],
+                split_of(q, len(codes)),
+                m,
+                r["bip"],
+                PROTOCOL_BLANKETS["before"][blanket - 1],
+                r["lighting"],
+                r["hand"],
+                bpm,
+                timings,
+                seed + n,
+            )
+        )
     return out

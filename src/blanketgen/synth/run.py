@@ -26,6 +26,7 @@ from blanketgen.synth.recordings import SynthRecording
 
 log = logging.getLogger(__name__)
 
+
 @dataclass(frozen=True)
 class Preset:
     timings: int
@@ -46,8 +47,14 @@ class SynthResult:
     files: list[Path] = field(default_factory=list)
 
 
-def run_synth(out: Path, recordings: list[SynthRecording], cfg: BlanketGenConfig, size: tuple[int, int], workers: int = 1,
-              progress: RunProgress | None = None) -> SynthResult:
+def run_synth(
+    out: Path,
+    recordings: list[SynthRecording],
+    cfg: BlanketGenConfig,
+    size: tuple[int, int],
+    workers: int = 1,
+    progress: RunProgress | None = None,
+) -> SynthResult:
     from blanketgen.body.factory import make_body_model
     from blanketgen.render.registry import make_renderer
     from blanketgen.runner.augment import Augmenter
@@ -60,8 +67,15 @@ def run_synth(out: Path, recordings: list[SynthRecording], cfg: BlanketGenConfig
     body = make_body_model(cfg.body_model, cfg.smpl_dir)
     renderer = make_renderer(cfg.render.backend, cfg.device)
     for k, rec in enumerate(recordings):
-        log.info("twin %d/%d: %s (%s, %d bpm, %d timings)", k + 1, len(recordings), rec.name, rec.metadata()["movement_name"],
-                 rec.bpm, rec.timings)
+        log.info(
+            "twin %d/%d: %s (%s, %d bpm, %d timings)",
+            k + 1,
+            len(recordings),
+            rec.name,
+            rec.metadata()["movement_name"],
+            rec.bpm,
+            rec.timings,
+        )
         write_recording(out / "source", rec, body, cfg, size, renderer)
     res.seconds["source"] = time.perf_counter() - t
     write_json_atomic(out / "recordings.json", {r.name: r.metadata() for r in recordings})
@@ -69,7 +83,8 @@ def run_synth(out: Path, recordings: list[SynthRecording], cfg: BlanketGenConfig
     t = time.perf_counter()
     if covered:
         result = Augmenter(cfg, body=body, workers=workers, progress=progress).run(
-            out / "source", out / "augmented", tuple(sorted({r.split for r in recordings if r.bip != "off"})), covered)
+            out / "source", out / "augmented", tuple(sorted({r.split for r in recordings if r.bip != "off"})), covered
+        )
         res.frames = result.frames
         res.seconds.update({f"augment {k}": v for k, v in result.times.seconds.items()})
     res.seconds["augment"] = time.perf_counter() - t

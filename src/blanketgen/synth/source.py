@@ -84,7 +84,9 @@ def lighting_render(bits: str) -> dict:
     return {"sun_strength": 3.0 if blinds_up else 0.6, "world_strength": 0.6 if lights_on else 0.2}
 
 
-def laid_on_bed(rec: SynthRecording, body: BodyModel) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def laid_on_bed(
+    rec: SynthRecording, body: BodyModel
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(poses_60, trans_60, joints_60, vertices at 30 Hz, faces): the motion on the participant's
     skeleton, its middle over the mattress's centre and its lowest vertex just above it."""
     motion = recording_motion(rec.movement, rec.bpm, rec.seed, rec.timings)
@@ -94,8 +96,13 @@ def laid_on_bed(rec: SynthRecording, body: BodyModel) -> tuple[np.ndarray, np.nd
     first = j0[0]
     centre = 0.5 * (first[15] + 0.5 * (first[7] + first[8]))
     shift = np.array([-centre[0], 0.0, -centre[2]])
-    posed = body.pose(poses_60[::2], np.zeros(10), np.zeros((len(poses_60[::2]), 3)) + shift, joints_world=j0[::2] + shift,
-                      hand=rec.metadata()["hand"])
+    posed = body.pose(
+        poses_60[::2],
+        np.zeros(10),
+        np.zeros((len(poses_60[::2]), 3)) + shift,
+        joints_world=j0[::2] + shift,
+        hand=rec.metadata()["hand"],
+    )
     lift = CLEARANCE_M - posed.vertices[:, :, 1].min(axis=1).astype(np.float64)  # per 30 Hz frame
     lift_60 = np.interp(np.arange(len(poses_60)) / 2.0, np.arange(len(lift)), lift)
     trans_60 = shift + np.stack([np.zeros_like(lift_60), lift_60, np.zeros_like(lift_60)], axis=1)
@@ -104,8 +111,9 @@ def laid_on_bed(rec: SynthRecording, body: BodyModel) -> tuple[np.ndarray, np.nd
     return poses_60, trans_60, joints_60, vertices, posed.faces
 
 
-def write_recording(root: Path, rec: SynthRecording, body: BodyModel, cfg: BlanketGenConfig, size: tuple[int, int],
-                    renderer: Renderer) -> Path:
+def write_recording(
+    root: Path, rec: SynthRecording, body: BodyModel, cfg: BlanketGenConfig, size: tuple[int, int], renderer: Renderer
+) -> Path:
     """The recording's sequence pickle and its twin's frames under the 3DPW root ``root``."""
     poses_60, trans_60, joints_60, vertices, faces = laid_on_bed(rec, body)
     poses, trans, joints = poses_60[::2], trans_60[::2], joints_60[::2]
@@ -114,28 +122,52 @@ def write_recording(root: Path, rec: SynthRecording, body: BodyModel, cfg: Blank
     E = kinect.mount(np.zeros(3)).color
     uv = project(world_to_camera(joints, E), K)
     blanket = preset(rec.blanket)
-    scene = {**rec.metadata(), "synthetic": True, "blanket_color": list(blanket.color), "cloth": blanket.cloth(cfg.cloth.grid_quads, cfg.scene.blanket_size_m),
-             "blanket_preset": blanket.metadata()}
+    scene = {
+        **rec.metadata(),
+        "synthetic": True,
+        "blanket_color": list(blanket.color),
+        "cloth": blanket.cloth(cfg.cloth.grid_quads, cfg.scene.blanket_size_m),
+        "blanket_preset": blanket.metadata(),
+    }
     if rec.bip == "half":  # the shins and feet are a few per cent of the silhouette seen from above
         scene["qc"] = {"min_blanket_coverage": HALF_MIN_COVERAGE}
     plan = bed_plan()  # the cloth lies on the mattress and pillow the twin shows (runner.scene.world_bed)
-    scene["bed"] = {"centre": plan.bed.origin.tolist(), "head_axis": plan.bed.axes[0].tolist(), "down": plan.normal.tolist(),
-                    "size": list(plan.bed_size), "thickness": plan.bed_thickness}
+    scene["bed"] = {
+        "centre": plan.bed.origin.tolist(),
+        "head_axis": plan.bed.axes[0].tolist(),
+        "down": plan.normal.tolist(),
+        "size": list(plan.bed_size),
+        "thickness": plan.bed_thickness,
+    }
     scene["pillow"] = pillow_spec(joints[0, 15], plan)
     plan = with_pillow(plan, scene["pillow"])
     scene["render"] = lighting_render(rec.lighting)
     settings = cfg.render.model_copy(update=scene["render"])
     seq = {
-        "sequence": rec.name, "betas": [np.zeros(10)], "poses": [poses], "trans": [trans], "poses_60Hz": [poses_60],
-        "trans_60Hz": [trans_60], "img_frame_ids": 2 * np.arange(n), "betas_clothed": [np.zeros(10)], "v_template_clothed": [None],
-        "genders": [rec.participant.sex], "texture_maps": [None], "jointPositions": [joints.reshape(n, 72)],
-        "poses2d": [detections(uv, max(size), np.random.default_rng(rec.seed))], "cam_poses": np.tile(E, (n, 1, 1)),
-        "campose_valid": [np.ones(n, dtype=bool)], "cam_intrinsics": K.matrix, "blanketgen_scene": scene,
+        "sequence": rec.name,
+        "betas": [np.zeros(10)],
+        "poses": [poses],
+        "trans": [trans],
+        "poses_60Hz": [poses_60],
+        "trans_60Hz": [trans_60],
+        "img_frame_ids": 2 * np.arange(n),
+        "betas_clothed": [np.zeros(10)],
+        "v_template_clothed": [None],
+        "genders": [rec.participant.sex],
+        "texture_maps": [None],
+        "jointPositions": [joints.reshape(n, 72)],
+        "poses2d": [detections(uv, max(size), np.random.default_rng(rec.seed))],
+        "cam_poses": np.tile(E, (n, 1, 1)),
+        "campose_valid": [np.ones(n, dtype=bool)],
+        "cam_intrinsics": K.matrix,
+        "blanketgen_scene": scene,
     }
     pkl = write_sequence(root, rec.split, seq)
     job = RenderJob(K, [faces], plan, (), settings, "source")
     img_dir = Path(root) / "imageFiles" / rec.name
     img_dir.mkdir(parents=True, exist_ok=True)
     for i, rgba in enumerate(renderer.render(job, (RenderFrame(E, [vertices[i]]) for i in range(n)))):
-        Image.fromarray((np.clip(rgba[..., :3], 0, 1) * 255).round().astype(np.uint8)).save(img_dir / IMAGE_NAME.format(i), quality=95)
+        Image.fromarray((np.clip(rgba[..., :3], 0, 1) * 255).round().astype(np.uint8)).save(
+            img_dir / IMAGE_NAME.format(i), quality=95
+        )
     return pkl

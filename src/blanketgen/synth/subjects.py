@@ -52,7 +52,9 @@ class Participant:
         shaped = rest.copy()
         legs = list(LEG_JOINTS)
         hips = rest[[1, 2]].mean(axis=0)
-        shaped[legs] = hips + (rest[legs] - hips) * (1.0 + 0.12 * (self.proportions - 0.5))  # the legs, from the hips down
+        shaped[legs] = hips + (rest[legs] - hips) * (
+            1.0 + 0.12 * (self.proportions - 0.5)
+        )  # the legs, from the hips down
         return shaped * (self.height_m / SMPL_NEUTRAL_HEIGHT_M) * _span(rest) / _span(shaped) + SMPL_NEUTRAL_REST[0]
 
 
@@ -74,8 +76,16 @@ def sample_participants(n: int, seed: int = 0, first_code: str = "SY01") -> list
         male = bool(rng.uniform() < 9 / 14)
         height = _normal(rng, 1.74, 0.07) if male else _normal(rng, 1.62, 0.065)
         bmi = float(np.clip(rng.normal(26.5, 4.0), 18.0, 40.0))
-        out.append(Participant(participant_code(first_code, k), "m" if male else "f", int(rng.integers(18, 76)),
-                               round(height, 3), round(bmi * height**2, 1), round(float(rng.uniform(0.3, 0.7)), 3)))
+        out.append(
+            Participant(
+                participant_code(first_code, k),
+                "m" if male else "f",
+                int(rng.integers(18, 76)),
+                round(height, 3),
+                round(bmi * height**2, 1),
+                round(float(rng.uniform(0.3, 0.7)), 3),
+            )
+        )
     return out
 
 

@@ -11,7 +11,9 @@ import pickle
 import struct
 from typing import Any, ClassVar
 
-_PurePickler: Any = pickle._Pickler  # the pure-Python pickler: its dispatch table can be changed (typeshed omits its internals)
+_PurePickler: Any = (
+    pickle._Pickler
+)  # the pure-Python pickler: its dispatch table can be changed (typeshed omits its internals)
 
 
 class Py2Pickler(_PurePickler):
@@ -71,8 +73,14 @@ class CscMatrix:
         import scipy.sparse as sp
 
         m = sp.csc_matrix(np.asarray(dense))
-        self.state = {"_shape": m.shape, "maxprint": 50, "format": "csc", "data": m.data, "indices": m.indices,
-                      "indptr": m.indptr}
+        self.state = {
+            "_shape": m.shape,
+            "maxprint": 50,
+            "format": "csc",
+            "data": m.data,
+            "indices": m.indices,
+            "indptr": m.indptr,
+        }
 
     def __reduce_ex__(self, protocol):
         import copyreg

@@ -14,13 +14,34 @@ from blanketgen.body.joints import OPENPOSE18_FROM_SMPL, SMPL_PARENTS
 from blanketgen.testing.py2pickle import dumps_py2
 
 # A T-pose skeleton in SMPL's rest frame (Y up, facing +Z), metres.
-TPOSE = np.array([
-    [0.0, -0.24, 0.03], [0.07, -0.33, 0.02], [-0.07, -0.33, 0.02], [0.0, -0.13, 0.0], [0.11, -0.71, 0.02],
-    [-0.11, -0.71, 0.02], [0.0, 0.0, 0.03], [0.07, -1.11, -0.02], [-0.07, -1.11, -0.02], [0.0, 0.05, 0.03],
-    [0.12, -1.17, 0.1], [-0.12, -1.17, 0.1], [0.0, 0.27, 0.0], [0.08, 0.18, 0.0], [-0.08, 0.18, 0.0],
-    [0.0, 0.34, 0.05], [0.18, 0.21, -0.01], [-0.18, 0.21, -0.01], [0.44, 0.19, -0.03], [-0.44, 0.19, -0.03],
-    [0.7, 0.2, -0.01], [-0.7, 0.2, -0.01], [0.78, 0.19, -0.01], [-0.78, 0.19, -0.01],
-])
+TPOSE = np.array(
+    [
+        [0.0, -0.24, 0.03],
+        [0.07, -0.33, 0.02],
+        [-0.07, -0.33, 0.02],
+        [0.0, -0.13, 0.0],
+        [0.11, -0.71, 0.02],
+        [-0.11, -0.71, 0.02],
+        [0.0, 0.0, 0.03],
+        [0.07, -1.11, -0.02],
+        [-0.07, -1.11, -0.02],
+        [0.0, 0.05, 0.03],
+        [0.12, -1.17, 0.1],
+        [-0.12, -1.17, 0.1],
+        [0.0, 0.27, 0.0],
+        [0.08, 0.18, 0.0],
+        [-0.08, 0.18, 0.0],
+        [0.0, 0.34, 0.05],
+        [0.18, 0.21, -0.01],
+        [-0.18, 0.21, -0.01],
+        [0.44, 0.19, -0.03],
+        [-0.44, 0.19, -0.03],
+        [0.7, 0.2, -0.01],
+        [-0.7, 0.2, -0.01],
+        [0.78, 0.19, -0.01],
+        [-0.78, 0.19, -0.01],
+    ]
+)
 
 # OpenPose's scatter around the SMPL joints in the fixtures, in pixels of a 1920 px image.
 DETECTION_NOISE_PX_AT_1920 = 8.0
@@ -68,9 +89,22 @@ def opencv_project(points_world: np.ndarray, K: np.ndarray, E: np.ndarray) -> np
     return x[..., :2] / x[..., 2:3]
 
 
-def write_fixture(root: Path, n_frames: int = 6, size=(64, 96), subjects: int = 1, valid=None, name: str = "fixture_seq",
-                  split: str = "train", limb_flick: float = 0.0, spacing: float = 1.8, focal: float = 80.0,
-                  swing: float = 0.0, pan_deg: float = 5.0, walk_m: float = 0.1, cam_x0: float = 0.0) -> Path:
+def write_fixture(
+    root: Path,
+    n_frames: int = 6,
+    size=(64, 96),
+    subjects: int = 1,
+    valid=None,
+    name: str = "fixture_seq",
+    split: str = "train",
+    limb_flick: float = 0.0,
+    spacing: float = 1.8,
+    focal: float = 80.0,
+    swing: float = 0.0,
+    pan_deg: float = 5.0,
+    walk_m: float = 0.1,
+    cam_x0: float = 0.0,
+) -> Path:
     """A 3DPW-format sequence: walking-camera extrinsics, joints in front of it, gray frames.
 
     With ``limb_flick`` (radians) it also has 60 Hz poses in which the left knee flicks by
@@ -103,7 +137,7 @@ def write_fixture(root: Path, n_frames: int = 6, size=(64, 96), subjects: int = 
         pose[:, 18 * 3 + 1] -= 0.02 * np.arange(n_frames)
         if swing:
             phase = 2 * np.pi * np.arange(n_frames) / 30.0 + np.pi * s
-            pose[:, 16 * 3:18 * 3] = 0.0  # T-pose arms
+            pose[:, 16 * 3 : 18 * 3] = 0.0  # T-pose arms
             pose[:, 1 * 3], pose[:, 2 * 3] = -swing * np.sin(phase), swing * np.sin(phase)  # hips, antiphase
             pose[:, 4 * 3] = swing * np.clip(np.sin(phase), 0, None) * 1.5  # knee bends as its leg swings forward
             pose[:, 5 * 3] = swing * np.clip(-np.sin(phase), 0, None) * 1.5
@@ -122,10 +156,22 @@ def write_fixture(root: Path, n_frames: int = 6, size=(64, 96), subjects: int = 
         p60[:, 1::2, 4 * 3] = limb_flick
         t60 = np.repeat(np.stack(trans), 2, axis=1)
         extra = {"poses_60Hz": list(p60), "trans_60Hz": list(t60), "img_frame_ids": 2 * np.arange(n_frames)}
-    seq = {"sequence": name, "betas": [np.zeros(300) for _ in range(subjects)], "poses": poses, "trans": trans,
-           "genders": ["m"] * subjects, "jointPositions": joints, "poses2d": p2d, "cam_poses": cams,
-           "campose_valid": [np.ones(n_frames, bool) if valid is None else np.asarray(valid, bool) for _ in range(subjects)],
-           "cam_intrinsics": K, "img_frame_ids": np.arange(n_frames), **extra}
+    seq = {
+        "sequence": name,
+        "betas": [np.zeros(300) for _ in range(subjects)],
+        "poses": poses,
+        "trans": trans,
+        "genders": ["m"] * subjects,
+        "jointPositions": joints,
+        "poses2d": p2d,
+        "cam_poses": cams,
+        "campose_valid": [
+            np.ones(n_frames, bool) if valid is None else np.asarray(valid, bool) for _ in range(subjects)
+        ],
+        "cam_intrinsics": K,
+        "img_frame_ids": np.arange(n_frames),
+        **extra,
+    }
     (root / "sequenceFiles" / split).mkdir(parents=True, exist_ok=True)
     path = root / "sequenceFiles" / split / f"{name}.pkl"
     path.write_bytes(dumps_py2(seq))  # as 3DPW's files are: Python 2 pickles
@@ -136,13 +182,27 @@ def write_fixture(root: Path, n_frames: int = 6, size=(64, 96), subjects: int = 
     return path
 
 
-def write_standing(root: Path, frames: int, width: int, swing: float = 0.5, split: str = "train", name: str = "standing") -> None:
+def write_standing(
+    root: Path, frames: int, width: int, swing: float = 0.5, split: str = "train", name: str = "standing"
+) -> None:
     """The standing scene as a 3DPW-format root: both people in view throughout, 1.8 m apart
     (T-posed arms span 1.7 m), the camera following their 2 cm a frame drift (the tests'
     fixture turns 5 degrees a frame, which takes them out of a 40-frame video), a landscape
     16:9 frame ``width`` px wide at 180 px focal per 480 px (head to feet in view)."""
-    write_fixture(root, n_frames=frames, size=(width, round(width * 9 / 16)), subjects=2, focal=180.0 * width / 480,
-                  swing=swing, name=name, split=split, spacing=1.8, pan_deg=0.0, walk_m=-0.02, cam_x0=-0.9)
+    write_fixture(
+        root,
+        n_frames=frames,
+        size=(width, round(width * 9 / 16)),
+        subjects=2,
+        focal=180.0 * width / 480,
+        swing=swing,
+        name=name,
+        split=split,
+        spacing=1.8,
+        pan_deg=0.0,
+        walk_m=-0.02,
+        cam_x0=-0.9,
+    )
 
 
 def write_circling(root: Path, frames: int, swing: float = 0.5) -> None:

@@ -39,14 +39,33 @@ def write_toy_smpl(folder: Path, name: str = "SMPL_NEUTRAL.pkl", official: bool 
     shapedirs = np.zeros((V, 3, 10))
     shapedirs[:, :, 0] = 0.05 * (v - v.mean(0))  # beta 0 makes the body bigger
     kintree = np.array([[4294967295] + list(SMPL_PARENTS[1:]), list(range(24))], dtype=np.int64)
-    model = {"v_template": v, "shapedirs": shapedirs, "posedirs": np.zeros((V, 3, 207)), "J_regressor": J_reg,
-             "weights": weights, "kintree_table": kintree, "f": faces.astype(np.int64)}
+    model = {
+        "v_template": v,
+        "shapedirs": shapedirs,
+        "posedirs": np.zeros((V, 3, 207)),
+        "J_regressor": J_reg,
+        "weights": weights,
+        "kintree_table": kintree,
+        "f": faces.astype(np.int64),
+    }
     path = folder / name
     if official:
-        model = {"J_regressor_prior": CscMatrix(J_reg), "f": model["f"].astype(np.uint32), "J_regressor": CscMatrix(J_reg),
-                 "kintree_table": kintree, "J": Ch(TPOSE.copy()), "weights_prior": Ch(weights), "weights": Ch(weights),
-                 "vert_sym_idxs": np.arange(V), "posedirs": Ch(model["posedirs"]), "pose_training_info": {"numhidden": 0},
-                 "bs_style": "lbs", "v_template": Ch(v), "shapedirs": Ch(shapedirs), "bs_type": "lrotmin"}
+        model = {
+            "J_regressor_prior": CscMatrix(J_reg),
+            "f": model["f"].astype(np.uint32),
+            "J_regressor": CscMatrix(J_reg),
+            "kintree_table": kintree,
+            "J": Ch(TPOSE.copy()),
+            "weights_prior": Ch(weights),
+            "weights": Ch(weights),
+            "vert_sym_idxs": np.arange(V),
+            "posedirs": Ch(model["posedirs"]),
+            "pose_training_info": {"numhidden": 0},
+            "bs_style": "lbs",
+            "v_template": Ch(v),
+            "shapedirs": Ch(shapedirs),
+            "bs_type": "lrotmin",
+        }
         path.write_bytes(dumps_py2(model))
         return path
     with open(path, "wb") as fh:
