@@ -37,7 +37,7 @@ test: $(STAMP) system
 docs: $(STAMP)
 	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --quiet --site-dir outputs/site
 
-# The unit tier: no Blender, anny build, browser or BlazePose (docs/development-testing.md).
+# The unit tier: no Blender, anny build, browser or BlazePose (docs/development.md).
 UNIT_TIER := not slow and not blender and not anny and not browser and not mediapipe
 
 # Lint, then the unit tier: a couple of minutes.
