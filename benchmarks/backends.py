@@ -1,4 +1,4 @@
-"""`blender` against `fast` on the same scenes, one after the other in one process (issue 12).
+"""`blender` against `fast` on the same scenes, one after the other in one process.
 
     .venv/bin/python benchmarks/backends.py OUT [--frames 6] [--size 1080x1920] [--scenes knee,standing]
         [--render-frames 2] [--samples 64]

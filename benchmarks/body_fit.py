@@ -12,7 +12,7 @@ those joints as the augment job fits it, and its posed joints are compared with 
   its bones and mesh not moved (what the residual of the fit looks like in motion);
 - "fitted": the body the pipeline uses (bones and mesh moved onto the subject's joints).
 
-Gate for the default body (issue 11): mean <= 15 mm, 95th percentile <= 40 mm, all joints,
+Gate for the default body: mean <= 15 mm, 95th percentile <= 40 mm, all joints,
 all sets. Also printed: the fitted phenotype, how far the mesh was moved (best common
 translation removed) and how much that stretched its edges; and the shape fit beyond the
 skeleton (gender, weight, muscle) to a surface: anny's own of known builds, and with

@@ -1,4 +1,4 @@
-"""How far `fast` labels agree with `blender` ones, per newton friction (issue 12's label gate).
+"""How far `fast` labels agree with `blender` ones, per newton friction (the label gate).
 
     .venv/bin/python benchmarks/fast_labels.py BENCH [--scenes knee,standing] [--mu 2,0.5,0.25]
         [--set cloth.newton.contact_ke=2e5 ...]

@@ -1,4 +1,4 @@
-"""Kept/dropped figures and seconds per frame on the two-subject fixture (issue 3's note).
+"""Kept/dropped figures and seconds per frame on the two-subject fixture.
 
     .venv/bin/python benchmarks/fixture_run.py /tmp/bench
 

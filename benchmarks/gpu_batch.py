@@ -1,5 +1,5 @@
 """Batched newton cloth: K segments as worlds of one model, simulated video frames per second
-summed over the worlds (issue 12's GPU figure; the goal there is >= 1,000 for 75 x 75).
+summed over the worlds (the goal is >= 1,000 for 75 x 75).
 
     .venv/bin/python benchmarks/gpu_batch.py [--device cuda] [--worlds 1,8,64] [--frames 30] [--grid 75]
 

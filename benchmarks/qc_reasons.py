@@ -1,5 +1,5 @@
 """Do the cloth backends' blankets fail quality control the same way? QC-firing scenes
-through every registered backend (issue 12's "same QC reasons" gate).
+through every registered backend (the "same QC reasons" gate).
 
     .venv/bin/python benchmarks/qc_reasons.py [--scenes slide,sink,kick,lift] [--step 0.15]
 

@@ -2,9 +2,9 @@
 
     .venv/bin/python benchmarks/render_backends.py [--frames 3] [--size 1080x1920] [--samples 64]
 
-Drapes a blanket over the demo's knee bend with the Blender cloth (the seed's settings),
+Drapes a blanket over the demo's knee bend with the Blender cloth (the dissertation's settings),
 then renders the same frames through `cycles` and `raster`, one right after the other:
-seconds per frame each and their ratio, and the gate figures of issue 12 (alpha-mask IoU
+seconds per frame each and their ratio, and the gate figures (alpha-mask IoU
 at alpha > 0.5, mean absolute colour difference on pixels both cover, 0-1 scale), for the
 blanket layer and for the demo's source render. The machine is noisy: compare the ratio,
 not the seconds.

@@ -1,4 +1,4 @@
-"""Yield on standing subjects (issue 11, item 7): how many subject-frames with a valid camera
+"""Yield on standing subjects: how many subject-frames with a valid camera
 each cloth backend keeps, and why the others were cut.
 
     .venv/bin/python benchmarks/standing_yield.py OUT [--frames 40] [--swing 0.5] [--camera follow|circle]
@@ -7,11 +7,11 @@ each cloth backend keeps, and why the others were cut.
 The scene: the tests' 3DPW-format fixture with two subjects in a T-pose walking on the spot
 (hips swinging +-swing rad at 1 Hz in antiphase, knees and elbows bending; the ``swing`` of
 blanketgen.testing.scenes), 1.8 m apart and 3 m from the camera. ``follow``: the camera follows
-them, both in view throughout, at 480 x 270. ``circle``: the fixture's own camera, as a new user
-first tried it (issue 11, item 7): it turns 5 degrees and steps 10 cm a frame, circling
+them, both in view throughout, at 480 x 270. ``circle``: the fixture's own camera:
+it turns 5 degrees and steps 10 cm a frame, circling
 them by 200 degrees in 40 frames at 96 x 128 (portrait), passing 0.9 m from the second
-person, who is out of the picture from about frame 3 to 27. The seed's share on 3DPW was
-72 % of frames with a valid camera. Each backend augments the same source in this process,
+person, who is out of the picture from about frame 3 to 27. The dissertation's share on 3DPW
+was 72 % of frames with a valid camera. Each backend augments the same source in this process,
 one after the other; the report's reasons and the raw penetration are printed per backend.
 """
 
@@ -30,7 +30,7 @@ from blanketgen.cli import main as cli
 from blanketgen.datasets.pw3d import read_sequence
 from blanketgen.testing.scenes import write_circling, write_standing
 
-SEED_SHARE = 0.72
+DISSERTATION_SHARE = 0.72
 MIN_JOINTS_SHOWN = 6
 
 
@@ -88,13 +88,13 @@ def run(out: Path, frames: int, swing: float, backends: list[str], extra: list[s
         worst = max((c.get("max_mm") or 0.0 for p in pen for c in p.values() if isinstance(c, dict)), default=0.0)
         rows.append((backend, kept, kept_shown, ended, dropped, worst, wall))
     print(
-        f"\nstanding scene, camera {camera}: 2 subjects x {frames} frames = {total} subject-frames with a valid camera; seed's share {SEED_SHARE:.0%}"
+        f"\nstanding scene, camera {camera}: 2 subjects x {frames} frames = {total} subject-frames with a valid camera; the dissertation's share {DISSERTATION_SHARE:.0%}"
     )
     n_shown = sum(shown.values())
     print(f"of which {n_shown} show the person in the picture (at least {MIN_JOINTS_SHOWN} of 24 joints in the image)")
     for backend, kept, kept_shown, ended, dropped, worst, wall in rows:
         print(
-            f"{backend:>5}: kept {kept}/{total} ({kept / total:.0%}, goal >= {SEED_SHARE:.0%}: {'met' if kept / total >= SEED_SHARE else 'not met'}); "
+            f"{backend:>5}: kept {kept}/{total} ({kept / total:.0%}, goal >= {DISSERTATION_SHARE:.0%}: {'met' if kept / total >= DISSERTATION_SHARE else 'not met'}); "
             f"of those in the picture {kept_shown}/{n_shown} ({kept_shown / max(n_shown, 1):.0%}); segments ended by {ended}; frames dropped {dropped}; raw penetration max {worst:.1f} mm; {wall:.0f} s"
         )
     return 0

@@ -250,7 +250,7 @@ def test_report_counts_what_was_kept_and_why(tmp_path, capsys):
     assert tot["frames_in"] == 16  # two subjects x 8 frames
     assert tot["dropped"]["no_usable_camera"] == 6  # the 3-frame gap, for each subject
     assert tot["frames_written"] + sum(tot["dropped"].values()) == tot["frames_in"]  # every frame accounted for
-    assert rep["seed"]["frames_kept"] == 96399
+    assert rep["dissertation"]["frames_kept"] == 96399
     db = json.loads((out / "json" / "3DPW_train.json").read_text())
     assert {a["person_id"] for a in db["annotations"]} == {0, 1}  # both subjects annotated
     assert {im["video"].split("_p")[1][0] for im in db["images"]} == {"0", "1"}  # each subject its own videos

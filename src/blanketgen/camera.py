@@ -70,7 +70,7 @@ def camera_center(extrinsic: np.ndarray) -> np.ndarray:
 
 
 def pin_extrinsics(extrinsics: np.ndarray, root_world: np.ndarray) -> np.ndarray:
-    """Re-pose the camera for a subject pinned at the origin (seed 4.3).
+    """Re-pose the camera for a subject pinned at the origin (dissertation 4.3).
 
     With x' = x - p_t the subject's root sits at the origin every frame; keeping
     x_cam unchanged needs t' = R p_t + t.  (N, 4, 4), (N, 3) -> (N, 4, 4).
@@ -158,8 +158,8 @@ def interpolate_gaps(
     """Fill short runs of invalid camera poses; leave long ones out.
 
     A run of at most ``max_gap`` invalid frames with valid frames on both sides gets its
-    rotation by slerp and its camera centre linearly between them (the seed froze the
-    last valid pose instead, ruining 172 videos). Longer runs, and runs at either end,
+    rotation by slerp and its camera centre linearly between them (the dissertation froze the
+    last valid pose, which made those videos unusable). Longer runs, and runs at either end,
     stay unusable: segments are cut there. Returns the (N, 4, 4) track, the usable mask
     and the interpolated mask.
     """

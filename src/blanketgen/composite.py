@@ -1,4 +1,4 @@
-"""Alpha-over of a straight-alpha render onto the original photo (seed 4.5)."""
+"""Alpha-over of a straight-alpha render onto the original photo (dissertation 4.5)."""
 
 from __future__ import annotations
 
@@ -18,8 +18,8 @@ def alpha_over(background: np.ndarray, render_rgba: np.ndarray) -> np.ndarray:
         )
     if bg.dtype != np.uint8:
         return _mix(bg, render_rgba)
-    # Only the rows and columns the blanket reaches are mixed (at 1080 x 1920 the blend of
-    # the whole frame took most of the composite's time); the rest is the photo, copied.
+    # Only the rows and columns the blanket reaches are mixed, as blending the whole frame
+    # dominates the composite's time at full size; the rest is the photo, copied.
     alpha = render_rgba[..., 3]
     rows, cols = np.flatnonzero(alpha.any(axis=1)), np.flatnonzero(alpha.any(axis=0))
     out = np.array(bg, dtype=np.uint8, order="C")

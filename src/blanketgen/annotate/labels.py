@@ -1,5 +1,5 @@
 """Per frame and per subject: which keypoints are seen, hidden, or out of the image, and
-the masks that say why (issue 4).
+the masks that say why.
 
 A keypoint is
 - out of the image (COCO v = 0) when it projects outside the frame or lies behind the camera;
@@ -141,7 +141,6 @@ def _own_parts(j: int) -> set[int]:
 
 def _faces_near_rays(vertices: np.ndarray, faces: np.ndarray, pts: np.ndarray, K: Intrinsics) -> np.ndarray:
     """Indices of the triangles in front of the camera whose image bounding box holds some
-    keypoint's pixel: the only ones a camera ray to a keypoint can cross. On the demo
-    (270x480) this keeps 4.7 % of anny's 27,420 faces."""
+    keypoint's pixel: the only ones a camera ray to a keypoint can cross, a small share of the mesh."""
     front, near = projected_near(vertices, faces, pts, K)
     return np.where(front & near)[0]

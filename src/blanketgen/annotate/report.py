@@ -1,8 +1,8 @@
-"""``OUT/report.json``: what was kept, what was dropped and why, against the seed's figures.
+"""``OUT/report.json``: what was kept, what was dropped and why, against the dissertation's figures.
 
 Counts are subject-frames: each subject of a sequence gets its own videos, so a frame of a
-two-person sequence counts twice (the seed covered one subject per video, so its figures
-are frames and subject-frames alike).
+two-person sequence counts twice (the dissertation covered one subject per video, so its
+figures are frames and subject-frames alike).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from blanketgen.simulate.contact import merge
 
 # Dissertation 4.7: 134,422 frames generated, 38,023 excluded (66 failed videos: 14,332
 # frames; 172 videos with frozen cameras: 23,691 frames), 96,399 kept in 1,037 videos.
-SEED = {
+DISSERTATION = {
     "frames_generated": 134422,
     "frames_kept": 96399,
     "videos": 1037,
@@ -87,12 +87,12 @@ def build_report(stats: list[SubjectStats], segments: list[SegmentSummary]) -> d
                 [s for s in st if s.sequence == name], [s for s in sg if s.sequence == name]
             )
     total = _summary(stats, segments)
-    seed_ratio = SEED["frames_kept"] / SEED["frames_generated"]
+    dissertation_ratio = DISSERTATION["frames_kept"] / DISSERTATION["frames_generated"]
     return {
         "totals": total,
         "splits": dict(by_split),
-        "seed": {**SEED, "kept_ratio": seed_ratio},
-        "kept_ratio_vs_seed": total["kept_ratio"] - seed_ratio,
+        "dissertation": {**DISSERTATION, "kept_ratio": dissertation_ratio},
+        "kept_ratio_vs_dissertation": total["kept_ratio"] - dissertation_ratio,
     }
 
 

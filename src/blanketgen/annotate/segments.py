@@ -56,7 +56,7 @@ class SegmentSummary:
     video: str
     start: int
     frames: int
-    frames_skipped_after: int  # frames before the next segment starts (the seed's stride)
+    frames_skipped_after: int  # frames before the next segment starts (the dissertation's stride)
     task_id: str
     outcome: SegmentOutcome
     chunks: tuple[str, ...] = ()  # its frames' chunk files under OUT (the manifest's, not written)

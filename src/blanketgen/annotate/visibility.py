@@ -1,4 +1,4 @@
-"""Which joints the blanket hides, decided from our own scene (issue 4's first half).
+"""Which joints the blanket hides, decided from our own scene.
 
 A joint is hidden by the blanket when the ray from the camera to it crosses the blanket
 before reaching it, and the render shows blanket at the joint's pixel (alpha > 0.5, so

@@ -3,8 +3,8 @@
 Everything the page shows is inlined in it as one json document (no server, no network,
 no script from elsewhere); the frames are linked relatively (``../imageFiles/...`` and the
 original frames under the input root), so the folder can be copied with its images. The
-frame browser pages through the filtered frames in the browser: 96,399 frames make a 37 MB
-page that chromium opens in ~1.5 s and filters in under 0.1 s (benchmarks/html_report.py).
+frame browser pages through the filtered frames in the browser, so a page of a whole
+dataset stays quick to open and filter (benchmarks/html_report.py measures it).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import numpy as np
 
 from blanketgen.annotate.formats import FORMATS
 from blanketgen.annotate.people import FormatError
-from blanketgen.annotate.report import SEED
+from blanketgen.annotate.report import DISSERTATION
 from blanketgen.body.joints import COCO17, COCO_SKELETON
 
 TEMPLATE = Path(__file__).with_name("template.html")
@@ -164,7 +164,10 @@ def write_html_report(out: Path, baseline: Path | None = None) -> Path:
         "out": str(out.resolve()),
         "source": str(source) if source else None,
         "totals": report["totals"],
-        "seed": {**SEED, "kept_ratio": SEED["frames_kept"] / SEED["frames_generated"]},
+        "dissertation": {
+            **DISSERTATION,
+            "kept_ratio": DISSERTATION["frames_kept"] / DISSERTATION["frames_generated"],
+        },
         "table_6_1": TABLE_6_1,
         "sequences": _sequences(report, seg.segments),
         "histogram": {"edges": edges.round(3).tolist(), "counts": counts.tolist()},

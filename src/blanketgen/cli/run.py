@@ -145,7 +145,7 @@ def demo(
         None,
         "--renderer",
         help="render.backend for the source video and the blanket layer, "
-        "over --backend's: cycles (Blender) or raster (OpenGL, ~10x faster)",
+        "over --backend's: cycles (Blender) or raster (OpenGL, faster)",
     ),
     baseline: bool = typer.Option(
         True,

@@ -6,7 +6,7 @@ from rich.table import Table
 
 
 def report_table(report: dict) -> Table:
-    """Per sequence, then totals beside the seed's."""
+    """Per sequence, then totals beside the dissertation's."""
     t = Table(title="BlanketGen run report (subject-frames)")
     for col in ("split", "sequence", "in", "written", "kept", "videos", "dropped (reason: frames)", "coverage"):
         t.add_column(col, justify="right" if col in ("in", "written", "kept", "videos", "coverage") else "left")
@@ -30,15 +30,15 @@ def report_table(report: dict) -> Table:
             row(split, name, s)
         row(split, "[b]all[/b]", data["totals"])
     row("", "[b]run[/b]", report["totals"])
-    seed = report["seed"]
+    diss = report["dissertation"]
     t.add_row(
         "",
-        "seed (4.7)",
-        str(seed["frames_generated"]),
-        str(seed["frames_kept"]),
-        f"{100 * seed['kept_ratio']:.1f} %",
-        str(seed["videos"]),
-        f"failed sims: {seed['excluded_failed_simulation']}, frozen camera: {seed['excluded_invalid_camera']}",
+        "dissertation 4.7",
+        str(diss["frames_generated"]),
+        str(diss["frames_kept"]),
+        f"{100 * diss['kept_ratio']:.1f} %",
+        str(diss["videos"]),
+        f"failed sims: {diss['excluded_failed_simulation']}, frozen camera: {diss['excluded_invalid_camera']}",
         "-",
     )
     return t

@@ -1,7 +1,7 @@
 """The augmentation job: every sequence -> generated videos -> a drop-in 3DPW root.
 
 Per subject and per run of frames with a usable camera, videos follow one another (the
-seed's restart rule with its overlap bug fixed, simulate.segments): each video is one
+dissertation's restart rule, without letting segments overlap, simulate.segments): each video is one
 *segment*. A segment is simulated once (one task), then rendered in chunks of frames
 (tasks that may run in parallel, on other machines). The three steps are separate
 modules: ``plan`` (chains and task ids), ``schedule`` (the tasks on an executor, resume),

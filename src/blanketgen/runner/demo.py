@@ -1,6 +1,6 @@
 """The embedded default: a self-made 3DPW sequence, augmented, with a before/after preview.
 
-No licensed data is needed. The sequence is the "knee bend" of the seed's section 5.3.2:
+No licensed data is needed. The sequence is the "knee bend" of dissertation 5.3.2:
 a body lying on its back on a bed, the right knee bent with the foot beside the left knee,
 then the legs swap. Poses are written in SMPL's convention (72 axis-angle values, world
 frame Y up) with camera track, intrinsics, joint positions and 2D joints, exactly as a
@@ -123,7 +123,7 @@ def make_demo_source(
         joints = body.pose(poses, np.zeros(10), trans).joints
     posed = body.pose(poses, np.zeros(10), trans, joints_world=joints)
 
-    # A fixed camera straight above the bed (its optical axis sets gravity, seed 4.3), image-up toward the head.
+    # A fixed camera straight above the bed (its optical axis sets gravity, dissertation 4.3), image-up toward the head.
     f = 1.05 * H
     K = Intrinsics(f, f, (W - 1) / 2.0, (H - 1) / 2.0, W, H)
     E = look_at(np.array([0.0, 2.3, 0.1]), np.array([0.0, 0.1, 0.05]), np.array([0.0, 0.0, 1.0]))

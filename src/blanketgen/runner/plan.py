@@ -1,7 +1,7 @@
 """Planning a run: every subject's runs of usable frames (chains), and the deterministic
 task ids that let a re-run find what is finished.
 
-A chain's segments are simulated one after another (each starts where the seed's restart
+A chain's segments are simulated one after another (each starts where the dissertation's restart
 rule puts it after the previous one ends); different chains are independent.
 """
 

@@ -2,7 +2,7 @@
 bed and the blankets go. The two kinds of work on it are ``runner.simulation`` (the cloth
 with quality control on every frame) and ``runner.rendering`` (render, composite, label).
 
-``--cover each`` (the seed's): a segment covers one subject, ``p``; the others are
+``--cover each`` (the dissertation's): a segment covers one subject, ``p``; the others are
 colliders left uncovered. ``--cover all``: ``p`` is ``ALL`` and every subject with a
 usable pose at the segment's first frame lies under its own blanket; the segment's frames
 end where any covered subject's usable run ends.
@@ -61,7 +61,7 @@ def blanket_colors(
     count: int,
     preset: tuple[float, float, float] | None = None,
 ) -> list[tuple[float, float, float]]:
-    """Base colours, uniform in RGB per blanket (seed 4.5), fixed by the seed and the video;
+    """Base colours, uniform in RGB per blanket (dissertation 4.5), fixed by the seed and the video;
     a synthetic sequence's blanket preset (``preset``, its RGB) when it has one."""
     if preset is not None:
         return [(float(preset[0]), float(preset[1]), float(preset[2]))] * count

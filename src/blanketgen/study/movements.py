@@ -1,4 +1,4 @@
-"""The 8 BlanketSet movements (seed section 5.3) as SMPL pose sequences.
+"""The 8 BlanketSet movements (dissertation 5.3) as SMPL pose sequences.
 
 Each movement is a cycle of key poses, one per protocol timing (0.5-2 s in BlanketSet);
 the body moves from one key to the next over a timing with an ease-in-out, so a cycle

@@ -5,7 +5,7 @@ sequences (rotating across participants, so every sequence gets the same share),
 with the 3 blankets, each with the 3 blanket initial positions: 27 recordings. Lighting
 (2 bits), hand position (2 bits) and the timing (integer BPM for 0.5-2 s per position
 change) are drawn at random once per (movement, blanket), shared by its 3 BIPs as in
-the seed's spreadsheet.
+the dissertation's spreadsheet.
 """
 
 from __future__ import annotations
