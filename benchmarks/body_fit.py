@@ -96,13 +96,13 @@ def shape_fits(body: AnnyBody, smpl_dir: Path | None) -> None:
     anny surfaces of known builds (every other vertex), which the fit must find again; and
     with ``smpl_dir`` SMPL's own meshes (each gender file there; betas 0 and +-2 on the first
     two), before (skeleton fit only) and after."""
-    from blanketgen.body.anny_model import SURFACE_PHENOTYPES
+    from blanketgen.body.anny_fit import SURFACE_PHENOTYPES, conform
 
     rest = SMPL_NEUTRAL_REST - SMPL_NEUTRAL_REST[0]
     plain = body.fit(rest)
     print("\nshape fit to a surface (chamfer, zero pose): anny builds of known phenotype")
     for known in KNOWN_BUILDS:
-        built = body._conform({**plain.phenotype, **known}, rest)
+        built = conform(body, {**plain.phenotype, **known}, rest)
         surface = body.zero_pose_vertices(built)[::2]
         t = time.perf_counter()
         fit = body.fit(rest, surface)

@@ -204,12 +204,12 @@ def test_anny_s_shape_is_fitted_to_a_subject_s_surface_and_recovers_a_known_one(
     """The surface of an anny of a known build (every other vertex: not the vertex set the
     fit poses) is found again: gender, weight and muscle back to within 0.05, the surface
     distance down to the floor that leaving half the vertices out sets."""
-    from blanketgen.body.anny_model import SURFACE_PHENOTYPES
+    from blanketgen.body.anny_fit import SURFACE_PHENOTYPES, conform
     from blanketgen.body.skeleton import SMPL_NEUTRAL_REST
 
     plain = anny_body.fit(SMPL_NEUTRAL_REST)
     known = {"gender": 0.2, "weight": 0.8, "muscle": 0.3}
-    built = anny_body._conform({**plain.phenotype, **known}, SMPL_NEUTRAL_REST - SMPL_NEUTRAL_REST[0])
+    built = conform(anny_body, {**plain.phenotype, **known}, SMPL_NEUTRAL_REST - SMPL_NEUTRAL_REST[0])
     surface = anny_body.zero_pose_vertices(built)[::2]
     fit = anny_body.fit(SMPL_NEUTRAL_REST, surface)
     for k in SURFACE_PHENOTYPES:

@@ -280,12 +280,13 @@ def test_newton_takes_the_physical_cloth_settings_in_its_own_units(job):
     Coulomb mu 0.25 on every shape and soft contact, and the default blanket's 57.76 kg
     (0.01 kg on each of 76 x 76 vertices) shared by the 46 x 46 vertices of this grid."""
     pytest.importorskip("newton")
-    from blanketgen.newton.cloth import _warp, _Worlds
+    from blanketgen.newton.cloth import _warp
+    from blanketgen.newton.worlds import Worlds
 
     j, _ = job
     wp, newton = _warp("cpu")
     with wp.ScopedDevice("cpu"):
-        model = _Worlds(wp, newton, [j]).solver.model
+        model = Worlds(wp, newton, [j]).solver.model
     tri = model.tri_materials.numpy()
     assert (tri[:, 0] == 1e4).all() and (tri[:, 1] == 1e4).all()
     assert (model.edge_bending_properties.numpy()[:, 0] == 1.0).all()
@@ -300,7 +301,7 @@ def test_newton_takes_the_physical_cloth_settings_in_its_own_units(job):
         fps=j.fps,
     )
     with wp.ScopedDevice("cpu"):
-        assert _Worlds(wp, newton, [heavier]).solver.model.particle_mass.numpy() == pytest.approx(
+        assert Worlds(wp, newton, [heavier]).solver.model.particle_mass.numpy() == pytest.approx(
             np.full(46 * 46, 2 * 57.76 / 46**2), rel=1e-6
         )
 

@@ -1,4 +1,4 @@
-"""Cycles as a Renderer (seed 4.5): mode 'blanket', blankets over holdout bodies and bed on a
+"""Cycles as a Renderer (dissertation 4.5): mode 'blanket', blankets over holdout bodies and bed on a
 transparent film; mode 'source', skin-coloured bodies on a visible bed (the demo's video);
 mode 'scene', both (a synthetic recording's frame, blanketgen.synth)."""
 

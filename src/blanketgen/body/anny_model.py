@@ -4,7 +4,7 @@ and fitted to the subject's own SMPL skeleton.
 anny builds offline; its first build takes about a minute and caches ~0.8 GB in
 ANNY_CACHE_DIR (default ~/.cache/anny).
 
-Fit, per subject: the rest skeleton is read back from the sequence's poses and joints
+Fit, per subject (body.anny_fit): the rest skeleton is read back from the sequence's poses and joints
 (body.skeleton.rest_skeleton; SMPL's neutral one when there are no joints). anny's
 phenotypes (height, proportions) are fitted so that its own skeleton, each segment turned
 onto the subject's, lies as close as it can to the subject's joints; the residual is then
@@ -19,14 +19,14 @@ and how far, and with how much stretch, the mesh had to move.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize
 from scipy.spatial import cKDTree
 
+from blanketgen.body.anny_fit import AnnyFit, conform, fit_skeleton, fit_surface, rest_model, skeleton_misfit
 from blanketgen.body.base import PosedBodies, face_parts_from_weights
 from blanketgen.body.hands import apply_hand, check_hand, finger_rotations
 from blanketgen.body.joints import COCO17
@@ -34,11 +34,8 @@ from blanketgen.body.retarget import (
     A_SMPL_TO_ANNY,
     SMPL_JOINT_BONES,
     TORSO,
-    aligned_joints,
     anny_world_orientations,
-    conformed_heads,
     driver_joint,
-    segment_offsets,
 )
 from blanketgen.body.skeleton import SMPL_NEUTRAL_J0, SMPL_NEUTRAL_REST, rest_skeleton
 from blanketgen.mesh.surface import chamfer_m
@@ -46,30 +43,10 @@ from blanketgen.silence import fd_silenced
 
 log = logging.getLogger(__name__)
 
-# The phenotypes fitted to a subject's skeleton; the others stay at anny's defaults (0.5)
-# unless a surface is given (SMPL's mesh of the subject, when SMPL files are): then
-# SURFACE_PHENOTYPES are fitted to it, the skeleton's two kept (age is left: it reshapes
-# the head and proportions, which the skeleton fixed).
-FITTED_PHENOTYPES = ("height", "proportions")
-SURFACE_PHENOTYPES = ("gender", "weight", "muscle")
 # SMPL's mesh is only the subject's when its betas give the subject's skeleton: when SMPL's
 # joints for them lie further than this (mean) from the sequence's, the shape is not fitted
 # to it (a fit would push the height and limb mismatch into gender, weight and muscle).
 SURFACE_MAX_SKELETON_GAP_M = 0.02
-
-
-@dataclass(frozen=True)
-class AnnyFit:
-    """anny fitted to one rest skeleton ((24, 3), SMPL axes, root at the origin)."""
-
-    phenotype: dict[str, float]
-    offsets: np.ndarray  # (B, 3, 3) segment offsets C_b
-    rest_rotations: np.ndarray  # (B, 3, 3)
-    rest_bone_poses: Any  # torch (1, B, 4, 4), heads conformed
-    rest_vertices: Any  # torch (1, V, 3), conformed
-    residual_m: np.ndarray  # (24,) per joint: anny's fitted skeleton vs the subject's (mean miss removed)
-    mesh_shift_m: np.ndarray  # (V,) how far conforming moved each rest vertex (the joints' mean move removed)
-    edge_strain: np.ndarray  # (E,) relative change of each mesh edge's length made by conforming
 
 
 class AnnyBody:
@@ -91,25 +68,25 @@ class AnnyBody:
         import anny
 
         log.info("building the anny body model (first build ~1 min, then cached)")
-        self._torch = torch
+        self.torch = torch
         self.model = anny.Anny(pose_parameterization="world-orient")
         self.batch = batch
         self.labels = list(self.model.bone_labels)
         self.faces = np.asarray(self.model.get_triangular_faces().cpu().numpy(), dtype=np.int32)
-        self._parents = list(self.model.bone_parents)
+        self.parents = list(self.model.bone_parents)
         self._fits: dict[bytes, AnnyFit] = {}
         self._smpl: Any = None
         if smpl_dir is not None:
             from blanketgen.body.smpl_model import SmplBody
 
             self._smpl = SmplBody(smpl_dir)
-        self._joint_index = [self.labels.index(b) for b in SMPL_JOINT_BONES]
-        self._torso_bones = [i for i, b in enumerate(self.labels) if driver_joint(b) in TORSO]
+        self.joint_index = [self.labels.index(b) for b in SMPL_JOINT_BONES]
+        self.torso_bones = [i for i, b in enumerate(self.labels) if driver_joint(b) in TORSO]
         self.face_parts = face_parts_from_weights(self.faces, self._smpl_part_weights())
         idx = self.model.vertex_bone_indices.cpu().numpy()
-        self._weights = np.zeros((idx.shape[0], len(self.labels)))  # (V, B) skinning weights
+        self.skin_weights = np.zeros((idx.shape[0], len(self.labels)))  # (V, B) skinning weights
         np.add.at(
-            self._weights,
+            self.skin_weights,
             (np.repeat(np.arange(idx.shape[0]), idx.shape[1]), idx.reshape(-1)),
             self.model.vertex_bone_weights.cpu().numpy().reshape(-1),
         )
@@ -133,26 +110,6 @@ class AnnyBody:
         np.add.at(out, (np.repeat(np.arange(idx.shape[0]), idx.shape[1]), part[idx].reshape(-1)), w.reshape(-1))
         return out
 
-    def _rest_model(self, phenotype: dict[str, float]) -> dict[str, Any]:
-        torch = self._torch
-        kwargs = {k: torch.tensor([v], dtype=torch.float64) for k, v in phenotype.items()}
-        coeffs = self.model._get_phenotype_blendshape_coefficients(
-            *self.model.get_tensor_inputs(None, kwargs, None, None)[1:]
-        )
-        return self.model.get_rest_model(coeffs)
-
-    def _residual(self, rest: dict[str, Any], skeleton: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Segment offsets, conformed heads, and each SMPL joint's distance (m) between anny's
-        skeleton (segments turned onto the subject's, lengths anny's) and the subject's."""
-        heads = rest["rest_bone_heads"][0].cpu().numpy()
-        C = segment_offsets(self.labels, heads, skeleton)
-        moved = conformed_heads(self.labels, self._parents, heads, C, skeleton)
-        ours = aligned_joints(self.labels, heads, C) @ A_SMPL_TO_ANNY  # back to SMPL axes
-        miss = (ours - ours[0]) - (skeleton - skeleton[0])
-        # A miss shared by all joints only shifts the body against its root: not a misfit.
-        residual = np.linalg.norm(miss - miss.mean(0), axis=-1)
-        return C, moved, residual
-
     def fit(self, skeleton: np.ndarray, surface: np.ndarray | None = None) -> AnnyFit:
         """anny fitted to ``skeleton`` (see the module docstring), and its shape beyond the
         skeleton to ``surface`` when given ((V, 3) the subject's mesh in SMPL's zero pose,
@@ -161,18 +118,10 @@ class AnnyBody:
         key = np.round(skeleton, 4).tobytes() + (b"" if surface is None else np.round(np.asarray(surface), 4).tobytes())
         if key in self._fits:
             return self._fits[key]
-
-        def cost(x: np.ndarray) -> float:
-            return float(
-                np.sum(self._residual(self._rest_model(dict(zip(FITTED_PHENOTYPES, x, strict=True))), skeleton)[2] ** 2)
-            )
-
-        x0 = np.full(len(FITTED_PHENOTYPES), 0.5)
-        best = minimize(cost, x0, method="L-BFGS-B", bounds=[(0.0, 1.0)] * len(x0), options={"maxiter": 50})
-        phenotype = dict(zip(FITTED_PHENOTYPES, (round(float(v), 3) for v in best.x), strict=True))
+        phenotype = fit_skeleton(self, skeleton)
         if surface is not None:
-            phenotype = self._fit_surface(phenotype, skeleton, np.asarray(surface, dtype=np.float64))
-        fit = self._conform(phenotype, skeleton)
+            phenotype = fit_surface(self, phenotype, skeleton, np.asarray(surface, dtype=np.float64))
+        fit = conform(self, phenotype, skeleton)
         log.info(
             "anny fitted to the subject's skeleton: %s; its own joints were %.1f mm off on average (at most %.1f mm) "
             "before its bones and mesh were moved onto them",
@@ -193,68 +142,15 @@ class AnnyBody:
         (mesh.surface.chamfer_m; ``tree``: a prebuilt tree of ``surface``)."""
         return chamfer_m(self.zero_pose_vertices(fit), surface, tree)
 
-    def _fit_surface(self, phenotype: dict[str, float], skeleton: np.ndarray, surface: np.ndarray) -> dict[str, float]:
-        """SURFACE_PHENOTYPES fitted to the subject's mesh, the skeleton's phenotypes kept:
-        the conformed body in the zero pose against ``surface`` (bounded Powell: the nearest-
-        vertex cost is piecewise, so finite differences would mislead a gradient method)."""
-        tree = cKDTree(surface)
-
-        def cost(x: np.ndarray) -> float:
-            shaped = self._conform({**phenotype, **dict(zip(SURFACE_PHENOTYPES, x, strict=True))}, skeleton)
-            return self.surface_chamfer_m(shaped, surface, tree)
-
-        x0 = np.full(len(SURFACE_PHENOTYPES), 0.5)
-        before = cost(x0)
-        best = minimize(cost, x0, method="Powell", bounds=[(0.0, 1.0)] * len(x0), options={"xtol": 1e-2, "maxfev": 200})
-        fitted = {**phenotype, **dict(zip(SURFACE_PHENOTYPES, (round(float(v), 3) for v in best.x), strict=True))}
-        log.info(
-            "anny's shape fitted to the subject's SMPL mesh: %s; surface distance %.1f mm -> %.1f mm (chamfer, "
-            "zero pose)",
-            {k: fitted[k] for k in SURFACE_PHENOTYPES},
-            1000 * before,
-            1000 * float(best.fun),
-        )
-        return fitted
-
-    def _conform(self, phenotype: dict[str, float], skeleton: np.ndarray) -> AnnyFit:
-        """anny at ``phenotype``, its bones and limb mesh moved onto ``skeleton``'s joints."""
-        rest = self._rest_model(phenotype)
-        C, moved, residual = self._residual(rest, skeleton)
-        heads = rest["rest_bone_heads"][0].cpu().numpy()
-        # The mesh moves with its bones (each vertex by its bones' moves, so that posed it lies
-        # around them), except the torso's (retarget.TORSO), whose mesh stays.
-        move = moved - heads
-        move[self._torso_bones] = 0.0
-        shift = self._weights @ move  # (V, 3)
-        torch = self._torch
-        poses = rest["rest_bone_poses"].clone()
-        poses[0, :, :3, 3] = torch.from_numpy(moved).to(poses.dtype)
-        vertices = rest["rest_vertices"] + torch.from_numpy(shift).to(rest["rest_vertices"].dtype)[None]
-        v0 = rest["rest_vertices"][0].cpu().numpy()
-        edges = np.concatenate([self.faces[:, [0, 1]], self.faces[:, [1, 2]], self.faces[:, [2, 0]]])
-        before = np.linalg.norm(v0[edges[:, 0]] - v0[edges[:, 1]], axis=-1)
-        after = np.linalg.norm((v0 + shift)[edges[:, 0]] - (v0 + shift)[edges[:, 1]], axis=-1)
-        common = move[self._joint_index].mean(0)  # see _residual
-        return AnnyFit(
-            phenotype,
-            C,
-            rest["rest_bone_poses"][0, :, :3, :3].cpu().numpy(),
-            poses,
-            vertices,
-            residual,
-            np.linalg.norm(shift - common, axis=-1),
-            after / np.maximum(before, 1e-9) - 1.0,
-        )
-
     def skeleton_residual(self, phenotype: dict[str, float], skeleton: np.ndarray) -> np.ndarray:
         """(24,) metres: anny's skeleton at ``phenotype`` against ``skeleton`` (as AnnyFit.residual_m)."""
         skeleton = np.asarray(skeleton, dtype=np.float64) - np.asarray(skeleton)[0]
-        return self._residual(self._rest_model(phenotype), skeleton)[2]
+        return skeleton_misfit(self, rest_model(self, phenotype), skeleton)[2]
 
     def unfitted(self, fit: AnnyFit) -> AnnyFit:
         """``fit`` without the last step: anny's own bones and mesh at the fitted phenotype,
         its segments turned onto the subject's. What the benchmark compares against."""
-        rest = self._rest_model(fit.phenotype)
+        rest = rest_model(self, fit.phenotype)
         return replace(fit, rest_bone_poses=rest["rest_bone_poses"], rest_vertices=rest["rest_vertices"])
 
     def root_rest(self, betas: np.ndarray, gender: str = "neutral") -> np.ndarray:
@@ -310,12 +206,12 @@ class AnnyBody:
     ) -> PosedBodies:
         """``poses`` on anny as ``fit`` shaped it, the root bone at ``root_world`` (N, 3), the
         fingers in ``hand`` position (body.hands; None: anny's rest hand, fingers straight)."""
-        torch = self._torch
+        torch = self.torch
         poses = np.asarray(poses, dtype=np.float64).reshape(-1, 72)
         n = poses.shape[0]
         D = anny_world_orientations(poses, self.labels, fit.rest_rotations, fit.offsets)
         if hand is not None:
-            D = apply_hand(D, fit.rest_rotations, self._parents, finger_rotations(hand, self.labels))
+            D = apply_hand(D, fit.rest_rotations, self.parents, finger_rotations(hand, self.labels))
         A = A_SMPL_TO_ANNY
         verts, joints, face = [], [], []
         for s in range(0, n, self.batch):
@@ -329,7 +225,7 @@ class AnnyBody:
             )
             face.append(self._face({"vertices": v}).detach().cpu().numpy() @ A)
             verts.append((v.detach().cpu().numpy() @ A).astype(np.float32))  # back to the dataset's axes
-            joints.append(bone_poses[:, self._joint_index, :3, 3].detach().cpu().numpy() @ A)
+            joints.append(bone_poses[:, self.joint_index, :3, 3].detach().cpu().numpy() @ A)
         return PosedBodies(
             np.concatenate(verts),
             self.faces,

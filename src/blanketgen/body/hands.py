@@ -1,4 +1,4 @@
-"""The four hand positions of BlanketSet's protocol (seed 5.2.3.4) on anny's finger bones.
+"""The four hand positions of BlanketSet's protocol (dissertation 5.2.3.4) on anny's finger bones.
 
 SMPL's 24 joints end at the hand (joints 22 / 23, the middle finger's knuckle), so the hand
 position is not part of the ground truth: it is metadata, and only a body with finger
@@ -10,11 +10,9 @@ spreads it sideways. Measured on anny's rig (T-pose, palms down): +X on finger3-
 middle finger's tip down and inward on both hands, on the thumb toward the index's base;
 +Z moves a left finger toward the thumb and a right finger away from it, so the spread is
 mirrored on the right. The angles (degrees) are each position's look, checked on renders of
-anny's hand rather than measured on people: a relaxed hand rests a little curled (its middle
-finger's tip 9 % nearer the wrist than straight); the fist flexes the knuckles 65, the middle
-joints 80 and the tips 45 degrees (the tip 58 % nearer), which closes anny's fingers onto its
-palm; spread fingers fan 15-30 degrees (index to little finger tips 1.4x as far apart),
-touching ones close 4-8 degrees.
+anny's hand rather than measured on people: a relaxed hand rests a little curled; the fist
+flexes the knuckles 65, the middle joints 80 and the tips 45 degrees, which closes anny's
+fingers onto its palm; spread fingers fan 15-30 degrees, touching ones close 4-8 degrees.
 """
 
 from __future__ import annotations

@@ -18,8 +18,8 @@ from blanketgen.body.joints import SMPL_PARENTS
 # SMPL-neutral rest skeleton (metres, SMPL's rest frame: Y up, facing +Z, subject's left
 # on +X): the joints of SMPL's neutral template (J_regressor applied to v_template,
 # basicModel_neutral_lbs_10_207_0_v1.0.0), rounded to 1 cm and made left/right symmetric,
-# with the pelvis at the template's J0 to 0.1 mm. A public SMPL-H T-pose listing agrees
-# with it within 2 cm per joint. Used for the demo's and the tests' ``jointPositions`` and
+# with the pelvis at the template's J0 to 0.1 mm (docs/validation.md compares it with a
+# public SMPL-H T-pose listing). Used for the demo's and the tests' ``jointPositions`` and
 # as the body's skeleton when a sequence gives poses but no joints.
 SMPL_NEUTRAL_REST = np.array(
     [

@@ -81,8 +81,8 @@ def owner_map(depths: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """Per-subject depth maps -> (owner (H, W) int, -1 where no body; depth (H, W))."""
     if not depths:
         raise ValueError("owner_map needs at least one depth map")
-    # One map at a time, not an argmin over their stack: at 1080 x 1920 that took a quarter of
-    # the labels' time. Ties go to the first subject, as argmin's would.
+    # One map at a time, not an argmin over their stack, which is slow at full resolution
+    # (docs/validation.md). Ties go to the first subject, as argmin's would.
     nearest = np.array(depths[0], dtype=np.result_type(*depths))
     owner = np.zeros(nearest.shape, dtype=np.intp)
     for q, d in enumerate(depths[1:], start=1):

@@ -1,5 +1,5 @@
 """Render-time smoothing of the blanket grid: Catmull-Clark subdivision, as Blender's
-Subdivision Surface modifier draws it (seed 4.5), for a regular (n+1) x (n+1) vertex grid.
+Subdivision Surface modifier draws it (dissertation 4.5), for a regular (n+1) x (n+1) vertex grid.
 
 On a regular quad grid Catmull-Clark is the tensor product of cubic B-spline curve
 subdivision along the two grid directions; at the grid's border the curve rule runs along

@@ -1,5 +1,5 @@
 """How far one body surface lies from another, for fitting anny's shape to a subject's SMPL
-mesh (issue 11, item 5). Plain numpy and scipy: the two meshes share no topology, so the
+mesh. Plain numpy and scipy: the two meshes share no topology, so the
 measure is the symmetric nearest-vertex distance (each model's vertices are 1-2 cm apart,
 finer than the shape differences it has to tell apart).
 """

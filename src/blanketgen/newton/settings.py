@@ -1,7 +1,7 @@
 """How a ClothJob's backend-neutral cloth settings (config.ClothConfig, whose units are
 VBD's) and ``cloth.newton`` become newton VBD's (plain numpy, no warp): the particle mass, the
 inflated hands and feet, the solver steps, and which segments can share one model.
-newton.cloth builds the model from these."""
+newton.worlds builds the model from these."""
 
 from __future__ import annotations
 

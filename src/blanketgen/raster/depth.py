@@ -2,8 +2,8 @@
 
 The same maps as mesh.raster.rasterize_depth (the nearest surface's camera z at every
 pixel centre, inf where the mesh does not cover it, both windings filled), drawn with the
-raster backend's context instead of numpy: at 1080x1920 numpy took 1.3 s for one body,
-which was most of the labels stage. Each pixel holds the interpolated camera z itself (a
+raster backend's context instead of numpy, which is far slower at full resolution
+(docs/validation.md). Each pixel holds the interpolated camera z itself (a
 float32 colour target, no multisampling), not the depth buffer's 24-bit value, so depths
 are exact to float32; GL's pixel-centre convention is camera.gl_projection's, the
 numpy rasteriser's. Pixels whose centre lies exactly on a triangle edge may fall to the

@@ -1,1 +1,1 @@
-"""Rendering: the backend-neutral interface (Blender Cycles implements it)."""
+"""Rendering: the backend-neutral interface (Blender's Cycles and the raster renderer implement it)."""

@@ -1,4 +1,4 @@
-"""The one light of every renderer: a sun over the camera's shoulder (seed 4.5), and the
+"""The one light of every renderer: a sun over the camera's shoulder (dissertation 4.5), and the
 uniform grey world around it. Shared so that Cycles and the raster backend light alike."""
 
 from __future__ import annotations

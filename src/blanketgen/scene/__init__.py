@@ -1,1 +1,1 @@
-"""Placement math: where the bed, the blanket and the camera go (seed 4.3). Plain numpy."""
+"""Placement math: where the bed, the blanket and the camera go (dissertation 4.3). Plain numpy."""

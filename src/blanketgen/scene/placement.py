@@ -1,4 +1,4 @@
-"""Bed and blanket placement for one generated segment (seed 4.3).
+"""Bed and blanket placement for one generated segment (dissertation 4.3).
 
 The subject is pinned at the origin every frame (the camera is re-posed instead, see
 camera.pin_extrinsics). The bed is a cuboid whose top face lies a fixed gap behind the
@@ -124,7 +124,7 @@ def blanket_grid(
     """One person's flat blanket (first frame (V, 3), (24, 3)), oriented like the bed
     (``axes`` rows u, w, n): centred across the body at the pelvis, a short distance in
     front of its nearest vertex, its top edge a margin below the head (``bip`` full, the
-    seed's placement) or a quarter of the way down the shins (half: BlanketSet's blanket pulled
+    dissertation's placement) or a quarter of the way down the shins (half: BlanketSet's blanket pulled
     down to the feet and lower legs, folded back and forth over them, ``_folded``)."""
     if bip not in BLANKET_POSITIONS:
         raise ValueError(f"blanket position must be one of {', '.join(BLANKET_POSITIONS)}, got {bip!r}")

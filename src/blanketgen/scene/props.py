@@ -1,4 +1,4 @@
-"""Static furniture on the bed besides the mattress: today the pillow of a synthetic
+"""Static furniture on the bed besides the mattress: the pillow of a synthetic
 in-bed scene (blanketgen.synth). A prop is a closed triangle mesh fixed in the scene's
 frame; cloth backends collide the blanket with it, renderers draw it like the bed (a
 holdout in blanket mode, its own colour otherwise), and the synthetic depth

@@ -1,6 +1,6 @@
 """What a cloth backend is given and must return.
 
-A backend (Blender's cloth today, a GPU solver later; registered in simulate.registry)
+A backend (Blender's cloth, newton's VBD; registered in simulate.registry)
 sees only plain arrays: every subject's body mesh frame by frame, the bed box, each
 blanket's rest grid, gravity's direction and the frame rate. It reports each simulated
 video frame to ``on_frame``, which may stop it (quality control failed).

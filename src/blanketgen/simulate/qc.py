@@ -31,11 +31,10 @@ RENDER_SURFACE_WITHIN_M = 0.05
 COVERAGE_SIDE_PX = 96  # across the person: enough to tell "covered" from "almost not", cheap at any size
 # A person with fewer of its vertices than this share inside the image is out of the
 # picture: its coverage is not judged (the frame is kept, as one with the person behind the
-# camera). A camera circling two people passes within a metre of one of them, looking past:
-# seen so far off axis the near arm's projection swamps the silhouette and the blanket
-# placed for the first view "covers" under 5 % of it: on the circling scene that cut the
-# second person at frame 15, out of the picture, and the stride after it lost 25 of their
-# 40 frames, 13 of them with the person back in view (issue 11, item 7).
+# camera). A camera circling two people passes close to one of them, looking past: seen so
+# far off axis the near arm's projection swamps the silhouette, and the blanket placed for
+# the first view would seem to cover almost none of it, cutting a segment whose person soon
+# comes back into view (docs/validation.md, a circling camera).
 IN_PICTURE_MIN_SHARE = 0.05
 
 

@@ -13,8 +13,8 @@ def resolve_penetration(
     """Move points that are inside the mesh onto its surface, ``offset`` outside.
 
     Blender's cloth leaves a few vertices inside thin, moving parts (toes and fingers,
-    thinner than a blanket quad): measured 1-4 vertices of 5776, up to ~12 mm deep, on
-    the demo's knee bend whatever the collision settings. Projecting them out keeps the
+    thinner than a blanket quad) whatever the collision settings (docs/validation.md has
+    how many and how deep). Projecting them out keeps the
     rendered blanket and the occlusion it implies outside the body. Returns the fixed
     points, the deepest penetration before the fix (m) and how many points moved.
     """
@@ -91,9 +91,8 @@ def stretch_ratio(vertices: np.ndarray, rest: np.ndarray, quads: np.ndarray, qua
     """Edge length over rest length of the blanket's grid edges, at a high quantile.
 
     A quantile, not the maximum: where the blanket catches on a moving foot a few dozen
-    edges stretch past 2x in otherwise sound frames (measured on the demo's knee bend:
-    99.9th percentile 2.1-2.9 from frame 6 on, all at the right foot's toes, while the
-    99th stayed at 1.01), whereas a solver failure stretches a large part of the grid.
+    edges stretch past 2x in otherwise sound frames while the 99th percentile stays near 1
+    (docs/validation.md), whereas a solver failure stretches a large part of the grid.
     """
     q = np.asarray(quads)
     e = np.concatenate([q[:, [0, 1]], q[:, [1, 2]]])

@@ -1,7 +1,7 @@
-"""Which original frames each generated video covers (seed 4.4, with its bug fixed).
+"""Which original frames each generated video covers (dissertation 4.4, its rule as written).
 
-The seed restarts after a failed simulation at max(end, start + 48) so a blanket that
-falls off during settling cannot stall the pipeline. Its implementation always used
+The dissertation restarts after a failed simulation at max(end, start + 48) so a blanket
+that falls off during settling cannot stall the pipeline. Its implementation always used
 start + 48, so videos overlapped; here the rule is applied as written, and a segment is
 the half-open range [start, end) of original frames, so segments never share a frame.
 """
@@ -33,19 +33,19 @@ class EndReason(StrEnum):
 # again and again onto the motion that just threw it off). ``view_turned`` is no failure of
 # the cloth: the camera went round the bed placed for the first view. A coverage cut may be
 # the view too (a camera passing close to a person sees that bed edge on) or the motion
-# carrying the blanket off (the brisk walk's, after 31 and 36 frames, where a fresh blanket
-# kept all the frames the stride lost: 67 -> 80 of 80, issue 11 item 7). A fresh blanket
+# carrying the blanket off (the brisk walk's, where a fresh blanket keeps the frames the
+# stride would lose; docs/validation.md, newton's steps). A fresh blanket
 # helps either way, but one that keeps slipping off must not restart on every frame: so
 # after a coverage cut the next segment starts at the cut only when this one kept at least
 # as many frames as a restart simulates to settle (RESTART_AFTER_SETTLE); a blanket that
-# keeps slipping off then costs at most twice the cloth of the frames it keeps, not 25
-# settles for 25 one-frame videos.
+# keeps slipping off then costs at most twice the cloth of the frames it keeps, not a
+# settle for every one-frame video.
 RESTART_AT_END: tuple[EndReason, ...] = (EndReason.VIEW_TURNED, EndReason.BLANKET_NOT_OVER_SUBJECT)
 RESTART_AFTER_SETTLE: tuple[EndReason, ...] = (EndReason.BLANKET_NOT_OVER_SUBJECT,)
 
 
 def next_start(start: int, end: int, min_stride: int, reason: EndReason | None = None, settle_frames: int = 0) -> int:
-    """The seed's restart rule, max(end, start + stride); at ``end`` itself when the segment
+    """The dissertation's restart rule, max(end, start + stride); at ``end`` itself when the segment
     ended for a reason in RESTART_AT_END after at least one frame (after at least
     ``settle_frames`` for a reason in RESTART_AFTER_SETTLE; the runner passes
     schedule.settle_frames, and 0 leaves that bound out)."""
@@ -62,5 +62,5 @@ def nearest_distance(blanket: np.ndarray, body: np.ndarray) -> float:
 
 
 def fell_off(blanket: np.ndarray, body: np.ndarray, threshold_m: float) -> bool:
-    """The blanket's nearest vertex is farther than threshold_m from the body (seed 4.4)."""
+    """The blanket's nearest vertex is farther than threshold_m from the body (dissertation 4.4)."""
     return nearest_distance(blanket, body) > threshold_m

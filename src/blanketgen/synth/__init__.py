@@ -1,2 +1,2 @@
-"""BlanketSet in silico (seed chapter 8's next step): fully synthetic in-bed recordings,
+"""BlanketSet in silico (the next step of the dissertation's chapter 8): fully synthetic in-bed recordings,
 a scene source beside 3DPW."""

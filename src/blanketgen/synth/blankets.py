@@ -1,4 +1,4 @@
-"""BlanketSet's blankets (seed 5.2.3.1) as presets: black heavy, white light, green heavy
+"""BlanketSet's blankets (dissertation 5.2.3.1) as presets: black heavy, white light, green heavy
 before the Covid restrictions lifted; grey heavy, white light, orange heavy after. Five
 distinct (the two white light ones are alike).
 

@@ -1,6 +1,6 @@
 """BlanketSet's camera: an Azure Kinect DK above the bed, modelled from its published geometry.
 
-The seed gives the recorder's settings (``k4arecorder -d NFOV_2X2BINNED -r 30``) and no
+The dissertation gives the recorder's settings (``k4arecorder -d NFOV_2X2BINNED -r 30``) and no
 colour mode, so the colour stream was k4arecorder's default, 1080p. From the Azure Kinect
 DK hardware specification:
 
@@ -12,7 +12,7 @@ DK hardware specification:
 
 Intrinsics are the pinhole camera with those fields of view, principal point at the centre
 (a unit's calibration has it within a few pixels of it, and no lens distortion is modelled).
-Mounting: the seed does not say; ``MOUNT_HEIGHT_M`` above the mattress, straight down over
+Mounting: the dissertation does not say; ``MOUNT_HEIGHT_M`` above the mattress, straight down over
 the bed's middle (EMU cameras look down on the bed from the ceiling or a wall arm), the
 image's long side along the bed, the head at the image's left. At 1.9 m the colour image
 spans 3.8 x 2.1 m of the mattress plane, the whole bed with margin.

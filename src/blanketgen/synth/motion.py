@@ -1,4 +1,4 @@
-"""One BlanketSet recording's motion (seed section 5.3), generated in SMPL's convention.
+"""One BlanketSet recording's motion (dissertation 5.3), generated in SMPL's convention.
 
 A recording is 20 timings, one position change each (study.movements: one key pose per
 timing, the protocol's cycle): the body holds key 0 at the start, and arrives at key k on

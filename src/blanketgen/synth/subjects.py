@@ -1,6 +1,6 @@
 """BlanketSet's participants, sampled: who lies in the bed.
 
-The distribution, per participant (seed 5.2.3: 14 people, 9 men and 5 women, adults in an
+The distribution, per participant (dissertation 5.2.3: 14 people, 9 men and 5 women, adults in an
 epilepsy monitoring unit; body shape uncontrolled):
 
 - sex: male with probability 9/14, as BlanketSet's participants;
