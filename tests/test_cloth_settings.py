@@ -19,6 +19,7 @@ def _blender():
     return settings
 
 
+@pytest.mark.blender
 def test_the_default_cloth_is_blenders_tuned_cloth():
     s = _blender()
     got = s.blender_cloth(ClothConfig(), SIZE, DEFAULT_VERTICES)
@@ -28,6 +29,7 @@ def test_the_default_cloth_is_blenders_tuned_cloth():
     assert (b.quality, b.collision_quality, b.collision_distance_m) == (10, 15, 0.0005)
 
 
+@pytest.mark.blender
 def test_blenders_vertex_mass_follows_the_mass_per_area_and_the_grid():
     s = _blender()
     doubled = s.blender_cloth(
@@ -57,6 +59,7 @@ def test_the_default_cloth_is_newtons_tuned_cloth():
     assert (n.steps_per_frame, n.max_body_step_m, n.iterations, n.contact_ke) == (24, 0.0025, 1, 2e5)
 
 
+@pytest.mark.blender
 @pytest.mark.parametrize("name", sorted(PRESETS))
 def test_a_synth_blanket_reaches_blender_as_its_preset_says(name):
     """A preset's cloth on the synth preset's 30 x 30 grid: Blender's vertex mass is the
