@@ -154,5 +154,5 @@ def test_a_folder_of_another_output_version_is_refused_naming_both(tmp_path, mon
     m = _begun(tmp_path, BlanketGenConfig())
     monkeypatch.setattr(config, "OUTPUT_VERSION", 3)
     cfg = BlanketGenConfig()
-    with pytest.raises(ManifestError, match=r"output version 2, now 3; no field differs"):
+    with pytest.raises(ManifestError, match=r"begun under output version 2, this is version 3; choose a new --out$"):
         m.check_config(cfg.config_hash(), cfg.canonical())

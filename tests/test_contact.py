@@ -117,7 +117,7 @@ def test_the_recorded_raw_penetration_is_what_the_solver_left_recounted_independ
     blanket = np.load(tmp_path / "out" / "work" / seg.task_id / "blanket.npy")
     l1 = np.abs(blanket[1:, : sim.k] - np.array(sim.centres[1:kept])[:, None]).sum(-1)
     assert blanket.shape[0] == kept and (l1 >= 0.03 - 1e-5).all() and (l1 < 0.031).all()
-    # The surface the renderer draws: the written blanket subdivided as render.subdivision
+    # The surface the renderer draws: the written blanket subdivided as mesh.subdivision
     # does it (checked against Blender's modifier in test_blender), every point tested
     # against the body and the bed box, none skipped.
     from blanketgen.mesh.subdivision import subdivide_grid

@@ -46,6 +46,22 @@ def _leaves(model, prefix: str = "") -> list[str]:
     return out
 
 
+def test_every_field_says_what_it_is():
+    """A reader of the configuration page gets a description in every row (pydantic's own
+    field info, not the page, so a blank cell cannot hide behind the renderer)."""
+
+    def blank(model, prefix: str = "") -> list[str]:
+        out = []
+        for name, info in model.model_fields.items():
+            if getattr(info.annotation, "model_fields", None):
+                out += blank(info.annotation, f"{prefix}{name}.")
+            elif not (info.description or "").strip():
+                out.append(f"{prefix}{name}")
+        return out
+
+    assert blank(config_reference.config.BlanketGenConfig) == []
+
+
 def test_unhashed_fields_are_marked():
     unhashed = getattr(config_reference.config, "UNHASHED", ())
     text = config_reference.render_markdown()

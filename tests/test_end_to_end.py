@@ -256,4 +256,4 @@ def test_report_counts_what_was_kept_and_why(tmp_path, capsys):
     assert {im["video"].split("_p")[1][0] for im in db["images"]} == {"0", "1"}  # each subject its own videos
     assert main(["report", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert "23691" in printed and "run" in printed  # our totals beside the seed's
+    assert "23691" in printed and "run" in printed  # our totals beside the dissertation's

@@ -1,5 +1,6 @@
 """Plug-ins by entry point (blanketgen.plugins): a package that the test installs registers a
-cloth backend and a renderer, and every worker process of ``--workers 2`` runs them."""
+cloth backend, a renderer, an output format and a pose model; every worker process of
+``--workers 2`` runs the backends, the run writes the format, and ``baseline`` runs the model."""
 
 import json
 import os
@@ -45,6 +46,43 @@ class MarkedRaster:
     def render(self, job, frames):
         _mark("render")
         yield from self.inner.render(job, frames)
+
+
+def _videos(run):
+    return {"videos": sorted(s.video for s in run.segments.segments)}
+
+
+def _write_json(path, doc):
+    import json
+
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    Path(path).write_text(json.dumps(doc))
+
+
+def _read_json(path):
+    import json
+
+    return json.loads(Path(path).read_text())
+
+
+def _video_list():
+    from blanketgen.annotate.formats import Format
+
+    return Format("video_list", "video_list.json", False, _videos, _write_json, _read_json)
+
+
+VIDEO_LIST = _video_list()
+
+
+def centre_model():
+    """A pose model that puts every keypoint at the bbox's centre."""
+    _mark("pose")
+
+    def run(rgb, bbox):
+        x, y, w, h = bbox
+        return np.tile([x + w / 2, y + h / 2, 1.0], (17, 1))
+
+    return run
 '''
 
 PYPROJECT = """
@@ -64,6 +102,12 @@ still = "bgplug:StillCloth"
 
 [project.entry-points."blanketgen.renderers"]
 marked_raster = "bgplug:MarkedRaster"
+
+[project.entry-points."blanketgen.formats"]
+video_list = "bgplug:VIDEO_LIST"
+
+[project.entry-points."blanketgen.pose_models"]
+centre = "bgplug:centre_model"
 """
 
 
@@ -144,6 +188,21 @@ def test_a_plugin_installed_by_entry_point_runs_in_every_worker_process(plugin_s
     assert (config["cloth"]["backend"], config["render"]["backend"]) == ("still", "marked_raster")
     assert len(json.loads((tmp_path / "out" / "json" / "3DPW_train.json").read_text())["images"]) == 8
     jsons_point_at_existing_images(tmp_path / "out")
+    # The plug-in's output format is assembled with the built-in ones, from the same segments.
+    videos = [s["video"] for s in json.loads((tmp_path / "out" / "segments.json").read_text())["segments"]]
+    assert json.loads((tmp_path / "out" / "video_list.json").read_text()) == {"videos": sorted(videos)}
+    # The plug-in's pose model runs by its entry-point name.
+    done = subprocess.run(
+        [sys.executable, "-m", "blanketgen.cli", "baseline", str(tmp_path / "out"), "--out", str(tmp_path / "b")]
+        + ["--split", "train", "--model", "centre", "--quiet"],
+        check=False,
+        env={**os.environ, "PYTHONPATH": path, "BGPLUG_MARKERS": str(markers)},
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stderr
+    assert list(markers.glob("pose-*")) and (tmp_path / "b" / "baseline.json").is_file()
 
 
 def test_an_unknown_backend_is_one_line_listing_the_entry_point_names():

@@ -30,7 +30,7 @@ def test_a_coverage_cut_that_keeps_recurring_is_not_one_video_per_frame():
         end = start + 1  # each segment keeps one frame, then coverage cuts it
         videos += 1
         start = next_start(start, end, 48, "blanket_not_over_subject", settle_frames=24)
-    assert videos == 5  # one every 48 frames, as the seed's stride
+    assert videos == 5  # one every 48 frames: the dissertation's stride
 
 
 def test_schedule_never_overlaps_and_waits_a_stride_after_a_short_video():
@@ -62,7 +62,7 @@ def test_composite_changes_pixels_only_where_alpha_is_positive():
     assert np.array_equal(out[12, 6], np.round(np.array([0.2, 0.9, 0.1]) * 255).astype(np.uint8))
 
 
-def test_config_defaults_are_the_seeds():
+def test_config_defaults_are_the_dissertations():
     c = BlanketGenConfig()
     assert (
         c.cloth.grid_quads,

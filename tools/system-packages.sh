@@ -6,7 +6,7 @@
 # names them, and the make target goes on.
 set -euo pipefail
 missing=()
-ldconfig -p 2>/dev/null | grep -q libEGL_mesa || missing+=(libegl1 libegl-mesa0 libgl1-mesa-dri)
+ldconfig -p 2>/dev/null | grep libEGL_mesa > /dev/null || missing+=(libegl1 libegl-mesa0 libgl1-mesa-dri)
 command -v chromium > /dev/null || missing+=(chromium)
 [ ${#missing[@]} -eq 0 ] && exit 0
 if [ "$(id -u)" -eq 0 ] && command -v apt-get > /dev/null; then

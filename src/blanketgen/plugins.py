@@ -16,7 +16,6 @@ from typing import Any
 
 from blanketgen.extras import EXTRA_MODULES, MissingExtra, missing_message, require
 
-GROUPS = ("cloth", "renderers", "formats", "pose_models")
 IMPORT_PATH = r"[A-Za-z_][\w.]*:[A-Za-z_]\w*"  # package.module:attr, a plug-in not installed as one
 
 

@@ -133,7 +133,7 @@ class CyclesRenderer:
                 sub = o.modifiers.new("Subdivision", "SUBSURF")
                 sub.levels = 0
                 sub.render_levels = rc.subdivision_levels
-                sub.boundary_smooth = "PRESERVE_CORNERS"  # the surface render.subdivision computes
+                sub.boundary_smooth = "PRESERVE_CORNERS"  # the surface mesh.subdivision computes
                 o.modifiers.new("Solidify", "SOLIDIFY").thickness = 0.004
                 o.data.materials.append(
                     _principled(f"blanket_{k}", color, rc.roughness, rc.sheen_weight, rc.specular_ior_level)

@@ -17,10 +17,10 @@ DRAG_PER_AIR_DAMPING = 0.01
 
 
 @dataclass(frozen=True)
-class BlenderCloth:
+class BlenderClothValues:
     """One blanket's Blender cloth settings: ``mass`` per vertex (kg), ``tension`` (also used
-    for compression), ``shear``, ``bending``, ``air_damping``, and the colliders'
-    ``cloth_friction``."""
+    for compression), ``shear``, ``bending`` and ``air_damping``. The colliders' friction is
+    ``collider_friction``."""
 
     mass: float
     tension: float
@@ -29,12 +29,12 @@ class BlenderCloth:
     air_damping: float
 
 
-def blender_cloth(cloth: ClothConfig, size_m: tuple[float, float], vertices: int) -> BlenderCloth:
+def blender_cloth(cloth: ClothConfig, size_m: tuple[float, float], vertices: int) -> BlenderClothValues:
     """``cloth`` for a blanket of ``size_m`` (length x width of flat cloth) simulated on
     ``vertices`` vertices: Blender's mass and drag are per vertex, so they take each
     vertex's share of the area."""
     area = size_m[0] * size_m[1]
-    return BlenderCloth(
+    return BlenderClothValues(
         mass=cloth.mass_per_area_kg_m2 * area / vertices,
         tension=cloth.stretch_stiffness_n_m * STIFFNESS_BLENDER / STIFFNESS_N_M,
         shear=cloth.shear_stiffness_n_m * STIFFNESS_BLENDER / STIFFNESS_N_M,

@@ -58,9 +58,13 @@ class BlanketGenConfig(_Strict):
     render: RenderConfig = RenderConfig()
     output: OutputConfig = OutputConfig()
     camera: CameraConfig = CameraConfig()
-    body_model: Literal["anny", "smpl"] = "anny"
-    smpl_dir: Path | None = None
-    seed: int = Field(0, ge=0, le=2**31 - 1)
+    body_model: Literal["anny", "smpl"] = Field(
+        "anny", description="the body mesh: anny (built in) or SMPL (your files)"
+    )
+    smpl_dir: Path | None = Field(None, description="folder of your SMPL model files (SMPL_NEUTRAL.pkl ...)")
+    seed: int = Field(
+        0, ge=0, le=2**31 - 1, description="the random seed: blanket colours, and synth's subjects and motion"
+    )
     max_frames: int | None = Field(None, ge=1, description="cap on original frames per sequence")
     device: str = Field("cpu", description="where backends that can use a GPU run: cpu, cuda or cuda:N")
     cover: Literal["each", "all"] = Field(

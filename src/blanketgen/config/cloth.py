@@ -15,15 +15,13 @@ class BlenderClothConfig(_Strict):
         15,
         ge=1,
         le=80,
-        description="collision steps per frame; also sets how fast a body may move "
-        "before quality control cuts it (simulate.quality.collider_speed_limit)",
+        description="Blender's collision steps per frame (its collision_quality)",
     )
     collision_distance_m: float = Field(
         0.0005,
         gt=0.0,
         le=0.1,
-        description="cloth collision distance (distance_min), also "
-        "the margin quality control projects blanket vertices out of body and bed by",
+        description="Blender's cloth collision distance (distance_min)",
     )
 
 

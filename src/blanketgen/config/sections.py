@@ -18,7 +18,7 @@ class SceneConfig(_Strict):
 
     bed_gap_m: float = Field(0.02, ge=0.0, le=0.5, description="gap between the farthest body vertex and the bed top")
     bed_size_m: tuple[float, float] = Field((2.2, 1.2), description="bed length x width")
-    bed_thickness_m: float = Field(0.3, gt=0.0, le=2.0)
+    bed_thickness_m: float = Field(0.3, gt=0.0, le=2.0, description="height of the bed cuboid below its top")
     blanket_size_m: tuple[float, float] = Field((1.9, 1.5), description="blanket length (along the body) x width")
     blanket_offset_m: float = Field(
         0.05, ge=0.0, le=1.0, description="start height above the nearest body vertex, toward the camera"
@@ -65,6 +65,16 @@ class QcConfig(_Strict):
     max_stretch: float = Field(
         1.5, gt=1.0, le=100.0, description="99th-percentile grid edge over its rest length before the segment is cut"
     )
+    projection_margin_m: float = Field(
+        0.0005, gt=0.0, le=0.1, description="how far outside the body or bed a blanket vertex found inside is put"
+    )
+    collision_steps: int = Field(
+        15,
+        ge=1,
+        le=1000,
+        description="collision checks per body sample that the speed limit assumes: a body faster than "
+        "cloth.collider_thickness_m x this x the sample rate ends the segment (body_too_fast), on every backend",
+    )
     min_blanket_coverage: float = Field(
         0.05,
         ge=0.0,
@@ -104,14 +114,16 @@ class RenderConfig(_Strict):
     """Renderer settings (dissertation 4.5). The dissertation used 1000 samples and a 10 s cap on GPUs."""
 
     backend: str = Field("cycles", description="renderer (render.registry)")
-    samples: int = Field(64, ge=1, le=4096)
+    samples: int = Field(64, ge=1, le=4096, description="Cycles samples per pixel")
     time_limit_s: float = Field(10.0, ge=0.0, le=3600.0, description="per-frame cap, 0 = none")
-    denoise: bool = False
+    denoise: bool = Field(False, description="run Cycles' denoiser on the blanket render")
     subdivision_levels: int = Field(2, ge=0, le=4, description="render-time subdivision of the blanket")
-    sheen_weight: float = Field(1.0, ge=0.0, le=1.0)
-    specular_ior_level: float = Field(0.16, ge=0.0, le=1.0)
-    roughness: float = Field(0.8, ge=0.0, le=1.0)
-    sun_strength: float = Field(3.0, ge=0.0, le=100.0)
+    sheen_weight: float = Field(1.0, ge=0.0, le=1.0, description="the blanket material's sheen (Principled BSDF)")
+    specular_ior_level: float = Field(
+        0.16, ge=0.0, le=1.0, description="the blanket material's specular level (Principled BSDF)"
+    )
+    roughness: float = Field(0.8, ge=0.0, le=1.0, description="the blanket material's roughness (Principled BSDF)")
+    sun_strength: float = Field(3.0, ge=0.0, le=100.0, description="the sun light's strength (render.lighting)")
     world_strength: float = Field(0.6, ge=0.0, le=100.0, description="the uniform grey world's light (render.lighting)")
     threads: int = Field(0, ge=0, le=1024, description="0 = all cores")
 
@@ -125,7 +137,7 @@ class OutputConfig(_Strict):
     """What the written frames look like."""
 
     size: tuple[int, int] | None = Field(None, description="output width x height; None = the original size")
-    jpeg_quality: int = Field(95, ge=1, le=100)
+    jpeg_quality: int = Field(95, ge=1, le=100, description="quality of the written JPEG frames")
 
     @field_validator("size")
     @classmethod

@@ -35,7 +35,7 @@ def _limit(p: np.ndarray, axis: int) -> np.ndarray:
 
 
 def subdivide_grid(vertices: np.ndarray, n: int, levels: int) -> np.ndarray:
-    """(..., (n+1)^2, 3) grid vertices in scene.placement.grid's order -> (..., (m+1)^2, 3),
+    """(..., (n+1)^2, 3) grid vertices in mesh.grid's order -> (..., (m+1)^2, 3),
     m = n * 2**levels, on the limit surface (unchanged when ``levels`` is 0)."""
     v = np.asarray(vertices, dtype=np.float64)
     lead = v.shape[:-2]

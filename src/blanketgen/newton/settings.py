@@ -22,8 +22,8 @@ AABB_MARGIN_M = 0.1  # a moving body's broad-phase box: its extent over the whol
 # triangle. The inflation is EXTREMITY_MARGIN_M (vertices then keep 3 cm from them, the
 # collider shell included); the feet's (Collider.feet) is also, with the shell, at least half
 # the grid's widest cell diagonal, so that no triangle spans a toe tip with all three corners
-# clear of it. The hands keep 15 mm: inflated as wide on the synth preset's grid, they caught
-# the heavy blanket in hands-to-shoulders and threw it off the bed.
+# clear of it. The hands keep EXTREMITY_MARGIN_M: hands inflated as wide as the feet can hold a
+# heavy blanket off the body and throw it off the bed (docs/validation.md).
 EXTREMITY_MARGIN_M = 0.015
 # The feet's inflation stops here (reached below ~20 x 20): wider feet would stand far off
 # the body, and the inflated shape must stay inside the body's broad-phase box (AABB_MARGIN_M).

@@ -227,7 +227,8 @@ def collider_samples(
 def _too_fast(cfg: BlanketGenConfig, ctx: SequenceContext, p: int) -> np.ndarray:
     """Frames into which subject p (pinned) moves faster than the colliders' shell allows.
 
-    The limit follows from the settings (simulate.quality.collider_speed_limit): 6.75 m/s
+    The limit is cloth.collider_thickness_m x qc.collision_steps x the body sample rate
+    (simulate.quality.collider_speed_limit): 6.75 m/s
     at 30 Hz with the defaults, twice that with 60 Hz samples.
     """
     sub = ctx.substeps
@@ -239,4 +240,4 @@ def _too_fast(cfg: BlanketGenConfig, ctx: SequenceContext, p: int) -> np.ndarray
     rate = ctx.fps * sub
     speed = max_body_speed(samples, 1.0 / rate).reshape(-1, sub).max(axis=1)
     c = cfg.cloth
-    return speed > collider_speed_limit(c.collider_thickness_m, c.blender.collision_quality, rate)
+    return speed > collider_speed_limit(c.collider_thickness_m, cfg.qc.collision_steps, rate)

@@ -90,6 +90,11 @@ class Manifest:
             return
         before = json.loads(self.get_meta("config") or "{}")
         version = self.get_meta("output_version") or "1"
+        if version != str(canonical["output_version"]):  # another output version: its keys may differ too
+            raise ManifestError(
+                f"{self.path.parent} was begun under output version {version}, this is version "
+                f"{canonical['output_version']}; choose a new --out"
+            )
         changed = config_changes(before, canonical)
         raise ManifestError(
             f"{self.path.parent} was begun under another configuration (output version {version}, now "

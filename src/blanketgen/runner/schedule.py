@@ -262,15 +262,15 @@ class Scheduler:
             os.replace(self._partial(ref), final)
         after = self._next(chain, ref.start, end, sim.outcome.reason)
         record = SegmentSummary(
-            chain.split,
-            chain.seq,
-            chain.subject,
-            name,
-            ref.start,
-            m,
-            after - end,
-            ref.id,
-            sim.outcome,
+            split=chain.split,
+            sequence=chain.seq,
+            person_id=chain.subject,
+            video=name,
+            start=ref.start,
+            frames=m,
+            frames_skipped_after=after - end,
+            task_id=ref.id,
+            outcome=sim.outcome,
             chunks=tuple(seg.chunk_files[k] for k in sorted(seg.chunk_files)),
         )
         self.manifest.done(

@@ -78,7 +78,7 @@ def prepare_segment(
     checks = [
         FrameQC(
             qc,
-            cfg.cloth.blender.collision_distance_m,
+            qc.projection_margin_m,
             plan,
             [named[k]] + named[:k] + named[k + 1 :],
             K=ctx.K,

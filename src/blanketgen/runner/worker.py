@@ -177,8 +177,8 @@ def _drop_blender_script_paths() -> None:
 
 
 def one_torch_thread() -> None:
-    """Pose bodies on one torch thread, which measured faster here than torch's default. It
-    is a process-wide setting, so the process's entry point makes it (a worker process at
+    """Pose bodies on one torch thread: the body's small matrices gain nothing from more
+    (docs/validation.md). It is a process-wide setting, so the process's entry point makes it (a worker process at
     its start, a command that poses bodies in the driver), never the body library."""
     try:
         import torch

@@ -74,7 +74,7 @@ class FrameQC:
     projected: int = 0  # vertex-frames moved out of a body or the bed
     deepest_m: float = 0.0
     inside_after: int = 0  # vertex-frames still enclosed after projection
-    # The surface the renderer draws (render.subdivision at these levels; 0 = not counted):
+    # The surface the renderer draws (mesh.subdivision at these levels; 0 = not counted):
     # its vertex-frames inside a body or the bed, after projection.
     render_levels: int = 0
     inside_rendered: int = 0
