@@ -20,6 +20,7 @@ from blanketgen.scene.placement import plan_scene
 from blanketgen.scene.props import pillow
 from blanketgen.simulate.base import BlanketInit, ClothJob, Collider
 from blanketgen.simulate.registry import make_cloth
+from blanketgen.synth.blankets import VERTEX_DRAG_N_S_M, VERTEX_MASS_KG
 
 pytestmark = pytest.mark.slow
 
@@ -30,7 +31,14 @@ def knee_job(anny_body, grid_quads: int) -> tuple[ClothJob, BlanketGenConfig]:
     poses = knee_bend_poses(32)[10 : 10 + FRAMES]
     body = anny_body.pose(poses, np.zeros(10), None, root_world=np.zeros((FRAMES, 3)))
     E = np.tile(look_at(np.array([0.0, 2.0, 0.45]), np.zeros(3), np.array([0.0, 0.0, 1.0])), (FRAMES, 1, 1))
-    cfg = BlanketGenConfig().with_overrides(**{"cloth.grid_quads": grid_quads, "schedule.settle_frames": 40})
+    # The default blanket's mass and drag per vertex on this grid, as the synth presets spread
+    # them (synth.blankets): the cloth these contracts were set for, whatever the grid.
+    per_area = (grid_quads + 1) ** 2 / np.prod(BlanketGenConfig().scene.blanket_size_m)
+    cloth = {
+        "cloth.mass_per_area_kg_m2": VERTEX_MASS_KG * per_area,
+        "cloth.air_damping_n_s_m3": VERTEX_DRAG_N_S_M * per_area,
+    }
+    cfg = BlanketGenConfig().with_overrides(**{"cloth.grid_quads": grid_quads, "schedule.settle_frames": 40, **cloth})
     plan = plan_scene(body.vertices, body.joints, E, cfg.scene, cfg.cloth.grid_quads)
     # the body's face parts, as the runner hands them on: they mark the hands and feet
     return ClothJob(

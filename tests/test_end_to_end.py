@@ -218,7 +218,7 @@ def test_augment_interpolates_short_camera_gaps_and_cuts_long_ones(tmp_path):
     write_fixture(root, n_frames=10, size=(48, 64), valid=[1, 1, 0, 1, 1, 0, 0, 0, 1, 1])
     cfg = tmp_path / "c.yaml"
     cfg.write_text(
-        "camera:\n  max_gap_frames: 1\ncloth:\n  settle_frames: 4\n  grid_quads: 20\nrender:\n  samples: 1\n"
+        "camera:\n  max_gap_frames: 1\ncloth:\n  grid_quads: 20\nschedule:\n  settle_frames: 4\nrender:\n  samples: 1\n"
     )
     out = tmp_path / "out"
     assert main(["augment", "--pw3d-root", str(root), "--out", str(out), "--config", str(cfg), "--quiet"]) == 0
@@ -241,7 +241,7 @@ def test_report_counts_what_was_kept_and_why(tmp_path, capsys):
     write_fixture(root, n_frames=8, size=(48, 64), subjects=2, valid=[1, 1, 1, 0, 0, 0, 1, 1])
     cfg = tmp_path / "c.yaml"
     cfg.write_text(
-        "camera:\n  max_gap_frames: 2\ncloth:\n  settle_frames: 3\n  grid_quads: 16\n  min_segment_stride: 2\nrender:\n  samples: 1\n"
+        "camera:\n  max_gap_frames: 2\ncloth:\n  grid_quads: 16\nschedule:\n  settle_frames: 3\n  min_segment_stride: 2\nrender:\n  samples: 1\n"
     )
     out = tmp_path / "out"
     assert main(["augment", "--pw3d-root", str(root), "--out", str(out), "--config", str(cfg), "--quiet"]) == 0

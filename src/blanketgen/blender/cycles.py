@@ -151,7 +151,8 @@ class CyclesRenderer:
                 sun.matrix_world = _matrix(sun_matrix(frame.extrinsic))
                 for o, v in zip(bodies, frame.bodies, strict=True):
                     bs.set_vertices(o, v)
-                for o, v in zip(blankets, frame.blankets, strict=True):
+                drawn = frame.blankets if blankets else []  # mode 'source' draws no blanket
+                for o, v in zip(blankets, drawn, strict=True):
                     bs.set_vertices(o, v)
                 with bs.quiet_stdout():
                     bpy.ops.render.render(write_still=True)
