@@ -31,8 +31,11 @@ nav:
       - evaluate: commands/evaluate.md
       - baseline: commands/baseline.md
       - export: commands/export.md
+      - convert: commands/convert.md
       - survey: commands/survey.md
       - protocol: commands/protocol.md
+  - Datasets:
+      - Sequence format: datasets/sequence-format.md
   - Reference:
       - Outputs: reference/outputs.md
       - Configuration: reference/configuration.md

@@ -1,5 +1,5 @@
 """``blanketgen`` console script. Each command lives in the module of its kind (``run``:
-augment, demo; ``review``: report, preview, evaluate; ``study``: survey, protocol) and
+augment, demo; ``convert``: datasets into sequence files; ``review``: report, preview, evaluate; ``study``: survey, protocol) and
 imports what it needs when it runs (``export``: training formats), so the study and evaluation tools work without the
 optional dependency groups (blanketgen.extras)."""
 
@@ -12,7 +12,7 @@ import typer
 # typer vendors click: its exceptions are these, not the ``click`` package's.
 from typer._click.exceptions import ClickException, NoArgsIsHelpError, UsageError
 
-from blanketgen.cli import export, review, run, study, synth  # noqa: F401  (register the commands)
+from blanketgen.cli import convert, export, review, run, study, synth  # noqa: F401  (register the commands)
 from blanketgen.cli.common import app
 
 

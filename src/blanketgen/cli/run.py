@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 import time
 from pathlib import Path
@@ -38,9 +39,20 @@ def stage_table(times: StageTimes) -> Table:
 
 @app.command()
 def augment(
-    pw3d_root: Path = typer.Option(..., "--pw3d-root", help="3DPW root with sequenceFiles/ and imageFiles/"),
+    pw3d_root: Path | None = typer.Option(
+        None, "--pw3d-root", help="3DPW root with sequenceFiles/ and imageFiles/ (--dataset pw3d)"
+    ),
     out: Path = typer.Option(..., "--out", help="output folder (a new 3DPW root)"),
-    splits: str = typer.Option(",".join(SPLITS), "--splits", help="comma-separated: train,validation,test"),
+    dataset: str = typer.Option("pw3d", "--dataset", help="pw3d (a 3DPW root) or sequence (sequence files)"),
+    sequences_dir: Path | None = typer.Option(
+        None, "--sequences-dir", help="folder of sequence files, *.npz (--dataset sequence)"
+    ),
+    inputs: list[Path] | None = typer.Option(
+        None, "--input", help="a sequence file (--dataset sequence); repeat for several"
+    ),
+    splits: str | None = typer.Option(
+        None, "--splits", help="comma-separated: train,validation,test (default: all; a sequence file's own split)"
+    ),
     sequences: str | None = typer.Option(None, "--sequences", help="comma-separated sequence names"),
     body_model: str | None = typer.Option(None, "--body-model", help="anny (default) or smpl"),
     smpl_dir: Path | None = typer.Option(None, "--smpl-dir", help="folder with your SMPL model files"),
@@ -67,7 +79,7 @@ def augment(
     ),
     quiet: bool = typer.Option(False, "--quiet", help="no progress bar; warnings and errors only"),
 ) -> None:
-    """Augment a 3DPW-format root with simulated blankets (re-run the same command to resume)."""
+    """Augment a 3DPW-format root, or sequence files, with simulated blankets (re-run the same command to resume)."""
     from blanketgen.cli.tables import report_table
     from blanketgen.runner.augment import Augmenter
     from blanketgen.runner.manifest import ManifestError
@@ -92,13 +104,14 @@ def augment(
         )
     except ConfigError as err:
         fail(str(err))
+    split_list = tuple(s.strip() for s in splits.split(",") if s.strip()) if splits else None
+    names = {s.strip() for s in sequences.split(",")} if sequences else None
     try:
-        prepare_output(out, pw3d_root)  # before logs/ is made in it: refuse folders not ours
+        root, items = _input(dataset, pw3d_root, sequences_dir, inputs or [], split_list, names)
+        prepare_output(out, root)  # before logs/ is made in it: refuse folders not ours
     except DatasetError as err:
         fail(str(err))
     setup_logging(out, quiet)
-    split_list = tuple(s.strip() for s in splits.split(",") if s.strip())
-    names = {s.strip() for s in sequences.split(",")} if sequences else None
     t = time.perf_counter()
     one_torch_thread()  # the driver poses bodies too
     try:
@@ -110,7 +123,7 @@ def augment(
             render_gpus=render_gpus,
             progress=None if quiet else RunProgress(console),
         )
-        result = aug.run(pw3d_root, out, split_list, names)
+        result = aug.run(root, out, split_list or SPLITS, names, items)
     except RunInterrupted as err:
         fail(
             f"{err}; finished videos are kept in {out} and the jsons list them; re-run the same command to resume",
@@ -129,6 +142,35 @@ def augment(
     )
     console.print(f"{len(result.segments)} videos{resumed}, {result.frames} frames in {time.perf_counter() - t:.0f} s")
     typer.echo(f"augmented dataset: {out.resolve()}")
+
+
+def _input(
+    dataset: str,
+    pw3d_root: Path | None,
+    sequences_dir: Path | None,
+    inputs: list[Path],
+    splits: tuple[str, ...] | None,
+    names: set[str] | None,
+) -> tuple[Path, list[tuple[str, Path]] | None]:
+    """The input folder recorded in the output, and the sequence files (None: the 3DPW root's)."""
+    from blanketgen.datasets.sequence_file import list_sequence_files
+
+    if dataset == "pw3d":
+        if pw3d_root is None or sequences_dir is not None or inputs:
+            fail("--dataset pw3d reads --pw3d-root ROOT (--sequences-dir and --input are for --dataset sequence)")
+        return pw3d_root, None
+    if dataset != "sequence":
+        fail(f"--dataset {dataset!r}: allowed pw3d, sequence")
+    if pw3d_root is not None or (sequences_dir is None) == (not inputs):
+        fail("--dataset sequence reads either --sequences-dir DIR or --input FILE (repeated), not --pw3d-root")
+    sources = [sequences_dir] if sequences_dir is not None else inputs
+    items = list_sequence_files(sources, splits, names)
+    root = (
+        sequences_dir
+        if sequences_dir is not None
+        else Path(os.path.commonpath([p.absolute().parent for _, p in items]))
+    )
+    return root, items
 
 
 @app.command()

@@ -9,7 +9,6 @@ first 10 are SMPL's.
 
 from __future__ import annotations
 
-import numbers
 import pickle
 from pathlib import Path
 
@@ -20,85 +19,58 @@ from blanketgen.atomic import atomic_file
 from blanketgen.datasets.safe_pickle import UnsafePickleError, safe_load
 from blanketgen.datasets.scene_spec import SceneSpec, parse_scene
 from blanketgen.datasets.sequence import Cameras, ImageFiles, Sequence, Subject
+from blanketgen.datasets.validate import DatasetError, check_fps, check_name, validate_sequence
 
 SPLITS = ("train", "validation", "test")
 IMAGE_NAME = "image_{:05d}.jpg"
-
-
-class DatasetError(ValueError):
-    """A 3DPW file that cannot be used, with the file, field and frame named. Always one
-    line (a library's multi-line message is folded), so logs and terminals stay greppable."""
-
-    def __init__(self, message: object) -> None:
-        super().__init__(" ".join(str(message).split()))
 
 
 # Everything PIL raises on a bad file: truncated or corrupt (OSError, SyntaxError, ValueError)
 # and a header claiming more pixels than PIL agrees to decode (DecompressionBombError).
 IMAGE_ERRORS: tuple[type[Exception], ...] = (OSError, SyntaxError, ValueError, Image.DecompressionBombError)
 FPS = 30.0  # 3DPW's images and poses (its IMU poses are 60 Hz: poses_60Hz)
+# The pickle's names for the record's fields (datasets.validate.RECORD_FIELDS).
+FIELDS = {
+    "name": "sequence",
+    "frames": "imageFiles",
+    "frame_60hz": "img_frame_ids",
+    "K": "cam_intrinsics",
+    "R": "cam_poses",
+    "t": "cam_poses",
+    "gender": "genders",
+    "valid": "campose_valid",
+    "joints_world": "jointPositions",
+    "poses_60hz": "poses_60Hz",
+    "trans_60hz": "trans_60Hz",
+}
 
 
-def _array(
-    data: dict, key: str, path: Path, shape_tail: tuple[int, ...], n: int | None = None, subject: int | None = None
-) -> np.ndarray:
+def _array(data: dict, key: str, path: Path, subject: int | None = None) -> np.ndarray:
+    """The field as a float array; its shape and values are checked on the record
+    (datasets.validate)."""
     where = f"{path}: field '{key}'" + (f" (subject {subject})" if subject is not None else "")
     try:
         value = data[key] if subject is None else data[key][subject]
     except (TypeError, IndexError, KeyError):
         raise DatasetError(f"{where}: missing, or not a list with one entry per subject") from None
     try:
-        arr = np.asarray(value, dtype=np.float64)
+        return np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as err:
         raise DatasetError(f"{where} is not numeric: {err}") from None
-    if arr.ndim != 1 + len(shape_tail) or tuple(arr.shape[1:]) != shape_tail:
-        raise DatasetError(f"{where} must have shape (N, {', '.join(map(str, shape_tail))}), got {arr.shape}")
-    if n is not None and arr.shape[0] != n:
-        raise DatasetError(f"{where} has {arr.shape[0]} frames, cam_poses has {n}")
-    bad = ~np.isfinite(arr).reshape(arr.shape[0], -1).all(axis=1)
-    if bad.any():
-        raise DatasetError(f"{where} holds NaN or infinite values at frame {int(np.argmax(bad))}")
-    return arr
 
 
-def _read_60hz(data: dict, path: Path, n: int, n_subj: int) -> tuple[list | None, list | None, np.ndarray | None]:
+def _read_60hz(data: dict, path: Path, n_subj: int) -> tuple[list | None, list | None, np.ndarray | None]:
     """3DPW's IMU-rate poses and the 60 Hz sample each image was taken at."""
     frame_ids = None
     if data.get("img_frame_ids") is not None:
         try:
-            ids = np.asarray(data["img_frame_ids"], dtype=np.float64)
+            frame_ids = np.asarray(data["img_frame_ids"], dtype=np.float64)
         except (TypeError, ValueError):
             raise DatasetError(f"{path}: field 'img_frame_ids' is not a list of frame numbers") from None
-        if (
-            ids.ndim != 1
-            or len(ids) != n
-            or not np.isfinite(ids).all()
-            or (ids < 0).any()
-            or (ids != np.round(ids)).any()
-            or (np.diff(ids) <= 0).any()
-        ):
-            raise DatasetError(
-                f"{path}: field 'img_frame_ids' must be {n} increasing non-negative whole numbers (one per "
-                f"image), got shape {ids.shape}"
-            )
-        frame_ids = ids.astype(int)
-    has_p, has_t = data.get("poses_60Hz") is not None, data.get("trans_60Hz") is not None
-    if has_p != has_t:
-        raise DatasetError(
-            f"{path}: fields 'poses_60Hz' and 'trans_60Hz' come together; this file has only "
-            f"'{'poses_60Hz' if has_p else 'trans_60Hz'}'"
-        )
-    if not has_p:
-        return None, None, frame_ids
-    p60 = [_array(data, "poses_60Hz", path, (72,), None, s) for s in range(n_subj)]
-    t60 = [_array(data, "trans_60Hz", path, (3,), len(p60[s]), s) for s in range(n_subj)]
-    if frame_ids is not None:
-        for s in range(n_subj):
-            if frame_ids.max() >= len(p60[s]):
-                raise DatasetError(
-                    f"{path}: field 'img_frame_ids' points at 60 Hz sample {int(frame_ids.max())}, but "
-                    f"'poses_60Hz' (subject {s}) has {len(p60[s])}"
-                )
+        if np.isfinite(frame_ids).all() and (frame_ids == np.round(frame_ids)).all():
+            frame_ids = frame_ids.astype(np.int64)  # whole numbers, as the record holds them
+    p60 = [_array(data, "poses_60Hz", path, s) for s in range(n_subj)] if data.get("poses_60Hz") is not None else None
+    t60 = [_array(data, "trans_60Hz", path, s) for s in range(n_subj)] if data.get("trans_60Hz") is not None else None
     return p60, t60, frame_ids
 
 
@@ -139,12 +111,12 @@ def _read_sequence(path: Path, split: str | None, root: Path | str | None) -> Se
         if key not in data:
             raise DatasetError(f"{path}: missing field '{key}'")
 
-    cam_poses = _array(data, "cam_poses", path, (4, 4))
+    cam_poses = _array(data, "cam_poses", path)
+    if cam_poses.ndim != 3 or cam_poses.shape[1:] != (4, 4) or len(cam_poses) == 0:
+        raise DatasetError(f"{path}: field 'cam_poses' must have shape (N, 4, 4), got {cam_poses.shape}")
     n = cam_poses.shape[0]
-    if n == 0:
-        raise DatasetError(f"{path}: field 'cam_poses' has no frames")
     K = np.asarray(data["cam_intrinsics"], dtype=np.float64) if np.size(data["cam_intrinsics"]) == 9 else None
-    if K is None or not np.isfinite(K).all() or K[0, 0] <= 0 or K[1, 1] <= 0:
+    if K is None or not np.isfinite(K).all() or K.flat[0] <= 0 or K.flat[4] <= 0:
         raise DatasetError(f"{path}: field 'cam_intrinsics' must be a finite 3x3 matrix with positive focal lengths")
     K = K.reshape(3, 3)
 
@@ -152,12 +124,12 @@ def _read_sequence(path: Path, split: str | None, root: Path | str | None) -> Se
     for key in ("trans", "betas", "campose_valid"):
         if len(_subject_list(data, key, path)) != n_subj:
             raise DatasetError(f"{path}: field '{key}' has {len(data[key])} subjects, 'poses' has {n_subj}")
-    poses = [_array(data, "poses", path, (72,), n, s) for s in range(n_subj)]
-    trans = [_array(data, "trans", path, (3,), n, s) for s in range(n_subj)]
+    poses = [_array(data, "poses", path, s) for s in range(n_subj)]
+    trans = [_array(data, "trans", path, s) for s in range(n_subj)]
     betas = []
     for s in range(n_subj):
         b = np.asarray(data["betas"][s], dtype=np.float64)
-        if b.ndim != 1 or b.size < 10 or not np.isfinite(b[:10]).all():
+        if b.ndim != 1 or b.size < 10:
             raise DatasetError(
                 f"{path}: field 'betas' (subject {s}) must be one row of at least 10 finite values, got shape {b.shape}"
             )
@@ -165,11 +137,7 @@ def _read_sequence(path: Path, split: str | None, root: Path | str | None) -> Se
     valid = []
     for s in range(n_subj):
         v = np.asarray(data["campose_valid"][s]).reshape(-1)
-        if v.shape[0] != n:
-            raise DatasetError(
-                f"{path}: field 'campose_valid' (subject {s}) has {v.shape[0]} frames, cam_poses has {n}"
-            )
-        valid.append(v.astype(bool))
+        valid.append(v.astype(bool) if v.dtype.kind in "biuf" else v)
     genders = data.get("genders", ["n"] * n_subj)
     if (
         not isinstance(genders, (list, tuple))
@@ -183,33 +151,20 @@ def _read_sequence(path: Path, split: str | None, root: Path | str | None) -> Se
         if data.get(key) is not None and len(_subject_list(data, key, path)) != n_subj:
             raise DatasetError(f"{path}: field '{key}' has {len(data[key])} subjects, 'poses' has {n_subj}")
     joints = None
-    if data.get("jointPositions") is not None:
-        joints = [_array(data, "jointPositions", path, (72,), n, s).reshape(n, 24, 3) for s in range(n_subj)]
+    if data.get("jointPositions") is not None:  # (N, 72): SMPL's 24 joints, x y z each
+        joints = [_array(data, "jointPositions", path, s) for s in range(n_subj)]
+        joints = [j.reshape(len(j), 24, 3) if j.shape[1:] == (72,) else j for j in joints]
     poses2d = None
     if data.get("poses2d") is not None:  # OpenPose detections: x, y, confidence of COCO's 18 joints
-        poses2d = [_array(data, "poses2d", path, (3, 18), n, s) for s in range(n_subj)]
-    p60, t60, frame_ids = _read_60hz(data, path, n, n_subj)
-    fps = data.get("fps", FPS)
-    if isinstance(fps, bool) or not isinstance(fps, numbers.Real) or not 1.0 <= float(fps) <= 1000.0:
-        raise DatasetError(f"{path}: field 'fps' must be the video frame rate in [1, 1000] Hz, got {str(fps)[:40]!r}")
+        poses2d = [_array(data, "poses2d", path, s) for s in range(n_subj)]
+    p60, t60, frame_ids = _read_60hz(data, path, n_subj)
+    fps = check_fps(path, data.get("fps", FPS))
 
     name = data.get("sequence", path.stem)
     if isinstance(name, bytes):
         name = name.decode("utf-8", "replace")
-    if (
-        not isinstance(name, str)
-        or not name
-        or len(name) > 200
-        or "/" in name
-        or "\\" in name
-        or name in (".", "..")
-        or not name.isprintable()
-    ):
-        raise DatasetError(
-            f"{path}: field 'sequence' must be the sequence's name (a plain folder name under imageFiles/), "
-            f"got {str(name)[:40]!r}"
-        )
-    off = np.abs(cam_poses[:, 3] - [0.0, 0.0, 0.0, 1.0]).max(axis=1) > 1e-9
+    name = check_name(path, name, "sequence")
+    off = ~(np.abs(cam_poses[:, 3] - [0.0, 0.0, 0.0, 1.0]).max(axis=1) <= 1e-9)
     if off.any():
         raise DatasetError(
             f"{path}: field 'cam_poses' must be rigid transforms (last row 0, 0, 0, 1) at frame {int(np.argmax(off))}"
@@ -241,11 +196,11 @@ def _read_sequence(path: Path, split: str | None, root: Path | str | None) -> Se
                     size = im.size
             except IMAGE_ERRORS as err:
                 raise DatasetError(f"{frames.paths[0]}: unreadable image ({type(err).__name__}: {err})") from None
-    return Sequence(
+    record = Sequence(
         name=name,
         split=split or path.parent.name,
         path=path,
-        fps=float(fps),
+        fps=fps,
         subjects=subjects,
         cameras=cameras,
         frames=frames,
@@ -253,6 +208,7 @@ def _read_sequence(path: Path, split: str | None, root: Path | str | None) -> Se
         frame_60hz=frame_ids,
         scene=_scene(data, path),
     )
+    return validate_sequence(record, FIELDS)
 
 
 def _scene(data: dict, path: Path) -> SceneSpec | None:

@@ -85,10 +85,20 @@ class Augmenter:
         self.progress = progress
         self.chash = cfg.config_hash()
 
-    def run(self, root: Path, out: Path, splits: tuple[str, ...], sequences: set[str] | None = None) -> RunResult:
+    def run(
+        self,
+        root: Path,
+        out: Path,
+        splits: tuple[str, ...],
+        sequences: set[str] | None = None,
+        items: list[tuple[str, Path]] | None = None,
+    ) -> RunResult:
+        """Augment the 3DPW root ``root``, or the (split, sequence file) ``items`` when given
+        (``root`` then is the folder they came from, recorded as the input)."""
         root, out = Path(root), Path(out)
         prepare_output(out, root)
-        items = list_sequences(root, splits, sequences)
+        if items is None:
+            items = list_sequences(root, splits, sequences)
         if not items:
             raise DatasetError(f"{root}: no sequence files under sequenceFiles/{{{','.join(splits)}}}")
         if self.cfg.reference_json is not None:  # every split's reference file is found before any work

@@ -20,6 +20,8 @@ from blanketgen.camera import Intrinsics, interpolate_gaps
 from blanketgen.config import BlanketGenConfig
 from blanketgen.datasets.pw3d import IMAGE_ERRORS, DatasetError, read_sequence
 from blanketgen.datasets.sequence import ImageFiles, Sequence
+from blanketgen.datasets.sequence_file import SUFFIX as SEQUENCE_SUFFIX
+from blanketgen.datasets.sequence_file import read_sequence_file
 from blanketgen.simulate.quality import collider_speed_limit, max_body_speed
 
 log = logging.getLogger(__name__)
@@ -64,10 +66,21 @@ def valid_runs(valid: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.where(d == 1)[0].tolist(), np.where(d == -1)[0].tolist(), strict=True))
 
 
+def read_input(path: Path, split: str, root: Path) -> Sequence:
+    """The sequence in ``path``: a BlanketGen sequence file (datasets.sequence_file) or a
+    3DPW pickle whose images are under ``root``."""
+    if Path(path).suffix == SEQUENCE_SUFFIX:
+        return read_sequence_file(path, split)
+    return read_sequence(path, split, root)
+
+
 def build_context(cfg: BlanketGenConfig, body: BodyModel, pkl: Path, split: str, root: Path) -> SequenceContext:
-    seq = read_sequence(pkl, split, root)
+    seq = read_input(pkl, split, root)
     if seq.image_size is None:
-        raise DatasetError(f"{seq.path}: no images found at imageFiles/{seq.name}/image_00000.jpg")
+        where = (
+            f"{seq.frames.paths[0]}" if isinstance(seq.frames, ImageFiles) else f"imageFiles/{seq.name}/image_00000.jpg"
+        )
+        raise DatasetError(f"{seq.path}: no images found at {where}")
     intrinsics = _check_cameras(seq)
     _check_frames(seq, cfg)
     size = tuple(cfg.output.size) if cfg.output.size else seq.image_size
@@ -129,7 +142,10 @@ def _check_cameras(seq: Sequence) -> np.ndarray:
 def frame_path(seq: Sequence, frame: int) -> Path:
     """The image file of ``frame``: the runner reads frames from image files."""
     if not isinstance(seq.frames, ImageFiles):
-        raise DatasetError(f"{seq.path}: no image files known for sequence {seq.name}")
+        raise DatasetError(
+            f"{seq.path}: sequence {seq.name} names no image files; the runner reads frames from images "
+            "(write a video's frames as images and name them with an image pattern)"
+        )
     return seq.frames.paths[frame]
 
 
@@ -140,7 +156,7 @@ def _check_frames(seq: Sequence, cfg: BlanketGenConfig) -> None:
     if missing:
         raise DatasetError(
             f"{seq.path}: {len(missing)} of {n} frames have no image in {frame_path(seq, 0).parent} "
-            f"(first missing: {frame_path(seq, missing[0]).name}); the pickle and the image folder disagree"
+            f"(first missing: {frame_path(seq, missing[0]).name}); the sequence file and the image folder disagree"
         )
 
 
