@@ -33,6 +33,8 @@ nav:
       - export: commands/export.md
       - survey: commands/survey.md
       - protocol: commands/protocol.md
+  - Datasets:
+      - SLP: datasets/slp.md
   - Reference:
       - Outputs: reference/outputs.md
       - Configuration: reference/configuration.md

@@ -22,7 +22,7 @@ def _script(*args: str) -> subprocess.CompletedProcess:
     "args, usage, reason",
     [
         (["augment", "--bogus"], "Usage: blanketgen augment [OPTIONS]", "No such option: --bogus"),
-        (["evaluate", "--pred", "p.json"], "Usage: blanketgen evaluate [OPTIONS]", "Missing option '--gt'"),
+        (["evaluate", "--pred", "p.json"], "Usage: blanketgen evaluate [OPTIONS] [ROOT]", "Missing option '--gt'"),
         (
             ["augment", "--pw3d-root", "r", "--out", "o", "--workers", "abc"],
             "Usage: blanketgen augment [OPTIONS]",

@@ -5,8 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
+from typer._click.exceptions import MissingParameter
 
 from blanketgen.cli.common import app, console, fail, wide_console
+from blanketgen.cli.slp import SUBJECTS_HELP, EvalSet, baseline_slp, evaluate_slp, refuse_outside
 from blanketgen.cli.tables import baseline_table, metrics_table, report_table
 
 
@@ -63,14 +65,33 @@ def preview(
 
 @app.command()
 def evaluate(
-    gt: Path = typer.Option(..., "--gt", help="our HybrIK json (3D) or COCO keypoints json (2D)"),
-    pred: Path = typer.Option(..., "--pred", help="predictions: json or npz (formats in the README)"),
+    ctx: typer.Context,
+    root: Path | None = typer.Argument(None, metavar="ROOT", help="with --dataset slp: the SLP root (holds danaLab/)"),
+    dataset: EvalSet = typer.Option(
+        EvalSet.output, "--dataset", help="output (--gt, --pred) or slp (ROOT, --predictions)"
+    ),
+    gt: Path | None = typer.Option(None, "--gt", help="our HybrIK json (3D) or COCO keypoints json (2D)"),
+    pred: Path | None = typer.Option(None, "--pred", help="predictions: json or npz (formats in the README)"),
+    predictions: Path | None = typer.Option(
+        None, "--predictions", help="with --dataset slp: json list of {image_id, keypoints} (docs/datasets/slp.md)"
+    ),
+    subjects: str | None = typer.Option(None, "--subjects", help=SUBJECTS_HELP),
+    split: str | None = typer.Option(None, "--split", help="with --dataset slp: train or test (SLP's split)"),
     joints: str = typer.Option("h36m14", "--joints", help="3D joint set: h36m14 or smpl24"),
     out: Path | None = typer.Option(None, "--out", help="folder for metrics.json, metrics.csv and plots"),
     pred_units: str = typer.Option("m", "--pred-units", help="3D prediction units: m or mm"),
     allow_missing: bool = typer.Option(False, "--allow-missing", help="evaluate the people that have a prediction"),
 ) -> None:
-    """HPE error against the ground truth: all joints, visible vs hidden, by blanket coverage, per sequence."""
+    """HPE error against the ground truth: all joints, visible vs hidden, by blanket coverage, per sequence;
+    --dataset slp: PCKh and PCK per SLP cover condition."""
+    if dataset is EvalSet.slp:
+        refuse_outside(dataset, gt=gt, pred=pred)
+        return evaluate_slp(root, predictions, subjects, split, out)
+    refuse_outside(dataset, root=root, predictions=predictions, subjects=subjects, split=split)
+    for value, name in ((gt, "--gt"), (pred, "--pred")):
+        if value is None:
+            raise MissingParameter(ctx=ctx, param_hint=f"'{name}'", param_type="option")
+    assert gt is not None and pred is not None
     from blanketgen.metrics.evaluate import evaluate as run_eval
     from blanketgen.metrics.ground_truth import EvaluationError, load_ground_truth
     from blanketgen.metrics.outputs import write_outputs
@@ -93,9 +114,15 @@ def evaluate(
 
 @app.command()
 def baseline(
-    out: Path = typer.Argument(..., help="a BlanketGen output folder (an augmented root)"),
+    out: Path = typer.Argument(
+        ..., help="a BlanketGen output folder (an augmented root), or with --dataset slp the SLP root"
+    ),
     dest: Path = typer.Option(..., "--out", help="folder for the COCO results, baseline.json and baseline.png"),
-    split: str = typer.Option("test", "--split", help="train, validation or test"),
+    dataset: EvalSet = typer.Option(EvalSet.output, "--dataset", help="output (a BlanketGen output) or slp"),
+    split: str | None = typer.Option(
+        None, "--split", help="train, validation or test (default test); slp: train or test"
+    ),
+    subjects: str | None = typer.Option(None, "--subjects", help=SUBJECTS_HELP),
     model: str = typer.Option(
         "blazepose", "--model", help="blazepose, or MODULE:FUNC: f(rgb, bbox) -> COCO-17 [x, y, score]"
     ),
@@ -104,7 +131,13 @@ def baseline(
     ),
     quiet: bool = typer.Option(False, "--quiet", help="no progress bar"),
 ) -> None:
-    """Run a 2D pose model on the augmented frames and on their originals; PCK and NME, original vs augmented."""
+    """Run a 2D pose model on the augmented frames and on their originals; PCK and NME, original vs augmented;
+    --dataset slp: on SLP's uncover, cover1 and cover2 frames."""
+    if dataset is EvalSet.slp:
+        refuse_outside(dataset, source_root=source_root)
+        return baseline_slp(out, dest, model, subjects, split, quiet)
+    refuse_outside(dataset, subjects=subjects)
+    split = split or "test"
     from rich.progress import Progress
 
     from blanketgen.extras import MissingExtra

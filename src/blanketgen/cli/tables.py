@@ -86,3 +86,32 @@ def baseline_table(summary: dict, per_joint: bool = False) -> Table:
         ]
         t.add_row(r["group"], r["subset"], str(r["joints"]), *vals)
     return t
+
+
+SLP_METRICS = ("pckh@0.5", "pck@0.05", "pck@0.1", "nme")
+
+
+def _cell(v: float | None) -> str:
+    return "-" if v is None else f"{v:.3f}"
+
+
+def slp_table(table: dict, per_joint: bool = False) -> Table:
+    """``baseline``/``evaluate --dataset slp``: per cover condition, or PCKh@0.5 per joint."""
+    rows = [*table["conditions"].items(), ("all", table["all"])]
+    who = table.get("model", "predictions")
+    t = Table(
+        title=f"{who} on SLP ({len(table['subjects'])} subjects)" + (", PCKh@0.5 per joint" if per_joint else ""),
+        caption="PCKh: head top to thorax; PCK and NME: the joints' box, side max(w, h); missed: no prediction",
+    )
+    if per_joint:
+        t.add_column("joint")
+        for name, _ in rows:
+            t.add_column(name, justify="right")
+        for joint in table["all"]["per_joint"]:
+            t.add_row(joint, *(_cell(g["per_joint"][joint]["pckh@0.5"]) for _, g in rows))
+        return t
+    for c in ("condition", "images", "missed", *SLP_METRICS):
+        t.add_column(c, justify="left" if c == "condition" else "right")
+    for name, g in rows:
+        t.add_row(name, str(g["images"]), str(g["missed"]), *(_cell(g[m]) for m in SLP_METRICS))
+    return t

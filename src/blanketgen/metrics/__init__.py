@@ -116,15 +116,17 @@ def pck_2d(
     norm: np.ndarray | None = None,
     visible: np.ndarray | None = None,
     per_joint: bool = False,
+    inclusive: bool = False,
 ):
     """2D PCK: distance below ``threshold`` x ``norm`` (per frame, e.g. bbox size; pixels if None).
 
-    ``visible`` (N, J) selects the labelled joints; the mean is over those.
+    ``visible`` (N, J) selects the labelled joints; the mean is over those. ``inclusive``
+    counts a distance equal to the limit as correct (SLP's and MPII's PCKh rule).
     """
     pred, gt = _check(pred, gt, (2,))
     err = joint_errors(pred, gt)
     limit = threshold * (np.ones(len(err)) if norm is None else np.asarray(norm, float))[:, None]
-    hit = (err < limit).astype(float)
+    hit = ((err <= limit) if inclusive else (err < limit)).astype(float)
     return _masked_mean(hit, visible, per_joint)
 
 
