@@ -36,6 +36,7 @@ nav:
       - protocol: commands/protocol.md
   - Datasets:
       - Sequence format: datasets/sequence-format.md
+      - SLP: datasets/slp.md
   - Reference:
       - Outputs: reference/outputs.md
       - Configuration: reference/configuration.md
