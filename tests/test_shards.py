@@ -1,10 +1,14 @@
 """`blanketgen export webdataset`: shards that webdataset and a PyTorch DataLoader read back,
 one sample per annotated person, matching the jsons."""
 
+import io
 import json
 import shutil
+from pathlib import Path
 
+import numpy as np
 import pytest
+from PIL import Image
 
 from blanketgen.cli import main
 
@@ -72,3 +76,26 @@ def test_a_failed_export_leaves_the_earlier_shards_alone(demo_out, tmp_path, cap
     assert write(shards / "test", Shards(iter([]), 2)) == 0
     assert {p.name: p.read_bytes() for p in shards.glob("*.tar")} == before
     assert sorted(p.name for p in shards.iterdir()) == sorted(before)  # no hidden folders left behind
+
+
+def test_a_real_outputs_originals_are_its_source_frames(demo_out, tmp_path):
+    import webdataset as wds
+
+    aug = demo_out / "augmented"
+    shards = tmp_path / "mix"
+    assert main(["export", "webdataset", str(aug), "--out", str(shards), "--split", "test", "--mix-original", "1"]) == 0
+    root = json.loads((aug / "segments.json").read_text())["pw3d_root"]
+    got = list(wds.WebDataset(sorted(str(p) for p in shards.glob("test-*.tar")), shardshuffle=False).decode())
+    originals = [s for s in got if s["meta.json"]["kind"] == "original"]
+    assert len(originals) == len(got) // 2 == 3
+    for s in originals:
+        im = s["coco.json"]["image"]
+        source = Path(root) / "imageFiles" / im["source_sequence"] / f"image_{im['source_frame']:05d}.jpg"
+        size = (im["width"], im["height"])
+        with Image.open(source) as frame:
+            if frame.size == size:
+                assert s["jpg"] == source.read_bytes()
+                continue
+            expected = np.asarray(frame.convert("RGB").resize(size, Image.Resampling.LANCZOS), dtype=float)
+        written = np.asarray(Image.open(io.BytesIO(s["jpg"])).convert("RGB"), dtype=float)
+        assert written.shape == expected.shape and np.abs(written - expected).mean() < 3  # JPEG's loss only
