@@ -24,6 +24,7 @@ nav:
   - Getting started: getting-started.md
   - Commands:
       - augment: commands/augment.md
+      - composite: commands/composite.md
       - demo: commands/demo.md
       - synth: commands/synth.md
       - report: commands/report.md

@@ -1,5 +1,5 @@
 """``blanketgen`` console script. Each command lives in the module of its kind (``run``:
-augment, demo; ``review``: report, preview, evaluate; ``study``: survey, protocol) and
+augment, demo, composite; ``review``: report, preview, evaluate; ``study``: survey, protocol) and
 imports what it needs when it runs (``export``: training formats), so the study and evaluation tools work without the
 optional dependency groups (blanketgen.extras)."""
 

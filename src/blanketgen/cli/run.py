@@ -1,4 +1,4 @@
-"""The commands that simulate and render: ``augment`` and ``demo``."""
+"""The commands that simulate and render: ``augment`` and ``demo``; ``composite`` rebuilds frames from layers."""
 
 from __future__ import annotations
 
@@ -227,3 +227,24 @@ def _demo_baseline(augmented: Path, quiet: bool) -> Path | None:
     wide_console().print(baseline_table(run.summary()))
     console.print(f"baseline: {time.perf_counter() - t:.0f} s ({run.files[-2].resolve()})")
     return write_html_report(augmented)
+
+
+@app.command()
+def composite(
+    out: Path = typer.Argument(..., help="an output folder of a run with output.layers: true"),
+    originals: Path = typer.Option(..., "--originals", help="the original frames' root (3DPW: imageFiles/<sequence>/)"),
+    dest: Path = typer.Option(..., "--out", help="folder for the rebuilt frames (imageFiles/<split>/...)"),
+    quiet: bool = typer.Option(False, "--quiet", help="no progress bar"),
+) -> None:
+    """Rebuild the augmented frames from an output folder's blanket layers and the original frames."""
+    from rich.progress import Progress
+
+    from blanketgen.runner.recomposite import CompositeError, composite_folder
+
+    with Progress(console=console, disable=quiet, transient=True) as bar:
+        task = bar.add_task("compositing", total=None)
+        try:
+            n = composite_folder(out, originals, dest, lambda k, total: bar.update(task, completed=k, total=total))
+        except (CompositeError, OSError) as err:
+            fail(str(err))
+    typer.echo(f"wrote {n} frames under {(dest / 'imageFiles').resolve()}")

@@ -126,6 +126,11 @@ class OutputConfig(_Strict):
 
     size: tuple[int, int] | None = Field(None, description="output width x height; None = the original size")
     jpeg_quality: int = Field(95, ge=1, le=100)
+    layers: bool = Field(
+        False,
+        description="also write each frame's blanket as a straight-alpha RGBA PNG under OUT/layers/ "
+        "(bodies and bed held out), which `blanketgen composite` turns back into the frames",
+    )
 
     @field_validator("size")
     @classmethod

@@ -10,13 +10,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from PIL import Image
 
 from blanketgen.body.base import BodyModel, PosedBodies
 from blanketgen.body.checks import skeleton_problem
 from blanketgen.body.hands import check_hand
 from blanketgen.body.skeleton import forward_kinematics, rest_skeleton
 from blanketgen.camera import Intrinsics, interpolate_gaps
+from blanketgen.composite import read_original
 from blanketgen.config import BlanketGenConfig
 from blanketgen.datasets.pw3d import IMAGE_ERRORS, DatasetError, read_sequence
 from blanketgen.datasets.sequence import ImageFiles, Sequence
@@ -147,11 +147,7 @@ def _check_frames(seq: Sequence, cfg: BlanketGenConfig) -> None:
 def load_frame(seq: Sequence, frame: int, size: tuple[int, int]) -> np.ndarray:
     path = frame_path(seq, frame)
     try:
-        with Image.open(path) as src:
-            im = src.convert("RGB")
-            if im.size != size:
-                im = im.resize(size, Image.Resampling.LANCZOS)
-            return np.asarray(im)
+        return read_original(path, size)
     except FileNotFoundError:
         raise DatasetError(f"{path}: missing frame {frame} of sequence {seq.name}") from None
     except IMAGE_ERRORS as err:

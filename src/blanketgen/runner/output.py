@@ -24,6 +24,14 @@ def video_dir(out: Path, split: str, seq: str, subject: int, start: int) -> Path
     return Path(out) / "imageFiles" / split / seq / video_name(seq, subject, start)
 
 
+def layers_dir(frames_dir: Path) -> Path:
+    """Where output.layers writes a video's blanket layers: ``OUT/layers/...`` mirrors the
+    frames' ``OUT/imageFiles/...`` (a ``.partial`` folder maps to its ``.partial`` twin)."""
+    d = Path(frames_dir)
+    out = d.parents[3]
+    return out / "layers" / d.relative_to(out / "imageFiles")
+
+
 def partial_dir(out: Path, split: str, seq: str, subject: int, start: int) -> Path:
     """Where a video's frames are rendered before the finished video is renamed into place."""
     d = video_dir(out, split, seq, subject, start)

@@ -28,14 +28,14 @@ from blanketgen.annotate.reference import (
 from blanketgen.body.base import PosedBodies
 from blanketgen.body.joints import coco_from_smpl
 from blanketgen.camera import project, world_to_camera
-from blanketgen.composite import alpha_over
+from blanketgen.composite import to_layer, write_augmented, write_layer
 from blanketgen.config import BlanketGenConfig
 from blanketgen.datasets.pw3d import IMAGE_NAME
 from blanketgen.datasets.sequence import Sequence
 from blanketgen.mesh.grid import quads_to_triangles
 from blanketgen.render.base import BlanketLook, Renderer, RenderFrame, RenderJob
 from blanketgen.runner.context import SequenceContext, load_frame
-from blanketgen.runner.output import video_name
+from blanketgen.runner.output import layers_dir, video_name
 from blanketgen.runner.scene import blanket_colors, segment_scene, sequence_settings
 from blanketgen.runner.tasks import ALL
 
@@ -96,13 +96,20 @@ def render_chunk(
     seconds["render"] = time.perf_counter() - t
 
     t = time.perf_counter()
+    layer_dir = layers_dir(video_dir)
+    if cfg.output.layers and scenes is None:
+        layer_dir.mkdir(parents=True, exist_ok=True)
     for k, rgba in enumerate(renders):
         f = start + a + k
+        image_name = IMAGE_NAME.format(f)
         if scenes is not None:
             image = (np.clip(scenes[k][..., :3], 0.0, 1.0) * 255.0).round().astype(np.uint8)
-        else:
-            image = alpha_over(load_frame(seq, f, (K.width, K.height)), rgba)
-        Image.fromarray(image).save(video_dir / IMAGE_NAME.format(f), quality=cfg.output.jpeg_quality)
+            Image.fromarray(image).save(video_dir / image_name, quality=cfg.output.jpeg_quality)
+            continue
+        layer = to_layer(rgba)  # the frame is made from what a layer PNG stores, written or not
+        if cfg.output.layers:
+            write_layer(layer, layer_dir / Path(image_name).with_suffix(".png"))
+        write_augmented(load_frame(seq, f, (K.width, K.height)), layer, video_dir / image_name, cfg.output.jpeg_quality)
     seconds["composite"] = time.perf_counter() - t
 
     t = time.perf_counter()

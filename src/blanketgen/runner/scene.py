@@ -53,6 +53,11 @@ def sequence_settings(ctx: SequenceContext, section: Section, name: str) -> Sect
         ) from None
 
 
+def frames_hash(cfg: BlanketGenConfig) -> str:
+    """The config hash less output.layers, which adds files but does not change the frames."""
+    return cfg.model_copy(update={"output": cfg.output.model_copy(update={"layers": False})}).config_hash()
+
+
 def blanket_colors(
     cfg: BlanketGenConfig,
     seq: str,
@@ -65,7 +70,7 @@ def blanket_colors(
     a synthetic sequence's blanket preset (``preset``, its RGB) when it has one."""
     if preset is not None:
         return [(float(preset[0]), float(preset[1]), float(preset[2]))] * count
-    rng = segment_rng(cfg.seed, seq, subject, start, cfg.config_hash())
+    rng = segment_rng(cfg.seed, seq, subject, start, frames_hash(cfg))
     return [(float(r), float(g), float(b)) for r, g, b in rng.uniform(0.0, 1.0, (count, 3))]
 
 

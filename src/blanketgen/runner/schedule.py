@@ -21,7 +21,7 @@ from blanketgen.config import BlanketGenConfig
 from blanketgen.datasets.pw3d import DatasetError
 from blanketgen.runner.executors import Executor
 from blanketgen.runner.manifest import Manifest
-from blanketgen.runner.output import RunInterrupted, disk_error, partial_dir, video_dir, video_name
+from blanketgen.runner.output import RunInterrupted, disk_error, layers_dir, partial_dir, video_dir, video_name
 from blanketgen.runner.plan import Chain
 from blanketgen.runner.progress import RunProgress
 from blanketgen.runner.tasks import (
@@ -104,6 +104,7 @@ class Scheduler:
             if not clean:  # half-rendered videos are not kept (a resume would redo them anyway)
                 for seg in self.pending.values():
                     shutil.rmtree(self._partial(seg.ref), ignore_errors=True)
+                    shutil.rmtree(layers_dir(self._partial(seg.ref)), ignore_errors=True)
         return self.skipped
 
     def _take(self, free: int) -> Task:
@@ -156,6 +157,7 @@ class Scheduler:
             sid, str(self.out), str(self.root), chain.pkl, chain.split, chain.subject, start, chain.run_end, chain.index
         )
         shutil.rmtree(self._partial(ref), ignore_errors=True)
+        shutil.rmtree(layers_dir(self._partial(ref)), ignore_errors=True)
         wd = work_dir(self.out, sid)
         for old in [
             *wd.glob("chunk_*.json"),
@@ -257,9 +259,10 @@ class Scheduler:
         end = sim.outcome.end
         m = end - ref.start
         if m:
-            if final.exists():
-                shutil.rmtree(final)
-            os.replace(self._partial(ref), final)
+            layers = layers_dir(self._partial(ref))
+            if layers.exists():  # output.layers; before the frames, whose folder marks the video finished
+                self._move(layers, layers_dir(final))
+            self._move(self._partial(ref), final)
         after = self._next(chain, ref.start, end, sim.outcome.reason)
         record = SegmentSummary(
             chain.split,
@@ -279,6 +282,13 @@ class Scheduler:
         del self.pending[ref.id]
         if m:
             log.info("%s: frames %d-%d (%s)", name, ref.start, end - 1, sim.outcome.reason)
+
+    @staticmethod
+    def _move(partial: Path, final: Path) -> None:
+        """A finished video's folder into place, replacing what an earlier run left there."""
+        if final.exists():
+            shutil.rmtree(final)
+        os.replace(partial, final)
 
     def _tick(self, frames: int, worker: str | None) -> None:
         if self.progress and frames:
