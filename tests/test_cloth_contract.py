@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from blanketgen.config import BlanketGenConfig
+from blanketgen.config import BlanketGenConfig, ClothConfig
 from blanketgen.mesh.grid import grid
 from blanketgen.mesh.inside import distance_to_mesh, inside
 from blanketgen.mesh.subdivision import grid_size, grid_triangles, subdivide_grid
@@ -291,7 +291,12 @@ def test_newton_takes_the_physical_cloth_settings_in_its_own_units(job):
     from blanketgen.newton.cloth import _warp
     from blanketgen.newton.worlds import Worlds
 
-    j, _ = job
+    knee, _ = job
+    default = ClothConfig()  # the job's own cloth is per vertex as the synth presets' (knee_job)
+    cloth = knee.settings.model_copy(
+        update={"mass_per_area_kg_m2": default.mass_per_area_kg_m2, "air_damping_n_s_m3": default.air_damping_n_s_m3}
+    )
+    j = ClothJob(knee.colliders, knee.blankets, knee.plan, cloth, knee.settle_frames, fps=knee.fps)
     wp, newton = _warp("cpu")
     with wp.ScopedDevice("cpu"):
         model = Worlds(wp, newton, [j]).solver.model
