@@ -147,6 +147,34 @@ def test_no_package_cycle():
     assert cycle(package_graph()) is None
 
 
+# The pipeline's layers, low to high (docs/architecture.md): a package may import its own layer's
+# and lower ones, never a higher one. The engine packages sit above the interfaces they implement.
+LAYERS = (
+    {"camera", "atomic", "device", "silence", "extras", "mesh", "plugins"},
+    {"config"},
+    {"datasets", "body"},
+    {"scene"},
+    {"simulate", "render"},
+    {"blender", "newton", "raster"},
+    {"composite", "annotate"},
+    {"metrics", "preview"},
+    {"hpe"},
+    {"browse", "study"},
+    {"runner"},
+    {"synth"},
+    {"cli", "config_reference", "testing"},
+)
+
+
+def test_every_package_imports_only_its_layer_and_below():
+    level = {name: k for k, layer in enumerate(LAYERS) for name in layer}
+    graph = package_graph()
+    packages = set(graph) | {b for deps in graph.values() for b in deps}
+    assert packages <= set(level), f"packages without a layer: {sorted(packages - set(level))}"
+    upward = sorted((a, b) for a, deps in graph.items() for b in deps if level[b] > level[a])
+    assert upward == [], f"imports that run up the layers: {upward}"
+
+
 def test_the_config_imports_no_backend_registry_and_quality_control_no_annotation():
     edges = {(package(a), package(b)) for a, b in module_edges()}
     assert not {("config", "render"), ("config", "simulate"), ("simulate", "annotate")} & edges
