@@ -37,6 +37,7 @@ nav:
       - protocol: commands/protocol.md
   - Datasets:
       - Sequence format: datasets/sequence-format.md
+      - Fit3D: datasets/fit3d.md
       - SLP: datasets/slp.md
   - Reference:
       - Outputs: reference/outputs.md

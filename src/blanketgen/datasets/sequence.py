@@ -50,7 +50,8 @@ class Subject:
 class Cameras:
     """The camera of every frame: K (N, 3, 3) intrinsics in pixels of the original frames;
     R (N, 3, 3) and t (N, 3) world -> camera (x_cam = R x_world + t); dist (N, 5) OpenCV's
-    lens distortion (k1, k2, p1, p2, k3) or None for a distortion-free lens."""
+    lens distortion (k1, k2, p1, p2, k3), or (N, 12) OpenCV's longer vector (then k4, k5, k6
+    and the thin-prism s1..s4), or None for a distortion-free lens."""
 
     K: np.ndarray
     R: np.ndarray

@@ -124,7 +124,8 @@ def _check_cameras(f: _Names, seq: Sequence) -> int:
     if bad.any():
         raise f.fail("K", f"must have positive focal lengths and last row 0, 0, 1 at frame {int(np.argmax(bad))}")
     if cams.dist is not None:
-        _array(f, "dist", cams.dist, (5,), n)
+        width = np.shape(cams.dist)[-1] if np.ndim(cams.dist) == 2 else 5
+        _array(f, "dist", cams.dist, (12 if width == 12 else 5,), n)
     return n
 
 
