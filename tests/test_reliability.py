@@ -126,7 +126,7 @@ def test_another_config_in_the_same_folder_is_refused_in_one_line_naming_what_di
     err = capsys.readouterr().err
     assert rc == 2, err
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
-    assert "cloth.newton.steps_per_frame 24 -> 20" in err and "seed 0 -> 7" in err and "output version 3, now 3" in err
+    assert "cloth.newton.steps_per_frame 24 -> 20" in err and "seed 0 -> 7" in err and "output version 4, now 4" in err
     assert snapshot(out) == before
 
 

@@ -58,6 +58,21 @@ def project(points_cam: np.ndarray, K: Intrinsics) -> np.ndarray:
     return np.stack([K.fx * p[..., 0] / z + K.cx, K.fy * p[..., 1] / z + K.cy], axis=-1)
 
 
+def project_distorted(points_cam: np.ndarray, K: Intrinsics, dist: np.ndarray | None) -> np.ndarray:
+    """(..., 3) camera-frame points -> (..., 2) pixels through a lens with OpenCV's distortion
+    ``dist`` (k1, k2, p1, p2, k3), applied to the normalised coordinates; None: a pinhole."""
+    if dist is None:
+        return project(points_cam, K)
+    k1, k2, p1, p2, k3 = (float(d) for d in np.asarray(dist, dtype=np.float64).reshape(5))
+    p = np.asarray(points_cam, dtype=np.float64)
+    x, y = p[..., 0] / p[..., 2], p[..., 1] / p[..., 2]
+    r2 = x * x + y * y
+    radial = 1 + k1 * r2 + k2 * r2**2 + k3 * r2**3
+    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+    return np.stack([K.fx * xd + K.cx, K.fy * yd + K.cy], axis=-1)
+
+
 def world_to_camera(points_world: np.ndarray, extrinsic: np.ndarray) -> np.ndarray:
     """Apply a 4x4 world -> camera matrix to (..., 3) points."""
     E = np.asarray(extrinsic, dtype=np.float64)

@@ -5,8 +5,9 @@ Per image: id, file_name, sequence, width, height, cam_param{focal, princpt}; th
 smpl_param{shape[10], pose[72] (global orientation in the camera frame), trans[3] (camera
 frame, SMPL's root-joint convention), gender}, h36m_joints (17x3), smpl_joint_cam (24x3),
 smpl_joint_img (24x3: u px, v px, camera depth m); all metres, camera frame. Our label
-fields (``label_fields``) and extras (source_sequence, source_frame, person_id, video) are
-ignored by HybrIK.
+fields (``label_fields``), the dataset's own joints (``dataset_joints_cam`` J x 3 m and
+``dataset_joints_img`` J x 2 px, the lens distortion applied) and extras (source_sequence,
+source_frame, person_id, video) are ignored by HybrIK.
 NB: HybrIK caches ``json/<name>.json.pt`` and then ignores the json: delete that cache
 after re-generating.
 """
@@ -22,7 +23,7 @@ from blanketgen.annotate.labels import SubjectLabels
 from blanketgen.annotate.people import FormatError, LabelledPerson, coverage_value, each_annotation, read_coco_like
 from blanketgen.atomic import write_json_atomic
 from blanketgen.body.joints import SMPL24, h36m_from_smpl
-from blanketgen.camera import Intrinsics, project, smpl_to_camera, world_to_camera
+from blanketgen.camera import Intrinsics, project, project_distorted, smpl_to_camera, world_to_camera
 
 # Our per-annotation label fields (24 SMPL joints each), in the order they are written.
 VISIBILITY, HIDDEN_BY_BLANKET, HIDDEN_BY_BODY, IN_IMAGE, COVERAGE = (
@@ -47,6 +48,7 @@ class FrameGroundTruth:
     root_rest: np.ndarray  # (3,) J0 for the trans convention
     vertices_world: np.ndarray | None = None  # for the bbox
     h36m_world: np.ndarray | None = None  # exact H36M joints when a regressor exists
+    dataset_joints_world: np.ndarray | None = None  # (J, 3) the dataset's own joints; None: joints_world
 
 
 @dataclass(frozen=True)
@@ -62,6 +64,8 @@ class CameraGroundTruth:
     betas: np.ndarray
     gender: str
     bbox: list[float]  # x, y, w, h of the whole projected body
+    dataset_joints_cam: np.ndarray  # (J, 3) m, the dataset's own joints
+    dataset_joints_img: np.ndarray  # (J, 2) px, through the lens (its distortion applied)
 
 
 def bbox_xywh(points_px: np.ndarray, width: int, height: int, pad: float = 0.0) -> list[float]:
@@ -71,8 +75,13 @@ def bbox_xywh(points_px: np.ndarray, width: int, height: int, pad: float = 0.0) 
     return [float(lo[0]), float(lo[1]), float(hi[0] - lo[0]), float(hi[1] - lo[1])]
 
 
-def to_camera(K: Intrinsics, extrinsic: np.ndarray, s: FrameGroundTruth) -> CameraGroundTruth:
+def to_camera(
+    K: Intrinsics, extrinsic: np.ndarray, s: FrameGroundTruth, dist: np.ndarray | None = None
+) -> CameraGroundTruth:
+    """``dist``: the lens's OpenCV distortion (k1, k2, p1, p2, k3), applied to the dataset's
+    joints only (the render, and so the body's labels, are a pinhole's)."""
     j_cam = world_to_camera(s.joints_world, extrinsic)
+    d_cam = world_to_camera(s.joints_world if s.dataset_joints_world is None else s.dataset_joints_world, extrinsic)
     j_img = np.concatenate([project(j_cam, K), j_cam[:, 2:3]], axis=1)
     h36m = world_to_camera(s.h36m_world, extrinsic) if s.h36m_world is not None else h36m_from_smpl(j_cam)
     orient, trans_cam = smpl_to_camera(s.pose[:3], s.trans, s.root_rest, extrinsic)
@@ -87,7 +96,14 @@ def to_camera(K: Intrinsics, extrinsic: np.ndarray, s: FrameGroundTruth) -> Came
         s.betas,
         s.gender,
         bbox_xywh(pts, K.width, K.height),
+        d_cam,
+        project_distorted(d_cam, K, dist),
     )
+
+
+def dataset_joints(gt: CameraGroundTruth) -> dict:
+    """The dataset's own joints, as both jsons carry them."""
+    return {"dataset_joints_cam": gt.dataset_joints_cam.tolist(), "dataset_joints_img": gt.dataset_joints_img.tolist()}
 
 
 def label_fields(lab: SubjectLabels) -> dict:
@@ -121,6 +137,7 @@ def annotation(gt: CameraGroundTruth, labels: SubjectLabels | None = None) -> di
         "h36m_joints": gt.h36m_cam.tolist(),
         "smpl_joint_cam": gt.joints_cam.tolist(),
         "smpl_joint_img": gt.joints_img.tolist(),
+        **dataset_joints(gt),
         **(label_fields(labels) if labels is not None else {}),
     }
 

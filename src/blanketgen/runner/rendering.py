@@ -14,7 +14,7 @@ import numpy as np
 from PIL import Image
 
 from blanketgen.annotate.coco import coco_person
-from blanketgen.annotate.hybrik import FrameGroundTruth, annotation, image_entry, to_camera
+from blanketgen.annotate.hybrik import FrameGroundTruth, annotation, dataset_joints, image_entry, to_camera
 from blanketgen.annotate.labels import label_frame
 from blanketgen.annotate.records import FrameRecord
 from blanketgen.annotate.reference import (
@@ -43,6 +43,12 @@ from blanketgen.runner.tasks import ALL
 def _landmarks(body: PosedBodies, f: int) -> np.ndarray:
     """COCO's five face points of frame f: on the mesh when the model has them."""
     return body.face[f] if body.face is not None else coco_from_smpl(body.joints[f])[:5]
+
+
+def _dataset_joints(seq: Sequence, q: int, f: int) -> np.ndarray | None:
+    """Subject q's own joints of frame f (3DPW's jointPositions), None where the dataset has none."""
+    joints = seq.subjects[q].joints_world
+    return None if joints is None else np.asarray(joints[f], dtype=np.float64).reshape(-1, 3)
 
 
 def reference_frame(cfg: BlanketGenConfig, seq: Sequence, f: int) -> ReferenceFrame | None:
@@ -197,7 +203,9 @@ def _frame_record(
                 root_rest=ctx.root_rest[q],
                 vertices_world=bd.vertices[f],
                 h36m_world=bd.h36m[f] if bd.h36m is not None else None,
+                dataset_joints_world=_dataset_joints(seq, q, f),
             ),
+            seq.cameras.dist[f] if seq.cameras.dist is not None else None,
         )
         ann = annotation(gt, lab)
         if cfg.reference_json is not None:  # HybrIK's own annotation of this person, where it has one
@@ -217,6 +225,7 @@ def _frame_record(
                 person_id=q,
                 video=name,
                 source_frame=f,
+                **dataset_joints(gt),
             )
         )
     extra: dict = {"covered": covered} if all_covered else {}
