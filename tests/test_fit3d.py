@@ -94,6 +94,19 @@ def test_opencv_projection_reproduces_fit3d_lens(root: Path) -> None:
     assert np.abs(uv[:, 0] - reference).max() < 0.01
 
 
+def test_the_labels_projection_reproduces_fit3d_lens(root: Path) -> None:
+    """camera.project_distorted, which writes dataset_joints_img, takes the record's 12
+    coefficients as OpenCV does: Fit3D's own formula to within 0.01 px."""
+    from blanketgen.camera import Intrinsics, project_distorted
+
+    seq = read_fit3d(root, "train", "s03", "squat", "50591643")
+    K = seq.cameras.K[0]
+    intr = Intrinsics(K[0, 0], K[1, 1], K[0, 2], K[1, 2], 900, 900)
+    X = _joints(root).reshape(-1, 3)
+    got = project_distorted(X @ seq.cameras.R[0].T + seq.cameras.t[0], intr, seq.cameras.dist[0])  # type: ignore[index]
+    assert np.abs(got - fit3d_project((X - CENTRE) @ R_WORLD.T)).max() < 0.01
+
+
 def test_poses_are_the_rotation_matrices_as_axis_angle(root: Path) -> None:
     seq = read_fit3d(root, "train", "s03", "squat", "50591643")
     data = json.loads((root / "train/s03/smplx/squat.json").read_text())

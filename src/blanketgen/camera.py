@@ -60,16 +60,23 @@ def project(points_cam: np.ndarray, K: Intrinsics) -> np.ndarray:
 
 def project_distorted(points_cam: np.ndarray, K: Intrinsics, dist: np.ndarray | None) -> np.ndarray:
     """(..., 3) camera-frame points -> (..., 2) pixels through a lens with OpenCV's distortion
-    ``dist`` (k1, k2, p1, p2, k3), applied to the normalised coordinates; None: a pinhole."""
+    ``dist``: (k1, k2, p1, p2, k3), or with the rational and thin-prism terms (k4, k5, k6,
+    s1, s2, s3, s4) after them (8 or 12 values; Fit3D's lens needs the thin prism), applied to
+    the normalised coordinates as ``cv2.projectPoints`` does; None: a pinhole."""
     if dist is None:
         return project(points_cam, K)
-    k1, k2, p1, p2, k3 = (float(d) for d in np.asarray(dist, dtype=np.float64).reshape(5))
+    d = np.zeros(12)
+    given = np.asarray(dist, dtype=np.float64).ravel()
+    if given.size not in (5, 8, 12):
+        raise ValueError(f"lens distortion must have 5, 8 or 12 of OpenCV's coefficients, got {given.size}")
+    d[: given.size] = given
+    k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4 = d
     p = np.asarray(points_cam, dtype=np.float64)
     x, y = p[..., 0] / p[..., 2], p[..., 1] / p[..., 2]
     r2 = x * x + y * y
-    radial = 1 + k1 * r2 + k2 * r2**2 + k3 * r2**3
-    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
-    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+    radial = (1 + k1 * r2 + k2 * r2**2 + k3 * r2**3) / (1 + k4 * r2 + k5 * r2**2 + k6 * r2**3)
+    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x) + s1 * r2 + s2 * r2**2
+    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y + s3 * r2 + s4 * r2**2
     return np.stack([K.fx * xd + K.cx, K.fy * yd + K.cy], axis=-1)
 
 
