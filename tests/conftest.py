@@ -149,6 +149,22 @@ def anny_body():
     return AnnyBody()
 
 
+def toy_smpl_config(smpl_dir: Path, **overrides):
+    """The config of the runner tests on the toy SMPL (write_toy_smpl in ``smpl_dir``): a blanket
+    that never counts as fallen off, segments two frames apart and a coarse grid, so quality
+    control is quick; ``overrides`` (dotted names) on top."""
+    from blanketgen.config import BlanketGenConfig
+
+    base = {
+        "body_model": "smpl",
+        "smpl_dir": str(smpl_dir),
+        "qc.falloff_distance_m": 5.0,
+        "schedule.min_segment_stride": 2,
+        "cloth.grid_quads": 20,
+    }
+    return BlanketGenConfig().with_overrides(**{**base, **overrides})
+
+
 def snapshot(out: Path) -> dict:
     """Everything a user reads of an augmented root: every image by hash, the jsons,
     segments.json (less the input path) and report.json."""

@@ -7,7 +7,6 @@ import numpy as np
 from pycocotools.coco import COCO
 
 from blanketgen.camera import Intrinsics, project_distorted
-from blanketgen.config import BlanketGenConfig
 from blanketgen.runner.augment import Augmenter
 
 
@@ -30,7 +29,7 @@ class Blank:
 def test_both_jsons_carry_the_pickles_joints_projected_with_its_own_camera_at_the_output_size(tmp_path):
     from blanketgen.body.smpl_model import SmplBody
 
-    from conftest import write_fixture, write_toy_smpl
+    from conftest import toy_smpl_config, write_fixture, write_toy_smpl
 
     write_toy_smpl(tmp_path / "smpl")
     pkl = write_fixture(tmp_path / "pw3d", n_frames=3, size=(48, 64))
@@ -38,16 +37,7 @@ def test_both_jsons_carry_the_pickles_joints_projected_with_its_own_camera_at_th
     # Joints a few millimetres off the poses' own: the keys must hold these, not the body model's.
     data["jointPositions"][0] = data["jointPositions"][0] + np.random.default_rng(1).normal(0, 0.005, (3, 72))
     pkl.write_bytes(pickle.dumps(data, protocol=2))
-    cfg = BlanketGenConfig().with_overrides(
-        **{
-            "body_model": "smpl",
-            "smpl_dir": str(tmp_path / "smpl"),
-            "qc.falloff_distance_m": 5.0,
-            "schedule.min_segment_stride": 2,
-            "cloth.grid_quads": 20,
-            "output.size": (96, 128),  # twice the fixture's frames: pixels scale
-        }
-    )
+    cfg = toy_smpl_config(tmp_path / "smpl", **{"output.size": (96, 128)})  # twice the fixture's: pixels scale
     out = tmp_path / "out"
     Augmenter(cfg, body=SmplBody(tmp_path / "smpl"), simulator=AtRest(), renderer=Blank()).run(
         tmp_path / "pw3d", out, ("train",)

@@ -12,7 +12,6 @@ import pytest
 from PIL import Image
 
 from blanketgen.cli import main
-from blanketgen.config import BlanketGenConfig
 from blanketgen.runner.augment import Augmenter
 
 SRC = Path(__file__).resolve().parents[1] / "src"  # the code under test, in the child process too
@@ -53,24 +52,20 @@ def _augment(tmp_path, layers: bool, out: str = "out"):
     """A tiny run, its frames resized (output.size) and written at a JPEG quality of 80."""
     from blanketgen.body.smpl_model import SmplBody
 
-    from conftest import write_fixture, write_toy_smpl
+    from conftest import toy_smpl_config, write_fixture, write_toy_smpl
 
     root = tmp_path / "pw3d"
     if not root.exists():
         write_toy_smpl(tmp_path / "smpl")
         write_fixture(root, n_frames=4, size=(48, 64))
-    cfg = BlanketGenConfig().with_overrides(
+    cfg = toy_smpl_config(
+        tmp_path / "smpl",
         **{
-            "body_model": "smpl",
-            "smpl_dir": str(tmp_path / "smpl"),
-            "qc.falloff_distance_m": 5.0,
             "qc.min_blanket_coverage": 0.0,
-            "schedule.min_segment_stride": 2,
-            "cloth.grid_quads": 20,
             "output.size": (40, 56),
             "output.jpeg_quality": 80,
             "output.layers": layers,
-        }
+        },
     )
     body = SmplBody(tmp_path / "smpl")
     Band.colours.clear()

@@ -46,22 +46,15 @@ class Tinted:
 def setup(tmp_path):
     from blanketgen.body.smpl_model import SmplBody
 
-    from conftest import write_fixture, write_toy_smpl
+    from conftest import toy_smpl_config, write_fixture, write_toy_smpl
 
     write_toy_smpl(tmp_path / "smpl")
     root = tmp_path / "pw3d"
     write_fixture(root, n_frames=10, size=(48, 64), subjects=2, valid=[1, 1, 1, 1, 0, 0, 1, 1, 1, 1])
-    cfg = BlanketGenConfig().with_overrides(
-        **{
-            "body_model": "smpl",
-            "smpl_dir": str(tmp_path / "smpl"),
-            "qc.falloff_distance_m": 5.0,
-            "schedule.min_segment_stride": 4,
-            "schedule.chunk_frames": 2,
-            "camera.max_gap_frames": 1,
-            "cloth.grid_quads": 20,
-        }
-    )  # a coarse blanket: quality control is quick
+    cfg = toy_smpl_config(
+        tmp_path / "smpl",
+        **{"schedule.min_segment_stride": 4, "schedule.chunk_frames": 2, "camera.max_gap_frames": 1},
+    )
     return root, cfg, SmplBody(tmp_path / "smpl")
 
 

@@ -49,20 +49,11 @@ def smpl_body(tmp_path):
 
 
 def _run(tmp_path, smpl_body, sim, overrides=None, out="out", **fixture):
-    from conftest import write_fixture
+    from conftest import toy_smpl_config, write_fixture
 
     root = tmp_path / "pw3d"
     write_fixture(root, size=(48, 64), **fixture)
-    cfg = BlanketGenConfig().with_overrides(
-        **{
-            "body_model": "smpl",
-            "smpl_dir": str(tmp_path / "smpl"),
-            "qc.falloff_distance_m": 5.0,
-            "schedule.min_segment_stride": 2,
-            "cloth.grid_quads": 20,  # a coarse blanket: quality control is quick
-            **(overrides or {}),
-        }
-    )
+    cfg = toy_smpl_config(tmp_path / "smpl", **(overrides or {}))
     result = Augmenter(cfg, body=smpl_body, simulator=sim, renderer=Blank()).run(root, tmp_path / out, ("train",))
     return result
 

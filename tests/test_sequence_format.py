@@ -9,11 +9,10 @@ import numpy as np
 import pytest
 
 from blanketgen.cli import main
-from blanketgen.config import BlanketGenConfig
 from blanketgen.datasets.pw3d import DatasetError, list_sequences, read_sequence
 from blanketgen.datasets.sequence_file import list_sequence_files, read_sequence_file, write_sequence_file
 
-from conftest import snapshot, write_fixture, write_toy_smpl
+from conftest import snapshot, toy_smpl_config, write_fixture, write_toy_smpl
 
 
 class Rest:
@@ -102,15 +101,7 @@ def test_augmenting_the_converted_file_gives_the_3dpw_root_s_output(tmp_path):
     root = tmp_path / "pw3d"
     write_fixture(root, n_frames=3, size=(48, 64), limb_flick=0.2)
     assert main(["convert", "pw3d", "--pw3d-root", str(root), "--out", str(tmp_path / "seqs")]) == 0
-    cfg = BlanketGenConfig().with_overrides(
-        **{
-            "body_model": "smpl",
-            "smpl_dir": str(tmp_path / "smpl"),
-            "qc.falloff_distance_m": 5.0,
-            "schedule.min_segment_stride": 2,
-            "cloth.grid_quads": 20,
-        }
-    )
+    cfg = toy_smpl_config(tmp_path / "smpl")
     a = _augment(cfg, smpl_body, root, tmp_path / "from_pw3d")
     items = list_sequence_files([tmp_path / "seqs"])
     b = _augment(cfg, smpl_body, tmp_path / "seqs", tmp_path / "from_file", items)
