@@ -121,6 +121,12 @@ def test_the_hash_is_of_the_recorded_form_and_covers_the_output_version(monkeypa
     assert canonical["output_version"] == config.OUTPUT_VERSION == 4
     assert canonical["cloth"]["newton"]["steps_per_frame"] == 24 and "device" not in canonical
     assert "chunk_frames" not in canonical["schedule"] and "threads" not in canonical["render"]
+
+    def leaves(d: dict, prefix: str = "") -> set[str]:
+        return {n for k, v in d.items() for n in (leaves(v, f"{prefix}{k}.") if isinstance(v, dict) else {prefix + k})}
+
+    # Exactly every field of the config, less the speed-only ones, and the output version.
+    assert leaves(canonical) == (set(_leaf_fields()) - set(UNHASHED)) | {"output_version"}
     assert hashlib.sha256(json.dumps(canonical, sort_keys=True).encode()).hexdigest() == cfg.config_hash()
     before = cfg.config_hash()
     monkeypatch.setattr(config, "OUTPUT_VERSION", 5)
