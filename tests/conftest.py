@@ -133,12 +133,14 @@ def fixture_root(tmp_path: Path) -> Path:
 
 @pytest.fixture(scope="session")
 def demo_out(tmp_path_factory):
-    """``blanketgen demo`` at its smallest (Cycles, 3 frames, 90x160, 2 samples), with its
-    BlazePose baseline and HTML report; shared by every test that reads a real output."""
+    """``blanketgen demo`` at its smallest on the Blender path (Blender cloth + Cycles, 3 frames,
+    90x160, 2 samples), with its BlazePose baseline and HTML report; shared by every test that
+    reads a real output, and so the suite's end-to-end run of the path chosen by name."""
     from blanketgen.cli import main
 
     out = tmp_path_factory.mktemp("demo")
-    assert main(["demo", "--out", str(out), "--frames", "3", "--size", "90x160", "--samples", "2", "--quiet"]) == 0
+    args = ["demo", "--out", str(out), "--frames", "3", "--size", "90x160", "--samples", "2", "--backend", "blender"]
+    assert main([*args, "--quiet"]) == 0
     return out
 
 

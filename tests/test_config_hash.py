@@ -118,7 +118,7 @@ def test_speed_only_fields_are_real_fields_and_do_not_change_the_hash():
 def test_the_hash_is_of_the_recorded_form_and_covers_the_output_version(monkeypatch):
     cfg = BlanketGenConfig()
     canonical = cfg.canonical()
-    assert canonical["output_version"] == config.OUTPUT_VERSION == 4
+    assert canonical["output_version"] == config.OUTPUT_VERSION == 5
     assert canonical["cloth"]["newton"]["steps_per_frame"] == 24 and "device" not in canonical
     assert "chunk_frames" not in canonical["schedule"] and "threads" not in canonical["render"]
 
@@ -129,7 +129,7 @@ def test_the_hash_is_of_the_recorded_form_and_covers_the_output_version(monkeypa
     assert leaves(canonical) == (set(_leaf_fields()) - set(UNHASHED)) | {"output_version"}
     assert hashlib.sha256(json.dumps(canonical, sort_keys=True).encode()).hexdigest() == cfg.config_hash()
     before = cfg.config_hash()
-    monkeypatch.setattr(config, "OUTPUT_VERSION", 5)
+    monkeypatch.setattr(config, "OUTPUT_VERSION", 6)
     assert cfg.config_hash() != before
 
 
@@ -152,13 +152,28 @@ def test_a_folder_of_another_config_is_refused_in_one_line_naming_each_field(tmp
     line = str(err.value)
     assert "\n" not in line
     assert "cloth.newton.steps_per_frame 20 -> 24" in line and "seed 0 -> 3" in line
-    assert "output version 4, now 4" in line and "threads" not in line
+    v = config.OUTPUT_VERSION
+    assert f"output version {v}, now {v}" in line and "threads" not in line
     assert str(tmp_path) in line
 
 
 def test_a_folder_of_another_output_version_is_refused_naming_both(tmp_path, monkeypatch):
     m = _begun(tmp_path, BlanketGenConfig())
-    monkeypatch.setattr(config, "OUTPUT_VERSION", 5)
+    v = config.OUTPUT_VERSION
+    monkeypatch.setattr(config, "OUTPUT_VERSION", v + 1)
     cfg = BlanketGenConfig()
-    with pytest.raises(ManifestError, match=r"begun under output version 4, this is version 5; choose a new --out$"):
+    with pytest.raises(
+        ManifestError, match=rf"begun under output version {v}, this is version {v + 1}; choose a new --out$"
+    ):
         m.check_config(cfg.config_hash(), cfg.canonical())
+
+
+def test_the_path_is_part_of_the_hash_and_fast_is_the_default():
+    fast = BlanketGenConfig()
+    assert (fast.cloth.backend, fast.render.backend) == ("newton", "raster")
+    hashes = {
+        fast.with_overrides(**{"cloth.backend": c, "render.backend": r}).config_hash()
+        for c in ("newton", "blender")
+        for r in ("raster", "cycles")
+    }
+    assert len(hashes) == 4 and fast.config_hash() in hashes

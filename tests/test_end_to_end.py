@@ -137,32 +137,23 @@ def test_augment_rejects_bad_config_naming_the_field(tmp_path, fixture_root, cap
 
 
 @pytest.mark.anny
-def test_backend_fast_runs_newton_cloth_and_the_raster_renderer(tmp_path, fixture_root, capsys):
+def test_the_default_path_is_fast_and_a_folder_resumes_only_on_its_own_path(tmp_path, fixture_root, capsys):
+    """No --backend: newton's cloth and the raster renderer; the path is in the config hash,
+    so the same folder refuses --backend blender rather than mixing two paths' frames."""
     cfg = tmp_path / "c.yaml"
     cfg.write_text("cloth:\n  grid_quads: 12\nschedule:\n  settle_frames: 4\n")
     out = tmp_path / "o"
-    assert (
-        main(
-            [
-                "augment",
-                "--pw3d-root",
-                str(fixture_root),
-                "--out",
-                str(out),
-                "--config",
-                str(cfg),
-                "--backend",
-                "fast",
-                "--max-frames",
-                "2",
-                "--quiet",
-            ]
-        )
-        == 0
-    )
+    args = ["augment", "--pw3d-root", str(fixture_root), "--out", str(out), "--config", str(cfg)]
+    assert main([*args, "--max-frames", "2", "--quiet"]) == 0
     config = json.loads((out / "segments.json").read_text())["config"]
     assert (config["cloth"]["backend"], config["render"]["backend"]) == ("newton", "raster")
     assert json.loads((out / "json" / "3DPW_train.json").read_text())["images"]
+    before = (out / "segments.json").read_bytes()
+    capsys.readouterr()
+    assert main([*args, "--backend", "blender", "--max-frames", "2", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "cloth.backend" in err and "render.backend" in err
+    assert (out / "segments.json").read_bytes() == before
     assert main(["demo", "--out", str(tmp_path / "d"), "--backend", "seed"]) == 2
     assert "'seed' is not one of 'blender', 'fast'" in capsys.readouterr().err
 
@@ -209,7 +200,6 @@ def test_batched_newton_segments_give_the_frames_of_segments_simulated_alone(tmp
     assert snapshot(outs[1]) == snapshot(outs[2])
 
 
-@pytest.mark.blender
 @pytest.mark.anny
 def test_augment_interpolates_short_camera_gaps_and_cuts_long_ones(tmp_path):
     from conftest import write_fixture
@@ -232,7 +222,6 @@ def test_augment_interpolates_short_camera_gaps_and_cuts_long_ones(tmp_path):
     assert (seg[0]["end"], seg[0]["camera_interpolated"]) == (5, 1)
 
 
-@pytest.mark.blender
 @pytest.mark.anny
 def test_report_counts_what_was_kept_and_why(tmp_path, capsys):
     from conftest import write_fixture

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from blanketgen.config import BlanketGenConfig
+from blanketgen.config import OUTPUT_VERSION, BlanketGenConfig
 from blanketgen.runner.augment import Augmenter
 from blanketgen.runner.output import RunInterrupted
 
@@ -119,7 +119,11 @@ def test_another_config_in_the_same_folder_is_refused_in_one_line_naming_what_di
     err = capsys.readouterr().err
     assert rc == 2, err
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
-    assert "cloth.newton.steps_per_frame 24 -> 20" in err and "seed 0 -> 7" in err and "output version 4, now 4" in err
+    assert (
+        "cloth.newton.steps_per_frame 24 -> 20" in err
+        and "seed 0 -> 7" in err
+        and f"output version {OUTPUT_VERSION}, now {OUTPUT_VERSION}" in err
+    )
     assert snapshot(out) == before
 
 

@@ -70,7 +70,7 @@ def augment(
         0.0, "--render-gpus", min=0.0, max=8.0, help="GPUs each Ray render task asks for"
     ),
     device: str | None = typer.Option(None, "--device", help="cpu (default), cuda or cuda:N: where the backends run"),
-    backend: Preset | None = typer.Option(None, "--backend", help=BACKEND_HELP + " (default: the config's, blender)"),
+    backend: Preset | None = typer.Option(None, "--backend", help=BACKEND_HELP + " (default: the config's, fast)"),
     cover: str | None = typer.Option(
         None, "--cover", help="each (a video per subject) or all (every subject under its own blanket)"
     ),
@@ -182,7 +182,7 @@ def demo(
     seed: int = typer.Option(0, "--seed", min=0, help="seed of the blanket colour"),
     workers: int = typer.Option(1, "--workers", min=1, max=64, help="parallel worker processes, one renderer each"),
     device: str = typer.Option("cpu", "--device", help="cpu, cuda or cuda:N: where the backends run"),
-    backend: Preset = typer.Option(Preset.blender, "--backend", help=BACKEND_HELP),
+    backend: Preset = typer.Option(Preset.fast, "--backend", help=BACKEND_HELP),
     renderer: str | None = typer.Option(
         None,
         "--renderer",

@@ -30,7 +30,7 @@ def synth(
     config: Path | None = typer.Option(
         None, "--config", help="YAML config (see README); the preset's values go over it"
     ),
-    backend: Preset | None = typer.Option(None, "--backend", help=BACKEND_HELP + " (default: the config's, blender)"),
+    backend: Preset | None = typer.Option(None, "--backend", help=BACKEND_HELP + " (default: the config's, fast)"),
     seed: int | None = typer.Option(
         None, "--seed", min=0, help="seed of participants, motion variation and timings (0)"
     ),

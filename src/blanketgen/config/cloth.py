@@ -46,7 +46,7 @@ class NewtonClothConfig(_Strict):
 class ClothConfig(_Strict):
     """The cloth in physical units every backend translates, and each backend's own knobs (dissertation 4.4)."""
 
-    backend: str = Field("blender", description="cloth solver (simulate.registry)")
+    backend: str = Field("newton", description="cloth solver (simulate.registry): newton (VBD on warp) or blender")
     grid_quads: int = Field(75, ge=4, le=400, description="quads per side of the simulated blanket")
     collider_thickness_m: float = Field(
         0.015, ge=0.0, le=0.1, description="outer thickness of body and bed colliders (keeps the blanket off the skin)"

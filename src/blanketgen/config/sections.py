@@ -113,7 +113,7 @@ class ScheduleConfig(_Strict):
 class RenderConfig(_Strict):
     """Renderer settings (dissertation 4.5). The dissertation used 1000 samples and a 10 s cap on GPUs."""
 
-    backend: str = Field("cycles", description="renderer (render.registry)")
+    backend: str = Field("raster", description="renderer (render.registry): raster (OpenGL) or cycles (Blender)")
     samples: int = Field(64, ge=1, le=4096, description="Cycles samples per pixel")
     time_limit_s: float = Field(10.0, ge=0.0, le=3600.0, description="per-frame cap, 0 = none")
     denoise: bool = Field(False, description="run Cycles' denoiser on the blanket render")
