@@ -18,6 +18,7 @@ import numpy as np
 
 SCHEMA_VERSION = 1
 JOINTS = 17  # COCO-17, in COCO's order (annotate.coco.COCO_KEYPOINTS)
+PROPAGATE = "propagate"  # the edit kind of flow carrying a correction (labelling.flow.repropagate)
 
 
 class Source(StrEnum):
@@ -209,19 +210,25 @@ class AnnotationStore:
         return int(cur.lastrowid or 0)
 
     def undo(self) -> list[Keypoint]:
-        """Reverts the newest edit not yet undone, in one transaction; returns the restored
-        keypoints (empty when there is nothing to undo)."""
-        row = self._db.execute("SELECT id, before FROM edits WHERE undone = 0 ORDER BY id DESC LIMIT 1").fetchone()
-        if row is None:
+        """Reverts the newest edit not yet undone (a propagation together with the correction
+        it carried), in one transaction; returns the restored keypoints (empty when there is
+        nothing to undo)."""
+        rows = self._db.execute(
+            "SELECT id, kind, before FROM edits WHERE undone = 0 ORDER BY id DESC LIMIT 2"
+        ).fetchall()
+        if not rows:
             return []
+        if rows[0][1] != PROPAGATE or len(rows) == 1:
+            rows = rows[:1]
         restored, gone = [], []
-        for r in json.loads(row[1]):
+        for r in [r for row in rows for r in json.loads(row[2])]:  # newest first
             if len(r) == 2:
                 gone.append(tuple(r))
             else:
                 restored.append(_keypoint(r))
+        restored = list({(k.frame, k.joint): k for k in restored}.values())  # newest first: the oldest state wins
         with self._db:
-            self._db.execute("UPDATE edits SET undone = 1 WHERE id = ?", (row[0],))
+            self._db.executemany("UPDATE edits SET undone = 1 WHERE id = ?", [(row[0],) for row in rows])
             self._db.executemany(
                 "INSERT OR REPLACE INTO points VALUES (?, ?, ?, ?, ?, ?, ?)", [_row(k) for k in restored]
             )
@@ -240,9 +247,12 @@ class AnnotationStore:
             self._db.execute("INSERT OR REPLACE INTO reviewed VALUES (?, ?)", (frame, time.time()))
 
     def progress(self) -> dict[str, int]:
-        """Frames reviewed, corrections made (edits not undone) and the recording's frame count."""
+        """Frames reviewed, corrections made (edits not undone, propagations not counted) and
+        the recording's frame count."""
         reviewed = self._db.execute("SELECT COUNT(*) FROM reviewed").fetchone()[0]
-        corrections = self._db.execute("SELECT COUNT(*) FROM edits WHERE undone = 0").fetchone()[0]
+        corrections = self._db.execute(
+            "SELECT COUNT(*) FROM edits WHERE undone = 0 AND kind != ?", (PROPAGATE,)
+        ).fetchone()[0]
         return {"reviewed": int(reviewed), "corrections": int(corrections), "frames": self.frames}
 
 
