@@ -35,6 +35,7 @@ nav:
       - convert: commands/convert.md
       - survey: commands/survey.md
       - protocol: commands/protocol.md
+      - annotate: commands/annotate.md
   - Datasets:
       - Sequence format: datasets/sequence-format.md
       - Fit3D: datasets/fit3d.md

@@ -1,0 +1,104 @@
+"""``blanketgen annotate``: labels for real in-bed recordings (labelling): ``prior`` makes the
+first guess, ``serve`` is the page a person corrects it on, ``export`` writes COCO keypoints."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from blanketgen.cli.common import app, console, fail
+
+annotate_app = typer.Typer(
+    no_args_is_help=True, help="Annotate real in-bed recordings: a prior, a correction page, COCO export."
+)
+app.add_typer(annotate_app, name="annotate")
+
+
+@annotate_app.command("prior")
+def prior(
+    recording: Path = typer.Argument(..., help="a folder of frames or a video file (an Azure Kinect .mkv too)"),
+    out: Path = typer.Option(..., "--out", help="the annotation file to create (SQLite), e.g. ANN.sqlite"),
+    twin: Path | None = typer.Option(
+        None, "--twin", help="the same subject's blanket-free recording of the same movement"
+    ),
+    model: str = typer.Option(
+        "blazepose", "--model", help="blazepose, or MODULE:FUNC: f(rgb, bbox) -> COCO-17 [x, y, score]"
+    ),
+    offset: float = typer.Option(0.0, "--offset", help="twin frames added to the time alignment"),
+    plan: Path | None = typer.Option(
+        None,
+        "--plan",
+        help="synth's recordings.json or a protocol plan CSV: both recordings' bpm, to align by tempo"
+        " where the visible joints hardly move",
+    ),
+    quiet: bool = typer.Option(False, "--quiet", help="no progress bar"),
+) -> None:
+    """The pose model on every frame, carried by optical flow into the frames it is unsure of,
+    and with --twin the twin's keypoints for the joints the blanket covers."""
+    from rich.progress import Progress
+
+    from blanketgen.extras import MissingExtra
+    from blanketgen.hpe.models import load_model
+    from blanketgen.labelling.prior import (
+        PriorError,
+        check_out,
+        detect,
+        make_prior,
+        open_twin,
+        read_tempo,
+        recording_name,
+        twin_error,
+        write_prior,
+    )
+    from blanketgen.labelling.recording import Recording, RecordingError
+    from blanketgen.labelling.store import StoreError
+    from blanketgen.labelling.twin import TwinError
+
+    try:
+        check_out(out)
+        rec = Recording.open(recording)
+        twin_rec = open_twin(twin, rec) if twin is not None else None
+        tempo = read_tempo(plan, (recording_name(recording), recording_name(twin))) if plan and twin else None
+        net = load_model(model)
+    except (PriorError, RecordingError, MissingExtra, ValueError, TypeError) as err:
+        fail(str(err))
+    with Progress(console=console, disable=quiet, transient=True) as bar:
+        try:
+            task = bar.add_task(f"{model} on {recording.name}", total=len(rec))
+            xy, conf = detect(rec, net, model, lambda: bar.advance(task))
+            twin_points = None
+            if twin_rec is not None:
+                task = bar.add_task(f"{model} on the twin {twin_rec.path.name}", total=len(twin_rec))
+                twin_xy, twin_conf = detect(twin_rec, net, model, lambda: bar.advance(task))
+                twin_points = (twin_xy, twin_conf, twin_rec.fps)
+            try:
+                result = make_prior(rec, xy, conf, twin_points, tempo, offset)
+            except TwinError as err:
+                assert twin is not None
+                raise twin_error(twin, err) from None
+            facts = {"model": model, "twin": str(twin.resolve()) if twin else None, "offset": offset}
+            write_prior(out, rec, result, facts)
+        except (PriorError, RecordingError, StoreError) as err:
+            fail(str(err))
+    counts = ", ".join(f"{k} {v}" for k, v in result.facts["sources"].items())
+    align = f"; twin aligned by {result.facts['alignment']}" if twin_rec is not None else ""
+    typer.echo(f"{len(rec)} frames, keypoints by source: {counts}{align}")
+    typer.echo(f"wrote {out.resolve()}")
+
+
+@annotate_app.command("export")
+def export(
+    ann: Path = typer.Argument(..., help="an annotation file (annotate prior)"),
+    out: Path = typer.Option(..., "--out", help="the COCO keypoints json to write"),
+) -> None:
+    """COCO keypoints json of an annotation file: v = 2 visible, v = 1 hidden by the blanket
+    (reads in pycocotools, and in evaluate as --gt)."""
+    from blanketgen.labelling.export import export_coco
+    from blanketgen.labelling.store import StoreError
+
+    try:
+        n = export_coco(ann, out)
+    except StoreError as err:
+        fail(str(err))
+    typer.echo(f"{n} frames; wrote {out.resolve()}")
