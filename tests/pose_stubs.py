@@ -28,3 +28,11 @@ def markers(rgb: np.ndarray, bbox) -> np.ndarray:
         if len(xs):
             out[k] = [xs.mean(), ys.mean(), 0.95]
     return out
+
+
+def markers_guessing(rgb: np.ndarray, bbox) -> np.ndarray:
+    """``markers``, but sure of its guess at a covered joint (score 0.9), as a model that
+    takes a fold of the blanket for a leg."""
+    out = markers(rgb, bbox)
+    out[out[:, 2] < 0.5, 2] = 0.9
+    return out

@@ -152,3 +152,15 @@ def test_bad_input_is_one_line_naming_the_file(recordings, tmp_path, capsys, cas
     named = rec if case == "video with no frames" else twin
     assert len(err.splitlines()) == 1 and str(named) in err, err
     assert not out.exists()
+
+
+def test_a_sure_sighting_far_from_the_twin_is_not_trusted(recordings, tmp_path):
+    d, truth = recordings
+    ann = tmp_path / "a.sqlite"
+    argv = ["annotate", "prior", str(d / "covered"), "--out", str(ann), "--twin", str(d / "twin")]
+    assert main([*argv, "--model", "pose_stubs:markers_guessing", "--quiet"]) == 0
+    with AnnotationStore.open(ann) as s:
+        p, meta = s.points(), s.meta
+    assert meta["contradicted"] == 40 * 6
+    assert (p.source[:, 11:] == "twin").all() and p.hidden[:, 11:].all() and not p.hidden[:, :11].any()
+    assert np.linalg.norm(p.xy[:, 11:] - truth[:, 11:], axis=2).max() < 3.0

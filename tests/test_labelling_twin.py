@@ -89,9 +89,11 @@ def test_still_visible_joints_align_by_tempo_when_a_plan_gives_it():
     truth = _body(rec_t * 40 / 60, legs_move=True, arms_move=False)  # 40 bpm: one beat a phase unit
     twin = _body(twin_t * 60 / 60, legs_move=True, arms_move=False)  # 60 bpm
     conf = np.ones((91, 17))
-    conf[:, 1:] = 0.1  # the nose alone shows: nothing to register by
+    conf[:, 1:] = 0.1  # the nose alone shows: nothing to align or register by
     with pytest.raises(TwinError, match="at least 2"):
-        transfer(truth, conf, twin, np.ones((61, 17)), 0.5, fps, fps, (Tempo(40), Tempo(60)))
+        transfer(truth, conf, twin, np.ones((61, 17)), 0.5, fps, fps)
+    tr = transfer(truth, conf, twin, np.ones((61, 17)), 0.5, fps, fps, (Tempo(40), Tempo(60)))
+    assert tr.method == "tempo" and (tr.transform == np.hstack([np.eye(2), np.zeros((2, 1))])).all()  # same bed
     conf[:, :7] = 1.0  # a full blanket: the head and shoulders show, and do not move
     tr = transfer(truth, conf, twin, np.ones((61, 17)), 0.5, fps, fps, (Tempo(40), Tempo(60)))
     assert tr.method == "tempo"

@@ -41,6 +41,7 @@ def prior(
     from blanketgen.extras import MissingExtra
     from blanketgen.hpe.models import load_model
     from blanketgen.labelling.prior import (
+        THRESHOLD,
         PriorError,
         check_out,
         detect,
@@ -53,7 +54,7 @@ def prior(
     )
     from blanketgen.labelling.recording import Recording, RecordingError
     from blanketgen.labelling.store import StoreError
-    from blanketgen.labelling.twin import TwinError
+    from blanketgen.labelling.twin import TwinError, person_box
 
     try:
         check_out(out)
@@ -65,13 +66,14 @@ def prior(
         fail(str(err))
     with Progress(console=console, disable=quiet, transient=True) as bar:
         try:
-            task = bar.add_task(f"{model} on {recording.name}", total=len(rec))
-            xy, conf = detect(rec, net, model, lambda: bar.advance(task))
-            twin_points = None
-            if twin_rec is not None:
+            twin_points, box = None, None
+            if twin_rec is not None:  # first: the twin, seen without a blanket, says where the person lies
                 task = bar.add_task(f"{model} on the twin {twin_rec.path.name}", total=len(twin_rec))
                 twin_xy, twin_conf = detect(twin_rec, net, model, lambda: bar.advance(task))
                 twin_points = (twin_xy, twin_conf, twin_rec.fps)
+                box = person_box(twin_xy, twin_conf, THRESHOLD, rec.size)
+            task = bar.add_task(f"{model} on {recording.name}", total=len(rec))
+            xy, conf = detect(rec, net, model, lambda: bar.advance(task), box)
             try:
                 result = make_prior(rec, xy, conf, twin_points, tempo, offset)
             except TwinError as err:

@@ -33,6 +33,7 @@ log = logging.getLogger(__name__)
 
 THRESHOLD = 0.5  # model confidence at or above which a joint counts as seen
 TWIN_CONF = 0.6  # a transferred keypoint's confidence, times the twin model's own there
+DISAGREE = 0.1  # a sighting further than this share of the body from the twin's is not trusted
 
 
 class PriorError(ValueError):
@@ -40,15 +41,21 @@ class PriorError(ValueError):
 
 
 def detect(
-    recording: Recording, model: PoseModel, spec: str, step: Callable[[], None] | None = None
+    recording: Recording,
+    model: PoseModel,
+    spec: str,
+    step: Callable[[], None] | None = None,
+    box: tuple[float, ...] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The model on every frame, given the whole frame as the person's box (one person in
-    bed fills the view) -> xy (T, 17, 2) px, confidence (T, 17); NaN, 0 where it finds nobody."""
+    """The model on every frame, given ``box`` (x, y, w, h) as the person's box, by default
+    the whole frame (one person in bed fills the view) -> xy (T, 17, 2) px, confidence
+    (T, 17); NaN, 0 where it finds nobody."""
     t = len(recording)
     xy, conf = np.full((t, JOINTS, 2), np.nan), np.zeros((t, JOINTS))
     w, h = recording.size
+    bbox = tuple(box) if box is not None else (0.0, 0.0, float(w), float(h))
     for i in range(t):
-        kp = model(recording.read(i), (0.0, 0.0, float(w), float(h)))
+        kp = model(recording.read(i), bbox)  # type: ignore[arg-type]
         if kp is not None:
             kp = np.asarray(kp, dtype=np.float64)
             if kp.shape != (JOINTS, 3):
@@ -97,22 +104,31 @@ def make_prior(
     fps), completed from the twin for the joints the model does not see."""
     seen = (confidence >= threshold) & np.isfinite(xy).all(axis=2)
     source = np.full(confidence.shape, str(Source.MODEL), dtype=object)
-    out_xy, out_c = xy.copy(), np.where(np.isfinite(xy).all(axis=2), confidence, 0.0)
     facts: dict = {"threshold": threshold}
-    if flow:
-        out_xy, out_c, carried = propagate(recording, xy, confidence, threshold)
-        source[carried] = str(Source.FLOW)
+    tr, contradicted = None, np.zeros_like(seen)
     if twin is not None:
         twin_xy, twin_c, twin_fps = twin
-        tr = transfer(out_xy, out_c, twin_xy, twin_c, threshold, recording.fps, twin_fps, tempo, offset)
-        t_conf = TWIN_CONF * tr.confidence
-        use = ~seen & (t_conf > out_c) & np.isfinite(tr.xy).all(axis=2)
-        out_xy[use], out_c[use], source[use] = tr.xy[use], t_conf[use], str(Source.TWIN)
+        tr = transfer(xy, confidence, twin_xy, twin_c, threshold, recording.fps, twin_fps, tempo, offset)
+        # A sighting far from where the twin puts the joint is the model guessing at a shape
+        # in the blanket: it is not trusted (nor carried by flow) and counts as covered.
+        contradicted = seen & (np.linalg.norm(xy - tr.xy, axis=2) > DISAGREE * tr.extent)
+        facts["contradicted"] = int(contradicted.sum())
+        seen &= ~contradicted
         facts.update(
             alignment=tr.method,
+            registration=[[round(float(v), 4) for v in row] for row in tr.transform],
             aligned_on=[int(j) for j in tr.joints],
             twin_frames=[round(float(f), 2) for f in tr.twin_frame],
         )
+    trusted_c = np.where(contradicted, np.minimum(confidence, threshold / 2), confidence)
+    out_xy, out_c = xy.copy(), np.where(np.isfinite(xy).all(axis=2), trusted_c, 0.0)
+    if flow:
+        out_xy, out_c, carried = propagate(recording, xy, trusted_c, threshold)
+        source[carried] = str(Source.FLOW)
+    if tr is not None:
+        t_conf = TWIN_CONF * tr.confidence
+        use = ~seen & (t_conf > out_c) & np.isfinite(tr.xy).all(axis=2)
+        out_xy[use], out_c[use], source[use] = tr.xy[use], t_conf[use], str(Source.TWIN)
     lost = ~np.isfinite(out_xy).all(axis=2)
     out_xy = _filled(out_xy)
     out_xy[~np.isfinite(out_xy).all(axis=2)] = np.array(recording.size, float) / 2

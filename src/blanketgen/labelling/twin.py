@@ -11,6 +11,7 @@ head points)."""
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,6 +20,8 @@ VISIBLE_CANDIDATES = tuple(range(11))  # COCO-17 head (0-4), shoulders (5, 6), a
 SEEN_FRACTION = 0.5  # a joint counts as shown when the model is sure of it in this share of frames
 MOTION_MIN = 0.05  # shoulder widths: visible joints moving less than this (std over time) say nothing of time
 MIN_JOINTS = 2  # a similarity transform needs two points
+BOX_GROW = 0.15  # the person's box around the twin's seen joints, grown by this share of its sides
+SPAN_MIN = 0.3  # shared joints spanning less of the twin's body than this fix a shift only
 STILL_PX = 2.0  # a joint's motion (std over time) below which it counts as still in the registration
 
 
@@ -37,10 +40,14 @@ class Tempo:
 def dtw(a: np.ndarray, b: np.ndarray) -> list[tuple[int, int]]:
     """The warping path (i, j) of least summed Euclidean distance between sequences a (T1, D)
     and b (T2, D), from (0, 0) to (T1 - 1, T2 - 1), steps (1, 0), (0, 1), (1, 1); NaN
-    features are left out of a distance."""
+    features are left out of a distance (the rest scaled up to stand for them)."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     diff = a[:, None, :] - b[None, :, :]
-    cost = np.sqrt(np.nansum(diff**2, axis=2))
+    valid = np.isfinite(diff).sum(axis=2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cost = np.sqrt(np.nansum(diff**2, axis=2) * a.shape[1] / valid)  # as if every feature were there
+    # A pair with nothing to compare costs what a typical pair does: neither free nor barred.
+    cost[valid == 0] = np.nanmedian(cost) if (valid > 0).any() else 0.0
     n, m = cost.shape
     acc = np.full((n + 1, m + 1), np.inf)
     acc[0, 0] = 0.0
@@ -85,11 +92,20 @@ def motion_features(xy: np.ndarray, joints: list[int]) -> tuple[np.ndarray, floa
     """The chosen joints' motion, per frame (T, 2 J): positions less their mean over time, in
     shoulder widths (so recordings of another zoom compare) -> features, their largest
     per-joint spread over time (shoulder widths)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a joint never seen: NaN, left out
+        return _motion_features(xy, joints)
+
+
+def _motion_features(xy: np.ndarray, joints: list[int]) -> tuple[np.ndarray, float]:
     p = xy[:, joints]
-    width = np.nanmedian(np.linalg.norm(xy[:, 5] - xy[:, 6], axis=1))
-    scale = width if np.isfinite(width) and width > 1e-6 else np.nanstd(p) or 1.0
+    widths = np.linalg.norm(xy[:, 5] - xy[:, 6], axis=1)
+    width = float(np.nanmedian(widths)) if np.isfinite(widths).any() else float("nan")
+    spread_px = float(np.nanstd(p)) if np.isfinite(p).any() else 0.0
+    scale = width if np.isfinite(width) and width > 1e-6 else spread_px if spread_px > 1e-6 else 1.0
     f = (p - np.nanmean(p, axis=0)) / scale
-    spread = float(np.nanmax(np.nanstd(f, axis=0).sum(axis=1))) if len(joints) else 0.0
+    per_joint = np.nanstd(f, axis=0).sum(axis=1) if np.isfinite(f).any() else np.zeros(1)
+    spread = float(np.nanmax(per_joint)) if np.isfinite(per_joint).any() else 0.0
     return f.reshape(len(xy), -1), spread
 
 
@@ -106,6 +122,21 @@ def similarity(src: np.ndarray, dst: np.ndarray, weight: np.ndarray) -> np.ndarr
     var = (w * (s**2).sum(axis=1)).sum()
     scale = float((sv * np.diag(flip)).sum() / var) if var > 0 else 1.0
     return np.hstack([scale * r, (md - scale * r @ ms)[:, None]])
+
+
+def person_box(xy: np.ndarray, confidence: np.ndarray, threshold: float, size: tuple[int, int]) -> tuple[float, ...]:
+    """The box (x, y, w, h) px around where a recording's joints are seen over all its frames,
+    grown by BOX_GROW of its sides and kept in the frame: where the person lies in the bed,
+    which the twin, seen without a blanket, tells the covered recording (same camera, same
+    bed) so the pose model looks there and not at a heap of blanket."""
+    seen = np.where((confidence >= threshold)[..., None], xy, np.nan).reshape(-1, 2)
+    seen = seen[np.isfinite(seen).all(axis=1)]
+    if not len(seen):
+        return (0.0, 0.0, float(size[0]), float(size[1]))
+    lo, hi = np.percentile(seen, 1, axis=0), np.percentile(seen, 99, axis=0)
+    pad = BOX_GROW * (hi - lo)
+    lo, hi = np.maximum(lo - pad, 0), np.minimum(hi + pad, size)
+    return (float(lo[0]), float(lo[1]), float(hi[0] - lo[0]), float(hi[1] - lo[1]))
 
 
 def sample(xy: np.ndarray, index: np.ndarray) -> np.ndarray:
@@ -129,6 +160,7 @@ class Transfer:
     method: str  # "dtw" or "tempo"
     joints: list[int]
     transform: np.ndarray  # 2x3, twin px -> recording px
+    extent: float  # px: the longer side of the twin's typical pose, registered
 
 
 def transfer(
@@ -142,37 +174,75 @@ def transfer(
     tempo: tuple[Tempo, Tempo] | None = None,
     offset: float = 0.0,
 ) -> Transfer:
-    """The twin (keypoints twin_xy (T2, 17, 2), confidence (T2, 17)) aligned to the recording
-    (xy (T, 17, 2) after flow, confidence (T, 17)) and registered onto it. ``tempo``: both
-    recordings' timing, used where the visible joints hardly move; ``offset``: twin frames
-    added to the alignment. Raises TwinError (no file named: the caller adds it) when no
-    joint is shown by both."""
+    """The twin (the model's keypoints twin_xy (T2, 17, 2), confidence (T2, 17)) aligned to
+    the recording (the model's xy (T, 17, 2), confidence (T, 17); only what it is sure of is
+    used) and registered onto it. ``tempo``: both recordings' timing, used where the visible
+    joints hardly move or too few show; ``offset``: twin frames added to the alignment.
+
+    The registration is a similarity on the shared joints, a translation alone where they
+    span too little of the body to fix a turn and a scale (the head alone), and none where
+    fewer than two show (the same camera and bed). Raises TwinError (no file named: the
+    caller adds it) when too few joints show and no tempo is given."""
+    seen = np.where((confidence >= threshold)[..., None], xy, np.nan)
+    twin_seen = np.where((twin_confidence >= threshold)[..., None], twin_xy, np.nan)
     joints = shown_joints(confidence, twin_confidence, threshold)
-    if len(joints) < MIN_JOINTS:
+    if len(joints) < MIN_JOINTS and tempo is None:
         raise TwinError(
             f"the recording and its twin show {len(joints)} of the head, shoulder and arm joints in common "
-            f"(at least {MIN_JOINTS} needed to register them)"
+            f"(at least {MIN_JOINTS} needed to align and register them; a --plan with both tempos aligns without)"
         )
-    feat, spread = motion_features(xy, joints)
-    twin_feat, twin_spread = motion_features(twin_xy, joints)
-    if min(spread, twin_spread) < MOTION_MIN and tempo is not None:
+    feat, spread = motion_features(seen, joints)
+    twin_feat, twin_spread = motion_features(twin_seen, joints)
+    if (len(joints) < MIN_JOINTS or min(spread, twin_spread) < MOTION_MIN) and tempo is not None:
         index, method = tempo_index(len(xy), fps, tempo[0], twin_fps, tempo[1]), "tempo"
     else:
         index, method = path_to_index(dtw(feat, twin_feat), len(xy)), "dtw"
     index = np.clip(index + offset, 0, len(twin_xy) - 1)
     moved = sample(twin_xy, index)
     moved_conf = sample(twin_confidence, index)
-    # The fit is on each joint's mean over the aligned frames (alignment errors of a frame
-    # or two, which would tilt a per-frame fit, average out), a joint weighted less the more
-    # it moves (its mean depends the more on the alignment).
+    extent = body_extent(twin_xy, twin_confidence, threshold)
+    m = _registration(seen, confidence, sample(twin_seen, index), moved_conf, joints, extent)
+    registered = moved @ m[:, :2].T + m[:, 2]
+    scale = float(np.sqrt(abs(np.linalg.det(m[:, :2]))))
+    return Transfer(registered, moved_conf, index, method, joints, m, extent * scale)
+
+
+def body_extent(xy: np.ndarray, confidence: np.ndarray, threshold: float) -> float:
+    """px: the longer side of the box around each joint's median seen position."""
+    body = np.where((confidence >= threshold)[..., None], xy, np.nan)
+    if not np.isfinite(body).any():
+        return 0.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a joint never seen: NaN, left out
+        typical = np.nanmedian(body, axis=0)
+    return float(np.nanmax(np.nanmax(typical, axis=0) - np.nanmin(typical, axis=0)))
+
+
+def _registration(
+    seen: np.ndarray,
+    confidence: np.ndarray,
+    moved: np.ndarray,
+    moved_conf: np.ndarray,
+    joints: list[int],
+    extent: float,
+) -> np.ndarray:
+    """The 2x3 transform taking the aligned twin onto the recording (``transfer``). It is fitted
+    on each joint's mean over the aligned frames (alignment errors of a frame or two, which
+    would tilt a per-frame fit, average out), a joint weighted less the more it moves (its
+    mean depends the more on the alignment)."""
+    identity = np.hstack([np.eye(2), np.zeros((2, 1))])
+    if len(joints) < MIN_JOINTS:
+        return identity
     w = confidence[:, joints] * moved_conf[:, joints]
-    w = np.where(np.isfinite(xy[:, joints]).all(axis=2) & np.isfinite(moved[:, joints]).all(axis=2), w, 0.0)
+    w = np.where(np.isfinite(seen[:, joints]).all(axis=2) & np.isfinite(moved[:, joints]).all(axis=2), w, 0.0)
     total = w.sum(axis=0)
     good = total > 0
     if good.sum() < MIN_JOINTS:
-        raise TwinError("no frame where the recording and its twin both show the joints they share")
+        return identity
     mean = lambda p: np.einsum("tj,tjd->jd", w, np.nan_to_num(p[:, joints])) / np.maximum(total, 1e-12)[:, None]
-    spread = np.nanstd(xy[:, joints], axis=0).sum(axis=1)  # px
-    m = similarity(mean(moved)[good], mean(xy)[good], (total / (spread**2 + STILL_PX**2))[good])
-    registered = moved @ m[:, :2].T + m[:, 2]
-    return Transfer(registered, moved_conf, index, method, joints, m)
+    spread = np.nanstd(seen[:, joints], axis=0).sum(axis=1)  # px
+    src, dst, weight = mean(moved)[good], mean(seen)[good], (total / (spread**2 + STILL_PX**2))[good]
+    if np.ptp(src, axis=0).max() < SPAN_MIN * extent:
+        shift = weight @ (dst - src) / weight.sum()
+        return np.hstack([np.eye(2), shift[:, None]])
+    return similarity(src, dst, weight)
