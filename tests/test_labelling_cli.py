@@ -164,3 +164,21 @@ def test_a_sure_sighting_far_from_the_twin_is_not_trusted(recordings, tmp_path):
     assert meta["contradicted"] == 40 * 6
     assert (p.source[:, 11:] == "twin").all() and p.hidden[:, 11:].all() and not p.hidden[:, :11].any()
     assert np.linalg.norm(p.xy[:, 11:] - truth[:, 11:], axis=2).max() < 3.0
+
+
+def test_the_plan_gives_both_tempos_by_recording_name(tmp_path):
+    from blanketgen.labelling.prior import PriorError, read_tempo
+    from blanketgen.labelling.twin import Tempo
+
+    plan = tmp_path / "recordings.json"
+    plan.write_text(json.dumps({"SY01_mov2_full": {"bpm": 85}, "SY01_mov2_off": {"bpm": 100, "first_beat_s": 0.4}}))
+    video = tmp_path / "augmented" / "SY01_mov2_full" / "SY01_mov2_full_p0_f00000"  # as synth writes them
+    assert read_tempo(plan, (video, tmp_path / "SY01_mov2_off.mkv")) == (Tempo(85), Tempo(100, 0.4))
+    csv_plan = tmp_path / "plan.csv"
+    csv_plan.write_text("participant,name,bpm\nIT01,IT01mov2bipfull,60\nIT01,IT01mov2bipoff,90\n")
+    assert read_tempo(csv_plan, (tmp_path / "IT01mov2bipfull.mkv", tmp_path / "IT01mov2bipoff.mkv")) == (
+        Tempo(60),
+        Tempo(90),
+    )
+    with pytest.raises(PriorError, match="no recording named other"):
+        read_tempo(plan, (tmp_path / "other", tmp_path / "SY01_mov2_off"))

@@ -48,7 +48,6 @@ def prior(
         make_prior,
         open_twin,
         read_tempo,
-        recording_name,
         twin_error,
         write_prior,
     )
@@ -60,7 +59,7 @@ def prior(
         check_out(out)
         rec = Recording.open(recording)
         twin_rec = open_twin(twin, rec) if twin is not None else None
-        tempo = read_tempo(plan, (recording_name(recording), recording_name(twin))) if plan and twin else None
+        tempo = read_tempo(plan, (recording, twin)) if plan and twin else None
         net = load_model(model)
     except (PriorError, RecordingError, MissingExtra, ValueError, TypeError) as err:
         fail(str(err))

@@ -137,7 +137,7 @@ def make_prior(
     return Prior(Points(out_xy, out_c, source, ~seen), facts)
 
 
-def read_tempo(plan: Path, names: tuple[str, str]) -> tuple[Tempo, Tempo]:
+def read_tempo(plan: Path, recordings: tuple[Path, Path]) -> tuple[Tempo, Tempo]:
     """Both recordings' timing from a recording plan: synth's ``recordings.json`` (name ->
     {bpm, ...}) or ``blanketgen protocol plan``'s CSV (columns name, bpm); a recording's
     first beat is its ``first_beat_s`` where the plan has one, else its start (synth's)."""
@@ -149,16 +149,33 @@ def read_tempo(plan: Path, names: tuple[str, str]) -> tuple[Tempo, Tempo]:
             rows = json.loads(plan.read_text())
     except (OSError, ValueError, KeyError) as err:
         raise PriorError(f"--plan {plan}: cannot read it as a recording plan ({err})") from None
+    if not isinstance(rows, dict):
+        raise PriorError(f"--plan {plan}: not a recording plan (a json object by recording name, or a CSV)")
     out = []
-    for name in names:
-        row = rows.get(name) if isinstance(rows, dict) else None
+    for path in recordings:
+        name = plan_name(path, rows)
+        row = rows.get(name) if name else None
         if not isinstance(row, dict) or "bpm" not in row:
-            raise PriorError(f"--plan {plan}: no recording named {name} with a bpm")
+            raise PriorError(
+                f"--plan {plan}: no recording named {recording_name(path)} (or a folder above it) with a bpm"
+            )
         try:
             out.append(Tempo(float(row["bpm"]), float(row.get("first_beat_s") or 0.0)))
         except (TypeError, ValueError):
             raise PriorError(f"--plan {plan}: recording {name}'s bpm or first_beat_s is not a number") from None
     return out[0], out[1]
+
+
+def plan_name(path: Path, rows: dict) -> str | None:
+    """The plan's name of a recording: its own name, or the nearest folder above it named in
+    the plan, or the longest plan name its name begins with (synth's augmented videos are
+    ``<recording>_p0_f00000``)."""
+    names = [recording_name(path), *(p.name for p in path.resolve().parents)]
+    for n in names:
+        if n in rows:
+            return n
+    prefixed = [k for k in rows if names[0].startswith(f"{k}_")]
+    return max(prefixed, key=len) if prefixed else None
 
 
 def recording_name(path: Path) -> str:
