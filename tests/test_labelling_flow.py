@@ -155,3 +155,15 @@ def test_a_bad_recording_is_one_line_naming_the_file(tmp_path, case):
     with pytest.raises(RecordingError) as e:
         Recording.open(path)
     assert str(path) in str(e.value) and "\n" not in str(e.value)
+
+
+def test_a_video_walked_backward_gives_the_frames_it_gives_forward(tmp_path, monkeypatch):
+    from blanketgen.labelling import recording
+
+    monkeypatch.setattr(recording, "BACK_BLOCK", 5)  # blocks smaller than the clip
+    write_video(tmp_path / "clip.mp4", _frames(), fps=25)
+    with Recording.open(tmp_path / "clip.mp4") as a:
+        forward = [a.gray(i) for i in range(N)]
+    with Recording.open(tmp_path / "clip.mp4") as b:
+        backward = [b.gray(i) for i in reversed(range(N))][::-1]
+    assert all((f == g).all() for f, g in zip(forward, backward, strict=True))

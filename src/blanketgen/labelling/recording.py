@@ -2,7 +2,8 @@
 file PyAV can read (an Azure Kinect ``.mkv``'s colour track included), read frame by frame.
 
 Optical flow reads the same frames again and again (forward, backward, once per correction),
-so the grey frames of the last few hundred reads are kept."""
+so the grey frames of the last reads are kept; walking a video backward, the frames before are
+decoded in blocks, in order (a video seeks to a key frame and decodes forward to each frame)."""
 
 from __future__ import annotations
 
@@ -17,7 +18,8 @@ from blanketgen.video import VideoError, VideoReader
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 FOLDER_FPS = 30.0  # a folder of frames says no frame rate; the Azure Kinect's colour default
-GRAY_CACHE = 256  # grey frames kept for flow
+GRAY_CACHE = 128  # grey frames kept for flow (~265 MB at 1920x1080)
+BACK_BLOCK = 48  # walking a video backward, the frames before are decoded this many at a time, in order
 
 
 class RecordingError(ValueError):
@@ -92,14 +94,22 @@ class Recording:
     def gray(self, i: int) -> np.ndarray:
         """Frame i in grey (H, W) uint8, as optical flow reads it."""
         g = self._gray.get(i)
-        if g is None:
-            g = cv2.cvtColor(self.read(i), cv2.COLOR_RGB2GRAY)
-            self._gray[i] = g
-            if len(self._gray) > GRAY_CACHE:
-                self._gray.popitem(last=False)
-        else:
+        if g is not None:
             self._gray.move_to_end(i)
+            return g
+        if self._video is not None and i - 1 not in self._gray and i + 1 in self._gray:  # walking backward
+            for k in range(max(0, i - BACK_BLOCK + 1), i):
+                if k not in self._gray:
+                    self._keep(k, cv2.cvtColor(self.read(k), cv2.COLOR_RGB2GRAY))
+        g = cv2.cvtColor(self.read(i), cv2.COLOR_RGB2GRAY)
+        self._keep(i, g)
         return g
+
+    def _keep(self, i: int, g: np.ndarray) -> None:
+        self._gray[i] = g
+        self._gray.move_to_end(i)
+        if len(self._gray) > GRAY_CACHE:
+            self._gray.popitem(last=False)
 
     def close(self) -> None:
         if self._video is not None:
