@@ -12,7 +12,7 @@ import typer
 # typer vendors click: its exceptions are these, not the ``click`` package's.
 from typer._click.exceptions import ClickException, NoArgsIsHelpError, UsageError
 
-from blanketgen.cli import convert, export, review, run, study, synth  # noqa: F401  (register the commands)
+from blanketgen.cli import annotate, convert, export, review, run, study, synth  # noqa: F401  (register the commands)
 from blanketgen.cli.common import app
 
 

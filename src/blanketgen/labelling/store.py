@@ -211,8 +211,8 @@ class AnnotationStore:
 
     def undo(self) -> list[Keypoint]:
         """Reverts the newest edit not yet undone (a propagation together with the correction
-        it carried), in one transaction; returns the restored keypoints (empty when there is
-        nothing to undo)."""
+        it carried), in one transaction; returns the restored keypoints, the correction's own
+        first (empty when there is nothing to undo)."""
         rows = self._db.execute(
             "SELECT id, kind, before FROM edits WHERE undone = 0 ORDER BY id DESC LIMIT 2"
         ).fetchall()
@@ -220,13 +220,14 @@ class AnnotationStore:
             return []
         if rows[0][1] != PROPAGATE or len(rows) == 1:
             rows = rows[:1]
-        restored, gone = [], []
-        for r in [r for row in rows for r in json.loads(row[2])]:  # newest first
+        kept: dict[tuple[int, int], Keypoint] = {}
+        gone = []
+        for r in [r for row in reversed(rows) for r in json.loads(row[2])]:  # oldest first: its state wins
             if len(r) == 2:
                 gone.append(tuple(r))
             else:
-                restored.append(_keypoint(r))
-        restored = list({(k.frame, k.joint): k for k in restored}.values())  # newest first: the oldest state wins
+                kept.setdefault((r[0], r[1]), _keypoint(r))
+        restored = list(kept.values())
         with self._db:
             self._db.executemany("UPDATE edits SET undone = 1 WHERE id = ?", [(row[0],) for row in rows])
             self._db.executemany(
@@ -241,6 +242,19 @@ class AnnotationStore:
             "SELECT frame FROM points WHERE joint = ? AND source = 'manual' ORDER BY frame", (joint,)
         )
         return [r[0] for r in rows]
+
+    def next_below(self, frame: int, threshold: float, step: int = 1) -> int | None:
+        """The first frame after ``frame`` (before it, step -1), wrapping around to ``frame``
+        itself, that holds a keypoint with confidence below ``threshold``; None when none does."""
+        first = "MIN" if step > 0 else "MAX"
+        op, wrap_op = (">", "<=") if step > 0 else ("<", ">=")
+        for agg, cmp in ((first, op), (first, wrap_op)):
+            row = self._db.execute(
+                f"SELECT {agg}(frame) FROM points WHERE confidence < ? AND frame {cmp} ?", (threshold, frame)
+            ).fetchone()
+            if row[0] is not None:
+                return int(row[0])
+        return None
 
     def mark_reviewed(self, frame: int) -> None:
         with self._db:
