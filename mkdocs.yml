@@ -31,6 +31,7 @@ nav:
       - preview: commands/preview.md
       - evaluate: commands/evaluate.md
       - baseline: commands/baseline.md
+      - annotate: commands/annotate.md
       - export: commands/export.md
       - convert: commands/convert.md
       - survey: commands/survey.md
