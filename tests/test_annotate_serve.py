@@ -197,9 +197,8 @@ def test_bad_input_is_one_line_naming_the_file_or_the_port(bed, tmp_path, capsys
     assert f"port {port}" in err and "in use" in err and len(err.splitlines()) == 1
 
 
-def test_killing_the_server_mid_edit_loses_no_saved_edit(bed, tmp_path):
-    folder, truth = bed
-    ann = make_annotation(tmp_path / "a.sqlite", folder, truth)
+def _start(ann: Path) -> tuple[subprocess.Popen, str]:
+    """`blanketgen annotate serve ANN --port 0` in a process of its own -> it, and the URL it says."""
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent.parent / "src")}
     proc = subprocess.Popen(
         [sys.executable, "-m", "blanketgen.cli", "annotate", "serve", str(ann), "--port", "0"],
@@ -208,10 +207,30 @@ def test_killing_the_server_mid_edit_loses_no_saved_edit(bed, tmp_path):
         text=True,
         env=env,
     )
+    line = proc.stdout.readline()
+    url = re.search(r"http://127\.0\.0\.1:\d+/", line)
+    if not url:
+        proc.kill()
+        pytest.fail(f"annotate serve did not say its URL: {line!r} {proc.communicate()[1]}")
+    return proc, url.group(0)
+
+
+def test_ctrl_c_stops_the_server_and_says_what_is_saved(bed, tmp_path):
+    folder, truth = bed
+    proc, url = _start(make_annotation(tmp_path / "a.sqlite", folder, truth))
+    assert _request(url + "api/show", {"frame": 3})[0] == 200
+    assert _request(url + "api/move", {"frame": 3, "joint": 0, "x": 50.0, "y": 60.0})[0] == 200
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, err
+    assert out.splitlines()[-1] == "stopped: 1 of 12 frames reviewed, 1 correction"
+
+
+def test_killing_the_server_mid_edit_loses_no_saved_edit(bed, tmp_path):
+    folder, truth = bed
+    ann = make_annotation(tmp_path / "a.sqlite", folder, truth)
+    proc, base = _start(ann)
     try:
-        line = proc.stdout.readline()
-        url = re.search(r"http://127\.0\.0\.1:\d+/", line)
-        assert url, (line, proc.stderr.read() if proc.poll() is not None else "")
         saved: list[tuple[int, int, float, float]] = []
         stop = threading.Event()
 
@@ -221,7 +240,7 @@ def test_killing_the_server_mid_edit_loses_no_saved_edit(bed, tmp_path):
                 f, j = k % FRAMES, k // FRAMES % 11  # distinct (frame, joint): no edit overwrites a keyframe
                 x, y = truth[f, j] + (1.5, -1.0)
                 try:
-                    status, _ = _request(url.group(0) + "api/move", {"frame": f, "joint": j, "x": x, "y": y})
+                    status, _ = _request(base + "api/move", {"frame": f, "joint": j, "x": x, "y": y})
                 except OSError:
                     return  # the server is gone
                 if status == 200:

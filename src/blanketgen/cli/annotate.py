@@ -34,8 +34,11 @@ def serve(
     if not 0.0 <= threshold <= 1.0:
         fail(f"--threshold must be in [0, 1], got {threshold}")
     try:
-        run(
+        done = run(
             ann, recording, port, threshold, started=lambda url: typer.echo(f"correcting {ann} at {url} (Ctrl-C stops)")
         )
     except (StoreError, RecordingError, ServeError) as err:
         fail(str(err))
+    typer.echo(
+        f"stopped: {done['reviewed']} of {done['frames']} frames reviewed, {done['corrections']} correction{'' if done['corrections'] == 1 else 's'}"
+    )

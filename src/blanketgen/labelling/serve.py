@@ -86,8 +86,9 @@ def serve(
     port: int = DEFAULT_PORT,
     threshold: float = LOW_CONFIDENCE,
     started: Callable[[str], None] = print,
-) -> None:
-    """Serve the correction page of ``ann`` until interrupted; ``started`` gets the URL."""
+) -> dict[str, int]:
+    """Serve the correction page of ``ann`` until interrupted (Ctrl-C); ``started`` gets the URL.
+    -> the progress then (AnnotationStore.progress)."""
     store = AnnotationStore.open(ann)
     try:
         with open_recording(store, recording) as rec:
@@ -98,6 +99,7 @@ def serve(
                     server.serve_forever()
                 except KeyboardInterrupt:
                     pass
+            return store.progress()
     finally:
         store.close()
 

@@ -96,7 +96,7 @@ function draw() {
   table();
   const p = pts.progress;
   $("current").textContent = `frame ${frame} of ${info.frames - 1}`;
-  $("progress").textContent = `reviewed ${p.reviewed} of ${p.frames} frames · ${p.corrections} corrections`;
+  $("progress").textContent = `reviewed ${p.reviewed} of ${p.frames} frames · ${p.corrections} correction${p.corrections === 1 ? "" : "s"}`;
 }
 
 function table() {
