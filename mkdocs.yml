@@ -31,11 +31,11 @@ nav:
       - preview: commands/preview.md
       - evaluate: commands/evaluate.md
       - baseline: commands/baseline.md
-      - annotate: commands/annotate.md
       - export: commands/export.md
       - convert: commands/convert.md
       - survey: commands/survey.md
       - protocol: commands/protocol.md
+      - annotate: commands/annotate.md
   - Datasets:
       - Sequence format: datasets/sequence-format.md
       - Fit3D: datasets/fit3d.md

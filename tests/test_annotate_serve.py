@@ -24,6 +24,7 @@ import pytest
 
 from blanketgen.cli import main
 from blanketgen.labelling.correct import Correction, CorrectionError
+from blanketgen.labelling.export import export_coco
 from blanketgen.labelling.recording import Recording
 from blanketgen.labelling.serve import CorrectionServer
 from blanketgen.labelling.store import JOINTS, AnnotationStore, Points
@@ -286,7 +287,7 @@ SCREENSHOT = Path(__file__).resolve().parent.parent / "outputs" / "test-artifact
 
 
 @pytest.mark.browser
-def test_a_drag_in_the_browser_is_there_after_a_reload_and_carried_to_the_neighbours(bed, server):
+def test_a_drag_in_the_browser_is_there_after_a_reload_and_carried_to_the_neighbours(bed, server, tmp_path):
     from playwright.sync_api import sync_playwright
 
     _, truth = bed
@@ -336,11 +337,16 @@ def test_a_drag_in_the_browser_is_there_after_a_reload_and_carried_to_the_neighb
             assert k.source == "manual" and np.hypot(k.x - target[0], k.y - target[1]) < 1.0 / scale
             assert np.linalg.norm(at(page, 5, WRIST) - (k.x, k.y)) < 0.5
             assert "manual" in page.locator(f'#joints-table tr[data-j="{WRIST}"]').inner_text()
-            # 3. The annotation holds it, and the neighbouring frames moved with it (by the recording's
+            # 3. The export holds it, and the neighbouring frames moved with it (by the recording's
             # known motion), shown so when stepping to them.
-            moved = store.points().xy[:, WRIST]
+            export_coco(store.path, tmp_path / "labels.json")
+            coco = json.loads((tmp_path / "labels.json").read_text())["annotations"]
+            kp = np.array([a["keypoints"] for a in coco]).reshape(FRAMES, JOINTS, 3)
+            assert kp[5, WRIST].tolist() == [round(k.x, 2), round(k.y, 2), 2]
+            assert coco[5]["keypoint_source"][WRIST] == "manual"
             expected = truth[:, WRIST] + (k.x, k.y) - truth[5, WRIST]
-            assert np.linalg.norm(moved - expected, axis=1).max() < 1.0
+            assert np.linalg.norm(kp[:, WRIST, :2] - expected, axis=1).max() < 1.0
+            assert {a["keypoint_source"][WRIST] for i, a in enumerate(coco) if i != 5} == {"flow"}
             page.keyboard.press("ArrowRight")
             wait_shown(page, 6)
             assert np.linalg.norm(at(page, 6, WRIST) - expected[6]) < 1.0
