@@ -96,7 +96,8 @@ def test_undo_takes_back_the_drag_and_what_flow_carried(bed, correction):
     correction.undo()
     p = correction.store.points()
     assert np.allclose(p.xy[:, WRIST], truth[:, WRIST] + OFF) and (p.source[:, WRIST] == "model").all()
-    assert correction.undo()["frame"] is None and correction.store.progress()["corrections"] == 0
+    nothing = correction.undo()
+    assert nothing["frame"] is None and not nothing["undone"] and nothing["progress"]["corrections"] == 0
 
 
 def test_the_blanket_toggle_holds_from_this_frame_until_the_state_changed(correction):

@@ -117,12 +117,15 @@ class Correction:
             return self._frame(frame)
 
     def undo(self) -> dict[str, Any]:
-        """Reverts the newest edit; -> {"frame": the frame it was made on, or None when there was
-        nothing to undo, "points": that frame (or none)}."""
+        """Reverts the newest edit; -> {"frame": the frame it was made on, "points": that frame},
+        or {"frame": None, "undone": whether an edit was reverted all the same (one that only
+        placed keypoints nowhere before), "progress"}."""
         with self._lock:
+            before = self.store.progress()["corrections"]
             restored = self.store.undo()
             if not restored:
-                return {"frame": None, "progress": self.store.progress()}
+                progress = self.store.progress()
+                return {"frame": None, "undone": progress["corrections"] < before, "progress": progress}
             f = restored[0].frame
             return {"frame": f, "points": self._frame(f)}
 

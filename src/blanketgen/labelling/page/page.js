@@ -153,7 +153,11 @@ async function setHidden(j, hidden) {
 async function undo() {
   try {
     const doc = await api("api/undo", {});
-    if (doc.frame === null) { status("nothing to undo"); return; }
+    if (doc.frame === null) {
+      status(doc.undone ? "undone" : "nothing to undo");
+      if (doc.undone) { pts = await api(`api/frame?i=${frame}`); draw(); }
+      return;
+    }
     status(`undone (frame ${doc.frame})`);
     if (doc.frame !== frame) { await show(doc.frame); } else { pts = doc.points; draw(); }
   } catch (e) { status(e.message, true); }
