@@ -100,12 +100,6 @@ def serve(
     ),
 ) -> None:
     """The correction page on localhost: drag keypoints, mark joints under the blanket, undo."""
-    from blanketgen.extras import missing_message
-
-    try:
-        import cv2  # noqa: F401  (optical flow and the frames; opencv-contrib comes with the hpe extra)
-    except ImportError:
-        fail(missing_message("annotate serve", "hpe", "cv2"))
     from blanketgen.labelling.recording import RecordingError
     from blanketgen.labelling.serve import ServeError
     from blanketgen.labelling.serve import serve as run
