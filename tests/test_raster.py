@@ -150,3 +150,41 @@ def test_gl_depth_maps_are_the_numpy_rasteriser_s_to_float32(raster, anny_body):
     # A centre on the edge between a nearer and a farther triangle may take either (here and on
     # the demo's body at 1080 x 1920: 1 pixel in 10^4-10^5, up to 8 mm).
     assert (d > 1e-4).sum() <= 0.001 * both.sum(), f"{(d > 1e-4).sum()} pixels differ by more than 0.1 mm"
+
+
+def test_grid_normals_are_the_scattered_vertex_normals_and_a_plane_s_normal():
+    from blanketgen.mesh.normals import grid_normals, vertex_normals
+
+    v, _ = grid((1.0, 1.0), 6)
+    v[:, 2] = np.random.default_rng(1).normal(0.0, 0.05, len(v))
+    assert np.allclose(grid_normals(v, 6), vertex_normals(v, grid_triangles(6)), atol=1e-12)
+    flat, _ = grid((1.0, 1.0), 3)
+    flat[:, 2] = 0.3 * flat[:, 0] - 0.2 * flat[:, 1]
+    plane = np.array([-0.3, 0.2, 1.0]) / np.linalg.norm([-0.3, 0.2, 1.0])
+    assert np.allclose(np.abs(grid_normals(flat, 3) @ plane), 1.0)
+
+
+def test_the_subdivision_level_follows_the_cells_size_on_screen(raster):
+    """A far blanket's cells are small on screen: fewer levels than a near one's, never
+    more than render.subdivision_levels, never 0; render.raster_cell_px 0 keeps the config's level."""
+    from blanketgen.raster.renderer import _levels
+
+    K = Intrinsics(1000.0, 1000.0, 500.0, 500.0, 1000, 1000)
+    E = look_at(np.array([0.0, 0.0, -1.0]), np.zeros(3), np.array([0.0, 1.0, 0.0]))
+    patch, _, _ = _patch(E, np.zeros(3), size=0.8, quads=20)  # 40 mm cells, 1 m away: 40 px
+    rc = BlanketGenConfig().with_overrides(**{"render.subdivision_levels": 4, "render.raster_cell_px": 10.0}).render
+    assert _levels(K, E, patch, 20, rc) == 2  # 40 px -> 20 -> 10
+    assert _levels(K, E, patch + 9.0 * E[2, :3], 20, rc) == 1  # 10 m away: 4 px cells
+    assert _levels(K, E, patch, 20, rc.model_copy(update={"raster_cell_px": 1.0})) == 4
+    assert _levels(K, E, patch, 20, rc.model_copy(update={"raster_cell_px": 0.0})) == 4
+
+
+def test_a_blanket_past_the_frame_edge_fills_it_to_the_edge(raster):
+    """The blanket's box is clipped to the frame: the columns at the border are covered."""
+    K = Intrinsics(80.0, 80.0, 31.5, 31.5, 64, 64)
+    E = look_at(np.array([0.0, 0.0, -2.0]), np.zeros(3), np.array([0.0, 1.0, 0.0]))
+    blanket, quads, n = _patch(E, np.array([0.8, 0.0, 0.0]), size=1.0, quads=4)
+    job = RenderJob(K, [], _far_bed(n), (BlanketLook(0, quads, (0.2, 0.6, 0.9)),), BlanketGenConfig().render, "blanket")
+    (rgba,) = raster.render(job, [RenderFrame(E, [], [blanket])])
+    a = rgba[..., 3]
+    assert (a[20:44, 50:] == 1.0).all() and (a[:, :30] == 0.0).all() and (rgba[a == 0.0] == 0.0).all()

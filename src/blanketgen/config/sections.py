@@ -118,6 +118,13 @@ class RenderConfig(_Strict):
     time_limit_s: float = Field(10.0, ge=0.0, le=3600.0, description="per-frame cap, 0 = none")
     denoise: bool = Field(False, description="run Cycles' denoiser on the blanket render")
     subdivision_levels: int = Field(2, ge=0, le=4, description="render-time subdivision of the blanket")
+    raster_cell_px: float = Field(
+        10.0,
+        ge=0.0,
+        le=1000.0,
+        description="raster backend: subdivide each blanket only until its cells' median edge on screen is "
+        "at most this many pixels (at least 1 level, at most subdivision_levels); 0 = always subdivision_levels",
+    )
     sheen_weight: float = Field(1.0, ge=0.0, le=1.0, description="the blanket material's sheen (Principled BSDF)")
     specular_ior_level: float = Field(
         0.16, ge=0.0, le=1.0, description="the blanket material's specular level (Principled BSDF)"

@@ -51,10 +51,11 @@ def subdivide_grid(vertices: np.ndarray, n: int, levels: int) -> np.ndarray:
 
 
 def grid_triangles(n: int) -> np.ndarray:
-    """(2 n^2, 3) triangles of an (n+1) x (n+1) grid, quads split as scene.placement does."""
+    """(2 n^2, 3) triangles of an (n+1) x (n+1) grid, quads split as scene.placement does, each
+    quad's two in turn (a rasteriser then finds shared vertices still in its vertex cache)."""
     idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
     q = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], axis=-1).reshape(-1, 4)
-    return np.concatenate([q[:, [0, 1, 2]], q[:, [0, 2, 3]]]).astype(np.int32)
+    return np.stack([q[:, [0, 1, 2]], q[:, [0, 2, 3]]], axis=1).reshape(-1, 3).astype(np.int32)
 
 
 def grid_size(vertex_count: int) -> int:

@@ -91,3 +91,28 @@ DEPTH_FRAGMENT = """
 out vec4 f_color;
 void main() { f_color = vec4(0.0); }
 """
+
+# The multisample resolve: a triangle over the frame whose fragments average their pixel's
+# samples (premultiplied colour and coverage, as clearing to 0 and drawing opaque leaves
+# them), divide partly covered pixels' colour by coverage (straight alpha) and write the
+# rows top down, the order a numpy image has.
+RESOLVE_VERTEX = """
+#version 330
+void main() { gl_Position = vec4(vec2(gl_VertexID % 2, gl_VertexID / 2) * 4.0 - 1.0, 0.0, 1.0); }
+"""
+
+RESOLVE_FRAGMENT = """
+#version 330
+uniform sampler2DMS frame;
+uniform int samples;
+out vec4 f_color;
+void main() {
+    ivec2 size = textureSize(frame);
+    ivec2 p = ivec2(int(gl_FragCoord.x), size.y - 1 - int(gl_FragCoord.y));
+    vec4 s = vec4(0.0);
+    for (int i = 0; i < samples; i++) s += texelFetch(frame, p, i);
+    s /= float(samples);
+    if (s.a > 0.0 && s.a < 1.0) s.rgb = clamp(s.rgb / s.a, 0.0, 1.0);
+    f_color = s;
+}
+"""
