@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import resource
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -30,9 +31,9 @@ from blanketgen.scene.placement import plan_scene
 from blanketgen.simulate.base import BlanketInit, ClothJob, Collider
 
 
-def compare_renderers(n: int, W: int, H: int, samples: int) -> list[dict]:
-    """Drape the knee bend with Blender's cloth, render the same n frames with both
-    renderers; per mode: seconds per frame each, IoU (worst frame), mean colour difference."""
+def demo_scene(n: int, W: int, H: int, samples: int) -> tuple[Callable[[str], RenderJob], list[RenderFrame]]:
+    """The demo's knee bend draped with Blender's cloth (the dissertation's settings), seen at
+    W x H: a RenderJob for a mode, and the n frames."""
     body_model = AnnyBody()
     poses = knee_bend_poses(32)[10 : 10 + n]
     body = body_model.pose(poses, np.zeros(10), None, root_world=np.zeros((n, 3)))
@@ -52,11 +53,28 @@ def compare_renderers(n: int, W: int, H: int, samples: int) -> list[dict]:
     print(f"draped {n} frames ({cfg.cloth.grid_quads}^2 quads) in {time.perf_counter() - t:.1f} s")
     K = Intrinsics(1.05 * H, 1.05 * H, (W - 1) / 2.0, (H - 1) / 2.0, W, H)
     frames = [RenderFrame(E[i], [body.vertices[i]], [blanket[i]]) for i in range(n)]
+    look = (BlanketLook(0, plan.blanket_quads, (0.8, 0.25, 0.35)),)
+    return (lambda mode: RenderJob(K, [body.faces], plan, look, cfg.render, mode)), frames
+
+
+def gate_figures(cycles: list[np.ndarray], raster: list[np.ndarray]) -> tuple[float, list[float]]:
+    """Alpha-mask IoU at alpha > 0.5 (worst frame) and mean absolute colour difference on the
+    pixels both cover (R, G, B; 0-1 scale, mean over frames)."""
+    ious, diffs = [], []
+    for c, r in zip(cycles, raster, strict=True):
+        a, b = c[..., 3] > 0.5, r[..., 3] > 0.5
+        ious.append((a & b).sum() / max((a | b).sum(), 1))
+        diffs.append(np.abs(c[..., :3] - r[..., :3])[a & b].mean(0))
+    return float(min(ious)), np.mean(diffs, axis=0).tolist()
+
+
+def compare_renderers(n: int, W: int, H: int, samples: int) -> list[dict]:
+    """Render the demo's n draped frames with both renderers; per mode: seconds per frame
+    each, IoU (worst frame), mean colour difference."""
+    make_job, frames = demo_scene(n, W, H, samples)
     rows = []
     for mode in ("blanket", "source"):
-        rj = RenderJob(
-            K, [body.faces], plan, (BlanketLook(0, plan.blanket_quads, (0.8, 0.25, 0.35)),), cfg.render, mode
-        )
+        rj = make_job(mode)
         t = time.perf_counter()
         cycles = list(CyclesRenderer().render(rj, frames))
         tc = (time.perf_counter() - t) / n
@@ -64,18 +82,14 @@ def compare_renderers(n: int, W: int, H: int, samples: int) -> list[dict]:
         t = time.perf_counter()
         raster = list(raster_renderer.render(rj, frames))
         tr = (time.perf_counter() - t) / n
-        ious, diffs = [], []
-        for c, r in zip(cycles, raster, strict=True):
-            a, b = c[..., 3] > 0.5, r[..., 3] > 0.5
-            ious.append((a & b).sum() / max((a | b).sum(), 1))
-            diffs.append(np.abs(c[..., :3] - r[..., :3])[a & b].mean(0))
+        iou, diff = gate_figures(cycles, raster)
         rows.append(
             {
                 "mode": mode,
                 "cycles_s": tc,
                 "raster_s": tr,
-                "iou": float(min(ious)),
-                "colour_diff": np.mean(diffs, axis=0).tolist(),
+                "iou": iou,
+                "colour_diff": diff,
                 "raster_on": raster_renderer.renderer_name,
             }
         )
