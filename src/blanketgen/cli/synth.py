@@ -96,6 +96,8 @@ def synth(
         f"{len(recs)} recordings, {res.frames} blanketed frames in {wall:.0f} s: "
         + ", ".join(f"{k} {v:.1f} s" for k, v in res.seconds.items())
     )
+    for short in res.short:
+        console.print(f"[yellow]kept short[/yellow] {short.line()}")
     typer.echo(f"twin (no blanket):   {(out / 'source').resolve()}")
     typer.echo(f"augmented:           {(out / 'augmented').resolve()}")
     for p in res.files:

@@ -10,6 +10,10 @@
    (synth.depth).
 5. ``DIR/recordings.json``: every recording's protocol metadata and participant;
    ``DIR/contact_sheet.png``: one frame per recording.
+
+A blanketed recording whose cloth quality control cut short keeps fewer frames than its
+twin: the result's ``short`` names each one, its frames kept and why it ended, for the
+run's report.
 """
 
 from __future__ import annotations
@@ -45,6 +49,42 @@ class SynthResult:
     seconds: dict[str, float] = field(default_factory=dict)
     frames: int = 0
     files: list[Path] = field(default_factory=list)
+    short: list[Shortfall] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class Shortfall:
+    """A blanketed recording that kept fewer frames than its twin has."""
+
+    name: str
+    kept: int
+    frames: int
+    reason: str
+
+    def line(self) -> str:
+        return f"{self.name}: {self.kept} of {self.frames} frames under the blanket, cut by {self.reason or 'unknown'}"
+
+
+def shortfalls(out: Path, recordings: list[SynthRecording]) -> list[Shortfall]:
+    """The blanketed recordings whose videos (DIR/augmented/segments.json) hold fewer frames
+    than the twin's, with the first failing video's end reason."""
+    import json
+
+    from blanketgen.datasets.pw3d import IMAGE_NAME
+
+    path = out / "augmented" / "segments.json"
+    segs = json.loads(path.read_text()).get("segments", []) if path.exists() else []
+    found = []
+    for rec in recordings:
+        if rec.bip == "off":
+            continue
+        twin = len(list((out / "source" / "imageFiles" / rec.name).glob(IMAGE_NAME.replace("{:05d}", "*"))))
+        own = [s for s in segs if s["sequence"] == rec.name]
+        kept = sum(int(s["frames"]) for s in own)
+        if kept < twin:
+            cut = [s["reason"] for s in own if s["reason"] != "end_of_valid_frames"]
+            found.append(Shortfall(rec.name, kept, twin, cut[0] if cut else "no video"))
+    return found
 
 
 def run_synth(
@@ -95,6 +135,7 @@ def run_synth(
         write_depth(out, cfg, body)
     res.seconds["depth + ir"] = time.perf_counter() - t
     t = time.perf_counter()
+    res.short = shortfalls(out, recordings)
     res.files = [contact_sheet(out, recordings, out / "contact_sheet.png"), out / "recordings.json"]
     res.seconds["contact sheet"] = time.perf_counter() - t
     return res
