@@ -419,3 +419,29 @@ def test_a_half_pulled_blanket_starts_folded_over_the_shins_keeping_its_edge_len
     )  # from the shins to past the toes
     heights = np.unique(np.round(-(half @ axes[2]) / FOLD_LAYER_M, 6))
     assert len(heights) >= 3  # several layers, each above the one below
+
+
+def test_a_half_blanket_wider_than_the_bed_lies_within_its_sides_folded_in_keeping_its_edges():
+    from blanketgen.config import SceneConfig
+    from blanketgen.scene.placement import plan_on_bed
+    from blanketgen.synth.source import BED_SIZE_M, bed_plan
+    from blanketgen.synth.subjects import sample_participants
+
+    skel = sample_participants(1)[0].skeleton()
+    joints = (skel - skel[0]) @ np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]]).T + [0.0, 0.1, 0.0]
+    bed = bed_plan()
+    cfg = SceneConfig()
+    assert cfg.blanket_size_m[1] > BED_SIZE_M[1]  # the blanket is wider than the mattress
+    half = plan_on_bed(joints[None], joints[None], bed.bed, bed.bed_size, bed.bed_thickness, cfg, 30, "half")
+    full = plan_on_bed(joints[None], joints[None], bed.bed, bed.bed_size, bed.bed_thickness, cfg, 30, "full")
+    across = half.blanket_vertices[:, 0]  # world x: across the mattress (centred on x = 0)
+    assert np.abs(across).max() <= BED_SIZE_M[1] / 2 + 1e-9
+    assert np.abs(full.blanket_vertices[:, 0]).max() == pytest.approx(cfg.blanket_size_m[1] / 2)  # full: flat
+    q = half.blanket_quads
+    edges = np.concatenate([q[:, [0, 1]], q[:, [1, 2]]])
+    height = half.blanket_vertices[:, 1]
+    same_layer = np.isclose(height[edges[:, 0]], height[edges[:, 1]])
+    length = lambda v: np.linalg.norm(v[edges[:, 0]] - v[edges[:, 1]], axis=1)
+    assert same_layer.mean() > 0.8
+    assert np.allclose(length(half.blanket_vertices)[same_layer], length(full.blanket_vertices)[same_layer])
+    assert len(np.unique(np.round(half.blanket_vertices, 6), axis=0)) == len(height)  # no two layers touch

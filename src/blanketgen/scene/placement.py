@@ -95,7 +95,7 @@ def plan_scene(
     mid = 0.5 * (head + feet)
     bed_origin = mid - (mid @ n) * n + far * n
     bed = Frame3(bed_origin, axes)
-    blanket, quads = blanket_grid(vertices[0], joints[0], axes, cfg, grid_quads, bip)
+    blanket, quads = blanket_grid(vertices[0], joints[0], axes, cfg, grid_quads, bip, cfg.bed_size_m[1])
     return ScenePlan(n, bed, cfg.bed_size_m, cfg.bed_thickness_m, blanket, quads)
 
 
@@ -111,7 +111,7 @@ def plan_on_bed(
 ) -> ScenePlan:
     """Place a blanket on a bed the scene already has (a synthetic scene's mattress, in the
     pinned frame): gravity along the bed's normal, the blanket over the first frame's body."""
-    blanket, quads = blanket_grid(vertices[0], joints[0], bed.axes, cfg, grid_quads, bip)
+    blanket, quads = blanket_grid(vertices[0], joints[0], bed.axes, cfg, grid_quads, bip, size[1])
     return ScenePlan(bed.axes[2], bed, size, thickness, blanket, quads)
 
 
@@ -119,13 +119,21 @@ BLANKET_POSITIONS = ("full", "half")  # BlanketSet's blanket initial positions w
 
 
 def blanket_grid(
-    vertices: np.ndarray, joints: np.ndarray, axes: np.ndarray, cfg: SceneConfig, grid_quads: int, bip: str = "full"
+    vertices: np.ndarray,
+    joints: np.ndarray,
+    axes: np.ndarray,
+    cfg: SceneConfig,
+    grid_quads: int,
+    bip: str = "full",
+    bed_width: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One person's flat blanket (first frame (V, 3), (24, 3)), oriented like the bed
     (``axes`` rows u, w, n): centred across the body at the pelvis, a short distance in
     front of its nearest vertex, its top edge a margin below the head (``bip`` full, the
     dissertation's placement) or a quarter of the way down the shins (half: BlanketSet's blanket pulled
-    down to the feet and lower legs, folded back and forth over them, ``_folded``)."""
+    down to the feet and lower legs, folded back and forth over them, ``_folded``). A half
+    blanket wider than the bed (``bed_width``) has its sides folded in over its middle first
+    (``_folded_across``): bunched at the feet it lies on the mattress, not out past its sides."""
     if bip not in BLANKET_POSITIONS:
         raise ValueError(f"blanket position must be one of {', '.join(BLANKET_POSITIONS)}, got {bip!r}")
     u, n = axes[0], axes[2]
@@ -142,7 +150,10 @@ def blanket_grid(
     local, quads = grid((L, W), grid_quads)
     if bip == "half":  # pulled down and bunched: folded back and forth over the shins and feet
         toes_u = (0.5 * (joints[10] + joints[11]) - root) @ u
-        local = _folded(local, L, max(top_u - toes_u + HALF_OVERHANG_M, 0.2))
+        layers = 1
+        if bed_width is not None and W > bed_width:
+            local, layers = _folded_across(local, W, bed_width), 2
+        local = _folded(local, L, max(top_u - toes_u + HALF_OVERHANG_M, 0.2), layers)
     return Frame3(centre, axes).to_world(local), quads
 
 
@@ -150,18 +161,33 @@ HALF_OVERHANG_M = 0.12  # a half-pulled blanket's folds reach this far past the 
 FOLD_LAYER_M = 0.015  # each folded layer starts this much above the one below
 
 
-def _folded(local: np.ndarray, length: float, panel: float) -> np.ndarray:
-    """The flat grid (local u from -L/2 to L/2, the top edge at +L/2) folded like an
-    accordion into panels of ``panel`` metres from the top edge down, each layer a little
-    nearer the camera (local -n) than the one under it. Edge lengths are kept within a
-    layer; the rest shape the cloth is given is this folded one."""
+def _folded(local: np.ndarray, length: float, panel: float, layers: int = 1) -> np.ndarray:
+    """The grid (local u from -L/2 to L/2, the top edge at +L/2; ``layers`` thick, its
+    layers at local n = 0, -FOLD_LAYER_M, ...) folded like an accordion into panels of
+    ``panel`` metres from the top edge down, each panel's layers a little nearer the camera
+    (local -n) than the one under it. Edge lengths are kept within a layer; the rest shape
+    the cloth is given is this folded one."""
     d = length / 2 - local[:, 0]  # distance from the top edge along the blanket
     k = np.floor(d / panel)
     t = d - k * panel
     along = np.where(k % 2 == 0, t, panel - t)
     out = local.copy()
     out[:, 0] = length / 2 - along
-    out[:, 2] = -k * FOLD_LAYER_M
+    out[:, 2] = local[:, 2] - k * layers * FOLD_LAYER_M
+    return out
+
+
+def _folded_across(local: np.ndarray, width: float, bed_width: float) -> np.ndarray:
+    """The flat grid (local w from -W/2 to W/2) with each side folded in over the middle
+    (one layer nearer the camera) along a line ``(W - bed_width) / 2`` in from its edge (at
+    most a quarter of the width), so that it is at most ``bed_width`` wide."""
+    flap = min((width - bed_width) / 2, width / 4)
+    line = width / 2 - flap
+    w = local[:, 1]
+    over = np.abs(w) > line
+    out = local.copy()
+    out[:, 1] = np.where(over, np.sign(w) * (2 * line - np.abs(w)), w)
+    out[:, 2] = np.where(over, local[:, 2] - FOLD_LAYER_M, local[:, 2])
     return out
 
 
