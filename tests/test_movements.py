@@ -75,6 +75,19 @@ def test_torso_lean_lowers_the_side_of_the_bent_elbow_and_swaps():
         )  # one elbow bent (> 70 deg), the other near straight
 
 
+def test_torso_lean_keeps_both_forearms_on_the_bed_and_the_hands_on_the_mattress():
+    # 5.3.6: the bent arm's forearm lies on the bed, both hands on the sides. A forearm standing
+    # up toward the camera held the whole blanket up like a tent pole and threw it over the head.
+    j = _joints(6, 2)
+    for k in (0, 1):
+        f = _at(j, k)
+        bed = f[:, 1].min()  # the lowest joint: the body's back lies on the bed
+        assert (f[[18, 19, 20, 21], 1] - bed).max() < 0.06  # elbows and wrists at the bed's level
+        middle = 0.5 * (f[15] + 0.5 * (f[7] + f[8]))
+        assert np.abs(f[[20, 21], 0] - middle[0]).max() < 0.45  # within a 0.9 m mattress
+        assert np.abs(f[20, 0] - middle[0]) == pytest.approx(np.abs(f[21, 0] - middle[0]), abs=0.03)  # symmetric
+
+
 def test_belly_down_spread_faces_the_bed_and_spreads_arms_and_legs():
     j = _joints(5, 2)
     rest, spread = _at(j, 0), _at(j, 1)

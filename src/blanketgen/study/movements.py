@@ -23,8 +23,9 @@ from blanketgen.study.protocol import MOVEMENTS
 Key = dict[int, tuple[float, float, float]]  # SMPL joint -> axis-angle
 
 
-def _root(*turns: tuple[str, float]) -> tuple[float, float, float]:
-    """The pelvis orientation after the given turns, each about a body axis (intrinsic)."""
+def _turns(*turns: tuple[str, float]) -> tuple[float, float, float]:
+    """A joint's rotation (the pelvis's: the body's orientation) after the given turns, each
+    about the joint's own axes (intrinsic)."""
     r = Rotation.identity()
     for axis, angle in turns:
         r = r * Rotation.from_euler(axis, angle)
@@ -32,11 +33,11 @@ def _root(*turns: tuple[str, float]) -> tuple[float, float, float]:
     return (float(x), float(y), float(z))
 
 
-FACE_UP = _root(("x", -np.pi / 2))
-FACE_DOWN = _root(
+FACE_UP = _turns(("x", -np.pi / 2))
+FACE_DOWN = _turns(
     ("x", -np.pi / 2), ("y", np.pi)
 )  # face up turned over about the body's long axis: the head stays at the bed's head
-ON_SIDE = _root(("x", -np.pi / 2), ("y", np.pi / 2))
+ON_SIDE = _turns(("x", -np.pi / 2), ("y", np.pi / 2))
 ARMS_DOWN: Key = {16: (0.0, 0.0, -1.25), 17: (0.0, 0.0, 1.25), 18: (0.0, -0.15, 0.0), 19: (0.0, 0.15, 0.0)}
 REST: Key = {0: FACE_UP, **ARMS_DOWN}
 
@@ -73,13 +74,26 @@ _SPREAD = {16: (0.0, 0.0, -1.18), 17: (0.0, 0.0, 1.18), 1: (0.0, 0.0, 0.4), 2: (
 
 def _lean(side: float) -> Key:
     """Leaning toward one side (side +1: the right), that elbow bent, the other arm
-    stretched: the pelvis rolled and the spine bent toward it. An approximation of the
-    protocol's pose: the forearm is not laid flat on the bed."""
+    stretched: the pelvis rolled and the spine bent toward it, both hands on the bed ~0.4 m
+    either side of the body's middle (5.3.6: "the right forearm lying down on the bed", "both
+    hands placed symmetrically on the sides"). The bent arm's upper arm is turned about its
+    own axis so that the elbow folds in the bed's plane, the forearm pointing out beside the
+    body rather than standing up toward the camera; the stretched arm, on the side the roll
+    lifts, is swung back down to the bed."""
     spine = (0.0, 0.0, 0.1 * side)
-    elbow_r, elbow_l = ((0.0, 1.6, 0.0), (0.0, -0.2, 0.0)) if side > 0 else ((0.0, 0.2, 0.0), (0.0, -1.6, 0.0))
-    return _with(
-        REST, j0=_root(("x", -np.pi / 2), ("y", -0.35 * side)), j3=spine, j6=spine, j9=spine, j18=elbow_l, j19=elbow_r
-    )
+    folded = _turns(("z", 1.25), ("x", -1.2))  # the right shoulder, its elbow bent; the left's is its mirror
+    stretched = _turns(("x", 0.5), ("z", -1.45))  # the left shoulder, its arm straight; the right's, mirrored
+    if side > 0:
+        bent, straight = {17: folded, 19: (0.0, 1.2, 0.0)}, {16: stretched, 18: (0.0, -0.2, 0.0)}
+    else:
+        bent, straight = {16: _mirrored(folded), 18: (0.0, -1.2, 0.0)}, {17: _mirrored(stretched), 19: (0.0, 0.2, 0.0)}
+    key = _with(REST, j0=_turns(("x", -np.pi / 2), ("y", -0.35 * side)), j3=spine, j6=spine, j9=spine)
+    return {**key, **straight, **bent}
+
+
+def _mirrored(rotvec: tuple[float, float, float]) -> tuple[float, float, float]:
+    """A joint rotation mirrored left-right (x -> -x): its y and z components negated."""
+    return (rotvec[0], -rotvec[1], -rotvec[2])
 
 
 # One cycle of key poses per movement, one key per timing.
