@@ -65,3 +65,26 @@ def test_the_report_names_each_recording_cut_short_with_its_frames_and_reason(tm
     full = next(r for r in recs if r.bip == "full")
     assert [s.name for s in short] == [full.name]  # the half blanket kept every frame
     assert f"7 of {beat_frame(full) + 10} frames" in short[0].line() and "cloth_overstretched" in short[0].line()
+
+
+def test_the_demo_preset_makes_the_same_recordings_of_a_movement_alone_as_in_the_whole_demo(tmp_path, monkeypatch):
+    from blanketgen.cli import main
+    from blanketgen.synth import run
+
+    made: list[list] = []
+
+    def fake_run(out, recordings, cfg, size, workers=1, progress=None):
+        made.append(recordings)
+        return run.SynthResult(recordings)
+
+    monkeypatch.setattr(run, "run_synth", fake_run)
+    for movements in ("all", "6,3"):
+        assert (
+            main(["synth", "--out", str(tmp_path / movements), "--preset", "demo", "--movements", movements, "--quiet"])
+            == 0
+        )
+    whole, subset = made
+    assert len(whole) == 24 and len(subset) == 6
+    assert sorted(subset, key=lambda r: r.name) == sorted(
+        [r for r in whole if r.movement in (3, 6)], key=lambda r: r.name
+    )

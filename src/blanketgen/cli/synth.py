@@ -68,13 +68,23 @@ def synth(
             moves = plans.parse_movements(movements)
             bips = [b.strip() for b in bip.split(",") if b.strip()]
             names = [b.strip() for b in blankets.split(",") if b.strip()]
-            if preset == "demo":  # a different blanket per movement, all five shown; the same participants throughout
+            if preset == "demo":
+                # A different blanket per movement, all five shown; the same participants
+                # throughout. Blanket and seed follow the movement's number, so a subset
+                # (--movements 6) makes the same recordings as the whole demo does.
                 people = sample_participants(subjects, seed)
                 recs = [
                     r
-                    for k, m in enumerate(moves)
+                    for m in moves
                     for r in plans.balanced(
-                        subjects, [m], bips, [list(PRESETS)[k % len(PRESETS)]], span, seed + 100 * k, n_timings, people
+                        subjects,
+                        [m],
+                        bips,
+                        [list(PRESETS)[(m - 1) % len(PRESETS)]],
+                        span,
+                        seed + 100 * (m - 1),
+                        n_timings,
+                        people,
                     )
                 ]
             else:
