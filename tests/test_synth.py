@@ -445,3 +445,23 @@ def test_a_half_blanket_wider_than_the_bed_lies_within_its_sides_folded_in_keepi
     assert same_layer.mean() > 0.8
     assert np.allclose(length(half.blanket_vertices)[same_layer], length(full.blanket_vertices)[same_layer])
     assert len(np.unique(np.round(half.blanket_vertices, 6), axis=0)) == len(height)  # no two layers touch
+
+
+@pytest.mark.parametrize("movement", range(1, 9))
+def test_a_full_blanket_starts_below_the_neck_in_every_movement(movement):
+    # BlanketSet's full blanket covers "the entire body excluding the face" (chapter 8).
+    from blanketgen.body.skeleton import forward_kinematics
+    from blanketgen.config import SceneConfig
+    from blanketgen.scene.placement import plan_on_bed
+    from blanketgen.synth.motion import recording_motion
+    from blanketgen.synth.source import bed_plan
+
+    poses = recording_motion(movement, 120, timings=1).poses[:1]
+    skel = sample_participants(1)[0].skeleton()
+    joints = forward_kinematics(poses, np.zeros((1, 3)), skel)
+    bed = bed_plan()
+    plan = plan_on_bed(joints, joints, bed.bed, bed.bed_size, bed.bed_thickness, SceneConfig(), 30, "full")
+    toward_head = bed.bed.axes[0]
+    top = (plan.blanket_vertices @ toward_head).max()
+    assert top < joints[0, 12] @ toward_head  # the neck, and so the face, left out
+    assert top > joints[0, 0] @ toward_head  # the body under it
