@@ -240,7 +240,7 @@ def test_the_solver_stops_when_the_callback_says_so(job):
 
 def test_the_same_job_on_cpu_gives_the_same_bytes(job):
     j, _ = job
-    short = ClothJob(j.colliders, j.blankets, j.plan, j.settings, settle_frames=3, fps=j.fps)
+    short = ClothJob(j.colliders, j.blankets, j.plan, j.settings, settle_frames=2, fps=j.fps)
     for name in sorted(registered("cloth")):
         first, again = (make_cloth(name).simulate(short) for _ in range(2))
         assert again.tobytes() == first.tobytes(), f"{name}: max difference {np.abs(again - first).max()} m"
@@ -253,7 +253,7 @@ def test_batched_segments_each_come_out_as_if_simulated_alone(job):
     from blanketgen.newton.cloth import NewtonCloth
 
     j, _ = job
-    short = ClothJob(j.colliders, j.blankets, j.plan, j.settings, settle_frames=3, fps=j.fps)
+    short = ClothJob(j.colliders, j.blankets, j.plan, j.settings, settle_frames=2, fps=j.fps)
     shifted = ClothJob(
         tuple(Collider(c.subject, c.vertices + np.float32(0.3), c.faces) for c in j.colliders),
         tuple(BlanketInit(b.subject, b.rest_vertices + 0.3, b.quads, b.size_m) for b in j.blankets),
@@ -414,6 +414,8 @@ def test_newton_steps_follow_the_fastest_body_and_only_equal_steps_batch(job):
     assert batch_conflict([_with(j, sliding), _with(j, sliding)]) is None
     assert batch_conflict([_with(j, sliding), _with(j, sliding, max_body_step_m=0.003)]) is None  # other limit, same 48
     assert "48 solver steps" in (batch_conflict([_with(j, c), _with(j, sliding)]) or "")
+    late = ClothJob((sliding,), j.blankets, j.plan, j.settings, settle_frames=3, fps=j.fps)
+    assert "3 settling frames" in (batch_conflict([_with(j, sliding), late]) or "")  # they settle together
 
 
 def test_newton_simulates_with_the_steps_the_bodies_speed_asks_for(job):
@@ -422,7 +424,25 @@ def test_newton_simulates_with_the_steps_the_bodies_speed_asks_for(job):
 
     j, _ = job
     sliding = _sliding(j)
+    import newton
+
     sim = NewtonCloth()
-    adaptive = sim.simulate(_with(j, sliding))
-    assert adaptive.tobytes() == sim.simulate(_with(j, sliding, steps_per_frame=48, max_body_step_m=0.0)).tobytes()
+    solver = newton.solvers.SolverVBD
+    plain = solver.step
+    dts: list[float] = []
+
+    def counted(self, *args):
+        dts.append(args[-1])
+        return plain(self, *args)
+
+    solver.step = counted  # type: ignore[method-assign]
+    try:
+        adaptive = sim.simulate(_with(j, sliding))
+    finally:
+        solver.step = plain  # type: ignore[method-assign]
+    # Two settling frames and the first (still) sample at the base 24 steps; each sample the
+    # body moves 0.1 m into at 48 (100 mm at 2.5 mm a step: 40, made a multiple of 24).
+    assert len(dts) == 3 * 24 + (FRAMES - 1) * 48
+    assert dts[0] == pytest.approx(1 / (j.fps * 24)) and dts[-1] == pytest.approx(1 / (j.fps * 48))
+    assert adaptive.tobytes() != sim.simulate(_with(j, sliding, steps_per_frame=48, max_body_step_m=0.0)).tobytes()
     assert adaptive.tobytes() != sim.simulate(_with(j, sliding, max_body_step_m=0.0)).tobytes()

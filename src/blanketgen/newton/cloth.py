@@ -13,7 +13,8 @@ friction ``friction``; the particle radius ``collider_thickness_m``, so the blan
 far off skin and bed as Blender's outer collider thickness keeps it. VBD converges per step,
 so the solver runs many short steps of one iteration each (``cloth.newton.steps_per_frame``);
 a segment whose bodies move further than ``cloth.newton.max_body_step_m`` a step (a walking
-foot) takes a whole multiple of those steps (``steps_per_sample``).
+foot) takes a whole multiple of those steps (``steps_per_sample``) while its bodies move, and
+the base steps while they stand still (settling).
 
 warp compiles its kernels once per machine (cached under ~/.cache/warp); on CPU they run
 on one thread, and the same input gives the same bytes.
@@ -104,17 +105,20 @@ def _run(worlds: Worlds, callbacks: list[FrameCallback | None]) -> list[np.ndarr
             vs.MAX_STEP_MULTIPLE,
         )
     rate = first.fps * sub  # body samples per second
-    dt = 1.0 / (rate * steps)
     settle = [j.settle_frames * sub for j in worlds.jobs]
     samples = [len(j.colliders[0].vertices) for j in worlds.jobs]
     out: list[list[np.ndarray]] = [[] for _ in worlds.jobs]
     live = [True] * len(worlds.jobs)
     for f in range(max(s + n for s, n in zip(settle, samples, strict=True))):
         frame = [(max(0, min(f - s, n - 1)), f > s and f - s < n) for s, n in zip(settle, samples, strict=True)]
-        for s in range(steps):
+        # While no body moves (settling, or every motion over) the bodies' speed asks nothing:
+        # the base steps keep the cloth converged as on a slow segment.
+        now = steps if any(moving for _, moving in frame) else base
+        dt = 1.0 / (rate * now)
+        for s in range(now):
             for w, (i, moving) in enumerate(frame):
                 prev = i - 1 if moving else i
-                worlds.move_bodies(w, prev, i, (s + 1) / steps, rate if moving else 0.0)
+                worlds.move_bodies(w, prev, i, (s + 1) / now, rate if moving else 0.0)
             worlds.state.clear_forces()
             worlds.solver.step(worlds.state, worlds.next, worlds.control, None, dt)
             worlds.state, worlds.next = worlds.next, worlds.state

@@ -88,6 +88,8 @@ def batch_conflict(jobs: list[ClothJob]) -> str | None:
             return f"batched segment {k}: {len(j.blankets)} blankets; batch only one-blanket segments"
         if (j.fps * j.substeps, j.substeps) != (first.fps * first.substeps, first.substeps):
             return f"batched segment {k}: its body sample rate differs from segment 0's"
+        if j.settle_frames != first.settle_frames:  # the worlds settle (at the base steps) together
+            return f"batched segment {k}: {j.settle_frames} settling frames, segment 0's {first.settle_frames}"
         differ = [f for f in MODEL_WIDE if setting(j, f) != setting(first, f)]
         if differ:
             return f"batched segment {k}: cloth.{', cloth.'.join(differ)} differ from segment 0's"
