@@ -150,7 +150,7 @@ def test_no_package_cycle():
 # The pipeline's layers, low to high (docs/architecture.md): a package may import its own layer's
 # and lower ones, never a higher one. The engine packages sit above the interfaces they implement.
 LAYERS = (
-    {"camera", "atomic", "device", "silence", "extras", "mesh", "plugins"},
+    {"camera", "lens", "video", "atomic", "device", "silence", "extras", "mesh", "plugins"},
     {"config"},
     {"datasets", "body"},
     {"scene"},

@@ -23,7 +23,7 @@ from blanketgen.annotate.labels import SubjectLabels
 from blanketgen.annotate.people import FormatError, LabelledPerson, coverage_value, each_annotation, read_coco_like
 from blanketgen.atomic import write_json_atomic
 from blanketgen.body.joints import SMPL24, h36m_from_smpl
-from blanketgen.camera import Intrinsics, project, project_distorted, smpl_to_camera, world_to_camera
+from blanketgen.camera import Intrinsics, project_distorted, smpl_to_camera, world_to_camera
 
 # Our per-annotation label fields (24 SMPL joints each), in the order they are written.
 VISIBILITY, HIDDEN_BY_BLANKET, HIDDEN_BY_BODY, IN_IMAGE, COVERAGE = (
@@ -78,14 +78,18 @@ def bbox_xywh(points_px: np.ndarray, width: int, height: int, pad: float = 0.0) 
 def to_camera(
     K: Intrinsics, extrinsic: np.ndarray, s: FrameGroundTruth, dist: np.ndarray | None = None
 ) -> CameraGroundTruth:
-    """``dist``: the lens's OpenCV distortion (k1, k2, p1, p2, k3), applied to the dataset's
-    joints only (the render, and so the body's labels, are a pinhole's)."""
+    """``dist``: the lens's OpenCV distortion (5, 8 or 12 coefficients; None: a pinhole):
+    every pixel position (the joints', the box's) is where the lens puts it in the frame."""
     j_cam = world_to_camera(s.joints_world, extrinsic)
     d_cam = world_to_camera(s.joints_world if s.dataset_joints_world is None else s.dataset_joints_world, extrinsic)
-    j_img = np.concatenate([project(j_cam, K), j_cam[:, 2:3]], axis=1)
+    j_img = np.concatenate([project_distorted(j_cam, K, dist), j_cam[:, 2:3]], axis=1)
     h36m = world_to_camera(s.h36m_world, extrinsic) if s.h36m_world is not None else h36m_from_smpl(j_cam)
     orient, trans_cam = smpl_to_camera(s.pose[:3], s.trans, s.root_rest, extrinsic)
-    pts = project(world_to_camera(s.vertices_world, extrinsic), K) if s.vertices_world is not None else j_img[:, :2]
+    pts = (
+        project_distorted(world_to_camera(s.vertices_world, extrinsic), K, dist)
+        if s.vertices_world is not None
+        else j_img[:, :2]
+    )
     return CameraGroundTruth(
         s.person_id,
         j_cam,

@@ -30,9 +30,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from blanketgen.annotate.visibility import hidden_by_blanket, occluder_thickness, projected_near
+from blanketgen.annotate.visibility import hidden_by_blanket, occluder_thickness, pixels, projected_near
 from blanketgen.body.joints import SMPL_PARENTS
-from blanketgen.camera import Intrinsics, project
+from blanketgen.camera import Intrinsics
+from blanketgen.lens import LensWarp
 from blanketgen.mesh.raster import owner_map, rasterize_depth
 
 VISIBLE, HIDDEN, OUTSIDE = 2, 1, 0
@@ -66,6 +67,7 @@ def label_frame(
     blanket_triangles: np.ndarray | None,
     threshold: float = 0.5,
     depths: list[np.ndarray] | None = None,
+    lens: LensWarp | None = None,
 ) -> list[SubjectLabels]:
     """Labels for every subject of one frame.
 
@@ -74,10 +76,15 @@ def label_frame(
     points on the skin (may be empty); alpha (H, W): the blanket render's alpha;
     blanket_cam/blanket_triangles: the blanket mesh in the camera frame (None: no blanket);
     depths: per subject its rasterised depth map, when a renderer drew them (raster.depth);
-    by default mesh.raster draws them.
+    by default mesh.raster draws them. lens: the frame's distorting lens (lens.warp_rgba
+    made ``alpha``): the depth maps are drawn (or were, when given) on its pinhole canvas
+    and warped like the layer, and every keypoint looks the maps up at its distorted pixel,
+    so the masks and labels lie on the distorted frame.
     """
     if depths is None:
-        depths = [rasterize_depth(v, f, K) for v, f, _ in bodies_cam]
+        depths = [rasterize_depth(v, f, K if lens is None else lens.canvas) for v, f, _ in bodies_cam]
+    if lens is not None:
+        depths = [lens.warp(d, nearest=True, fill=np.inf) for d in depths]
     owner, nearest = owner_map(depths)
     blanket = alpha > threshold
     out = []
@@ -85,10 +92,9 @@ def label_frame(
         marks = np.asarray(marks, dtype=np.float64).reshape(-1, 3)
         pts = np.concatenate([np.asarray(joints, dtype=np.float64), marks])
         nj = len(joints)
-        uv = np.rint(project(pts, K)).astype(int)
-        in_image = (pts[:, 2] > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < K.width) & (uv[:, 1] >= 0) & (uv[:, 1] < K.height)
+        uv, in_image = pixels(pts, K, lens)
         if blanket_cam is not None and blanket_triangles is not None:
-            by_blanket, _ = hidden_by_blanket(pts, blanket_cam, blanket_triangles, alpha, K, threshold)
+            by_blanket, _ = hidden_by_blanket(pts, blanket_cam, blanket_triangles, alpha, K, threshold, lens)
         else:
             by_blanket = np.zeros(len(pts), dtype=bool)
         # Other people: the nearest body at the keypoint's pixel is someone else, in front.

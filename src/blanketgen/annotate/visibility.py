@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from blanketgen.camera import Intrinsics, project
+from blanketgen.lens import LensWarp
 from blanketgen.mesh.rays import first_hit, ray_hits
 
 
@@ -63,12 +64,14 @@ def hidden_by_blanket(
     alpha: np.ndarray,
     K: Intrinsics,
     threshold: float = 0.5,
+    lens: LensWarp | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(J, 3) joints and (M, 3) blanket vertices in the camera frame, (F, 3) vertex indices,
-    the blanket render's alpha (H, W) -> (hidden (J,), in_image (J,)) boolean arrays."""
+    the blanket render's alpha (H, W) -> (hidden (J,), in_image (J,)) boolean arrays.
+    ``lens``: the frame's distorting lens (``alpha`` then is the warped layer's, and each
+    joint looks it up at its distorted pixel)."""
     j = np.asarray(joints_cam, dtype=np.float64)
-    uv = np.rint(project(j, K)).astype(int)
-    in_image = (j[:, 2] > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < K.width) & (uv[:, 1] >= 0) & (uv[:, 1] < K.height)
+    uv, in_image = pixels(j, K, lens)
     shown = np.zeros(len(j), dtype=bool)
     shown[in_image] = alpha[uv[in_image, 1], uv[in_image, 0]] > threshold
     # Rays are cast only to the joints whose pixel shows blanket, and only at the triangles
@@ -84,6 +87,19 @@ def hidden_by_blanket(
             t[rows] = first_hit(j[rows], vertices[crossed])
     in_front = t < 1.0 - 1e-9  # the ray meets the blanket before the joint
     return in_front & shown, in_image
+
+
+def pixels(points_cam: np.ndarray, K: Intrinsics, lens: LensWarp | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """((P, 2) int pixel, (P,) in_image) of each camera-frame point in the frame: through
+    the lens when there is one (and then only points whose ray the pinhole canvas holds)."""
+    p = np.asarray(points_cam, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv_f = project(p, K) if lens is None else lens.project(p)
+    uv = np.rint(np.nan_to_num(uv_f, nan=-1.0, posinf=-1.0, neginf=-1.0).clip(-(2**30), 2**30)).astype(int)
+    inside = (p[:, 2] > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < K.width) & (uv[:, 1] >= 0) & (uv[:, 1] < K.height)
+    if lens is not None:
+        inside &= lens.on_canvas(p)
+    return uv, inside
 
 
 def projected_near(
