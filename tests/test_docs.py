@@ -30,7 +30,7 @@ def test_configuration_reference_lists_every_field_with_its_range():
     # Fields of every section and the top level, with their default and range as declared.
     assert "| `cloth.grid_quads` | `int` | `75` | 4 ≤ x ≤ 400 |" in text
     assert "| `qc.max_stretch` | `float` | `1.5` | 1.0 < x ≤ 100.0 |" in text
-    assert '| `body_model` | `str` | `"anny"` | one of `anny`, `smpl` |' in text
+    assert '| `body_model` | `str` | `"anny"` | one of `anny`, `smpl`, `smplx` |' in text
     assert "| `output.size` | `tuple[int, int] \\| None` | `null` |" in text
     assert "| `cloth.newton.steps_per_frame` | `int` | `24` | 1 ≤ x ≤ 1000 |" in text  # a sub-section's
     for name in _leaves(config_reference.config.BlanketGenConfig):

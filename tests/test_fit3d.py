@@ -13,6 +13,7 @@ from scipy.spatial.transform import Rotation
 
 from blanketgen.datasets.fit3d import list_fit3d, read_fit3d
 from blanketgen.datasets.validate import DatasetError
+from blanketgen.video import write_video
 
 T_FRAMES = 4
 R_WORLD = Rotation.from_euler("xyz", [100.0, -20.0, 35.0], degrees=True).as_matrix()
@@ -50,7 +51,7 @@ def root(tmp_path: Path) -> Path:
     }
     _write(base / "camera_parameters" / "50591643" / "squat.json", cam)
     (base / "videos" / "50591643").mkdir(parents=True)
-    (base / "videos" / "50591643" / "squat.mp4").write_bytes(b"")
+    write_video(base / "videos" / "50591643" / "squat.mp4", np.zeros((T_FRAMES, 16, 24, 3), np.uint8), fps=50.0)
     return tmp_path
 
 
@@ -78,6 +79,7 @@ def test_camera_matches_the_camera_centre_convention(root: Path) -> None:
     got = X @ seq.cameras.R[1].T + seq.cameras.t[1]
     assert np.abs(got - expected).max() < 1e-12
     assert seq.num_frames == T_FRAMES and seq.fps == 50.0 and seq.split == "train"
+    assert seq.image_size == (24, 16)  # read off the video's header
     assert np.array_equal(seq.frames.indices, np.arange(T_FRAMES))  # type: ignore[union-attr]
 
 

@@ -18,6 +18,13 @@ def make_body_model(name: str, smpl_dir: Path | None = None) -> BodyModel:
         from blanketgen.body.smpl_model import SmplBody
 
         return SmplBody(smpl_dir)
+    if name == "smplx":
+        if smpl_dir is None:
+            raise ValueError("--body-model smplx needs --smpl-dir: the folder with your SMPL-X model files")
+        require("smpl", "--body-model smplx")
+        from blanketgen.body.smplx_model import SmplxBody
+
+        return SmplxBody(smpl_dir)
     require("body", "the anny body model")
     from blanketgen.body.anny_model import AnnyBody
 

@@ -58,10 +58,12 @@ class BlanketGenConfig(_Strict):
     render: RenderConfig = RenderConfig()
     output: OutputConfig = OutputConfig()
     camera: CameraConfig = CameraConfig()
-    body_model: Literal["anny", "smpl"] = Field(
-        "anny", description="the body mesh: anny (built in) or SMPL (your files)"
+    body_model: Literal["anny", "smpl", "smplx"] = Field(
+        "anny", description="the body mesh: anny (built in), SMPL or SMPL-X (your files; SMPL-X for SMPL-X datasets)"
     )
-    smpl_dir: Path | None = Field(None, description="folder of your SMPL model files (SMPL_NEUTRAL.pkl ...)")
+    smpl_dir: Path | None = Field(
+        None, description="folder of your SMPL model files (SMPL_NEUTRAL.pkl ...; SMPLX_NEUTRAL.npz ... for smplx)"
+    )
     seed: int = Field(
         0, ge=0, le=2**31 - 1, description="the random seed: blanket colours, and synth's subjects and motion"
     )
@@ -88,6 +90,10 @@ class BlanketGenConfig(_Strict):
         if self.body_model == "smpl" and self.smpl_dir is None:
             raise ValueError(
                 "body_model 'smpl' needs smpl_dir: a folder with your SMPL model files (SMPL_NEUTRAL.pkl ...)"
+            )
+        if self.body_model == "smplx" and self.smpl_dir is None:
+            raise ValueError(
+                "body_model 'smplx' needs smpl_dir: a folder with your SMPL-X model files (SMPLX_NEUTRAL.npz ...)"
             )
         return self
 

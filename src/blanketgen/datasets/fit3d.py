@@ -15,12 +15,15 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from blanketgen.body.skeleton import SMPL_NEUTRAL_REST
 from blanketgen.datasets.sequence import Cameras, Sequence, Subject, VideoFile
 from blanketgen.datasets.validate import DatasetError, validate_sequence
+from blanketgen.video import VideoError, VideoReader
 
 CAMERAS = ("50591643", "58860488", "60457274", "65906101")
 FPS = 50.0
 IMAGE_SIZE = (900, 900)
+HIPS = (1, 4)  # joints3d_25's right and left hip (Human3.6M's order)
 # SMPL-X's pose blocks in the order of its full pose (axis-angle 55 x 3 = 165 values).
 POSE_BLOCKS = (
     ("global_orient", 1),
@@ -110,6 +113,16 @@ def read_smplx(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.concatenate(blocks, axis=1), trans, betas.mean(axis=0)
 
 
+def smpl_pelvis(joints: np.ndarray, global_orient: np.ndarray) -> np.ndarray:
+    """(T, 3) SMPL's pelvis joint (its root, where the body turns) placed from the dataset's
+    hips: their midpoint plus SMPL's neutral offset from the hips' midpoint to the pelvis,
+    turned by the body's global orientation (T, 3 axis-angle). The body's root without
+    SMPL-X's model files, whose rest pelvis depends on the betas."""
+    rest = SMPL_NEUTRAL_REST[0] - SMPL_NEUTRAL_REST[[1, 2]].mean(axis=0)
+    mid = np.asarray(joints)[:, list(HIPS)].mean(axis=1)
+    return mid + Rotation.from_rotvec(np.asarray(global_orient)).apply(rest)
+
+
 def fit3d_paths(root: Path | str, subset: str, subject: str, action: str, camera: str) -> dict[str, Path]:
     """The four files of one recording, by what they hold."""
     base = Path(root) / subset / subject
@@ -123,7 +136,8 @@ def fit3d_paths(root: Path | str, subset: str, subject: str, action: str, camera
 
 def read_fit3d(root: Path | str, subset: str, subject: str, action: str, camera: str) -> Sequence:
     """One Fit3D recording as a sequence record: a neutral SMPL-X body in world metres, the
-    static camera on every frame, the video's frames 0..T-1 (not decoded here) at 50 fps."""
+    static camera on every frame, the video's frames 0..T-1 (not decoded here; its size read
+    off its header, 900 x 900 in Fit3D) at 50 fps."""
     paths = fit3d_paths(root, subset, subject, action, camera)
     poses, trans, betas = read_smplx(paths["smplx"])
     n = len(poses)
@@ -133,8 +147,20 @@ def read_fit3d(root: Path | str, subset: str, subject: str, action: str, camera:
     cameras = read_cameras(paths["camera"], n)
     if not paths["video"].is_file():
         raise DatasetError(f"{paths['video']}: video not found")
+    try:
+        with VideoReader(paths["video"]) as video:
+            size = video.size
+    except VideoError as err:
+        raise DatasetError(str(err)) from None
     body = Subject(
-        model="smplx", betas=betas, gender="n", poses=poses, trans=trans, valid=np.ones(n, bool), joints_world=joints
+        model="smplx",
+        betas=betas,
+        gender="n",
+        poses=poses,
+        trans=trans,
+        valid=np.ones(n, bool),
+        joints_world=joints,
+        root_world=smpl_pelvis(joints, poses[:, :3]),
     )
     seq = Sequence(
         name=f"{subject}_{action}_{camera}",
@@ -144,9 +170,36 @@ def read_fit3d(root: Path | str, subset: str, subject: str, action: str, camera:
         subjects=(body,),
         cameras=cameras,
         frames=VideoFile(paths["video"], np.arange(n)),
-        image_size=IMAGE_SIZE,
+        image_size=size,
     )
     return validate_sequence(seq)
+
+
+def recording_of(camera_json: Path | str) -> tuple[Path, str, str, str, str] | None:
+    """(root, subset, subject, action, camera) of a recording named by its camera json
+    (``ROOT/<subset>/<subject>/camera_parameters/<camera>/<action>.json``), or None for a path
+    not in that layout: the runner names a Fit3D recording by that file."""
+    p = Path(camera_json)
+    if p.suffix != ".json" or len(p.parents) < 5 or p.parents[1].name != "camera_parameters":
+        return None
+    return p.parents[4], p.parents[3].name, p.parents[2].name, p.stem, p.parent.name
+
+
+def recording_files(camera_json: Path | str) -> list[Path]:
+    """The json files a recording is read from (what a change of the input is told by; the
+    video is not hashed)."""
+    where = recording_of(camera_json)
+    assert where is not None, camera_json
+    paths = fit3d_paths(*where)
+    return [paths["camera"], paths["smplx"], paths["joints"]]
+
+
+def read_recording(camera_json: Path | str) -> Sequence:
+    """The recording whose camera json is ``camera_json`` (``recording_of``)."""
+    where = recording_of(camera_json)
+    if where is None:
+        raise DatasetError(f"{camera_json}: not a Fit3D camera json (ROOT/<subset>/<subject>/camera_parameters/...)")
+    return read_fit3d(*where)
 
 
 def list_fit3d(

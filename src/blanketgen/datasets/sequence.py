@@ -31,7 +31,10 @@ class Subject:
     whose pose and camera the dataset vouches for; joints_world (N, J, 3) the dataset's own
     joints (3DPW's SMPL joints) or None; poses2d (N, 3, 18) 2D detections (x, y, confidence
     of OpenPose's 18 COCO joints, pixels of the original frames) or None; poses_60hz (M, P)
-    and trans_60hz (M, 3) the same motion at 60 Hz, or None.
+    and trans_60hz (M, 3) the same motion at 60 Hz, or None; root_world (N, 3) the body's
+    root joint (SMPL's pelvis) in world metres where the dataset places it (Fit3D: from its
+    hip joints, for a body posed without SMPL-X's files), or None: trans plus the model's
+    rest pelvis.
     """
 
     model: str
@@ -44,6 +47,7 @@ class Subject:
     poses2d: np.ndarray | None = None
     poses_60hz: np.ndarray | None = None
     trans_60hz: np.ndarray | None = None
+    root_world: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)

@@ -43,6 +43,7 @@ RECORD_FIELDS = (
     "poses2d",
     "poses_60hz",
     "trans_60hz",
+    "root_world",
 )
 
 
@@ -152,6 +153,8 @@ def _check_subjects(f: _Names, seq: Sequence, n: int) -> None:
             _array(f, "joints_world", joints, tuple(joints.shape[1:]), n, s)
         if sb.poses2d is not None:
             _array(f, "poses2d", sb.poses2d, (3, 18), n, s)
+        if sb.root_world is not None:
+            _array(f, "root_world", sb.root_world, (3,), n, s)
         if (sb.poses_60hz is None) != (sb.trans_60hz is None):
             raise f.fail("poses_60hz", f"and {f.field('trans_60hz', s)} come together; only one is given", s)
         if sb.poses_60hz is not None:
