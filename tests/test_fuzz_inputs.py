@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from PIL import Image
 
 from blanketgen.datasets.pw3d import DatasetError, read_sequence
-from blanketgen.runner.context import load_frame
+from blanketgen.runner.frames import load_frame
 
 KEYS = [
     "poses",

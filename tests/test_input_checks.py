@@ -29,7 +29,7 @@ def _png_claiming(width: int, height: int) -> bytes:
 
 @pytest.mark.parametrize("frame", [0, 2])
 def test_an_image_claiming_a_huge_size_is_one_line_naming_the_file(tmp_path, frame):
-    from blanketgen.runner.context import load_frame
+    from blanketgen.runner.frames import load_frame
 
     pkl = write_fixture(tmp_path / "pw3d", n_frames=3, size=(32, 48))
     bomb = tmp_path / "pw3d" / "imageFiles" / "fixture_seq" / f"image_{frame:05d}.jpg"

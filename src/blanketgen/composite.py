@@ -59,6 +59,13 @@ def read_original(path: Path, size: tuple[int, int]) -> np.ndarray:
         return np.asarray(im)
 
 
+def resized(frame: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """A decoded (H, W, 3) uint8 frame (a video's) at ``size``, resampled as read_original does."""
+    if (frame.shape[1], frame.shape[0]) == tuple(size):
+        return frame
+    return np.asarray(Image.fromarray(frame).resize(size, Image.Resampling.LANCZOS))
+
+
 def write_augmented(original: np.ndarray, layer: np.ndarray, dest: Path, quality: int) -> None:
     """The uint8 layer over the original (already at the layer's size), written as a JPEG
     of output.jpeg_quality."""

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import shutil
 import time
 from pathlib import Path
@@ -43,7 +42,15 @@ def augment(
         None, "--pw3d-root", help="3DPW root with sequenceFiles/ and imageFiles/ (--dataset pw3d)"
     ),
     out: Path = typer.Option(..., "--out", help="output folder (a new 3DPW root)"),
-    dataset: str = typer.Option("pw3d", "--dataset", help="pw3d (a 3DPW root) or sequence (sequence files)"),
+    dataset: str = typer.Option(
+        "pw3d", "--dataset", help="pw3d (a 3DPW root), fit3d (a Fit3D root) or sequence (sequence files)"
+    ),
+    data_root: Path | None = typer.Option(
+        None, "--root", help="the Fit3D root, holding <subset>/<subject>/ (--dataset fit3d)"
+    ),
+    subjects: str | None = typer.Option(None, "--subjects", help="comma-separated Fit3D subjects (default: all)"),
+    actions: str | None = typer.Option(None, "--actions", help="comma-separated Fit3D actions (default: all)"),
+    cameras: str | None = typer.Option(None, "--cameras", help="comma-separated Fit3D cameras (default: all four)"),
     sequences_dir: Path | None = typer.Option(
         None, "--sequences-dir", help="folder of sequence files, *.npz (--dataset sequence)"
     ),
@@ -54,8 +61,10 @@ def augment(
         None, "--splits", help="comma-separated: train,validation,test (default: all; a sequence file's own split)"
     ),
     sequences: str | None = typer.Option(None, "--sequences", help="comma-separated sequence names"),
-    body_model: str | None = typer.Option(None, "--body-model", help="anny (default) or smpl"),
-    smpl_dir: Path | None = typer.Option(None, "--smpl-dir", help="folder with your SMPL model files"),
+    body_model: str | None = typer.Option(
+        None, "--body-model", help="anny (default), smpl or smplx (SMPL-X, for Fit3D)"
+    ),
+    smpl_dir: Path | None = typer.Option(None, "--smpl-dir", help="folder with your SMPL (or SMPL-X) model files"),
     config: Path | None = typer.Option(None, "--config", help="YAML config (see README)"),
     max_frames: int | None = typer.Option(None, "--max-frames", help="cap on original frames per sequence"),
     size: str | None = typer.Option(None, "--size", help="output WxH (default: the original size)"),
@@ -80,6 +89,7 @@ def augment(
     quiet: bool = typer.Option(False, "--quiet", help="no progress bar; warnings and errors only"),
 ) -> None:
     """Augment a 3DPW-format root, or sequence files, with simulated blankets (re-run the same command to resume)."""
+    from blanketgen.cli.inputs import comma_list, select_input
     from blanketgen.cli.tables import report_table
     from blanketgen.runner.augment import Augmenter
     from blanketgen.runner.manifest import ManifestError
@@ -107,7 +117,8 @@ def augment(
     split_list = tuple(s.strip() for s in splits.split(",") if s.strip()) if splits else None
     names = {s.strip() for s in sequences.split(",")} if sequences else None
     try:
-        root, items = _input(dataset, pw3d_root, sequences_dir, inputs or [], split_list, names)
+        fit3d = (data_root, comma_list(subjects), comma_list(actions), comma_list(cameras))
+        root, items = select_input(dataset, pw3d_root, sequences_dir, inputs or [], split_list, names, fit3d)
         prepare_output(out, root)  # before logs/ is made in it: refuse folders not ours
     except DatasetError as err:
         fail(str(err))
@@ -142,35 +153,6 @@ def augment(
     )
     console.print(f"{len(result.segments)} videos{resumed}, {result.frames} frames in {time.perf_counter() - t:.0f} s")
     typer.echo(f"augmented dataset: {out.resolve()}")
-
-
-def _input(
-    dataset: str,
-    pw3d_root: Path | None,
-    sequences_dir: Path | None,
-    inputs: list[Path],
-    splits: tuple[str, ...] | None,
-    names: set[str] | None,
-) -> tuple[Path, list[tuple[str, Path]] | None]:
-    """The input folder recorded in the output, and the sequence files (None: the 3DPW root's)."""
-    from blanketgen.datasets.sequence_file import list_sequence_files
-
-    if dataset == "pw3d":
-        if pw3d_root is None or sequences_dir is not None or inputs:
-            fail("--dataset pw3d reads --pw3d-root ROOT (--sequences-dir and --input are for --dataset sequence)")
-        return pw3d_root, None
-    if dataset != "sequence":
-        fail(f"--dataset {dataset!r}: allowed pw3d, sequence")
-    if pw3d_root is not None or (sequences_dir is None) == (not inputs):
-        fail("--dataset sequence reads either --sequences-dir DIR or --input FILE (repeated), not --pw3d-root")
-    sources = [sequences_dir] if sequences_dir is not None else inputs
-    items = list_sequence_files(sources, splits, names)
-    root = (
-        sequences_dir
-        if sequences_dir is not None
-        else Path(os.path.commonpath([p.absolute().parent for _, p in items]))
-    )
-    return root, items
 
 
 @app.command()

@@ -89,7 +89,7 @@ def _read_rgb(path: Path, size: tuple[int, int] | None = None) -> np.ndarray:
     if size is not None and img.size != size:
         img = img.resize(
             size, Image.Resampling.LANCZOS
-        )  # the original at the augmented frame's size, as runner.context.load_frame
+        )  # the original at the augmented frame's size, as runner.frames.load_frame
     return np.asarray(img)
 
 

@@ -15,13 +15,16 @@ from blanketgen.body.base import BodyModel, PosedBodies
 from blanketgen.body.checks import skeleton_problem
 from blanketgen.body.hands import check_hand
 from blanketgen.body.skeleton import forward_kinematics, rest_skeleton
+from blanketgen.body.smplx_model import smpl_pose
 from blanketgen.camera import Intrinsics, interpolate_gaps
-from blanketgen.composite import read_original
 from blanketgen.config import BlanketGenConfig
-from blanketgen.datasets.pw3d import IMAGE_ERRORS, DatasetError, read_sequence
-from blanketgen.datasets.sequence import ImageFiles, Sequence
+from blanketgen.datasets.fit3d import read_recording, recording_files, recording_of
+from blanketgen.datasets.pw3d import DatasetError, read_sequence
+from blanketgen.datasets.sequence import ImageFiles, Sequence, Subject
 from blanketgen.datasets.sequence_file import SUFFIX as SEQUENCE_SUFFIX
 from blanketgen.datasets.sequence_file import read_sequence_file
+from blanketgen.lens import LensWarp, lens_warp
+from blanketgen.runner.frames import check_frames
 from blanketgen.simulate.quality import collider_speed_limit, max_body_speed
 
 log = logging.getLogger(__name__)
@@ -49,6 +52,9 @@ class SequenceContext:
 
     fps: float = 30.0  # the input's video frame rate
     body_model: str = "anny"  # the body model's name (BodyModel.name)
+    # The frames' lens, when it distorts: the pinhole render is warped through it
+    # (lens.LensWarp); None for a pinhole.
+    lens: LensWarp | None = None
 
     @property
     def substeps(self) -> int:
@@ -67,11 +73,20 @@ def valid_runs(valid: np.ndarray) -> list[tuple[int, int]]:
 
 
 def read_input(path: Path, split: str, root: Path) -> Sequence:
-    """The sequence in ``path``: a BlanketGen sequence file (datasets.sequence_file) or a
-    3DPW pickle whose images are under ``root``."""
+    """The sequence in ``path``: a BlanketGen sequence file (datasets.sequence_file), a Fit3D
+    recording named by its camera json (datasets.fit3d.recording_of) or a 3DPW pickle whose
+    images are under ``root``."""
     if Path(path).suffix == SEQUENCE_SUFFIX:
         return read_sequence_file(path, split)
+    if recording_of(path) is not None:
+        return read_recording(path)
     return read_sequence(path, split, root)
+
+
+def input_files(path: Path) -> list[Path]:
+    """The files whose bytes make the sequence at ``path`` (a changed one is redone on resume):
+    the file itself, or a Fit3D recording's jsons."""
+    return recording_files(path) if recording_of(path) is not None else [Path(path)]
 
 
 def build_context(cfg: BlanketGenConfig, body: BodyModel, pkl: Path, split: str, root: Path) -> SequenceContext:
@@ -81,17 +96,23 @@ def build_context(cfg: BlanketGenConfig, body: BodyModel, pkl: Path, split: str,
             f"{seq.frames.paths[0]}" if isinstance(seq.frames, ImageFiles) else f"imageFiles/{seq.name}/image_00000.jpg"
         )
         raise DatasetError(f"{seq.path}: no images found at {where}")
-    intrinsics = _check_cameras(seq)
-    _check_frames(seq, cfg)
+    intrinsics, dist = _check_cameras(seq)
+    check_frames(seq, seq.num_frames if cfg.max_frames is None else min(seq.num_frames, cfg.max_frames))
     size = tuple(cfg.output.size) if cfg.output.size else seq.image_size
     K = Intrinsics.from_matrix(intrinsics, *seq.image_size).scaled(*size)
+    try:
+        lens = lens_warp(K, dist)
+    except ValueError as err:
+        raise DatasetError(f"{seq.path}: {err}") from None
     n = seq.num_frames if cfg.max_frames is None else min(seq.num_frames, cfg.max_frames)
     for p, subject in enumerate(seq.subjects):  # before a body is fitted to them
-        if subject.joints_world is not None:
-            _check_skeleton(seq, p, subject.joints_world[:n])
+        own = smpl_joints(subject)
+        if own is not None:
+            _check_skeleton(seq, p, own[:n])
+    _check_body_model(seq, body)
     bodies = [_pose(body, seq, p, n) for p in range(seq.num_subjects)]
     for p, subject in enumerate(seq.subjects):
-        if subject.joints_world is None:
+        if smpl_joints(subject) is None:
             _check_skeleton(seq, p, bodies[p].joints)
     between = [_pose_between(cfg, body, seq, p, n, bodies[p]) for p in range(seq.num_subjects)]
     tracks = [
@@ -109,6 +130,7 @@ def build_context(cfg: BlanketGenConfig, body: BodyModel, pkl: Path, split: str,
         [body.root_rest(sb.betas, sb.gender) for sb in seq.subjects],
         seq.fps,
         body.name,
+        lens,
     )
     ctx.fast = [_too_fast(cfg, ctx, p) for p in range(seq.num_subjects)]
     return ctx
@@ -123,53 +145,37 @@ def _check_skeleton(seq: Sequence, p: int, joints: np.ndarray) -> None:
         )
 
 
-def _check_cameras(seq: Sequence) -> np.ndarray:
-    """The one (3, 3) intrinsics of the sequence's SMPL subjects: the runner renders with
-    one pinhole camera, so a zooming or distorting lens, or another body model, is refused."""
+def smpl_joints(subject: Subject) -> np.ndarray | None:
+    """The subject's own joints when they are SMPL's 24 (3DPW's jointPositions), which size
+    and place the body; another model's (Fit3D's joints3d_25) are ground truth only."""
+    return subject.joints_world if subject.model == "smpl" else None
+
+
+def smpl_poses(subject: Subject) -> np.ndarray:
+    """(N, 72) the subject's poses as SMPL's: SMPL-X's first 22 joints (body.smplx_model)."""
+    return smpl_pose(subject.poses) if subject.model == "smplx" else np.asarray(subject.poses)
+
+
+def _check_body_model(seq: Sequence, body: BodyModel) -> None:
+    """SMPL-X poses only SMPL-X parameters, SMPL only SMPL's; anny takes either."""
     for p, subject in enumerate(seq.subjects):
-        if subject.model != "smpl":
+        if body.name in ("smpl", "smplx") and subject.model != body.name:
             raise DatasetError(
-                f"{seq.path}: subject {p} is a {subject.model} body; the runner poses SMPL parameters only"
+                f"{seq.path}: subject {p} is a {subject.model} body; --body-model {body.name} poses "
+                f"{body.name} parameters only (use --body-model anny or {subject.model})"
             )
+
+
+def _check_cameras(seq: Sequence) -> tuple[np.ndarray, np.ndarray | None]:
+    """The one (3, 3) intrinsics and lens distortion (None: none) of the sequence: the
+    runner renders with one camera model."""
     K = seq.cameras.fixed_intrinsics()
     if K is None:
         raise DatasetError(f"{seq.path}: the camera intrinsics change between frames; the runner needs one camera")
-    if seq.cameras.dist is not None and seq.cameras.dist.any():
-        raise DatasetError(f"{seq.path}: the camera has lens distortion; the runner renders a distortion-free pinhole")
-    return K
-
-
-def frame_path(seq: Sequence, frame: int) -> Path:
-    """The image file of ``frame``: the runner reads frames from image files."""
-    if not isinstance(seq.frames, ImageFiles):
-        raise DatasetError(
-            f"{seq.path}: sequence {seq.name} names no image files; the runner reads frames from images "
-            "(write a video's frames as images and name them with an image pattern)"
-        )
-    return seq.frames.paths[frame]
-
-
-def _check_frames(seq: Sequence, cfg: BlanketGenConfig) -> None:
-    """The image folder must hold a frame for every pose, before any work starts."""
-    n = seq.num_frames if cfg.max_frames is None else min(seq.num_frames, cfg.max_frames)
-    missing = [f for f in range(n) if not frame_path(seq, f).exists()]
-    if missing:
-        raise DatasetError(
-            f"{seq.path}: {len(missing)} of {n} frames have no image in {frame_path(seq, 0).parent} "
-            f"(first missing: {frame_path(seq, missing[0]).name}); the sequence file and the image folder disagree"
-        )
-
-
-def load_frame(seq: Sequence, frame: int, size: tuple[int, int]) -> np.ndarray:
-    path = frame_path(seq, frame)
-    try:
-        return read_original(path, size)
-    except FileNotFoundError:
-        raise DatasetError(f"{path}: missing frame {frame} of sequence {seq.name}") from None
-    except IMAGE_ERRORS as err:
-        raise DatasetError(
-            f"{path}: unreadable frame {frame} of sequence {seq.name} ({type(err).__name__}: {err})"
-        ) from None
+    dist = seq.cameras.dist
+    if dist is not None and not (dist == dist[0]).all():
+        raise DatasetError(f"{seq.path}: the lens distortion changes between frames; the runner needs one lens")
+    return K, (dist[0] if dist is not None and dist.any() else None)
 
 
 def _hand(seq: Sequence) -> str | None:
@@ -183,9 +189,19 @@ def _hand(seq: Sequence) -> str | None:
 
 
 def _pose(body: BodyModel, seq: Sequence, p: int, n: int) -> PosedBodies:
+    """Subject p's bodies over the first n frames: a model of its own kind takes its
+    parameters as they are; anny takes them as SMPL's (SMPL-X's first 22 joints), placed at
+    the dataset's root (Subject.root_world) where it gives one."""
     sb = seq.subjects[p]
-    joints = sb.joints_world[:n] if sb.joints_world is not None else None
-    posed = body.pose(sb.poses[:n], sb.betas, sb.trans[:n], sb.gender, joints_world=joints, hand=_hand(seq))
+    own = smpl_joints(sb)
+    joints = own[:n] if own is not None else None
+    if body.name == sb.model:
+        posed = body.pose(sb.poses[:n], sb.betas, sb.trans[:n], sb.gender, joints_world=joints, hand=_hand(seq))
+    else:
+        root = sb.root_world[:n] if sb.root_world is not None else None
+        posed = body.pose(
+            smpl_poses(sb)[:n], sb.betas, sb.trans[:n], sb.gender, root_world=root, joints_world=joints, hand=_hand(seq)
+        )
     if joints is not None and body.name != "smpl":
         posed.joints = joints  # the dataset's own joints are the ground truth
     return posed
@@ -201,7 +217,13 @@ def _pose_between(
     offset (SMPL's J0, read off the 30 Hz data), and anny is sized by the same joints.
     """
     sb = seq.subjects[p]
-    if not cfg.schedule.use_60hz or sb.poses_60hz is None or sb.trans_60hz is None or seq.frame_60hz is None:
+    if (
+        sb.model != "smpl"
+        or not cfg.schedule.use_60hz
+        or sb.poses_60hz is None
+        or sb.trans_60hz is None
+        or seq.frame_60hz is None
+    ):
         return None
     ids = np.asarray(seq.frame_60hz[:n])
     m = len(sb.poses_60hz)

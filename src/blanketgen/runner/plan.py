@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from blanketgen.annotate.report import SubjectStats
-from blanketgen.runner.context import valid_runs
+from blanketgen.runner.context import input_files, valid_runs
 from blanketgen.runner.scene import usable as usable_frames
 from blanketgen.runner.selfcheck import check_sequence
 from blanketgen.runner.tasks import ALL
@@ -34,11 +34,13 @@ def task_id(kind: str, split: str, seq: str, subject: int, start: int, chash: st
     return hashlib.sha256(key.encode()).hexdigest()[:20]
 
 
-def file_digest(path: Path) -> str:
+def file_digest(*paths: Path) -> str:
+    """The files' bytes, in order, hashed."""
     h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
+    for path in paths:
+        with open(path, "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                h.update(block)
     return h.hexdigest()[:16]
 
 
@@ -78,7 +80,7 @@ def plan_run(items: list[tuple[str, Path]], root: Path, worker: Worker, times: S
         ):  # a synthetic recording without a blanket: its twin is all there is
             log.info("%s: blanket initial position 'off', nothing to simulate", ctx.seq.name)
             continue
-        digest = file_digest(Path(pkl))
+        digest = file_digest(*input_files(Path(pkl)))
         offsets = check_sequence(ctx, worker.cfg.qc)
         if worker.cfg.cover == "all":  # one chain over the frames where anybody can be covered
             anyone = np.zeros(ctx.n, dtype=bool)

@@ -27,14 +27,15 @@ from blanketgen.annotate.reference import (
 )
 from blanketgen.body.base import PosedBodies
 from blanketgen.body.joints import coco_from_smpl
-from blanketgen.camera import project, world_to_camera
+from blanketgen.camera import project_distorted, world_to_camera
 from blanketgen.composite import to_layer, write_augmented, write_layer
 from blanketgen.config import BlanketGenConfig
 from blanketgen.datasets.pw3d import IMAGE_NAME
 from blanketgen.datasets.sequence import Sequence
 from blanketgen.mesh.grid import quads_to_triangles
 from blanketgen.render.base import BlanketLook, Renderer, RenderFrame, RenderJob
-from blanketgen.runner.context import SequenceContext, load_frame
+from blanketgen.runner.context import SequenceContext, smpl_poses
+from blanketgen.runner.frames import load_frame
 from blanketgen.runner.output import layers_dir, video_name
 from blanketgen.runner.scene import blanket_colors, segment_scene, sequence_settings
 from blanketgen.runner.tasks import ALL
@@ -91,14 +92,23 @@ def render_chunk(
     a, b = chunk
     looks = tuple(BlanketLook(q, sc.plan.blanket_quads, c) for q, c in zip(sc.covered, colors, strict=True))
     settings = sequence_settings(ctx, cfg.render, "render")
-    job = RenderJob(K, [f for _, _, f in sc.bodies], sc.plan, looks, settings, "blanket")
+    lens = ctx.lens
+    # A distorting lens: the pinhole is rendered on the canvas that holds every output
+    # pixel's ray, then warped into the frame's distorted image (lens.LensWarp).
+    job = RenderJob(
+        K if lens is None else lens.canvas, [f for _, _, f in sc.bodies], sc.plan, looks, settings, "blanket"
+    )
     frames = [RenderFrame(sc.E[i], [v[i] for _, v, _ in sc.bodies], list(blankets[i])) for i in range(a, b)]
     seconds = {"render": 0.0, "composite": 0.0, "labels": 0.0}
     t = time.perf_counter()
     renders = list(renderer.render(job, frames))  # the blanket layer: its alpha is what the labels read
+    if lens is not None:
+        renders = [lens.warp_rgba(r) for r in renders]
     # A synthetic recording's frame is the whole scene rendered, blanket shadows and all,
     # not the layer composited onto its twin.
     scenes = list(renderer.render(replace(job, mode="scene"), frames)) if synthetic else None
+    if scenes is not None and lens is not None:
+        scenes = [lens.warp_rgba(r) for r in scenes]
     seconds["render"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -161,10 +171,11 @@ def _frame_record(
     depth_maps: Callable | None = None,
 ) -> FrameRecord:
     """One frame's image entry and labels; ``all_covered``: the subjects of a --cover all video."""
-    seq, K = ctx.seq, ctx.K
+    seq, K, lens = ctx.seq, ctx.K, ctx.lens
     covered = all_covered or [pin]
     f = start + i
     cam = ctx.tracks[pin].extrinsics[f]
+    dist = lens.dist if lens is not None else None
     bodies = [(world_to_camera(bd.vertices[f], cam), bd.faces, bd.face_parts) for bd in ctx.bodies]
     labels = label_frame(
         K,
@@ -174,7 +185,12 @@ def _frame_record(
         rgba[..., 3],
         world_to_camera(blanket, E),
         triangles,
-        depths=depth_maps(K, [(v, fc) for v, fc, _ in bodies]) if depth_maps is not None else None,
+        depths=(
+            depth_maps(K if lens is None else lens.canvas, [(v, fc) for v, fc, _ in bodies])
+            if depth_maps is not None
+            else None
+        ),
+        lens=lens,
     )
     covs = [labels[q].coverage for q in covered if not np.isnan(labels[q].coverage)]
     cov = float(np.mean(covs)) if covs else float("nan")
@@ -195,7 +211,7 @@ def _frame_record(
             cam,
             FrameGroundTruth(
                 person_id=q,
-                pose=seq.subjects[q].poses[f],
+                pose=smpl_poses(seq.subjects[q])[f],
                 betas=seq.subjects[q].betas,
                 trans=seq.subjects[q].trans[f],
                 gender=seq.subjects[q].gender,
@@ -205,7 +221,7 @@ def _frame_record(
                 h36m_world=bd.h36m[f] if bd.h36m is not None else None,
                 dataset_joints_world=_dataset_joints(seq, q, f),
             ),
-            seq.cameras.dist[f] if seq.cameras.dist is not None else None,
+            dist,
         )
         ann = annotation(gt, lab)
         if cfg.reference_json is not None:  # HybrIK's own annotation of this person, where it has one
@@ -220,7 +236,7 @@ def _frame_record(
             coco_person(
                 lab,
                 gt.joints_img[:, :2],
-                project(world_to_camera(_landmarks(bd, f), cam), K),
+                project_distorted(world_to_camera(_landmarks(bd, f), cam), K, dist),
                 gt.bbox,
                 person_id=q,
                 video=name,
