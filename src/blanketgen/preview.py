@@ -20,7 +20,7 @@ from blanketgen.annotate.coco import decode
 from blanketgen.annotate.formats import FORMATS
 from blanketgen.annotate.people import FormatError
 from blanketgen.body.joints import COCO17, COCO_SKELETON
-from blanketgen.datasets.pw3d import IMAGE_NAME
+from blanketgen.datasets.originals import OriginalsError, read_original_frame, split_of
 
 log = logging.getLogger(__name__)
 
@@ -91,9 +91,11 @@ def _panel(augmented: Path, source: Path | None, im: dict, anns: list[dict]) -> 
         raise PreviewError(f"{path}: cannot read the augmented frame ({err})") from None
     tiles = []
     if source is not None:
-        before_path = source / "imageFiles" / im["source_sequence"] / IMAGE_NAME.format(im["source_frame"])
-        if before_path.exists():
-            tiles.append(("original", Image.open(before_path).convert("RGB").resize(after.size)))
+        try:
+            before = read_original_frame(source, split_of(im), str(im["source_sequence"]), int(im["source_frame"]))
+            tiles.append(("original", Image.fromarray(before).resize(after.size)))
+        except OriginalsError:
+            pass  # the originals are not there: the panel shows the augmented frame alone
     tiles += [("BlanketGen", after), ("labels", overlay(np.asarray(after), anns))]
     canvas = Image.new("RGB", (after.width * len(tiles) + 4 * (len(tiles) - 1), after.height), (255, 255, 255))
     draw = ImageDraw.Draw(canvas)

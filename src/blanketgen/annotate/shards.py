@@ -28,7 +28,14 @@ from PIL import Image
 from blanketgen.annotate import segments
 from blanketgen.annotate.mixes import ORIGINAL, clips, interleave, original_coco, original_hybrik
 from blanketgen.annotate.people import FormatError, each_annotation, read_coco_like
-from blanketgen.datasets.pw3d import IMAGE_ERRORS, IMAGE_NAME
+from blanketgen.datasets.originals import (
+    OriginalsError,
+    has_originals,
+    original_location,
+    read_original_frame,
+    split_of,
+)
+from blanketgen.datasets.pw3d import IMAGE_ERRORS
 
 SHARD_PATTERN = "{split}-%06d.tar"
 
@@ -102,8 +109,9 @@ def _read(path: Path, what: str) -> bytes:
 
 
 class _Originals:
-    """The blanket-free frames: ``ROOT/imageFiles/<source sequence>/image_%05d.jpg``, at the
-    augmented frame's size (resized, then JPEG-encoded at the output's quality, when not)."""
+    """The blanket-free frames (datasets.originals: ``ROOT/imageFiles/<source sequence>/
+    image_%05d.jpg``, or a Fit3D video's frame), at the augmented frame's size (resized, or
+    decoded from a video, then JPEG-encoded at the output's quality, when not the file's bytes)."""
 
     def __init__(self, out: Path, given: Path | None) -> None:
         seg = out / "segments.json"
@@ -111,8 +119,8 @@ class _Originals:
         root = given if given is not None else (Path(doc.pw3d_root) if doc and doc.pw3d_root else None)
         if root is None:
             raise FormatError(f"{seg} records no input root (pw3d_root); pass --originals, the root of the frames")
-        if not (root / "imageFiles").is_dir():
-            raise FormatError(f"{root}: no imageFiles/ folder (the original frames); pass --originals")
+        if not has_originals(root):
+            raise FormatError(f"{root}: no imageFiles/ folder nor Fit3D videos (the original frames); pass --originals")
         self.root = root
         self.quality = int(((doc.config if doc else {}).get("output") or {}).get("jpeg_quality") or 95)
 
@@ -122,10 +130,19 @@ class _Originals:
             raise FormatError(
                 f"image {im.get('id')} ({im.get('file_name')}) has no source_sequence/source_frame: {what}"
             )
-        path = self.root / "imageFiles" / str(im["source_sequence"]) / IMAGE_NAME.format(int(im["source_frame"]))
-        data = _read(path, what)
+        where = (split_of(im), str(im["source_sequence"]), int(im["source_frame"]))
         size = (int(im["width"]), int(im["height"]))
         buf = io.BytesIO()
+        try:
+            path, index = original_location(self.root, *where)
+            if index is not None:  # a video's frame: decoded, then encoded as the augmented frames are
+                img = Image.fromarray(read_original_frame(self.root, *where))
+                img = img.resize(size, Image.Resampling.LANCZOS) if img.size != size else img
+                img.save(buf, "JPEG", quality=self.quality)
+                return buf.getvalue()
+        except OriginalsError as err:
+            raise FormatError(f"{err}: {what}") from None
+        data = _read(path, what)
         try:
             with Image.open(io.BytesIO(data)) as img:
                 if img.size == size:

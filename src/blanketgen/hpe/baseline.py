@@ -26,7 +26,7 @@ from blanketgen.annotate.coco_results import result_entry
 from blanketgen.annotate.formats import FORMATS
 from blanketgen.annotate.people import FormatError
 from blanketgen.atomic import write_json_atomic
-from blanketgen.datasets.pw3d import IMAGE_NAME
+from blanketgen.datasets.originals import OriginalsError, has_originals, read_original_frame
 from blanketgen.hpe.models import PoseModel
 from blanketgen.metrics.evaluate import evaluate
 from blanketgen.metrics.ground_truth import GroundTruth, load_ground_truth
@@ -76,8 +76,8 @@ def source_root_of(out: Path, given: Path | None) -> Path:
         if not recorded:
             raise BaselineError(f"{fmt.file(out)} records no input root; pass --source-root")
         root = Path(recorded)
-    if not (root / "imageFiles").is_dir():
-        raise BaselineError(f"{root}: no imageFiles/ folder (the original frames); pass --source-root")
+    if not has_originals(root):
+        raise BaselineError(f"{root}: no imageFiles/ folder nor Fit3D videos (the original frames); pass --source-root")
     return root
 
 
@@ -91,6 +91,16 @@ def _read_rgb(path: Path, size: tuple[int, int] | None = None) -> np.ndarray:
             size, Image.Resampling.LANCZOS
         )  # the original at the augmented frame's size, as runner.frames.load_frame
     return np.asarray(img)
+
+
+def _original(source: Path, split: str, im: dict, size: tuple[int, int]) -> np.ndarray:
+    """The image's original frame at ``size`` (datasets.originals: image files or a video)."""
+    try:
+        frame = read_original_frame(source, split, str(im["source_sequence"]), int(im["source_frame"]))
+    except OriginalsError as err:
+        raise BaselineError(str(err)) from None
+    img = Image.fromarray(frame)
+    return np.asarray(img.resize(size, Image.Resampling.LANCZOS) if img.size != size else img)
 
 
 def run_baseline(
@@ -120,10 +130,7 @@ def run_baseline(
         after = _read_rgb(out / "imageFiles" / im["file_name"])
         frames = {
             "augmented": after,
-            "original": _read_rgb(
-                source / "imageFiles" / im["source_sequence"] / IMAGE_NAME.format(im["source_frame"]),
-                (after.shape[1], after.shape[0]),
-            ),
+            "original": _original(source, split, im, (after.shape[1], after.shape[0])),
         }
         for a in anns[im["id"]]:
             row = _row(gt, im["id"], int(a.get("person_id", 0)))

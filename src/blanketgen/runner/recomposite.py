@@ -13,7 +13,8 @@ from PIL import Image
 
 from blanketgen.annotate import segments
 from blanketgen.annotate.people import FormatError
-from blanketgen.composite import read_original, write_augmented
+from blanketgen.composite import read_original, resized, write_augmented
+from blanketgen.datasets.originals import OriginalsError, original_location, read_original_frame
 from blanketgen.datasets.pw3d import IMAGE_ERRORS, IMAGE_NAME
 
 
@@ -24,8 +25,9 @@ class CompositeError(ValueError):
 @dataclass(frozen=True)
 class FrameJob:
     layer: Path  # OUT/layers/<split>/<sequence>/<video>/image_%05d.png
-    original: Path  # ROOT/imageFiles/<sequence>/image_%05d.jpg
+    original: Path  # ROOT/imageFiles/<sequence>/image_%05d.jpg, or a Fit3D video (datasets.originals)
     dest: Path  # DIR/imageFiles/<split>/<sequence>/<video>/image_%05d.jpg
+    where: tuple[str, str, int]  # (split, sequence, frame) of the original
 
 
 def frame_jobs(out: Path, originals: Path, dest: Path) -> tuple[list[FrameJob], int]:
@@ -47,11 +49,16 @@ def frame_jobs(out: Path, originals: Path, dest: Path) -> tuple[list[FrameJob], 
         rel = Path(seg.split) / seg.sequence / seg.video
         for f in range(seg.start, seg.start + seg.frames):
             name = IMAGE_NAME.format(f)
+            try:
+                original, _ = original_location(originals, seg.split, seg.sequence, f)
+            except OriginalsError as err:
+                raise CompositeError(str(err)) from None
             jobs.append(
                 FrameJob(
                     Path(out) / "layers" / rel / Path(name).with_suffix(".png"),
-                    Path(originals) / "imageFiles" / seg.sequence / name,
+                    original,
                     Path(dest) / "imageFiles" / rel / name,
+                    (seg.split, seg.sequence, f),
                 )
             )
     return jobs, int(output["jpeg_quality"])
@@ -69,8 +76,14 @@ def composite_folder(out: Path, originals: Path, dest: Path, progress: Callable[
                 raise CompositeError(f"{path}: missing {what} of {job.dest.relative_to(dest)}")
     for k, job in enumerate(jobs):
         layer = _read_layer(job.layer)
+        size = (layer.shape[1], layer.shape[0])
         try:
-            original = read_original(job.original, (layer.shape[1], layer.shape[0]))
+            if job.original.suffix == ".mp4":  # a video's frame, resampled as augment did (runner.frames)
+                original = resized(read_original_frame(originals, *job.where), size)
+            else:
+                original = read_original(job.original, size)
+        except OriginalsError as err:
+            raise CompositeError(str(err)) from None
         except IMAGE_ERRORS as err:
             raise CompositeError(f"{job.original}: unreadable original frame ({type(err).__name__}: {err})") from None
         job.dest.parent.mkdir(parents=True, exist_ok=True)
