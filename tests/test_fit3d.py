@@ -148,3 +148,54 @@ def test_list_fit3d_filters(root: Path) -> None:
     assert list(list_fit3d(root)) == [("train", "s03", "squat", "50591643")]
     assert list(list_fit3d(root, subjects=["s04"])) == []
     assert list(list_fit3d(root, actions=["squat"], cameras=["50591643"])) == [("train", "s03", "squat", "50591643")]
+
+
+def test_smplx_poses_as_smpls_keep_the_body_joints_and_still_the_hands() -> None:
+    from blanketgen.body.smplx_model import smpl_part_weights, smpl_pose
+
+    poses = np.random.default_rng(0).normal(size=(3, 165))
+    smpl = smpl_pose(poses)
+    assert smpl.shape == (3, 72) and np.array_equal(smpl[:, :66], poses[:, :66]) and not smpl[:, 66:].any()
+    w = np.zeros((2, 55))
+    w[0, 22], w[0, 30], w[1, 45], w[1, 3] = 0.5, 0.5, 0.75, 0.25  # jaw + a left finger; a right finger + spine
+    parts = smpl_part_weights(w)
+    assert parts[0, 15] == 0.5 and parts[0, 22] == 0.5 and parts[1, 23] == 0.75 and parts[1, 3] == 0.25
+
+
+def test_the_pelvis_is_placed_from_the_hips(root: Path) -> None:
+    """SMPL's pelvis sits 9 cm up the spine from the hips' midpoint (SMPL's neutral rest), turned
+    with the body."""
+    from blanketgen.body.skeleton import SMPL_NEUTRAL_REST
+    from blanketgen.datasets.fit3d import smpl_pelvis
+
+    joints = np.zeros((2, 25, 3))
+    joints[:, 1], joints[:, 4] = [0.1, 0.0, 1.0], [-0.1, 0.0, 1.0]
+    orient = np.array([[0.0, 0.0, 0.0], [np.pi / 2, 0.0, 0.0]])  # the second turned Y-up to Z-up
+    up = SMPL_NEUTRAL_REST[0, 1] - SMPL_NEUTRAL_REST[1, 1]
+    pelvis = smpl_pelvis(joints, orient)
+    assert abs(pelvis[0, 1] - up) < 1e-9 and abs(pelvis[1, 2] - (1.0 + up)) < 1e-9 and 0.08 < up < 0.1
+
+
+def test_augment_fit3d_usage_errors_are_one_line(tmp_path: Path, root: Path, capsys) -> None:
+    from blanketgen.cli import main
+
+    out = str(tmp_path / "out")
+    assert main(["augment", "--dataset", "fit3d", "--out", out]) == 2
+    assert "--dataset fit3d reads --root ROOT" in capsys.readouterr().err
+    assert main(["augment", "--dataset", "fit3d", "--root", str(root), "--subjects", "s99", "--out", out]) == 2
+    err = capsys.readouterr().err
+    assert "no Fit3D recording" in err and "--subjects s99" in err and err.count("\n") == 1
+    assert main(["augment", "--pw3d-root", str(root), "--cameras", "50591643", "--out", out]) == 2
+    assert "are for --dataset fit3d" in capsys.readouterr().err
+
+
+def test_augment_fit3d_refuses_the_smpl_body_naming_the_file(tmp_path: Path, root: Path, capsys) -> None:
+    from blanketgen.cli import main
+
+    from conftest import write_toy_smpl
+
+    write_toy_smpl(tmp_path / "smpl")
+    args = ["augment", "--dataset", "fit3d", "--root", str(root), "--out", str(tmp_path / "out")]
+    assert main([*args, "--body-model", "smpl", "--smpl-dir", str(tmp_path / "smpl"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "smplx/squat.json: subject 0 is a smplx body; --body-model smpl poses smpl parameters only" in err

@@ -8,8 +8,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import av
 import numpy as np
 import pytest
+from PIL import Image
 from scipy.spatial.transform import Rotation
 
 from blanketgen.cli import main
@@ -28,6 +30,8 @@ PELVIS = np.array([0.0, 0.0, 0.96])
 # Fit3D's joints3d_25 (Human3.6M's 17, then feet and hands) from SMPL's 24: which SMPL joint each is.
 H36M_FROM_SMPL = (-1, 2, 5, 8, 1, 4, 7, 6, 12, 15, 15, 16, 18, 20, 17, 19, 21, 11, 8, 10, 7, 20, 22, 21, 23)
 LOWER_BODY_SMPL = (1, 2, 4, 5, 7, 8)  # hips, knees, ankles
+LOWER_BODY_H36M = (1, 2, 3, 4, 5, 6)
+COCO_LOWER_BODY = {11: 4, 12: 1, 13: 5, 14: 2, 15: 6, 16: 3}  # COCO keypoint -> joints3d_25 (left, right)
 
 
 def _camera(degrees: float) -> tuple[np.ndarray, np.ndarray]:
@@ -111,7 +115,7 @@ def test_augment_fit3d_labels_through_the_lens_and_hides_the_lower_body(tmp_path
     root, out = tmp_path / "fit3d", tmp_path / "out"
     write_fit3d(root)
     cfg = tmp_path / "c.yaml"
-    cfg.write_text("cloth:\n  grid_quads: 16\nschedule:\n  settle_frames: 4\n")
+    cfg.write_text("cloth:\n  grid_quads: 16\nschedule:\n  settle_frames: 4\noutput:\n  layers: true\n")
     args = ["augment", "--dataset", "fit3d", "--root", str(root), "--out", str(out), "--config", str(cfg)]
     assert main([*args, "--backend", "fast", "--subjects", "s03", "--quiet"]) == 0
 
@@ -139,5 +143,25 @@ def test_augment_fit3d_labels_through_the_lens_and_hides_the_lower_body(tmp_path
     assert lens_px > 3.0  # the lens matters on this fixture: a pinhole would be off by more than the tolerance
     assert seen == {camera: FRAMES for camera in CAMERAS}
     assert len(coco["annotations"]) == len(hybrik["annotations"])
-    for ann in coco["annotations"]:  # COCO's hips, knees, ankles (keypoints 11-16): hidden, v = 1
-        assert ann["keypoints"][3 * 11 + 2 :: 3] == [1] * 6, ann["keypoints"]
+    coco_images = {im["id"]: im for im in coco["images"]}
+    for ann in coco["annotations"]:
+        im = coco_images[ann["image_id"]]
+        camera = im["source_sequence"].rsplit("_", 1)[1]
+        R, centre = _camera(CAMERAS[camera])
+        kp = np.array(ann["keypoints"], dtype=float).reshape(17, 3)
+        assert (kp[11:, 2] == 1).all(), kp  # COCO's hips, knees, ankles: hidden (v = 1)
+        # The body's lower-body joints are the fixture's (anny sized by SMPL's neutral rest,
+        # placed from the hips): their keypoints lie where Fit3D's lens puts those joints.
+        expected = fit3d_project(joints[im["source_frame"], list(COCO_LOWER_BODY.values())], R, centre)
+        assert np.abs(kp[list(COCO_LOWER_BODY), :2] - expected).max() < 1.0
+
+        # The frame: the video's own frame (decoded here in order, no seeking) where the
+        # layer is empty, and blanket at the lower body's distorted pixels.
+        frame = np.asarray(Image.open(out / "imageFiles" / im["file_name"]).convert("RGB"), dtype=float)
+        layer = np.asarray(Image.open((out / "layers" / im["file_name"]).with_suffix(".png")))
+        with av.open(str(root / "train/s03/videos" / camera / "squat.mp4")) as c:
+            source = [f.to_ndarray(format="rgb24") for f in c.decode(video=0)][im["source_frame"]]
+        empty = layer[..., 3] == 0
+        assert empty.mean() > 0.2 and np.abs(frame[empty] - source[empty]).mean() < 4.0
+        uv = np.rint(fit3d_project(joints[im["source_frame"], list(LOWER_BODY_H36M)], R, centre)).astype(int)
+        assert (layer[uv[:, 1], uv[:, 0], 3] > 127).all()

@@ -112,7 +112,9 @@ def plan_run(items: list[tuple[str, Path]], root: Path, worker: Worker, times: S
                     split, ctx.seq.name, p, ctx.n, int((~usable).sum()), int((fast & usable).sum()), offsets[p]
                 )
             )
-            if offsets[p] is None:
+            if offsets[p] is None and ctx.seq.subjects[p].poses2d is None:  # the dataset has none (Fit3D)
+                log.info("%s subject %d: no poses2d detections; the 2D self-check was skipped", ctx.seq.name, p)
+            elif offsets[p] is None:
                 log.warning(
                     "%s subject %d: no confident poses2d detections; the 2D self-check was skipped", ctx.seq.name, p
                 )
