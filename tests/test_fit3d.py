@@ -199,3 +199,31 @@ def test_augment_fit3d_refuses_the_smpl_body_naming_the_file(tmp_path: Path, roo
     assert main([*args, "--body-model", "smpl", "--smpl-dir", str(tmp_path / "smpl"), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "smplx/squat.json: subject 0 is a smplx body; --body-model smpl poses smpl parameters only" in err
+
+
+def test_group_path_names_a_subject_action_and_its_cameras(root: Path) -> None:
+    from blanketgen.datasets.fit3d import group_of, group_path, recording_files
+
+    path = group_path(root, "train", "s03", "squat", ["50591643", "58860488"])
+    assert group_of(path) == (root, "train", "s03", "squat", ("50591643", "58860488"))
+    assert group_of(root / "train/s03/smplx/squat.json") is None  # no cameras: not a group
+    files = recording_files(path)
+    assert root / "train/s03/camera_parameters/58860488/squat.json" in files and len(files) == 4
+
+
+def test_the_bed_is_placed_from_the_camera_that_sees_the_front() -> None:
+    """A body facing -Y: of a camera on -Y 40 degrees off to the side, one square on the
+    side (+X) and one behind, the first sees the front."""
+    from blanketgen.camera import Intrinsics
+    from blanketgen.runner.views import CameraTrack, View, front_view
+
+    def view(centre: list[float]) -> View:
+        E = np.eye(4)
+        E[:3, 3] = -np.asarray(centre)  # the rotation does not matter: only the centre is read
+        track = CameraTrack(E[None], np.ones(1, bool), np.zeros(1, bool))
+        return View(None, Intrinsics(1, 1, 0, 0, 1, 1), None, [track])  # type: ignore[arg-type]
+
+    views = [view([3.0, 0.0, 1.0]), view([0.0, 3.0, 1.0]), view([-2.0, -2.5, 1.0])]
+    forward = np.array([0.0, -1.0, 0.0])
+    assert front_view(views, 0, 0, np.array([0.0, 0.0, 1.0]), forward) == 2
+    assert front_view(views[:1], 0, 0, np.zeros(3), forward) == 0

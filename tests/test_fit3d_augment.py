@@ -1,97 +1,28 @@
 """``augment --dataset fit3d`` end to end on a fixture written in Fit3D's layout: its own small
 mp4s, two cameras in front of a standing person (one square on, one 35 degrees round), a
 strong Human3.6M lens. The labels' pixels are checked against Fit3D's projection written out
-here by hand, and the blanket must hide the lower body in both views."""
+here by hand, the blanket must hide the lower body in both views, and the two views share
+one simulation."""
 
 from __future__ import annotations
 
 import json
+import sqlite3
 from pathlib import Path
 
 import av
 import numpy as np
 import pytest
 from PIL import Image
-from scipy.spatial.transform import Rotation
 
 from blanketgen.cli import main
-from blanketgen.video import write_video
-
-from conftest import TPOSE, smpl_fk
+from blanketgen.testing.fit3d import CAMERAS, INTR, write_fit3d
+from blanketgen.testing.fit3d import camera as _camera
 
 FRAMES = 3
-SIZE = 128  # square frames, as Fit3D's
-CAMERAS = {"50591643": 0.0, "58860488": 35.0}  # camera -> degrees round the person from square on
-DISTANCE_M = 2.6
-INTR = {"f": [[150.0, 151.0]], "c": [[63.2, 64.9]], "k": [[-0.4, 0.15, 0.0]], "p": [[0.004, -0.003]]}
-# SMPL's rest frame (Y up, facing +Z) turned into Fit3D's world (Z up), facing -Y.
-UPRIGHT = Rotation.from_euler("x", 90.0, degrees=True)
-PELVIS = np.array([0.0, 0.0, 0.96])
-# Fit3D's joints3d_25 (Human3.6M's 17, then feet and hands) from SMPL's 24: which SMPL joint each is.
-H36M_FROM_SMPL = (-1, 2, 5, 8, 1, 4, 7, 6, 12, 15, 15, 16, 18, 20, 17, 19, 21, 11, 8, 10, 7, 20, 22, 21, 23)
 LOWER_BODY_SMPL = (1, 2, 4, 5, 7, 8)  # hips, knees, ankles
 LOWER_BODY_H36M = (1, 2, 3, 4, 5, 6)
 COCO_LOWER_BODY = {11: 4, 12: 1, 13: 5, 14: 2, 15: 6, 16: 3}  # COCO keypoint -> joints3d_25 (left, right)
-
-
-def _camera(degrees: float) -> tuple[np.ndarray, np.ndarray]:
-    """(R world -> camera, the camera centre): level, looking at the person's pelvis height."""
-    turn = Rotation.from_euler("z", degrees, degrees=True).as_matrix()
-    # Square on: the camera stands on -Y looking along +Y, image x along world +X, image y down.
-    R0 = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
-    centre = turn @ np.array([0.0, -DISTANCE_M, 0.9])
-    return R0 @ turn.T, centre
-
-
-def _smpl_joints(n: int) -> np.ndarray:
-    """(n, 24, 3) a T-posed person standing upright, the arms lowered a little, in world metres."""
-    pose = np.zeros((n, 72))
-    pose[:, :3] = UPRIGHT.as_rotvec()
-    pose[:, 16 * 3 + 2], pose[:, 17 * 3 + 2] = -0.6, 0.6  # shoulders down
-    pose[:, 4 * 3] = 0.02 * np.arange(n)  # a slow knee
-    return smpl_fk(pose, PELVIS - UPRIGHT.apply(TPOSE[0])[None].repeat(n, 0)), pose
-
-
-def _rotations(rotvecs: np.ndarray) -> list:
-    return Rotation.from_rotvec(rotvecs.reshape(-1, 3)).as_matrix().reshape(*rotvecs.shape[:-1], 3, 3).tolist()
-
-
-def write_fit3d(root: Path) -> None:
-    base = root / "train" / "s03"
-    smpl, pose = _smpl_joints(FRAMES)
-    joints = smpl[:, [max(j, 0) for j in H36M_FROM_SMPL]]
-    joints[:, 0] = smpl[:, [1, 2]].mean(axis=1)  # Human3.6M's pelvis: between the hips
-    joints[:, 10] += UPRIGHT.apply([0.0, 0.12, 0.0])  # the head top above SMPL's head joint
-    aa = pose.reshape(FRAMES, 24, 3)
-    zeros = np.zeros((FRAMES, 15, 3))
-    smplx = {
-        "global_orient": _rotations(aa[:, :1]),
-        "body_pose": _rotations(aa[:, 1:22]),
-        "jaw_pose": _rotations(np.zeros((FRAMES, 1, 3))),
-        "leye_pose": _rotations(np.zeros((FRAMES, 1, 3))),
-        "reye_pose": _rotations(np.zeros((FRAMES, 1, 3))),
-        "left_hand_pose": _rotations(zeros),
-        "right_hand_pose": _rotations(zeros),
-        "transl": (smpl[:, 0] - [0.0, 0.0, 0.35]).tolist(),
-        "betas": np.zeros((FRAMES, 10)).tolist(),
-        "expression": np.zeros((FRAMES, 10)).tolist(),
-    }
-    for folder, data in (("smplx", smplx), ("joints3d_25", {"joints3d_25": joints.tolist()})):
-        (base / folder).mkdir(parents=True, exist_ok=True)
-        (base / folder / "squat.json").write_text(json.dumps(data))
-    for k, (camera, degrees) in enumerate(CAMERAS.items()):
-        R, centre = _camera(degrees)
-        cam = {
-            "extrinsics": {"R": R.tolist(), "T": [centre.tolist()]},
-            "intrinsics_w_distortion": INTR,
-            "intrinsics_wo_distortion": {"f": INTR["f"][0], "c": INTR["c"][0]},
-        }
-        (base / "camera_parameters" / camera).mkdir(parents=True)
-        (base / "camera_parameters" / camera / "squat.json").write_text(json.dumps(cam))
-        (base / "videos" / camera).mkdir(parents=True)
-        # Each frame its own gray, each camera its own tint: a frame read from the wrong index shows.
-        frames = [np.full((SIZE, SIZE, 3), (60 + 40 * i, 90 + 50 * k, 120), np.uint8) for i in range(FRAMES)]
-        write_video(base / "videos" / camera / "squat.mp4", frames, fps=50.0)
 
 
 def fit3d_project(X: np.ndarray, R: np.ndarray, T: np.ndarray) -> np.ndarray:
@@ -113,7 +44,7 @@ def fit3d_project(X: np.ndarray, R: np.ndarray, T: np.ndarray) -> np.ndarray:
 @pytest.mark.anny
 def test_augment_fit3d_labels_through_the_lens_and_hides_the_lower_body(tmp_path: Path) -> None:
     root, out = tmp_path / "fit3d", tmp_path / "out"
-    write_fit3d(root)
+    write_fit3d(root, FRAMES)
     cfg = tmp_path / "c.yaml"
     cfg.write_text("cloth:\n  grid_quads: 16\nschedule:\n  settle_frames: 4\noutput:\n  layers: true\n")
     args = ["augment", "--dataset", "fit3d", "--root", str(root), "--out", str(out), "--config", str(cfg)]
@@ -142,6 +73,9 @@ def test_augment_fit3d_labels_through_the_lens_and_hides_the_lower_body(tmp_path
     assert worst < 1.0, worst
     assert lens_px > 3.0  # the lens matters on this fixture: a pinhole would be off by more than the tolerance
     assert seen == {camera: FRAMES for camera in CAMERAS}
+    # The subject-action's cameras see one world: its blanket was simulated once for both.
+    with sqlite3.connect(out / "manifest.sqlite") as db:
+        assert db.execute("SELECT COUNT(*) FROM tasks WHERE kind = 'simulate'").fetchone() == (1,)
     assert len(coco["annotations"]) == len(hybrik["annotations"])
     coco_images = {im["id"]: im for im in coco["images"]}
     for ann in coco["annotations"]:

@@ -63,13 +63,20 @@ def _fit3d_items(
     splits: tuple[str, ...] | None,
     names: set[str] | None,
 ) -> list[tuple[str, Path]]:
-    """(subset, camera json) of each chosen recording; none is a usage error naming the filter."""
-    from blanketgen.datasets.fit3d import fit3d_paths, list_fit3d
+    """(subset, input) per chosen subject-action: its cameras as one scene (a group_path,
+    simulated once), or one camera's json when only one is chosen; none is a usage error
+    naming the filter."""
+    from blanketgen.datasets.fit3d import fit3d_paths, group_path, list_fit3d
 
+    groups: dict[tuple[str, str, str], list[str]] = {}
+    for subset, subject, action, camera in list_fit3d(root, subjects, actions, cameras):
+        if (splits is None or subset in splits) and (names is None or f"{subject}_{action}_{camera}" in names):
+            groups.setdefault((subset, subject, action), []).append(camera)
     found = [
-        (subset, fit3d_paths(root, subset, subject, action, camera)["camera"])
-        for subset, subject, action, camera in list_fit3d(root, subjects, actions, cameras)
-        if (splits is None or subset in splits) and (names is None or f"{subject}_{action}_{camera}" in names)
+        (subset, fit3d_paths(root, subset, subject, action, cams[0])["camera"])
+        if len(cams) == 1
+        else (subset, group_path(root, subset, subject, action, cams))
+        for (subset, subject, action), cams in groups.items()
     ]
     if not found:
         chosen = ", ".join(

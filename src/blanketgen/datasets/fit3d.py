@@ -185,17 +185,52 @@ def recording_of(camera_json: Path | str) -> tuple[Path, str, str, str, str] | N
     return p.parents[4], p.parents[3].name, p.parents[2].name, p.stem, p.parent.name
 
 
-def recording_files(camera_json: Path | str) -> list[Path]:
-    """The json files a recording is read from (what a change of the input is told by; the
-    video is not hashed)."""
-    where = recording_of(camera_json)
-    assert where is not None, camera_json
+def group_path(root: Path | str, subset: str, subject: str, action: str, cameras: Iterable[str]) -> Path:
+    """The name the runner gives one subject-action seen by several cameras, simulated once:
+    its SMPL-X json, the cameras after a ``#`` (``.../smplx/squat.json#50591643,58860488``)."""
+    return Path(f"{fit3d_paths(root, subset, subject, action, '')['smplx']}#{','.join(cameras)}")
+
+
+def group_of(path: Path | str) -> tuple[Path, str, str, str, tuple[str, ...]] | None:
+    """(root, subset, subject, action, cameras) of a ``group_path``, or None."""
+    text = str(path)
+    if "#" not in text:
+        return None
+    json_path, cameras = text.rsplit("#", 1)
+    p = Path(json_path)
+    if p.suffix != ".json" or len(p.parents) < 4 or p.parent.name != "smplx" or not cameras:
+        return None
+    return p.parents[3], p.parents[2].name, p.parents[1].name, p.stem, tuple(cameras.split(","))
+
+
+def recording_files(path: Path | str) -> list[Path]:
+    """The json files a recording (a camera json) or a group (``group_path``) is read from:
+    what a change of the input is told by (the videos are not hashed)."""
+    group = group_of(path)
+    if group is not None:
+        root, subset, subject, action, cameras = group
+        paths = [fit3d_paths(root, subset, subject, action, c) for c in cameras]
+        return [p["camera"] for p in paths] + [paths[0]["smplx"], paths[0]["joints"]]
+    where = recording_of(path)
+    assert where is not None, path
     paths = fit3d_paths(*where)
     return [paths["camera"], paths["smplx"], paths["joints"]]
 
 
+def read_views(path: Path | str) -> list[Sequence]:
+    """A group's recordings (``group_path``), one per camera, in its order."""
+    group = group_of(path)
+    if group is None:
+        raise DatasetError(f"{path}: not a Fit3D subject-action with its cameras (.../smplx/<action>.json#CAMERAS)")
+    root, subset, subject, action, cameras = group
+    return [read_fit3d(root, subset, subject, action, c) for c in cameras]
+
+
 def read_recording(camera_json: Path | str) -> Sequence:
-    """The recording whose camera json is ``camera_json`` (``recording_of``)."""
+    """The recording whose camera json is ``camera_json`` (``recording_of``), or a group's
+    first camera's (``group_path``)."""
+    if group_of(camera_json) is not None:
+        return read_views(camera_json)[0]
     where = recording_of(camera_json)
     if where is None:
         raise DatasetError(f"{camera_json}: not a Fit3D camera json (ROOT/<subset>/<subject>/camera_parameters/...)")

@@ -130,7 +130,7 @@ class Augmenter:
     def _schedule(self, chains: list[Chain], root: Path, out: Path, manifest: Manifest) -> tuple[int, int]:
         """(segments an earlier run finished, simulations it finished) for this run to reuse."""
         if self.progress:
-            self.progress.start(sum(c.run_end - c.run_start for c in chains))
+            self.progress.start(sum((c.run_end - c.run_start) * len(c.view_names) for c in chains))
         (out / "logs").mkdir(exist_ok=True)
         executor = make_executor(
             self.executor_kind,

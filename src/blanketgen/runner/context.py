@@ -6,7 +6,7 @@ plans the tasks, and by each worker, which runs them.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -16,27 +16,18 @@ from blanketgen.body.checks import skeleton_problem
 from blanketgen.body.hands import check_hand
 from blanketgen.body.skeleton import forward_kinematics, rest_skeleton
 from blanketgen.body.smplx_model import smpl_pose
-from blanketgen.camera import Intrinsics, interpolate_gaps
+from blanketgen.camera import Intrinsics
 from blanketgen.config import BlanketGenConfig
-from blanketgen.datasets.fit3d import read_recording, recording_files, recording_of
+from blanketgen.datasets.fit3d import group_of, read_recording, read_views, recording_files, recording_of
 from blanketgen.datasets.pw3d import DatasetError, read_sequence
-from blanketgen.datasets.sequence import ImageFiles, Sequence, Subject
+from blanketgen.datasets.sequence import Sequence, Subject
 from blanketgen.datasets.sequence_file import SUFFIX as SEQUENCE_SUFFIX
 from blanketgen.datasets.sequence_file import read_sequence_file
-from blanketgen.lens import LensWarp, lens_warp
-from blanketgen.runner.frames import check_frames
+from blanketgen.lens import LensWarp
+from blanketgen.runner.views import CameraTrack, View, camera_view
 from blanketgen.simulate.quality import collider_speed_limit, max_body_speed
 
 log = logging.getLogger(__name__)
-
-
-@dataclass
-class CameraTrack:
-    """One subject's camera: 3DPW's poses with short invalid gaps interpolated."""
-
-    extrinsics: np.ndarray  # (N, 4, 4)
-    usable: np.ndarray  # (N,) valid or interpolated
-    interpolated: np.ndarray  # (N,)
 
 
 @dataclass
@@ -55,6 +46,9 @@ class SequenceContext:
     # The frames' lens, when it distorts: the pinhole render is warped through it
     # (lens.LensWarp); None for a pinhole.
     lens: LensWarp | None = None
+    # Every camera the scene is rendered by, the first the sequence's own (seq, K, lens and
+    # tracks above are its); more for a Fit3D subject-action simulated once for its cameras.
+    views: list[View] = field(default_factory=list)
 
     @property
     def substeps(self) -> int:
@@ -78,7 +72,7 @@ def read_input(path: Path, split: str, root: Path) -> Sequence:
     images are under ``root``."""
     if Path(path).suffix == SEQUENCE_SUFFIX:
         return read_sequence_file(path, split)
-    if recording_of(path) is not None:
+    if recording_of(path) is not None or group_of(path) is not None:
         return read_recording(path)
     return read_sequence(path, split, root)
 
@@ -86,25 +80,17 @@ def read_input(path: Path, split: str, root: Path) -> Sequence:
 def input_files(path: Path) -> list[Path]:
     """The files whose bytes make the sequence at ``path`` (a changed one is redone on resume):
     the file itself, or a Fit3D recording's jsons."""
-    return recording_files(path) if recording_of(path) is not None else [Path(path)]
+    fit3d = recording_of(path) is not None or group_of(path) is not None
+    return recording_files(path) if fit3d else [Path(path)]
 
 
 def build_context(cfg: BlanketGenConfig, body: BodyModel, pkl: Path, split: str, root: Path) -> SequenceContext:
-    seq = read_input(pkl, split, root)
-    if seq.image_size is None:
-        where = (
-            f"{seq.frames.paths[0]}" if isinstance(seq.frames, ImageFiles) else f"imageFiles/{seq.name}/image_00000.jpg"
-        )
-        raise DatasetError(f"{seq.path}: no images found at {where}")
-    intrinsics, dist = _check_cameras(seq)
-    check_frames(seq, seq.num_frames if cfg.max_frames is None else min(seq.num_frames, cfg.max_frames))
-    size = tuple(cfg.output.size) if cfg.output.size else seq.image_size
-    K = Intrinsics.from_matrix(intrinsics, *seq.image_size).scaled(*size)
-    try:
-        lens = lens_warp(K, dist)
-    except ValueError as err:
-        raise DatasetError(f"{seq.path}: {err}") from None
+    """The context of the sequence at ``pkl`` (read_input), or of a Fit3D subject-action with
+    its cameras (datasets.fit3d.group_path): one scene, a view per camera."""
+    seqs = read_views(pkl) if group_of(pkl) is not None else [read_input(pkl, split, root)]
+    seq = seqs[0]
     n = seq.num_frames if cfg.max_frames is None else min(seq.num_frames, cfg.max_frames)
+    views = [camera_view(s, cfg, n) for s in seqs]
     for p, subject in enumerate(seq.subjects):  # before a body is fitted to them
         own = smpl_joints(subject)
         if own is not None:
@@ -115,22 +101,20 @@ def build_context(cfg: BlanketGenConfig, body: BodyModel, pkl: Path, split: str,
         if smpl_joints(subject) is None:
             _check_skeleton(seq, p, bodies[p].joints)
     between = [_pose_between(cfg, body, seq, p, n, bodies[p]) for p in range(seq.num_subjects)]
-    tracks = [
-        CameraTrack(*interpolate_gaps(seq.cameras.extrinsics[:n], subject.valid[:n], cfg.camera.max_gap_frames))
-        for subject in seq.subjects
-    ]
+    own = views[0]
     ctx = SequenceContext(
         seq,
-        K,
+        own.K,
         n,
         bodies,
         between,
-        tracks,
+        own.tracks,
         [],
         [body.root_rest(sb.betas, sb.gender) for sb in seq.subjects],
         seq.fps,
         body.name,
-        lens,
+        own.lens,
+        views,
     )
     ctx.fast = [_too_fast(cfg, ctx, p) for p in range(seq.num_subjects)]
     return ctx
@@ -164,18 +148,6 @@ def _check_body_model(seq: Sequence, body: BodyModel) -> None:
                 f"{seq.path}: subject {p} is a {subject.model} body; --body-model {body.name} poses "
                 f"{body.name} parameters only (use --body-model anny or {subject.model})"
             )
-
-
-def _check_cameras(seq: Sequence) -> tuple[np.ndarray, np.ndarray | None]:
-    """The one (3, 3) intrinsics and lens distortion (None: none) of the sequence: the
-    runner renders with one camera model."""
-    K = seq.cameras.fixed_intrinsics()
-    if K is None:
-        raise DatasetError(f"{seq.path}: the camera intrinsics change between frames; the runner needs one camera")
-    dist = seq.cameras.dist
-    if dist is not None and not (dist == dist[0]).all():
-        raise DatasetError(f"{seq.path}: the lens distortion changes between frames; the runner needs one lens")
-    return K, (dist[0] if dist is not None and dist.any() else None)
 
 
 def _hand(seq: Sequence) -> str | None:

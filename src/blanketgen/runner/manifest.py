@@ -132,10 +132,11 @@ class Manifest:
         return cur.rowcount
 
     def segments(self) -> list[dict]:
-        """Finished segments in a fixed order (split, sequence, subject, start)."""
+        """Finished segments in a fixed order (split, sequence, subject, start; a scene's views
+        by their ids, the first view's before ``<id>:v1``...)."""
         rows = self.db.execute(
             "SELECT result FROM tasks WHERE kind = 'segment' AND state = 'done' "
-            "ORDER BY split, sequence, subject, start"
+            "ORDER BY split, sequence, subject, start, id"
         ).fetchall()
         return [json.loads(r[0]) for r in rows]
 

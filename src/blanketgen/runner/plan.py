@@ -56,6 +56,11 @@ class Chain:
     run_end: int
     index: int  # position in the plan: how results find their chain
     digest: str  # of the sequence file
+    views: tuple[str, ...] = ()  # a scene seen by several cameras: each view's sequence name (seq the first)
+
+    @property
+    def view_names(self) -> tuple[str, ...]:
+        return self.views or (self.seq,)
 
     def sid(self, start: int, chash: str) -> str:
         return task_id("segment", self.split, self.seq, self.subject, start, chash, f"{self.digest}|{self.run_end}")
@@ -81,13 +86,14 @@ def plan_run(items: list[tuple[str, Path]], root: Path, worker: Worker, times: S
             log.info("%s: blanket initial position 'off', nothing to simulate", ctx.seq.name)
             continue
         digest = file_digest(*input_files(Path(pkl)))
+        views = tuple(v.seq.name for v in ctx.views) if len(ctx.views) > 1 else ()
         offsets = check_sequence(ctx, worker.cfg.qc)
         if worker.cfg.cover == "all":  # one chain over the frames where anybody can be covered
             anyone = np.zeros(ctx.n, dtype=bool)
             for p in range(ctx.seq.num_subjects):
                 anyone |= usable_frames(ctx, p)
             for a, b in valid_runs(anyone):
-                chains.append(Chain(split, ctx.seq.name, str(pkl), ALL, a, b, len(chains), digest))
+                chains.append(Chain(split, ctx.seq.name, str(pkl), ALL, a, b, len(chains), digest, views))
         for p in range(ctx.seq.num_subjects):
             usable, fast = ctx.tracks[p].usable, ctx.fast[p]
             if fast.any():
@@ -106,7 +112,7 @@ def plan_run(items: list[tuple[str, Path]], root: Path, worker: Worker, times: S
                 )
             if worker.cfg.cover == "each":
                 for a, b in valid_runs(usable_frames(ctx, p)):
-                    chains.append(Chain(split, ctx.seq.name, str(pkl), p, a, b, len(chains), digest))
+                    chains.append(Chain(split, ctx.seq.name, str(pkl), p, a, b, len(chains), digest, views))
             stats.append(
                 SubjectStats(
                     split, ctx.seq.name, p, ctx.n, int((~usable).sum()), int((fast & usable).sum()), offsets[p]

@@ -39,6 +39,7 @@ from blanketgen.runner.frames import load_frame
 from blanketgen.runner.output import layers_dir, video_name
 from blanketgen.runner.scene import blanket_colors, segment_scene, sequence_settings
 from blanketgen.runner.tasks import ALL
+from blanketgen.runner.views import View
 
 
 def _landmarks(body: PosedBodies, f: int) -> np.ndarray:
@@ -76,29 +77,33 @@ def render_chunk(
     blanket: np.ndarray,
     chunk: tuple[int, int],
     video_dir: Path,
+    view: int = 0,
 ) -> tuple[list[FrameRecord], dict[str, float]]:
     """Render frames chunk = [a, b) (indices into the segment), composite, write JPEGs into
     video_dir, and return one record per frame: the image entry and every usable subject's
     HybrIK and COCO annotations (ids are given when the jsons are assembled).
 
-    ``blanket``: (T, M, 3), or (T, B, M, 3) with one blanket per covered subject."""
-    seq, K = ctx.seq, ctx.K
+    ``blanket``: (T, M, 3), or (T, B, M, 3) with one blanket per covered subject; ``view``:
+    the camera of the scene (runner.views) the frames are of."""
+    vw = ctx.views[view] if ctx.views else View(ctx.seq, ctx.K, ctx.lens, ctx.tracks)
+    seq, K = vw.seq, vw.K
     sc = segment_scene(ctx, cfg, p, start, run_end)
+    E = sc.view_E[view] if sc.view_E else sc.E
     blankets = blanket if blanket.ndim == 4 else blanket[:, None]
     synthetic = seq.scene is not None and seq.scene.synthetic
-    colors = blanket_colors(
-        cfg, seq.name, p, start, len(sc.covered), seq.scene.blanket_color if seq.scene is not None else None
+    colors = blanket_colors(  # the scene's first view names the blanket: one colour in every camera
+        cfg, ctx.seq.name, p, start, len(sc.covered), seq.scene.blanket_color if seq.scene is not None else None
     )
     a, b = chunk
     looks = tuple(BlanketLook(q, sc.plan.blanket_quads, c) for q, c in zip(sc.covered, colors, strict=True))
     settings = sequence_settings(ctx, cfg.render, "render")
-    lens = ctx.lens
+    lens = vw.lens
     # A distorting lens: the pinhole is rendered on the canvas that holds every output
     # pixel's ray, then warped into the frame's distorted image (lens.LensWarp).
     job = RenderJob(
         K if lens is None else lens.canvas, [f for _, _, f in sc.bodies], sc.plan, looks, settings, "blanket"
     )
-    frames = [RenderFrame(sc.E[i], [v[i] for _, v, _ in sc.bodies], list(blankets[i])) for i in range(a, b)]
+    frames = [RenderFrame(E[i], [v[i] for _, v, _ in sc.bodies], list(blankets[i])) for i in range(a, b)]
     seconds = {"render": 0.0, "composite": 0.0, "labels": 0.0}
     t = time.perf_counter()
     renders = list(renderer.render(job, frames))  # the blanket layer: its alpha is what the labels read
@@ -138,6 +143,7 @@ def render_chunk(
     records = [
         _frame_record(
             ctx,
+            vw,
             cfg,
             sc.covered if p == ALL else None,
             pin,
@@ -145,7 +151,7 @@ def render_chunk(
             a + k,
             rgba,
             blankets[a + k].reshape(-1, 3),
-            sc.E[a + k],
+            E[a + k],
             triangles,
             name,
             depth_maps,
@@ -158,6 +164,7 @@ def render_chunk(
 
 def _frame_record(
     ctx: SequenceContext,
+    vw: View,
     cfg: BlanketGenConfig,
     all_covered: list[int] | None,
     pin: int,
@@ -171,10 +178,10 @@ def _frame_record(
     depth_maps: Callable | None = None,
 ) -> FrameRecord:
     """One frame's image entry and labels; ``all_covered``: the subjects of a --cover all video."""
-    seq, K, lens = ctx.seq, ctx.K, ctx.lens
+    seq, K, lens, tracks = vw.seq, vw.K, vw.lens, vw.tracks
     covered = all_covered or [pin]
     f = start + i
-    cam = ctx.tracks[pin].extrinsics[f]
+    cam = tracks[pin].extrinsics[f]
     dist = lens.dist if lens is not None else None
     bodies = [(world_to_camera(bd.vertices[f], cam), bd.faces, bd.face_parts) for bd in ctx.bodies]
     labels = label_frame(
@@ -196,7 +203,7 @@ def _frame_record(
     cov = float(np.mean(covs)) if covs else float("nan")
     hybrik, coco = [], []
     ref = reference_frame(cfg, seq, f)
-    usable = [q for q in range(len(ctx.bodies)) if ctx.tracks[q].usable[f]]  # the others' poses are not registered here
+    usable = [q for q in range(len(ctx.bodies)) if tracks[q].usable[f]]  # the others' poses are not registered here
     matched = (
         match_people(
             ref, {q: world_to_camera(ctx.bodies[q].joints[f], cam) for q in usable}, f"sequence {seq.name} frame {f}"
@@ -254,7 +261,7 @@ def _frame_record(
         source_sequence=seq.name,
         source_frame=int(f),
         video=name,
-        camera_interpolated=bool(ctx.tracks[pin].interpolated[f]),
+        camera_interpolated=bool(tracks[pin].interpolated[f]),
         blanket_coverage=None if np.isnan(cov) else round(cov, 4),
         **extra,
     )

@@ -14,17 +14,19 @@ end): each worker recomputes the same scene.
 from __future__ import annotations
 
 import zlib
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import TypeVar
 
 import numpy as np
 from pydantic import ValidationError
+from scipy.spatial.transform import Rotation
 
 from blanketgen.camera import pin_extrinsics
 from blanketgen.config import BlanketGenConfig, ClothConfig, QcConfig, RenderConfig
 from blanketgen.datasets.pw3d import DatasetError
-from blanketgen.runner.context import SequenceContext
+from blanketgen.runner.context import SequenceContext, smpl_poses
 from blanketgen.runner.tasks import ALL
+from blanketgen.runner.views import View, front_view
 from blanketgen.scene.placement import Frame3, ScenePlan, plan_on_bed, plan_scene, plan_scene_all
 from blanketgen.scene.props import Prop, pillow
 
@@ -104,6 +106,10 @@ class SegmentScene:
     plan: ScenePlan
     blankets: list[np.ndarray]  # rest grid per covered subject
     root: np.ndarray  # (T, 3) the world point each frame is pinned at (pinned = world - root)
+    # Every view's pinned cameras (T, 4, 4), by view; E is the reference view's, the one the
+    # bed was placed from (runner.views.front_view; the only view of most sequences).
+    view_E: list[np.ndarray] = field(default_factory=list)
+    reference: int = 0
 
     @property
     def verts(self) -> np.ndarray:
@@ -126,7 +132,10 @@ def segment_scene(ctx: SequenceContext, cfg: BlanketGenConfig, p: int, start: in
         if bed is None
         else np.repeat(ctx.bodies[pin].joints[frames[:1], 0], len(frames), 0)
     )
-    E = pin_extrinsics(ctx.tracks[pin].extrinsics[frames], root)
+    views = ctx.views or [View(ctx.seq, ctx.K, ctx.lens, ctx.tracks)]
+    ref = reference_view(ctx, pin, start)
+    view_E = [pin_extrinsics(v.tracks[pin].extrinsics[frames], root) for v in views]
+    E = view_E[ref]
     order = covered + [q for q in range(len(ctx.bodies)) if q not in covered]
     bodies = [
         (q, ctx.bodies[q].vertices[frames] - root[:, None].astype(np.float32), ctx.bodies[q].faces) for q in order
@@ -146,14 +155,24 @@ def segment_scene(ctx: SequenceContext, cfg: BlanketGenConfig, p: int, start: in
             bip,
         )
         plan = replace(plan, props=tuple(prop.shifted(-root[0]) for prop in props))
-        return SegmentScene(frames, covered, bodies, E, plan, [plan.blanket_vertices], root)
+        return SegmentScene(frames, covered, bodies, E, plan, [plan.blanket_vertices], root, view_E, ref)
     if p != ALL:
         plan = plan_scene(bodies[0][1], joints[p], E, cfg.scene, cfg.cloth.grid_quads, bip)
-        return SegmentScene(frames, covered, bodies, E, plan, [plan.blanket_vertices], root)
+        return SegmentScene(frames, covered, bodies, E, plan, [plan.blanket_vertices], root, view_E, ref)
     plan, grids = plan_scene_all(
         [(bodies[k][1], joints[q]) for k, q in enumerate(covered)], E, cfg.scene, cfg.cloth.grid_quads
     )
-    return SegmentScene(frames, covered, bodies, E, plan, grids, root)
+    return SegmentScene(frames, covered, bodies, E, plan, grids, root, view_E, ref)
+
+
+def reference_view(ctx: SequenceContext, q: int, start: int) -> int:
+    """The view the bed of subject q's segment from ``start`` is placed from: the camera that
+    sees the subject most squarely from the front at that frame (SMPL's body faces +Z at
+    rest); the sequence's own camera when it has no other."""
+    if len(ctx.views) <= 1:
+        return 0
+    forward = Rotation.from_rotvec(smpl_poses(ctx.seq.subjects[q])[start, :3]).apply([0.0, 0.0, 1.0])
+    return front_view(ctx.views, q, start, ctx.bodies[q].joints[start, 0], forward)
 
 
 def world_props(ctx: SequenceContext) -> list[Prop]:

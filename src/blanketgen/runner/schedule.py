@@ -11,7 +11,6 @@ left of an unfinished segment is discarded and redone.
 from __future__ import annotations
 
 import logging
-import os
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,8 +19,9 @@ from blanketgen.annotate.segments import SegmentSummary
 from blanketgen.config import BlanketGenConfig
 from blanketgen.datasets.pw3d import DatasetError
 from blanketgen.runner.executors import Executor
+from blanketgen.runner.finish import finish_segment
 from blanketgen.runner.manifest import Manifest
-from blanketgen.runner.output import RunInterrupted, disk_error, layers_dir, partial_dir, video_dir, video_name
+from blanketgen.runner.output import RunInterrupted, disk_error, layers_dir, partial_dir, video_name
 from blanketgen.runner.plan import Chain
 from blanketgen.runner.progress import RunProgress
 from blanketgen.runner.tasks import (
@@ -51,9 +51,16 @@ class _Pending:
     ref: SegmentRef
     chain: Chain
     sim: SimResult | None = None
-    chunks_left: set[int] = field(default_factory=set)
-    chunk_files: dict[int, str] = field(default_factory=dict)
-    enqueued: int = 0  # frames [0, enqueued) of the segment have a render task
+    chunks_left: set[tuple[int, int]] = field(default_factory=set)  # (view, first frame)
+    chunk_files: dict[tuple[int, int], str] = field(default_factory=dict)
+    enqueued: int = 0  # frames [0, enqueued) of the segment have a render task (the first view's, streamed)
+
+    def frames(self, view: int) -> int:
+        """The frames the view shows, once simulated: the segment's, or fewer where the
+        blanket stopped covering the subject in that camera (SimResult.views)."""
+        assert self.sim is not None
+        end = self.sim.views[view][0] if self.sim.views else self.sim.outcome.end
+        return end - self.ref.start
 
 
 class Scheduler:
@@ -103,8 +110,9 @@ class Scheduler:
             self.executor.shutdown(wait=clean)
             if not clean:  # half-rendered videos are not kept (a resume would redo them anyway)
                 for seg in self.pending.values():
-                    shutil.rmtree(self._partial(seg.ref), ignore_errors=True)
-                    shutil.rmtree(layers_dir(self._partial(seg.ref)), ignore_errors=True)
+                    for v in range(len(seg.chain.view_names)):
+                        shutil.rmtree(self._partial(seg.ref, v), ignore_errors=True)
+                        shutil.rmtree(layers_dir(self._partial(seg.ref, v)), ignore_errors=True)
         return self.skipped
 
     def _take(self, free: int) -> Task:
@@ -137,7 +145,7 @@ class Scheduler:
                 if not rec.frames or (self.out / "imageFiles" / chain.split / chain.seq / rec.video).exists():
                     self.skipped += 1
                     after = self._next(chain, start, rec.end, rec.reason)
-                    self._tick(after - start, None)
+                    self._tick((after - start) * len(chain.view_names), None)
                     start = after
                     continue
             seg = self._open(chain, start, sid)
@@ -156,8 +164,9 @@ class Scheduler:
         ref = SegmentRef(
             sid, str(self.out), str(self.root), chain.pkl, chain.split, chain.subject, start, chain.run_end, chain.index
         )
-        shutil.rmtree(self._partial(ref), ignore_errors=True)
-        shutil.rmtree(layers_dir(self._partial(ref)), ignore_errors=True)
+        for v in range(len(chain.view_names)):
+            shutil.rmtree(self._partial(ref, v), ignore_errors=True)
+            shutil.rmtree(layers_dir(self._partial(ref, v)), ignore_errors=True)
         wd = work_dir(self.out, sid)
         for old in [
             *wd.glob("chunk_*.json"),
@@ -167,8 +176,8 @@ class Scheduler:
         seg = self.pending[sid] = _Pending(ref, chain)
         return seg
 
-    def _partial(self, ref: SegmentRef) -> Path:
-        return partial_dir(self.out, ref.split, self.chains[ref.chain].seq, ref.subject, ref.start)
+    def _partial(self, ref: SegmentRef, view: int = 0) -> Path:
+        return partial_dir(self.out, ref.split, self.chains[ref.chain].view_names[view], ref.subject, ref.start)
 
     # -- results ------------------------------------------------------------------------
     def _result(self, handle: object, task: Task) -> Result:
@@ -210,7 +219,7 @@ class Scheduler:
             )
             self._simulated(self.pending[ref.id], res)
             after = self._next(chain, ref.start, res.outcome.end, res.outcome.reason)
-            self._tick(after - res.outcome.end, None)
+            self._tick((after - res.outcome.end) * len(chain.view_names), None)
             self._advance(chain, after)
             return
         assert isinstance(res, RenderResult) and isinstance(task, RenderTask)
@@ -218,17 +227,22 @@ class Scheduler:
             self.times.add(stage, sec, res.frames)
         self._tick(res.frames, res.worker)
         seg = self.pending[ref.id]
-        seg.chunks_left.discard(task.chunk[0])
-        seg.chunk_files[task.chunk[0]] = res.chunk_file
+        seg.chunks_left.discard((task.view, task.chunk[0]))
+        seg.chunk_files[(task.view, task.chunk[0])] = res.chunk_file
         if seg.sim is not None and not seg.chunks_left:
             self._finish(seg)
 
-    def _enqueue(self, seg: _Pending, a: int, b: int) -> None:
-        seg.chunks_left.add(a)
-        seg.enqueued = b
-        self.queue.append(RenderTask(seg.ref, (a, b), str(self._partial(seg.ref))))
+    def _enqueue(self, seg: _Pending, a: int, b: int, view: int = 0) -> None:
+        seg.chunks_left.add((view, a))
+        if view == 0:
+            seg.enqueued = b
+        self.queue.append(RenderTask(seg.ref, (a, b), str(self._partial(seg.ref, view)), view))
 
     def _stream(self, seg: _Pending) -> None:
+        """A simulation's chunks to render while it goes on; a scene with several views waits
+        for the end, where each view learns how many of the frames it shows."""
+        if len(seg.chain.view_names) > 1:
+            return
         size = self.cfg.schedule.chunk_frames
         while (work_dir(self.out, seg.ref.id) / f"blanket_{seg.enqueued:05d}.npy").exists():
             self._enqueue(seg, seg.enqueued, seg.enqueued + size)
@@ -246,49 +260,29 @@ class Scheduler:
                 sim.outcome.reason,
             )
         size = self.cfg.schedule.chunk_frames
-        while seg.enqueued < m:
-            self._enqueue(seg, seg.enqueued, min(seg.enqueued + size, m))
+        while seg.enqueued < seg.frames(0):
+            self._enqueue(seg, seg.enqueued, min(seg.enqueued + size, seg.frames(0)))
+        for v in range(1, len(seg.chain.view_names)):
+            for a in range(0, seg.frames(v), size):
+                self._enqueue(seg, a, min(a + size, seg.frames(v)), v)
         if not seg.chunks_left:
             self._finish(seg)
 
     def _finish(self, seg: _Pending) -> None:
-        chain, ref, sim = seg.chain, seg.ref, seg.sim
-        assert sim is not None
-        name = video_name(chain.seq, chain.subject, ref.start)
-        final = video_dir(self.out, chain.split, chain.seq, chain.subject, ref.start)
-        end = sim.outcome.end
-        m = end - ref.start
-        if m:
-            layers = layers_dir(self._partial(ref))
-            if layers.exists():  # output.layers; before the frames, whose folder marks the video finished
-                self._move(layers, layers_dir(final))
-            self._move(self._partial(ref), final)
-        after = self._next(chain, ref.start, end, sim.outcome.reason)
-        record = SegmentSummary(
-            split=chain.split,
-            sequence=chain.seq,
-            person_id=chain.subject,
-            video=name,
-            start=ref.start,
-            frames=m,
-            frames_skipped_after=after - end,
-            task_id=ref.id,
-            outcome=sim.outcome,
-            chunks=tuple(seg.chunk_files[k] for k in sorted(seg.chunk_files)),
+        assert seg.sim is not None
+        after = self._next(seg.chain, seg.ref.start, seg.sim.outcome.end, seg.sim.outcome.reason)
+        finish_segment(
+            self.out,
+            self.manifest,
+            seg.chain,
+            seg.ref,
+            seg.sim,
+            after,
+            [seg.frames(v) for v in range(len(seg.chain.view_names))],
+            seg.chunk_files,
+            self._partial,
         )
-        self.manifest.done(
-            ref.id, "segment", chain.split, chain.seq, chain.subject, ref.start, record.as_dict(), chain.digest
-        )
-        del self.pending[ref.id]
-        if m:
-            log.info("%s: frames %d-%d (%s)", name, ref.start, end - 1, sim.outcome.reason)
-
-    @staticmethod
-    def _move(partial: Path, final: Path) -> None:
-        """A finished video's folder into place, replacing what an earlier run left there."""
-        if final.exists():
-            shutil.rmtree(final)
-        os.replace(partial, final)
+        del self.pending[seg.ref.id]
 
     def _tick(self, frames: int, worker: str | None) -> None:
         if self.progress and frames:

@@ -39,6 +39,9 @@ class Simulated:
     outcome: SegmentOutcome
     blanket: np.ndarray  # (end - start, M, 3) float32, pinned frame; (end - start, B, M, 3) for --cover all
     seconds: float
+    # Per view (runner.views), the first frame it does not show and why: the segment's own
+    # end, or earlier where the blanket stops covering the subject in that camera.
+    views: tuple[tuple[int, str], ...] = ()
 
 
 @dataclass
@@ -75,19 +78,28 @@ def prepare_segment(
     plan = sc.plan
     named = [(f"person_{q}", v, f) for q, v, f in sc.bodies]
     qc = sequence_settings(ctx, cfg.qc, "qc")
+    ref_K = ctx.views[sc.reference].K if ctx.views else ctx.K  # the camera the bed was placed from
     checks = [
         FrameQC(
             qc,
             qc.projection_margin_m,
             plan,
             [named[k]] + named[:k] + named[k + 1 :],
-            K=ctx.K,
+            K=ref_K,
             cameras=sc.E,
             roots=ctx.bodies[q].joints[sc.frames, 0] - root,
             render_levels=cfg.render.subdivision_levels,
         )
         for k, q in enumerate(sc.covered)
     ]
+    # The other views judge coverage on their own (the first covered subject's): a view whose
+    # camera stops seeing the blanket over the subject ends its video there, the others go on.
+    others = {
+        v: FrameQC(qc, qc.projection_margin_m, plan, named, K=view.K, cameras=sc.view_E[v])
+        for v, view in enumerate(ctx.views)
+        if v != sc.reference
+    }
+    view_end: dict[int, int] = {}
     resolved: list[np.ndarray] = []  # blankets per kept frame, pushed out of the bodies and the bed where needed
 
     def on_frame(i: int, blankets: np.ndarray) -> bool:
@@ -99,6 +111,9 @@ def prepare_segment(
             kept.append(k)
         for check in checks:
             check.commit()
+        for v, other in others.items():
+            if v not in view_end and other.coverage(i, kept[0]) < qc.min_blanket_coverage:  # NaN: not in view, kept
+                view_end[v] = start + len(resolved)
         resolved.append(np.stack(kept) if p == ALL else kept[0])
         size = cfg.schedule.chunk_frames
         if on_chunk is not None and len(resolved) % size == 0:
@@ -127,7 +142,11 @@ def prepare_segment(
             reasons=reasons,
             inside_rendered=sum(c.inside_rendered for c in checks),
         )
-        return Simulated(result, blanket, seconds)
+        views = tuple(
+            (view_end[v], EndReason.BLANKET_NOT_OVER_SUBJECT.value) if v in view_end else (result.end, reason.value)
+            for v in range(len(ctx.views))
+        )
+        return Simulated(result, blanket, seconds, views if len(views) > 1 else ())
 
     inits = tuple(
         BlanketInit(q, rest, plan.blanket_quads, cfg.scene.blanket_size_m)

@@ -8,7 +8,7 @@ the same version rebuilds the same record) and, untagged, for the manifest's row
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import MISSING, asdict, dataclass, fields
 from typing import Any, ClassVar
 
 from blanketgen.annotate.segments import SegmentOutcome
@@ -62,6 +62,7 @@ class RenderTask:
     segment: SegmentRef
     chunk: tuple[int, int]
     video_dir: str
+    view: int = 0  # which camera of the scene (runner.views); 0, the sequence's own, for most
 
 
 @dataclass(frozen=True)
@@ -72,6 +73,8 @@ class SimResult:
     seconds: dict[str, float]
     simulated_frames: int
     worker: str  # host:pid that simulated it (kept in the manifest, for the logs)
+    # (end, reason) per view of a scene with several cameras (runner.simulation.Simulated); () for one
+    views: tuple[tuple[int, str], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -114,6 +117,8 @@ def from_dict(cls: type, data: dict) -> Any:
     """The record of type ``cls`` from ``as_dict``'s form; tuples and nested records rebuilt."""
     kwargs = {}
     for f in fields(cls):
+        if f.name not in data and f.default is not MISSING:  # a field added since the record was kept
+            continue
         value = data[f.name]
         nested = _NESTED.get((cls, f.name))
         if nested is not None and isinstance(value, list | tuple):
@@ -123,7 +128,7 @@ def from_dict(cls: type, data: dict) -> Any:
         elif nested is not None:
             value = value if isinstance(value, nested) else from_dict(nested, value)
         elif isinstance(value, list):
-            value = tuple(value)
+            value = tuple(tuple(v) if isinstance(v, list) else v for v in value)
         kwargs[f.name] = value
     return cls(**kwargs)
 

@@ -136,6 +136,7 @@ class Worker:
                     {"simulate": sim.seconds},
                     (sim.outcome.end - seg.start) + self.cfg.schedule.settle_frames,
                     self.name,
+                    sim.views,
                 )
             )
         return SimBatchResult(tuple(results))
@@ -156,9 +157,9 @@ class Worker:
         video_dir = Path(task.video_dir)
         video_dir.mkdir(parents=True, exist_ok=True)
         records, seconds = render_chunk(
-            ctx, self.cfg, self.renderer, seg.subject, seg.start, seg.run_end, blanket, task.chunk, video_dir
+            ctx, self.cfg, self.renderer, seg.subject, seg.start, seg.run_end, blanket, task.chunk, video_dir, task.view
         )
-        path = wd / f"chunk_{a:05d}.json"
+        path = wd / (f"chunk_{a:05d}.json" if task.view == 0 else f"chunk_v{task.view}_{a:05d}.json")
         write_chunk(path, records)
         return RenderResult(len(records), str(path.relative_to(seg.out)), seconds, self.name)
 
