@@ -76,6 +76,9 @@ def test_augment_fit3d_labels_through_the_lens_and_hides_the_lower_body(tmp_path
     # The subject-action's cameras see one world: its blanket was simulated once for both.
     with sqlite3.connect(out / "manifest.sqlite") as db:
         assert db.execute("SELECT COUNT(*) FROM tasks WHERE kind = 'simulate'").fetchone() == (1,)
+    report = json.loads((out / "report.json").read_text())
+    assert (report["totals"]["frames_in"], report["totals"]["frames_written"]) == (2 * FRAMES, 2 * FRAMES)
+    assert sorted(report["splits"]["train"]["sequences"]) == [f"s03_squat_{c}" for c in sorted(CAMERAS)]
     assert len(coco["annotations"]) == len(hybrik["annotations"])
     coco_images = {im["id"]: im for im in coco["images"]}
     for ann in coco["annotations"]:

@@ -113,11 +113,10 @@ def plan_run(items: list[tuple[str, Path]], root: Path, worker: Worker, times: S
             if worker.cfg.cover == "each":
                 for a, b in valid_runs(usable_frames(ctx, p)):
                     chains.append(Chain(split, ctx.seq.name, str(pkl), p, a, b, len(chains), digest, views))
-            stats.append(
-                SubjectStats(
-                    split, ctx.seq.name, p, ctx.n, int((~usable).sum()), int((fast & usable).sum()), offsets[p]
-                )
-            )
+            stats += [  # one per view: each camera's frames count as its own
+                SubjectStats(split, name, p, ctx.n, int((~usable).sum()), int((fast & usable).sum()), offsets[p])
+                for name in views or (ctx.seq.name,)
+            ]
             if offsets[p] is None and ctx.seq.subjects[p].poses2d is None:  # the dataset has none (Fit3D)
                 log.info("%s subject %d: no poses2d detections; the 2D self-check was skipped", ctx.seq.name, p)
             elif offsets[p] is None:
