@@ -42,7 +42,7 @@ def fit3d_project(X: np.ndarray, R: np.ndarray, T: np.ndarray) -> np.ndarray:
 
 @pytest.mark.slow
 @pytest.mark.anny
-def test_augment_fit3d_labels_through_the_lens_and_hides_the_lower_body(tmp_path: Path) -> None:
+def test_augment_fit3d_labels_through_the_lens_and_hides_the_lower_body(tmp_path: Path, capsys) -> None:
     root, out = tmp_path / "fit3d", tmp_path / "out"
     write_fit3d(root, FRAMES)
     cfg = tmp_path / "c.yaml"
@@ -76,6 +76,14 @@ def test_augment_fit3d_labels_through_the_lens_and_hides_the_lower_body(tmp_path
     # The subject-action's cameras see one world: its blanket was simulated once for both.
     with sqlite3.connect(out / "manifest.sqlite") as db:
         assert db.execute("SELECT COUNT(*) FROM tasks WHERE kind = 'simulate'").fetchone() == (1,)
+    # The same command again resumes: every camera's video is found finished, nothing is redone.
+    before = {p: p.read_bytes() for p in sorted((out / "json").glob("*.json"))}
+    capsys.readouterr()
+    assert main([*args, "--backend", "fast", "--subjects", "s03", "--quiet"]) == 0
+    assert "2 videos (1 finished by an earlier run" in capsys.readouterr().err  # the console prints to stderr
+    assert {p: p.read_bytes() for p in sorted((out / "json").glob("*.json"))} == before
+    with sqlite3.connect(out / "manifest.sqlite") as db:
+        assert db.execute("SELECT COUNT(*) FROM tasks WHERE kind = 'segment'").fetchone() == (2,)
     report = json.loads((out / "report.json").read_text())
     assert (report["totals"]["frames_in"], report["totals"]["frames_written"]) == (2 * FRAMES, 2 * FRAMES)
     assert sorted(report["splits"]["train"]["sequences"]) == [f"s03_squat_{c}" for c in sorted(CAMERAS)]
