@@ -209,8 +209,8 @@ def recording_files(path: Path | str) -> list[Path]:
     group = group_of(path)
     if group is not None:
         root, subset, subject, action, cameras = group
-        paths = [fit3d_paths(root, subset, subject, action, c) for c in cameras]
-        return [p["camera"] for p in paths] + [paths[0]["smplx"], paths[0]["joints"]]
+        views = [fit3d_paths(root, subset, subject, action, c) for c in cameras]
+        return [v["camera"] for v in views] + [views[0]["smplx"], views[0]["joints"]]
     where = recording_of(path)
     assert where is not None, path
     paths = fit3d_paths(*where)

@@ -101,19 +101,19 @@ def build_context(cfg: BlanketGenConfig, body: BodyModel, pkl: Path, split: str,
         if smpl_joints(subject) is None:
             _check_skeleton(seq, p, bodies[p].joints)
     between = [_pose_between(cfg, body, seq, p, n, bodies[p]) for p in range(seq.num_subjects)]
-    own = views[0]
+    first = views[0]
     ctx = SequenceContext(
         seq,
-        own.K,
+        first.K,
         n,
         bodies,
         between,
-        own.tracks,
+        first.tracks,
         [],
         [body.root_rest(sb.betas, sb.gender) for sb in seq.subjects],
         seq.fps,
         body.name,
-        own.lens,
+        first.lens,
         views,
     )
     ctx.fast = [_too_fast(cfg, ctx, p) for p in range(seq.num_subjects)]
