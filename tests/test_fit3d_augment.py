@@ -53,6 +53,7 @@ def test_augment_fit3d_labels_through_the_lens_and_hides_the_lower_body(tmp_path
     joints = np.array(json.loads((root / "train/s03/joints3d_25/squat.json").read_text())["joints3d_25"])
     hybrik = json.loads((out / "json" / "3DPW_train.json").read_text())
     coco = json.loads((out / "json" / "coco_keypoints_train.json").read_text())
+    assert "smpl_param" in hybrik["info"]["approximated_fields"]  # SMPL-X's parameters are no SMPL fit
     images = {im["id"]: im for im in hybrik["images"]}
     seen = {camera: 0 for camera in CAMERAS}
     worst, lens_px = 0.0, 0.0

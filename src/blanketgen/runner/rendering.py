@@ -61,10 +61,12 @@ def reference_frame(cfg: BlanketGenConfig, seq: Sequence, f: int) -> ReferenceFr
 
 def approximated_fields(ctx: SequenceContext) -> list[str]:
     """The HybrIK fields ours only approximate, where no reference annotation replaced them:
-    anny's mesh gives the bbox, and h36m_joints come from HybrIK's regressor only when the
-    body is SMPL and J_regressor_h36m.npy was given."""
+    anny's mesh gives the bbox, h36m_joints come from HybrIK's regressor only when the
+    body is SMPL and J_regressor_h36m.npy was given, and an SMPL-X subject has no SMPL fit."""
     fields = [] if all(bd.h36m is not None for bd in ctx.bodies) else ["h36m_joints"]
-    return fields + (["bbox", "smpl_param.shape"] if ctx.body_model != "smpl" else [])
+    fields += ["bbox", "smpl_param.shape"] if ctx.body_model != "smpl" else []
+    # SMPL-X subjects: smpl_param holds their first 22 joints and betas, not an SMPL fit.
+    return fields + (["smpl_param"] if any(sb.model == "smplx" for sb in ctx.seq.subjects) else [])
 
 
 def render_chunk(
