@@ -7,7 +7,8 @@ spread over 70 degrees in front of them, a strong lens) and augments it twice: e
 its own sequence (its camera json, as ``--cameras`` with one camera does), then the cameras
 as one scene (``augment --dataset fit3d``'s default). A warm-up run first builds anny and
 compiles the solver. Prints the cloth stage's seconds of both and their ratio, the run's
-wall time, and how many frames each wrote. The machine is noisy: compare the ratio.
+wall time, how many frames each wrote and simulated (settling included). The machine is
+noisy: compare the ratio.
 """
 
 from __future__ import annotations
@@ -25,11 +26,12 @@ from blanketgen.testing.fit3d import write_fit3d
 NAMES = ("50591643", "58860488", "60457274", "65906101")
 
 
-def run(cfg: BlanketGenConfig, root: Path, out: Path, items: list[tuple[str, Path]]) -> tuple[float, float, int]:
-    """(cloth seconds, wall seconds, frames written) of one augment run."""
+def run(cfg: BlanketGenConfig, root: Path, out: Path, items: list[tuple[str, Path]]) -> tuple[float, float, int, int]:
+    """(cloth seconds, wall seconds, frames written, frames simulated, settling included) of one augment run."""
     t = time.perf_counter()
     result = Augmenter(cfg).run(root, out, ("train",), None, items)
-    return result.times.seconds.get("simulate", 0.0), time.perf_counter() - t, result.frames
+    times = result.times
+    return times.seconds.get("simulate", 0.0), time.perf_counter() - t, result.frames, times.frames.get("simulate", 0)
 
 
 def main() -> None:
@@ -51,9 +53,9 @@ def main() -> None:
         each = run(cfg, root, Path(tmp) / "each", one)
         shared = run(cfg, root, Path(tmp) / "shared", [("train", group_path(root, "train", "s03", "squat", cams))])
     print(f"{args.cameras} cameras x {args.frames} frames, {args.backend} backend")
-    print(f"{'':22s}{'cloth s':>10s}{'wall s':>10s}{'frames':>8s}")
-    for label, (cloth, wall, frames) in (("one per camera", each), ("one for all cameras", shared)):
-        print(f"{label:22s}{cloth:10.1f}{wall:10.1f}{frames:8d}")
+    print(f"{'':22s}{'cloth s':>10s}{'wall s':>10s}{'written':>9s}{'simulated':>11s}")
+    for label, (cloth, wall, frames, simulated) in (("one per camera", each), ("one for all cameras", shared)):
+        print(f"{label:22s}{cloth:10.1f}{wall:10.1f}{frames:9d}{simulated:11d}")
     print(f"cloth time, one per camera / one for all: {each[0] / max(shared[0], 1e-9):.2f}x")
     print(f"wall time,  one per camera / one for all: {each[1] / max(shared[1], 1e-9):.2f}x")
 
