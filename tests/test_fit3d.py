@@ -13,6 +13,7 @@ from scipy.spatial.transform import Rotation
 
 from blanketgen.datasets.fit3d import list_fit3d, read_fit3d
 from blanketgen.datasets.validate import DatasetError
+from blanketgen.video import write_video
 
 T_FRAMES = 4
 R_WORLD = Rotation.from_euler("xyz", [100.0, -20.0, 35.0], degrees=True).as_matrix()
@@ -50,7 +51,7 @@ def root(tmp_path: Path) -> Path:
     }
     _write(base / "camera_parameters" / "50591643" / "squat.json", cam)
     (base / "videos" / "50591643").mkdir(parents=True)
-    (base / "videos" / "50591643" / "squat.mp4").write_bytes(b"")
+    write_video(base / "videos" / "50591643" / "squat.mp4", np.zeros((T_FRAMES, 16, 24, 3), np.uint8), fps=50.0)
     return tmp_path
 
 
@@ -78,6 +79,7 @@ def test_camera_matches_the_camera_centre_convention(root: Path) -> None:
     got = X @ seq.cameras.R[1].T + seq.cameras.t[1]
     assert np.abs(got - expected).max() < 1e-12
     assert seq.num_frames == T_FRAMES and seq.fps == 50.0 and seq.split == "train"
+    assert seq.image_size == (24, 16)  # read off the video's header
     assert np.array_equal(seq.frames.indices, np.arange(T_FRAMES))  # type: ignore[union-attr]
 
 
@@ -146,3 +148,82 @@ def test_list_fit3d_filters(root: Path) -> None:
     assert list(list_fit3d(root)) == [("train", "s03", "squat", "50591643")]
     assert list(list_fit3d(root, subjects=["s04"])) == []
     assert list(list_fit3d(root, actions=["squat"], cameras=["50591643"])) == [("train", "s03", "squat", "50591643")]
+
+
+def test_smplx_poses_as_smpls_keep_the_body_joints_and_still_the_hands() -> None:
+    from blanketgen.body.smplx_model import smpl_part_weights, smpl_pose
+
+    poses = np.random.default_rng(0).normal(size=(3, 165))
+    smpl = smpl_pose(poses)
+    assert smpl.shape == (3, 72) and np.array_equal(smpl[:, :66], poses[:, :66]) and not smpl[:, 66:].any()
+    w = np.zeros((2, 55))
+    w[0, 22], w[0, 30], w[1, 45], w[1, 3] = 0.5, 0.5, 0.75, 0.25  # jaw + a left finger; a right finger + spine
+    parts = smpl_part_weights(w)
+    assert parts[0, 15] == 0.5 and parts[0, 22] == 0.5 and parts[1, 23] == 0.75 and parts[1, 3] == 0.25
+
+
+def test_the_pelvis_is_placed_from_the_hips(root: Path) -> None:
+    """SMPL's pelvis sits 9 cm up the spine from the hips' midpoint (SMPL's neutral rest), turned
+    with the body."""
+    from blanketgen.body.skeleton import SMPL_NEUTRAL_REST
+    from blanketgen.datasets.fit3d import smpl_pelvis
+
+    joints = np.zeros((2, 25, 3))
+    joints[:, 1], joints[:, 4] = [0.1, 0.0, 1.0], [-0.1, 0.0, 1.0]
+    orient = np.array([[0.0, 0.0, 0.0], [np.pi / 2, 0.0, 0.0]])  # the second turned Y-up to Z-up
+    up = SMPL_NEUTRAL_REST[0, 1] - SMPL_NEUTRAL_REST[1, 1]
+    pelvis = smpl_pelvis(joints, orient)
+    assert abs(pelvis[0, 1] - up) < 1e-9 and abs(pelvis[1, 2] - (1.0 + up)) < 1e-9 and 0.08 < up < 0.1
+
+
+def test_augment_fit3d_usage_errors_are_one_line(tmp_path: Path, root: Path, capsys) -> None:
+    from blanketgen.cli import main
+
+    out = str(tmp_path / "out")
+    assert main(["augment", "--dataset", "fit3d", "--out", out]) == 2
+    assert "--dataset fit3d reads --root ROOT" in capsys.readouterr().err
+    assert main(["augment", "--dataset", "fit3d", "--root", str(root), "--subjects", "s99", "--out", out]) == 2
+    err = capsys.readouterr().err
+    assert "no Fit3D recording" in err and "--subjects s99" in err and err.count("\n") == 1
+    assert main(["augment", "--pw3d-root", str(root), "--cameras", "50591643", "--out", out]) == 2
+    assert "are for --dataset fit3d" in capsys.readouterr().err
+
+
+def test_augment_fit3d_refuses_the_smpl_body_naming_the_file(tmp_path: Path, root: Path, capsys) -> None:
+    from blanketgen.cli import main
+
+    from conftest import write_toy_smpl
+
+    write_toy_smpl(tmp_path / "smpl")
+    args = ["augment", "--dataset", "fit3d", "--root", str(root), "--out", str(tmp_path / "out")]
+    assert main([*args, "--body-model", "smpl", "--smpl-dir", str(tmp_path / "smpl"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "smplx/squat.json: subject 0 is a smplx body; --body-model smpl poses smpl parameters only" in err
+
+
+def test_group_path_names_a_subject_action_and_its_cameras(root: Path) -> None:
+    from blanketgen.datasets.fit3d import group_of, group_path, recording_files
+
+    path = group_path(root, "train", "s03", "squat", ["50591643", "58860488"])
+    assert group_of(path) == (root, "train", "s03", "squat", ("50591643", "58860488"))
+    assert group_of(root / "train/s03/smplx/squat.json") is None  # no cameras: not a group
+    files = recording_files(path)
+    assert root / "train/s03/camera_parameters/58860488/squat.json" in files and len(files) == 4
+
+
+def test_the_bed_is_placed_from_the_camera_that_sees_the_front() -> None:
+    """A body facing -Y: of a camera on -Y 40 degrees off to the side, one square on the
+    side (+X) and one behind, the first sees the front."""
+    from blanketgen.camera import Intrinsics
+    from blanketgen.runner.views import CameraTrack, View, front_view
+
+    def view(centre: list[float]) -> View:
+        E = np.eye(4)
+        E[:3, 3] = -np.asarray(centre)  # the rotation does not matter: only the centre is read
+        track = CameraTrack(E[None], np.ones(1, bool), np.zeros(1, bool))
+        return View(None, Intrinsics(1, 1, 0, 0, 1, 1), None, [track])  # type: ignore[arg-type]
+
+    views = [view([3.0, 0.0, 1.0]), view([0.0, 3.0, 1.0]), view([-2.0, -2.5, 1.0])]
+    forward = np.array([0.0, -1.0, 0.0])
+    assert front_view(views, 0, 0, np.array([0.0, 0.0, 1.0]), forward) == 2
+    assert front_view(views[:1], 0, 0, np.zeros(3), forward) == 0

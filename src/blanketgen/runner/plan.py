@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from blanketgen.annotate.report import SubjectStats
-from blanketgen.runner.context import valid_runs
+from blanketgen.runner.context import input_files, valid_runs
 from blanketgen.runner.scene import usable as usable_frames
 from blanketgen.runner.selfcheck import check_sequence
 from blanketgen.runner.tasks import ALL
@@ -34,11 +34,13 @@ def task_id(kind: str, split: str, seq: str, subject: int, start: int, chash: st
     return hashlib.sha256(key.encode()).hexdigest()[:20]
 
 
-def file_digest(path: Path) -> str:
+def file_digest(*paths: Path) -> str:
+    """The files' bytes, in order, hashed."""
     h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
+    for path in paths:
+        with open(path, "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                h.update(block)
     return h.hexdigest()[:16]
 
 
@@ -54,6 +56,11 @@ class Chain:
     run_end: int
     index: int  # position in the plan: how results find their chain
     digest: str  # of the sequence file
+    views: tuple[str, ...] = ()  # a scene seen by several cameras: each view's sequence name (seq the first)
+
+    @property
+    def view_names(self) -> tuple[str, ...]:
+        return self.views or (self.seq,)
 
     def sid(self, start: int, chash: str) -> str:
         return task_id("segment", self.split, self.seq, self.subject, start, chash, f"{self.digest}|{self.run_end}")
@@ -78,14 +85,15 @@ def plan_run(items: list[tuple[str, Path]], root: Path, worker: Worker, times: S
         ):  # a synthetic recording without a blanket: its twin is all there is
             log.info("%s: blanket initial position 'off', nothing to simulate", ctx.seq.name)
             continue
-        digest = file_digest(Path(pkl))
+        digest = file_digest(*input_files(Path(pkl)))
+        views = tuple(v.seq.name for v in ctx.views) if len(ctx.views) > 1 else ()
         offsets = check_sequence(ctx, worker.cfg.qc)
         if worker.cfg.cover == "all":  # one chain over the frames where anybody can be covered
             anyone = np.zeros(ctx.n, dtype=bool)
             for p in range(ctx.seq.num_subjects):
                 anyone |= usable_frames(ctx, p)
             for a, b in valid_runs(anyone):
-                chains.append(Chain(split, ctx.seq.name, str(pkl), ALL, a, b, len(chains), digest))
+                chains.append(Chain(split, ctx.seq.name, str(pkl), ALL, a, b, len(chains), digest, views))
         for p in range(ctx.seq.num_subjects):
             usable, fast = ctx.tracks[p].usable, ctx.fast[p]
             if fast.any():
@@ -104,13 +112,14 @@ def plan_run(items: list[tuple[str, Path]], root: Path, worker: Worker, times: S
                 )
             if worker.cfg.cover == "each":
                 for a, b in valid_runs(usable_frames(ctx, p)):
-                    chains.append(Chain(split, ctx.seq.name, str(pkl), p, a, b, len(chains), digest))
-            stats.append(
-                SubjectStats(
-                    split, ctx.seq.name, p, ctx.n, int((~usable).sum()), int((fast & usable).sum()), offsets[p]
-                )
-            )
-            if offsets[p] is None:
+                    chains.append(Chain(split, ctx.seq.name, str(pkl), p, a, b, len(chains), digest, views))
+            stats += [  # one per view: each camera's frames count as its own
+                SubjectStats(split, name, p, ctx.n, int((~usable).sum()), int((fast & usable).sum()), offsets[p])
+                for name in views or (ctx.seq.name,)
+            ]
+            if offsets[p] is None and ctx.seq.subjects[p].poses2d is None:  # the dataset has none (Fit3D)
+                log.info("%s subject %d: no poses2d detections; the 2D self-check was skipped", ctx.seq.name, p)
+            elif offsets[p] is None:
                 log.warning(
                     "%s subject %d: no confident poses2d detections; the 2D self-check was skipped", ctx.seq.name, p
                 )

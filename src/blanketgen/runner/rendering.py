@@ -27,17 +27,19 @@ from blanketgen.annotate.reference import (
 )
 from blanketgen.body.base import PosedBodies
 from blanketgen.body.joints import coco_from_smpl
-from blanketgen.camera import project, world_to_camera
+from blanketgen.camera import project_distorted, world_to_camera
 from blanketgen.composite import to_layer, write_augmented, write_layer
 from blanketgen.config import BlanketGenConfig
 from blanketgen.datasets.pw3d import IMAGE_NAME
 from blanketgen.datasets.sequence import Sequence
 from blanketgen.mesh.grid import quads_to_triangles
 from blanketgen.render.base import BlanketLook, Renderer, RenderFrame, RenderJob
-from blanketgen.runner.context import SequenceContext, load_frame
+from blanketgen.runner.context import SequenceContext, smpl_poses
+from blanketgen.runner.frames import load_frame
 from blanketgen.runner.output import layers_dir, video_name
 from blanketgen.runner.scene import blanket_colors, segment_scene, sequence_settings
 from blanketgen.runner.tasks import ALL
+from blanketgen.runner.views import View
 
 
 def _landmarks(body: PosedBodies, f: int) -> np.ndarray:
@@ -59,10 +61,12 @@ def reference_frame(cfg: BlanketGenConfig, seq: Sequence, f: int) -> ReferenceFr
 
 def approximated_fields(ctx: SequenceContext) -> list[str]:
     """The HybrIK fields ours only approximate, where no reference annotation replaced them:
-    anny's mesh gives the bbox, and h36m_joints come from HybrIK's regressor only when the
-    body is SMPL and J_regressor_h36m.npy was given."""
+    anny's mesh gives the bbox, h36m_joints come from HybrIK's regressor only when the
+    body is SMPL and J_regressor_h36m.npy was given, and an SMPL-X subject has no SMPL fit."""
     fields = [] if all(bd.h36m is not None for bd in ctx.bodies) else ["h36m_joints"]
-    return fields + (["bbox", "smpl_param.shape"] if ctx.body_model != "smpl" else [])
+    fields += ["bbox", "smpl_param.shape"] if ctx.body_model != "smpl" else []
+    # SMPL-X subjects: smpl_param holds their first 22 joints and betas, not an SMPL fit.
+    return fields + (["smpl_param"] if any(sb.model == "smplx" for sb in ctx.seq.subjects) else [])
 
 
 def render_chunk(
@@ -75,30 +79,43 @@ def render_chunk(
     blanket: np.ndarray,
     chunk: tuple[int, int],
     video_dir: Path,
+    view: int = 0,
 ) -> tuple[list[FrameRecord], dict[str, float]]:
     """Render frames chunk = [a, b) (indices into the segment), composite, write JPEGs into
     video_dir, and return one record per frame: the image entry and every usable subject's
     HybrIK and COCO annotations (ids are given when the jsons are assembled).
 
-    ``blanket``: (T, M, 3), or (T, B, M, 3) with one blanket per covered subject."""
-    seq, K = ctx.seq, ctx.K
+    ``blanket``: (T, M, 3), or (T, B, M, 3) with one blanket per covered subject; ``view``:
+    the camera of the scene (runner.views) the frames are of."""
+    vw = ctx.views[view] if ctx.views else View(ctx.seq, ctx.K, ctx.lens, ctx.tracks)
+    seq, K = vw.seq, vw.K
     sc = segment_scene(ctx, cfg, p, start, run_end)
+    E = sc.view_E[view] if sc.view_E else sc.E
     blankets = blanket if blanket.ndim == 4 else blanket[:, None]
     synthetic = seq.scene is not None and seq.scene.synthetic
-    colors = blanket_colors(
-        cfg, seq.name, p, start, len(sc.covered), seq.scene.blanket_color if seq.scene is not None else None
+    colors = blanket_colors(  # the scene's first view names the blanket: one colour in every camera
+        cfg, ctx.seq.name, p, start, len(sc.covered), seq.scene.blanket_color if seq.scene is not None else None
     )
     a, b = chunk
     looks = tuple(BlanketLook(q, sc.plan.blanket_quads, c) for q, c in zip(sc.covered, colors, strict=True))
     settings = sequence_settings(ctx, cfg.render, "render")
-    job = RenderJob(K, [f for _, _, f in sc.bodies], sc.plan, looks, settings, "blanket")
-    frames = [RenderFrame(sc.E[i], [v[i] for _, v, _ in sc.bodies], list(blankets[i])) for i in range(a, b)]
+    lens = vw.lens
+    # A distorting lens: the pinhole is rendered on the canvas that holds every output
+    # pixel's ray, then warped into the frame's distorted image (lens.LensWarp).
+    job = RenderJob(
+        K if lens is None else lens.canvas, [f for _, _, f in sc.bodies], sc.plan, looks, settings, "blanket"
+    )
+    frames = [RenderFrame(E[i], [v[i] for _, v, _ in sc.bodies], list(blankets[i])) for i in range(a, b)]
     seconds = {"render": 0.0, "composite": 0.0, "labels": 0.0}
     t = time.perf_counter()
     renders = list(renderer.render(job, frames))  # the blanket layer: its alpha is what the labels read
+    if lens is not None:
+        renders = [lens.warp_rgba(r) for r in renders]
     # A synthetic recording's frame is the whole scene rendered, blanket shadows and all,
     # not the layer composited onto its twin.
     scenes = list(renderer.render(replace(job, mode="scene"), frames)) if synthetic else None
+    if scenes is not None and lens is not None:
+        scenes = [lens.warp_rgba(r) for r in scenes]
     seconds["render"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -128,6 +145,7 @@ def render_chunk(
     records = [
         _frame_record(
             ctx,
+            vw,
             cfg,
             sc.covered if p == ALL else None,
             pin,
@@ -135,7 +153,7 @@ def render_chunk(
             a + k,
             rgba,
             blankets[a + k].reshape(-1, 3),
-            sc.E[a + k],
+            E[a + k],
             triangles,
             name,
             depth_maps,
@@ -148,6 +166,7 @@ def render_chunk(
 
 def _frame_record(
     ctx: SequenceContext,
+    vw: View,
     cfg: BlanketGenConfig,
     all_covered: list[int] | None,
     pin: int,
@@ -161,10 +180,11 @@ def _frame_record(
     depth_maps: Callable | None = None,
 ) -> FrameRecord:
     """One frame's image entry and labels; ``all_covered``: the subjects of a --cover all video."""
-    seq, K = ctx.seq, ctx.K
+    seq, K, lens, tracks = vw.seq, vw.K, vw.lens, vw.tracks
     covered = all_covered or [pin]
     f = start + i
-    cam = ctx.tracks[pin].extrinsics[f]
+    cam = tracks[pin].extrinsics[f]
+    dist = lens.dist if lens is not None else None
     bodies = [(world_to_camera(bd.vertices[f], cam), bd.faces, bd.face_parts) for bd in ctx.bodies]
     labels = label_frame(
         K,
@@ -174,13 +194,18 @@ def _frame_record(
         rgba[..., 3],
         world_to_camera(blanket, E),
         triangles,
-        depths=depth_maps(K, [(v, fc) for v, fc, _ in bodies]) if depth_maps is not None else None,
+        depths=(
+            depth_maps(K if lens is None else lens.canvas, [(v, fc) for v, fc, _ in bodies])
+            if depth_maps is not None
+            else None
+        ),
+        lens=lens,
     )
     covs = [labels[q].coverage for q in covered if not np.isnan(labels[q].coverage)]
     cov = float(np.mean(covs)) if covs else float("nan")
     hybrik, coco = [], []
     ref = reference_frame(cfg, seq, f)
-    usable = [q for q in range(len(ctx.bodies)) if ctx.tracks[q].usable[f]]  # the others' poses are not registered here
+    usable = [q for q in range(len(ctx.bodies)) if tracks[q].usable[f]]  # the others' poses are not registered here
     matched = (
         match_people(
             ref, {q: world_to_camera(ctx.bodies[q].joints[f], cam) for q in usable}, f"sequence {seq.name} frame {f}"
@@ -195,7 +220,7 @@ def _frame_record(
             cam,
             FrameGroundTruth(
                 person_id=q,
-                pose=seq.subjects[q].poses[f],
+                pose=smpl_poses(seq.subjects[q])[f],
                 betas=seq.subjects[q].betas,
                 trans=seq.subjects[q].trans[f],
                 gender=seq.subjects[q].gender,
@@ -205,7 +230,7 @@ def _frame_record(
                 h36m_world=bd.h36m[f] if bd.h36m is not None else None,
                 dataset_joints_world=_dataset_joints(seq, q, f),
             ),
-            seq.cameras.dist[f] if seq.cameras.dist is not None else None,
+            dist,
         )
         ann = annotation(gt, lab)
         if cfg.reference_json is not None:  # HybrIK's own annotation of this person, where it has one
@@ -220,7 +245,7 @@ def _frame_record(
             coco_person(
                 lab,
                 gt.joints_img[:, :2],
-                project(world_to_camera(_landmarks(bd, f), cam), K),
+                project_distorted(world_to_camera(_landmarks(bd, f), cam), K, dist),
                 gt.bbox,
                 person_id=q,
                 video=name,
@@ -238,7 +263,7 @@ def _frame_record(
         source_sequence=seq.name,
         source_frame=int(f),
         video=name,
-        camera_interpolated=bool(ctx.tracks[pin].interpolated[f]),
+        camera_interpolated=bool(tracks[pin].interpolated[f]),
         blanket_coverage=None if np.isnan(cov) else round(cov, 4),
         **extra,
     )
