@@ -139,6 +139,21 @@ def test_a_correction_moves_its_neighbours_up_to_the_next_keyframe_and_undo_take
         assert p.source[18, 0] == "manual"
 
 
+def test_a_correction_carries_at_most_the_span_each_way(folder, tmp_path, monkeypatch):
+    """On a long recording a drag re-carries its neighbourhood only, so the page answers at once."""
+    from blanketgen.labelling import flow
+
+    monkeypatch.setattr(flow, "REPROPAGATE_SPAN", 3)
+    truth = np.stack([_truth(POINTS, f) for f in range(N)])
+    wrong = truth + 15.0
+    with Recording.open(folder) as rec, _store(tmp_path, rec, wrong) as s:
+        s.edit([Keypoint(8, 0, *truth[8, 0], 1.0, Source.MANUAL, False)])
+        assert repropagate(s, rec, 8, 0) == 6  # frames 5-7 and 9-11
+        p = s.points()
+        assert (p.source[5:12, 0] != "model").all() and (p.source[[4, 12], 0] == "model").all()
+        assert np.linalg.norm(p.xy[5:12, 0] - truth[5:12, 0], axis=1).max() < 1.0
+
+
 @pytest.mark.parametrize("case", ["missing", "empty folder", "no frames", "not a video"])
 def test_a_bad_recording_is_one_line_naming_the_file(tmp_path, case):
     path = tmp_path / "rec.mp4"

@@ -133,10 +133,13 @@ def _segment(
     return frames, xy, np.where(total > 0, w, 0.0)
 
 
+REPROPAGATE_SPAN = 150  # frames a correction re-carries each way at most: a drag answers in seconds
+
+
 def repropagate(store: AnnotationStore, recording: Recording, frame: int, joint: int) -> int:
     """After a person placed (frame, joint) by hand: flow re-carries that joint forward and
-    backward from it up to (not including) the next and previous keyframes of the joint,
-    mixed with the flow back from those keyframes, and writes the carried keypoints
+    backward from it up to (not including) the next and previous keyframes of the joint, or
+    REPROPAGATE_SPAN frames, mixed with the flow back from those keyframes, and writes the carried keypoints
     (source flow, confidence falling with the distance from a keyframe; each frame keeps
     its hidden flag; a frame flow lost in both directions keeps what it had) as one edit.
     -> the number of keypoints written."""
@@ -148,8 +151,12 @@ def repropagate(store: AnnotationStore, recording: Recording, frame: int, joint:
     after = [f for f in keys if f > frame]
     here = np.array([k.x, k.y])
     changes: list[Keypoint] = []
-    for last in (after[0] if after else len(recording), before[-1] if before else -1):
-        other = store.keypoint(last, joint) if 0 <= last < len(recording) else None
+    ends = (
+        min(after[0] if after else len(recording), frame + REPROPAGATE_SPAN + 1),
+        max(before[-1] if before else -1, frame - REPROPAGATE_SPAN - 1),
+    )
+    for last in ends:
+        other = store.keypoint(last, joint) if last in keys else None  # flow back only from a keyframe
         xy_last = np.array([other.x, other.y]) if other is not None else None
         frames, xy, conf = _segment(recording, frame, here, last, xy_last)
         for f, p, c in zip(frames, xy, conf, strict=True):
