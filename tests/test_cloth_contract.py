@@ -270,6 +270,31 @@ def test_batched_segments_each_come_out_as_if_simulated_alone(job):
         assert a.tobytes() == b.tobytes(), f"max difference {np.abs(a - b).max()} m"
 
 
+def test_newtons_threaded_particle_solve_gives_the_bytes_of_one_thread(job, monkeypatch):
+    """cloth.newton.cpu_threads slices each colour's solve over threads: the particles of a colour
+    are independent, so any thread count gives the same blanket, byte for byte."""
+    pytest.importorskip("newton")
+    from blanketgen.newton import threads
+    from blanketgen.newton.cloth import NewtonCloth
+
+    monkeypatch.setattr(threads, "MIN_SLICE", 8)  # slice even this small grid's colours
+    j, _ = job
+    runs = {
+        n: NewtonCloth().simulate(
+            ClothJob(
+                j.colliders,
+                j.blankets,
+                j.plan,
+                j.settings.model_copy(update={"newton": j.settings.newton.model_copy(update={"cpu_threads": n})}),
+                settle_frames=2,
+                fps=j.fps,
+            )
+        )
+        for n in (1, 3)
+    }
+    assert runs[1].tobytes() == runs[3].tobytes()
+
+
 def test_asking_newton_for_a_gpu_that_is_not_there_is_a_device_error():
     pytest.importorskip("newton")
     import warp

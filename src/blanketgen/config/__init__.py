@@ -41,6 +41,7 @@ UNHASHED: tuple[str, ...] = (
     "render.threads",
     "schedule.chunk_frames",
     "cloth.batch_segments",
+    "cloth.newton.cpu_threads",
     "qc.max_pose2d_offset_px",
 )
 # Enters the hash. Bump it in every change that alters the output for the same config, and

@@ -41,6 +41,12 @@ class NewtonClothConfig(_Strict):
     )
     iterations: int = Field(1, ge=1, le=100, description="VBD iterations per step")
     contact_ke: float = Field(2e5, gt=0.0, le=1e9, description="contact stiffness of body and bed (N/m)")
+    cpu_threads: int = Field(
+        0,
+        ge=0,
+        le=256,
+        description="CPU threads for each colour's particle solve (0: every core; the same bytes at any count)",
+    )
 
 
 class ClothConfig(_Strict):

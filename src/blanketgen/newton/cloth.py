@@ -16,8 +16,9 @@ a segment whose bodies move further than ``cloth.newton.max_body_step_m`` a step
 foot) takes a whole multiple of those steps (``steps_per_sample``) while its bodies move, and
 the base steps while they stand still (settling).
 
-warp compiles its kernels once per machine (cached under ~/.cache/warp); on CPU they run
-on one thread, and the same input gives the same bytes.
+warp compiles its kernels once per machine (cached under ~/.cache/warp); on CPU each kernel
+runs on one thread, and each colour's particle solve is sliced over ``cloth.newton.cpu_threads``
+(newton.threads); the same input gives the same bytes at any thread count.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ import numpy as np
 from blanketgen.device import DeviceError
 from blanketgen.newton import settings as vs
 from blanketgen.newton.settings import base_steps, batch_conflict, step_multiple, steps_per_sample
+from blanketgen.newton.threads import cpu_threads, sliced_particle_solve
 from blanketgen.newton.worlds import Worlds
 from blanketgen.silence import fd_silenced
 from blanketgen.simulate.base import ClothJob, FrameCallback
@@ -73,7 +75,8 @@ class NewtonCloth:
         if len(jobs) > 1 and (why := self.batch_conflict(jobs)) is not None:
             raise ValueError(why)
         dev = "cuda:0" if self.device == "cuda" else self.device
-        with wp.ScopedDevice(dev):
+        threads = cpu_threads(jobs[0].settings.newton.cpu_threads) if self.device == "cpu" else 1
+        with wp.ScopedDevice(dev), sliced_particle_solve(threads):
             return _run(Worlds(wp, newton, jobs), calls)
 
     @staticmethod

@@ -1,0 +1,218 @@
+"""The levers on newton's CPU cloth time, each against today's settings in one process.
+
+    .venv/bin/python benchmarks/cloth_levers.py [--frames 10] [--settle 6]
+
+One 75 x 75 blanket over anny's knee bend with 60 Hz body samples (cloth_settings.knee_job).
+Printed, per lever: seconds per simulated frame and the ratio to the baseline (run first and
+last, the better of the two kept: the machine is noisy), how far its blanket ends from the
+baseline's (mean and p99 over the written frames), and the stretch of its quad edges against
+their rest lengths (p99, max: quality control cuts at cloth.qc.max_stretch). Then where the
+baseline's time goes, per warp kernel, and the blanket's vertex speeds over the settling
+frames (is it at rest before the motion starts?).
+
+Levers: fewer solver steps a frame (cloth.newton.steps_per_frame), steps traded for
+iterations, newton's tiled particle solve, settling at the base steps rather than at a fast
+segment's multiple, and two threads launching one colour's kernels (warp's CPU launches: do
+they release the GIL?).
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import os
+import threading
+import time
+
+import numpy as np
+import warp as wp
+
+from blanketgen.config import BlanketGenConfig
+from blanketgen.newton import cloth as newton_cloth
+from blanketgen.newton.cloth import NewtonCloth
+from blanketgen.newton.settings import base_steps
+from cloth_settings import knee_job
+
+LEVERS = {
+    "16 steps a frame": {"cloth.newton.steps_per_frame": 16},
+    "12 steps a frame": {"cloth.newton.steps_per_frame": 12},
+    "8 steps, 2 iterations": {"cloth.newton.steps_per_frame": 8, "cloth.newton.iterations": 2},
+}
+
+
+def stretch(job, v: np.ndarray) -> np.ndarray:
+    """Every frame's quad-edge lengths over their rest lengths (T, E)."""
+    init = job.blankets[0]
+    q, rest_v = np.asarray(init.quads), np.asarray(init.rest_vertices)
+    e = np.concatenate([q[:, [0, 1]], q[:, [1, 2]], q[:, [2, 3]], q[:, [3, 0]]])
+    rest = np.linalg.norm(rest_v[e[:, 0]] - rest_v[e[:, 1]], axis=1)
+    return np.linalg.norm(v[:, e[:, 0]] - v[:, e[:, 1]], axis=-1) / rest
+
+
+def run(cfg: BlanketGenConfig, frames: int, settle: int) -> tuple[float, np.ndarray, object]:
+    job = knee_job(cfg, frames, settle)
+    t = time.perf_counter()
+    out = NewtonCloth().simulate(job)
+    return (time.perf_counter() - t) / (frames + settle), out[:, 0], job
+
+
+def tiled(cfg: BlanketGenConfig, frames: int, settle: int):
+    """The baseline with newton's tiled particle solve (built for GPUs) switched on."""
+    import newton
+
+    plain = newton.solvers.SolverVBD
+
+    class Tiled(plain):  # type: ignore[misc, valid-type]
+        def __init__(self, *a, **k):
+            super().__init__(*a, **{**k, "particle_enable_tile_solve": True})
+
+    newton.solvers.SolverVBD = Tiled
+    try:
+        return run(cfg, frames, settle)
+    finally:
+        newton.solvers.SolverVBD = plain
+
+
+def settle_lever(frames: int) -> tuple[float, float, float]:
+    """A segment whose bodies ask for 2x the steps (max_body_step_m lowered on the knee bend to
+    stand in for a walking foot), 24 settling frames: seconds per simulated frame settling at
+    the base steps (today) and at the motion's steps (before), and the blankets' mean distance (mm)."""
+    plain = knee_job(BlanketGenConfig().with_overrides(**{"cloth.backend": "newton"}), frames, 24)
+    limit = plain.furthest_move_m / (1.5 * base_steps(plain))  # the knee bend then asks for 2x the steps
+    cfg = BlanketGenConfig().with_overrides(**{"cloth.backend": "newton", "cloth.newton.max_body_step_m": limit})
+    job = knee_job(cfg, frames, 24)
+    assert newton_cloth.steps_per_sample(job) == 2 * base_steps(job)
+    times: dict[str, list[float]] = {"base": [], "motion": []}
+    outs = {}
+    for order in (("base", "motion"), ("motion", "base")):
+        for name in order:
+            if name == "motion":  # the rule before: the segment's steps from the first settling step
+                newton_cloth.base_steps = newton_cloth.steps_per_sample  # type: ignore[assignment]
+            try:
+                t = time.perf_counter()
+                outs[name] = NewtonCloth().simulate(job)
+                times[name].append((time.perf_counter() - t) / (frames + 24))
+            finally:
+                newton_cloth.base_steps = base_steps
+    d = np.linalg.norm(outs["base"] - outs["motion"], axis=-1).mean() * 1000
+    return min(times["base"]), min(times["motion"]), float(d)
+
+
+def kernel_profile(cfg: BlanketGenConfig, frames: int, settle: int) -> list[tuple[str, float, int]]:
+    """Seconds per warp kernel over one baseline run (CPU launches return when done)."""
+    total: collections.Counter = collections.Counter()
+    count: collections.Counter = collections.Counter()
+    launch = wp.launch
+
+    def timed(kernel, *a, **k):
+        t = time.perf_counter()
+        r = launch(kernel, *a, **k)
+        key = getattr(kernel, "key", str(kernel))
+        total[key] += time.perf_counter() - t
+        count[key] += 1
+        return r
+
+    wp.launch = timed
+    try:
+        run(cfg, frames, settle)
+    finally:
+        wp.launch = launch
+    return [(k, v, count[k]) for k, v in total.most_common(6)]
+
+
+def settle_speeds(cfg: BlanketGenConfig, settle: int) -> np.ndarray:
+    """The blanket's vertex speed percentiles (50, 99, 100) at the end of every settling body sample."""
+    trace: list[np.ndarray] = []
+    plain = newton_cloth._run
+
+    def traced(worlds, callbacks):
+        step = worlds.solver.step
+
+        def recorded(state, nxt, *a):
+            step(state, nxt, *a)
+            trace.append(np.percentile(np.linalg.norm(nxt.particle_qd.numpy(), axis=1), [50, 99, 100]))
+
+        worlds.solver.step = recorded
+        return plain(worlds, callbacks)
+
+    newton_cloth._run = traced
+    try:
+        job = knee_job(cfg, 1, settle)
+        NewtonCloth().simulate(job)
+    finally:
+        newton_cloth._run = plain
+    per_sample = newton_cloth.steps_per_sample(job)
+    return np.array(trace)[per_sample - 1 :: per_sample][: settle * job.substeps]
+
+
+def gil_released() -> tuple[float, float]:
+    """CPU seconds over wall seconds of two threads launching a heavy warp kernel at once (> 1: in parallel)."""
+
+    @wp.kernel
+    def heavy(a: wp.array(dtype=float)):  # type: ignore[valid-type]
+        i = wp.tid()
+        x = a[i]
+        for _ in range(20000):
+            x = wp.sin(x) + 1.0
+        a[i] = x
+
+    arrays = [wp.zeros(1000, dtype=float, device="cpu") for _ in range(2)]
+    wp.launch(heavy, dim=1000, inputs=[arrays[0]], device="cpu")
+    t0, w = os.times(), time.perf_counter()
+    threads = [
+        threading.Thread(target=wp.launch, args=(heavy,), kwargs={"dim": 1000, "inputs": [a], "device": "cpu"})
+        for a in arrays
+    ]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    t1 = os.times()
+    return (t1.user - t0.user) / (time.perf_counter() - w), float(os.cpu_count() or 1)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=10)
+    ap.add_argument("--settle", type=int, default=6)
+    ap.add_argument("--skip-levers", action="store_true", help="only the settling lever, the profile and the speeds")
+    a = ap.parse_args()
+    base = BlanketGenConfig().with_overrides(**{"cloth.backend": "newton"})
+    NewtonCloth().simulate(knee_job(base, 2, 0))  # warp's kernels compiled and loaded once
+    if not a.skip_levers:
+        first = run(base, a.frames, a.settle)
+        results = {name: run(base.with_overrides(**o), a.frames, a.settle) for name, o in LEVERS.items()}
+        results["tiled particle solve"] = tiled(base, a.frames, a.settle)
+        last = run(base, a.frames, a.settle)
+        b = min(first, last, key=lambda r: r[0])
+        print(
+            f"{'lever':24s} {'s/frame':>8s} {'ratio':>6s} {'from baseline mean / p99 mm':>28s} {'stretch p99 / max':>18s}"
+        )
+        for name, (s, v, job) in {"baseline (today)": b, **results}.items():
+            d = np.linalg.norm(v - b[1], axis=-1) * 1000
+            st = stretch(job, v)
+            print(
+                f"{name:24s} {s:8.3f} {s / b[0]:6.2f} {d.mean():13.1f} / {np.percentile(d, 99):6.1f}"
+                f" {np.percentile(st, 99):10.3f} / {st.max():.3f}"
+            )
+    now, before, d = settle_lever(a.frames)
+    print(
+        f"\nsettling a 2x-steps segment (24 settling frames, {a.frames} moving): {now:.3f} s per simulated frame at"
+        f" the base steps, {before:.3f} at the motion's: {before / now:.2f}x; blankets {d:.1f} mm apart on average"
+    )
+    print("\nwhere the baseline's time goes (warp kernels):")
+    for key, secs, n in kernel_profile(base, a.frames, a.settle):
+        print(f"  {secs:7.2f} s  {n:5d} launches  {key}")
+    ratio, cores = gil_released()
+    print(
+        f"\ntwo threads launching warp CPU kernels: {ratio:.2f} CPU-seconds per second on {cores:.0f} cores (2 = parallel)"
+    )
+    speeds = settle_speeds(base, 24)
+    print("\nvertex speed over the default 24 settling frames (m/s: median, p99, max), every 8th body sample:")
+    for i in range(7, len(speeds), 8):
+        print(f"  sample {i + 1:3d}: {speeds[i][0]:.3f} {speeds[i][1]:.3f} {speeds[i][2]:.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
