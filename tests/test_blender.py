@@ -118,7 +118,14 @@ def test_render_composites_only_where_the_blanket_is(draped):
     assert changed[a > 0.5].mean() > 0.95
 
 
-def test_asking_for_a_gpu_that_is_not_there_is_one_clear_line(tmp_path):
+@pytest.mark.parametrize(
+    ("backend", "says"),
+    [
+        ("blender", "--device cuda:0: Cycles sees no such OptiX or CUDA GPU"),
+        ("fast", "--device cuda:0: warp sees no CUDA GPU here"),
+    ],
+)
+def test_asking_for_a_gpu_that_is_not_there_is_one_clear_line(tmp_path, backend, says):
     from blanketgen.cli import main
 
     from conftest import write_fixture
@@ -139,6 +146,8 @@ def test_asking_for_a_gpu_that_is_not_there_is_one_clear_line(tmp_path):
             str(tmp_path / "out"),
             "--device",
             "cuda:0",
+            "--backend",
+            backend,
             "--quiet",
         ],
         check=False,
@@ -148,7 +157,7 @@ def test_asking_for_a_gpu_that_is_not_there_is_one_clear_line(tmp_path):
     )
     errors = [line for line in r.stderr.splitlines() if "error:" in line]
     assert r.returncode == 2 and len(errors) == 1, r.stderr[-1500:]
-    assert "--device cuda:0: Cycles sees no such OptiX or CUDA GPU" in errors[0] and "use --device cpu" in errors[0]
+    assert says in errors[0] and "use --device cpu" in errors[0]
     assert (
         main(["augment", "--pw3d-root", str(tmp_path / "pw3d"), "--out", str(tmp_path / "o2"), "--device", "gpu"]) == 2
     )
