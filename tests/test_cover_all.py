@@ -5,6 +5,7 @@ import json
 import pickle
 
 import numpy as np
+import pytest
 
 from blanketgen.config import BlanketGenConfig
 from blanketgen.runner.augment import Augmenter
@@ -26,6 +27,7 @@ class RestAll:
                 break
 
 
+@pytest.mark.slow  # several seconds: worker processes or a whole run
 def test_every_usable_subject_gets_its_own_blanket_until_one_of_them_leaves(tmp_path):
     from blanketgen.body.smpl_model import SmplBody
 

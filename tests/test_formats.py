@@ -257,6 +257,7 @@ class NoRender:
             yield np.zeros((job.intrinsics.height, job.intrinsics.width, 4), np.float32)
 
 
+@pytest.mark.slow  # several seconds: worker processes or a whole run
 def test_backends_named_by_import_path_run_in_worker_processes(tmp_path):
     """Spawned workers know nothing of the driver's registrations: a backend outside
     BlanketGen is named as package.module:Class and each worker imports it."""

@@ -140,6 +140,7 @@ def plugin_site(tmp_path_factory) -> Path:
     return site
 
 
+@pytest.mark.slow  # several seconds: worker processes or a whole run
 def test_a_plugin_installed_by_entry_point_runs_in_every_worker_process(plugin_site, tmp_path):
     pytest.importorskip("moderngl")
     from conftest import jsons_point_at_existing_images, write_fixture, write_toy_smpl

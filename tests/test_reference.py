@@ -60,6 +60,7 @@ def _hybrik_reference(pkl, path, skip_frame):
     return seq
 
 
+@pytest.mark.slow  # several seconds: worker processes or a whole run
 def test_reference_annotations_are_copied_by_person_and_rescaled(tmp_path):
     from blanketgen.body.smpl_model import SmplBody
 

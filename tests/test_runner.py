@@ -97,6 +97,7 @@ class PickyBatcher(Batcher):
         return "subject 2 steps otherwise" if 2 in subjects and len(set(subjects)) > 1 else None
 
 
+@pytest.mark.slow  # several seconds: worker processes or a whole run
 def test_a_batch_that_cannot_share_one_model_is_split_into_the_groups_that_can(tmp_path, smpl_body):
     alone, picky = Recorder(), PickyBatcher()
     a = _run(tmp_path, smpl_body, alone, n_frames=4, subjects=3, out="alone")
