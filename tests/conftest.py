@@ -185,3 +185,15 @@ def jsons_point_at_existing_images(out: Path) -> None:
     for split_json in (out / "json").glob("3DPW_*.json"):
         for im in json.loads(split_json.read_text())["images"]:
             assert (out / "imageFiles" / im["sequence"] / im["file_name"]).exists()
+
+
+def chromium() -> str:
+    """Debian's chromium for the browser tests (.ci/run's system packages install it)."""
+    import shutil
+
+    for name in ("chromium", "chromium-browser"):
+        if path := shutil.which(name):
+            return path
+    pytest.fail(
+        "no chromium on PATH: the browser test needs Debian's chromium (.ci/run installs it: apt-get install chromium)"
+    )

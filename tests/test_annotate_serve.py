@@ -30,6 +30,8 @@ from blanketgen.labelling.serve import CorrectionServer
 from blanketgen.labelling.store import JOINTS, AnnotationStore, Points
 from blanketgen.testing.bed import COVERED, write_bed_recording
 
+from conftest import chromium
+
 FRAMES, SIZE = 12, (240, 320)
 WRIST = 9  # left wrist: the prior has it wrong in every frame
 OFF = np.array([18.0, -12.0])  # px, the prior's error at the wrist
@@ -273,17 +275,6 @@ def test_killing_the_server_mid_edit_loses_no_saved_edit(bed, tmp_path):
         assert s.progress()["corrections"] >= len(saved)
 
 
-def _chromium() -> str:
-    import shutil
-
-    for name in ("chromium", "chromium-browser"):
-        if path := shutil.which(name):
-            return path
-    pytest.fail(
-        "no chromium on PATH: the browser test needs Debian's chromium (.ci/run installs it: apt-get install chromium)"
-    )
-
-
 SCREENSHOT = Path(__file__).resolve().parent.parent / "outputs" / "test-artifacts" / "annotate_serve.png"
 
 
@@ -313,7 +304,7 @@ def test_a_drag_in_the_browser_is_there_after_a_reload_and_carried_to_the_neighb
         return np.array([(cx - img["x"]) * SIZE[0] / img["width"], (cy - img["y"]) * SIZE[1] / img["height"]])
 
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=_chromium(), args=["--no-sandbox"])
+        browser = p.chromium.launch(executable_path=chromium(), args=["--no-sandbox"])
         try:
             page = browser.new_page(viewport={"width": 1200, "height": 900})
             page.on("pageerror", lambda e: errors.append(str(e)))

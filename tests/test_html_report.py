@@ -3,23 +3,15 @@ chromium): the first frame shows, the filters change what is shown, the arrows s
 
 import json
 import re
-import shutil
 from pathlib import Path
 
 import pytest
 
+from conftest import chromium
+
 pytestmark = pytest.mark.slow
 
 SCREENSHOT = Path(__file__).resolve().parent.parent / "outputs" / "test-artifacts" / "html_report.png"
-
-
-def _chromium() -> str:
-    for name in ("chromium", "chromium-browser"):
-        if path := shutil.which(name):
-            return path
-    pytest.fail(
-        "no chromium on PATH: the browser test needs Debian's chromium (.ci/run installs it: apt-get install chromium)"
-    )
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +46,7 @@ def test_the_browser_shows_the_first_frame_and_the_filter_changes_it(page_path, 
     first = min(coco["images"], key=lambda im: im["source_frame"])
     errors: list[str] = []
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=_chromium(), args=["--no-sandbox"])
+        browser = p.chromium.launch(executable_path=chromium(), args=["--no-sandbox"])
         try:
             page = browser.new_page(viewport={"width": 1400, "height": 1200})
             page.on("pageerror", lambda e: errors.append(str(e)))
