@@ -278,6 +278,14 @@ def test_newtons_threaded_particle_solve_gives_the_bytes_of_one_thread(job, monk
     from blanketgen.newton.cloth import NewtonCloth
 
     monkeypatch.setattr(threads, "MIN_SLICE", 8)  # slice even this small grid's colours
+    slices = []
+
+    class Counted(threads.ThreadPoolExecutor):
+        def submit(self, *args, **kwargs):
+            slices.append(kwargs["dim"])
+            return super().submit(*args, **kwargs)
+
+    monkeypatch.setattr(threads, "ThreadPoolExecutor", Counted)
     j, _ = job
     runs = {
         n: NewtonCloth().simulate(
@@ -292,6 +300,7 @@ def test_newtons_threaded_particle_solve_gives_the_bytes_of_one_thread(job, monk
         )
         for n in (1, 3)
     }
+    assert slices and len(slices) % 3 == 0  # the 3-thread run sliced every colour's solve in three
     assert runs[1].tobytes() == runs[3].tobytes()
 
 

@@ -55,8 +55,11 @@ def sliced_particle_solve(threads: int) -> Iterator[None]:
     if threads < 2:
         yield
         return
-    from newton._src.solvers.vbd import solver_vbd
+    from newton._src.solvers.vbd import solver_vbd  # newton's own module: the kernel and its warp
 
+    if not hasattr(solver_vbd, "solve_elasticity"):  # another newton layout: one thread, as warp runs it
+        yield
+        return
     plain = solver_vbd.wp
     with ThreadPoolExecutor(threads, thread_name_prefix="vbd") as pool:
         solver_vbd.wp = _SlicedLaunch(plain, solver_vbd.solve_elasticity, pool, threads)  # type: ignore[assignment]
