@@ -11,7 +11,7 @@ baseline's time goes, per warp kernel, and the blanket's vertex speeds over the 
 frames (is it at rest before the motion starts?).
 
 Levers: fewer solver steps a frame (cloth.newton.steps_per_frame), steps traded for
-iterations, newton's tiled particle solve, settling at the base steps rather than at a fast
+iterations, one thread instead of every core (cloth.newton.cpu_threads), newton's tiled particle solve, settling at the base steps rather than at a fast
 segment's multiple, and two threads launching one colour's kernels (warp's CPU launches: do
 they release the GIL?).
 """
@@ -37,6 +37,7 @@ LEVERS = {
     "16 steps a frame": {"cloth.newton.steps_per_frame": 16},
     "12 steps a frame": {"cloth.newton.steps_per_frame": 12},
     "8 steps, 2 iterations": {"cloth.newton.steps_per_frame": 8, "cloth.newton.iterations": 2},
+    "one thread": {"cloth.newton.cpu_threads": 1},  # the baseline slices over every core
 }
 
 
