@@ -65,6 +65,22 @@ def test_winding_numbers_count_overlaps_and_match_the_solid_angle_definition():
     assert np.array_equal(winding_number(p, v, f[:, ::-1]), -w)  # inward-facing: the sign flips
 
 
+@pytest.mark.parametrize("thin", [0, 1, 2])
+def test_winding_numbers_are_right_whichever_axis_the_mesh_is_thinnest_along(thin):
+    """The ray runs along the thinnest axis: a lying person's front to back, whatever the
+    world's axes. Two overlapping slabs thin along x, y or z, each point counted analytically."""
+    lo_a, hi_a, lo_b, hi_b = np.zeros(3), np.ones(3), np.array([0.4, 0.3, 0.5]), np.array([1.6, 0.9, 1.3])
+    lo_a[thin], hi_a[thin], lo_b[thin], hi_b[thin] = 0.0, 0.2, 0.1, 0.25
+    a, fa = _box(lo_a, hi_a)
+    b, fb = _box(lo_b, hi_b)
+    v, f = np.concatenate([a, b]), np.concatenate([fa, fb + 8])
+    p = np.random.default_rng(thin).uniform(-0.1, 1.7, (4000, 3))
+    p[:, thin] = np.random.default_rng(9).uniform(-0.05, 0.3, len(p))
+    want = ((p > lo_a) & (p < hi_a)).all(1).astype(int) + ((p > lo_b) & (p < hi_b)).all(1).astype(int)
+    assert np.array_equal(winding_number(p, v, f), want)
+    assert np.array_equal(winding_number(p, v, f[:, ::-1]), -want)
+
+
 def test_inside_and_depth_on_a_sphere():
     v, f = _sphere()
     rng = np.random.default_rng(1)

@@ -24,7 +24,8 @@ def _pseudonormals(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray
     fn = _unit(np.cross(b - a, c - a))
     edges = np.stack([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]], axis=1)  # (F, 3, 2)
     key = np.sort(edges, axis=-1).reshape(-1, 2)
-    _, inverse = np.unique(key, axis=0, return_inverse=True)
+    # One integer per undirected edge, ordered as its (low, high) row: np.unique in 1-D.
+    _, inverse = np.unique(key[:, 0] * np.int64(len(v)) + key[:, 1], return_inverse=True)
     esum = np.zeros((inverse.max() + 1, 3))
     np.add.at(esum, inverse.ravel(), np.repeat(fn, 3, axis=0))
     en = _unit(esum)[inverse.ravel()].reshape(len(f), 3, 3)
@@ -69,6 +70,13 @@ def closest_points(
     used = np.unique(f)  # vertices in no face have no triangle to offer
     _, nearest = cKDTree(v[used]).query(p, k=min(k, len(used)))
     cand = inc[used[nearest.reshape(len(p), -1)]].reshape(len(p), -1)
+    # Neighbouring vertices share triangles: test each once, where it first appears (a
+    # repeat can never be strictly closer than itself).
+    order = np.argsort(cand, axis=1, kind="stable")
+    ranked = np.take_along_axis(cand, order, axis=1)
+    repeat = np.zeros_like(cand, dtype=bool)
+    repeat[:, 1:] = ranked[:, 1:] == ranked[:, :-1]
+    np.put_along_axis(cand, order, np.where(repeat, -1, ranked), axis=1)
     best = np.full(len(p), np.inf)
     best_point = np.zeros_like(p)
     best_normal = np.zeros_like(p)

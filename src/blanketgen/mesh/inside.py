@@ -10,8 +10,8 @@ The winding number is the number of times the surface wraps around a point: 1 in
 (2 where two parts overlap), 0 outside, whatever the self-intersections. For a closed
 oriented mesh it equals the signed count of surface crossings along any ray from the
 point (+1 where the ray leaves through a face, -1 where it enters), which is what
-``winding_number`` computes, exactly, along +z with the triangles binned by their xy
-extent. ``solid_angle_winding_number`` is the textbook definition (the solid angle every
+``winding_number`` computes, exactly, along the mesh's thinnest axis (x, y or z: the ray
+meets the fewest triangles) with the triangles binned by their extent across it. ``solid_angle_winding_number`` is the textbook definition (the solid angle every
 triangle subtends, summed; Jacobson et al. 2013), O(points x triangles), kept as the
 reference the fast one is tested against.
 """
@@ -27,21 +27,27 @@ def winding_number(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, 
     """(P, 3) points, closed mesh (V, 3) / (F, 3) -> (P,) integer winding numbers (1 inside
     an outward-oriented mesh, 0 outside; negative for an inward-oriented one).
 
-    Signed crossings of the ray p + t (0, 0, 1), t > 0. Triangles are binned on an xy grid
-    of ``cell`` metres so each point meets only the few above or below it.
+    Signed crossings of the ray from each point along +a, a the axis the mesh is thinnest
+    along (a person lying down crossed front to back, not head to toe). The coordinates
+    are rotated cyclically to put a last, which keeps them exact and the orientation as
+    it was. Triangles are binned on a grid of ``cell`` metres across a, so each point
+    meets only the few in its column, and of those only the ones reaching past it.
     """
-    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64)
-    out = np.zeros(len(p), dtype=np.int64)
-    if not len(p) or not len(f):
+    out = np.zeros(len(np.asarray(points).reshape(-1, 3)), dtype=np.int64)
+    if not len(out) or not len(faces):
         return out
+    a = int(np.argmin(np.ptp(v, axis=0)))
+    order = [(a + 1) % 3, (a + 2) % 3, a]
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)[:, order]
+    v = v[:, order]
+    f = np.asarray(faces, dtype=np.int64)
     tri = v[f]  # (F, 3, 3)
     origin = v[:, :2].min(axis=0)
     lo = np.floor((tri[:, :, :2].min(axis=1) - origin) / cell).astype(np.int64)
     hi = np.floor((tri[:, :, :2].max(axis=1) - origin) / cell).astype(np.int64)
     width = int(hi[:, 0].max()) + 1
-    # (cell, triangle) pairs for every cell a triangle's xy box touches.
+    # (cell, triangle) pairs for every cell a triangle's box touches.
     span = hi - lo + 1
     counts = span[:, 0] * span[:, 1]
     t_idx = np.repeat(np.arange(len(f)), counts)
@@ -49,8 +55,8 @@ def winding_number(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, 
     cx = lo[t_idx, 0] + k % span[t_idx, 0]
     cy = lo[t_idx, 1] + k // span[t_idx, 0]
     cells = cy * width + cx
-    order = np.argsort(cells, kind="stable")
-    cells, t_idx = cells[order], t_idx[order]
+    order_c = np.argsort(cells, kind="stable")
+    cells, t_idx = cells[order_c], t_idx[order_c]
     pc = np.floor((p[:, :2] - origin) / cell).astype(np.int64)
     inside_grid = (pc >= 0).all(axis=1) & (pc[:, 0] < width) & (pc[:, 1] <= hi[:, 1].max())
     pcell = np.where(inside_grid, pc[:, 1] * width + pc[:, 0], -1)
@@ -62,21 +68,23 @@ def winding_number(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, 
     pi = np.repeat(np.arange(len(p)), n_pairs)
     j = np.arange(n_pairs.sum()) - np.repeat(np.cumsum(n_pairs) - n_pairs, n_pairs)
     ti = t_idx[np.repeat(start, n_pairs) + j]
-    a, b, c = tri[ti, 0], tri[ti, 1], tri[ti, 2]
+    ahead = tri[ti, :, 2].max(axis=1) > p[pi, 2]  # a crossing past the point needs a corner past it
+    pi, ti = pi[ahead], ti[ahead]
+    a0, b0, c0 = tri[ti, 0], tri[ti, 1], tri[ti, 2]
     q = p[pi]
-    # Point in the triangle's xy projection (edge functions, half-open rule: no double count).
-    e0 = _edge(a, b, q)
-    e1 = _edge(b, c, q)
-    e2 = _edge(c, a, q)
-    area = _edge(a, b, c)
+    # Point in the triangle's projection (edge functions, half-open rule: no double count).
+    e0 = _edge(a0, b0, q)
+    e1 = _edge(b0, c0, q)
+    e2 = _edge(c0, a0, q)
+    area = _edge(a0, b0, c0)
     pos = (e0 > 0) & (e1 > 0) & (e2 > 0)
     neg = (e0 < 0) & (e1 < 0) & (e2 < 0)
     hit = (pos | neg) & (area != 0)
-    # Height of the crossing: barycentric interpolation of z.
+    # Height of the crossing: barycentric interpolation along the ray's axis.
     with np.errstate(invalid="ignore", divide="ignore"):
-        z = (e1 * a[:, 2] + e2 * b[:, 2] + e0 * c[:, 2]) / area
+        z = (e1 * a0[:, 2] + e2 * b0[:, 2] + e0 * c0[:, 2]) / area
     hit &= z > q[:, 2]
-    sign = np.where(area > 0, 1, -1)  # the face's normal points up (+z, leaving) or down
+    sign = np.where(area > 0, 1, -1)  # the face's normal points along the ray (leaving) or against it
     np.add.at(out, pi[hit], sign[hit])
     return out
 

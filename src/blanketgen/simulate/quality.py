@@ -16,12 +16,18 @@ def resolve_penetration(
     thinner than a blanket quad) whatever the collision settings (docs/validation.md has
     how many and how deep). Projecting them out keeps the
     rendered blanket and the occlusion it implies outside the body. Returns the fixed
-    points, the deepest penetration before the fix (m) and how many points moved.
+    points, the deepest penetration before the fix (m) and how many points moved. Only
+    points within the mesh's bounding box are searched: a closed mesh encloses nothing
+    outside it, and most of a blanket hangs there.
     """
-    sd, closest, normal = closest_points(points, vertices, faces)
-    inside = sd < 0
     out = np.array(points, dtype=np.float32, copy=True)
-    out[inside] = (closest[inside] + offset * normal[inside]).astype(np.float32)
+    v = np.asarray(vertices)
+    near = np.where(((out >= v.min(axis=0)) & (out <= v.max(axis=0))).all(axis=1))[0]
+    if not len(near):
+        return out, 0.0, 0
+    sd, closest, normal = closest_points(out[near], vertices, faces)
+    inside = sd < 0
+    out[near[inside]] = (closest[inside] + offset * normal[inside]).astype(np.float32)
     return out, float(max(0.0, -sd.min())), int(inside.sum())
 
 
