@@ -1,12 +1,12 @@
 """Yield on standing subjects: how many subject-frames with a valid camera
 each cloth backend keeps, and why the others were cut.
 
-    .venv/bin/python benchmarks/standing_yield.py OUT [--frames 40] [--swing 0.5] [--camera follow|circle]
+    .venv/bin/python benchmarks/standing_yield.py OUT [--frames 40] [--swing 0.5] [--knee RAD] [--camera follow|circle]
         [--backends blender,fast] [--config C]
 
 The scene: the tests' 3DPW-format fixture with two subjects in a T-pose walking on the spot
-(hips swinging +-swing rad at 1 Hz in antiphase, knees and elbows bending; the ``swing`` of
-blanketgen.testing.scenes), 1.8 m apart and 3 m from the camera. ``follow``: the camera follows
+(hips swinging +-swing rad at 1 Hz in antiphase, knees bending to --knee rad, 1.5 x swing
+unless given, and elbows bending; blanketgen.testing.scenes), 1.8 m apart and 3 m from the camera. ``follow``: the camera follows
 them, both in view throughout, at 480 x 270. ``circle``: the fixture's own camera:
 it turns 5 degrees and steps 10 cm a frame, circling
 them by 200 degrees in 40 frames at 96 x 128 (portrait), passing 0.9 m from the second
@@ -52,18 +52,33 @@ def in_picture(src: Path) -> dict[tuple[int, int], bool]:
     return shown
 
 
-def run(out: Path, frames: int, swing: float, backends: list[str], extra: list[str], camera: str = "follow") -> int:
+def run(
+    out: Path,
+    frames: int,
+    swing: float,
+    backends: list[str],
+    extra: list[str],
+    camera: str = "follow",
+    knee: float | None = None,
+) -> int:
     src = out / "source"
-    params = {"frames": frames, "swing": swing, **({"camera": camera} if camera != "follow" else {})}
+    params = {
+        "frames": frames,
+        "swing": swing,
+        **({"camera": camera} if camera != "follow" else {}),
+        **({"knee": knee} if knee is not None else {}),
+    }
     if src.exists():  # a second run over the same folder reuses the source (and resumes finished backends)
         made = json.loads((src / "params.json").read_text()) if (src / "params.json").exists() else None
         if made != params:
             sys.exit(f"{src} was made with {made}, not {params}: give another OUT")
     else:
         if camera == "circle":
+            if knee is not None:
+                sys.exit("--knee is for the follow camera's scene")
             write_circling(src, frames, swing)
         else:
-            write_standing(src, frames, 480, swing)
+            write_standing(src, frames, 480, swing, knee=knee)
         (src / "params.json").write_text(json.dumps(params))
     shown = in_picture(src)
     total = 2 * frames
@@ -105,12 +120,19 @@ def main() -> int:
     ap.add_argument("out", type=Path)
     ap.add_argument("--frames", type=int, default=40)
     ap.add_argument("--swing", type=float, default=0.5)
+    ap.add_argument("--knee", type=float, help="the knees' peak bend, rad (default 1.5 x swing)")
     ap.add_argument("--camera", choices=("follow", "circle"), default="follow")
     ap.add_argument("--backends", default="blender,fast")
     ap.add_argument("--config", type=Path, help="a config for every backend's augment (for example qc thresholds)")
     a = ap.parse_args()
     return run(
-        a.out, a.frames, a.swing, a.backends.split(","), ["--config", str(a.config)] if a.config else [], a.camera
+        a.out,
+        a.frames,
+        a.swing,
+        a.backends.split(","),
+        ["--config", str(a.config)] if a.config else [],
+        a.camera,
+        a.knee,
     )
 
 

@@ -101,6 +101,7 @@ def write_fixture(
     spacing: float = 1.8,
     focal: float = 80.0,
     swing: float = 0.0,
+    knee: float | None = None,
     pan_deg: float = 5.0,
     walk_m: float = 0.1,
     cam_x0: float = 0.0,
@@ -111,8 +112,8 @@ def write_fixture(
     that angle on every in-between sample, a motion the 30 Hz poses do not show at all.
     ``focal`` is in pixels (80 frames the people small in the tests' 64 x 96 images).
     With ``swing`` (radians) the subjects stand in a T-pose and walk on the spot: the hips
-    swing by that much in antiphase at 1 Hz, the knees bend on the forward swing, the
-    elbows flex and extend (the standing scene). The camera turns
+    swing by that much in antiphase at 1 Hz, the knees bend on the forward swing (to ``knee``
+    radians at its peak; None: 1.5 x ``swing``), the elbows flex and extend (the standing scene). The camera turns
     by ``pan_deg`` and steps sideways by ``walk_m`` per frame from ``cam_x0`` (the x of its
     world-to-camera translation).
     """
@@ -139,8 +140,9 @@ def write_fixture(
             phase = 2 * np.pi * np.arange(n_frames) / 30.0 + np.pi * s
             pose[:, 16 * 3 : 18 * 3] = 0.0  # T-pose arms
             pose[:, 1 * 3], pose[:, 2 * 3] = -swing * np.sin(phase), swing * np.sin(phase)  # hips, antiphase
-            pose[:, 4 * 3] = swing * np.clip(np.sin(phase), 0, None) * 1.5  # knee bends as its leg swings forward
-            pose[:, 5 * 3] = swing * np.clip(-np.sin(phase), 0, None) * 1.5
+            gain = 1.5 if knee is None else knee / swing  # the knees' peak over the hips'
+            pose[:, 4 * 3] = swing * np.clip(np.sin(phase), 0, None) * gain  # knee bends as its leg swings forward
+            pose[:, 5 * 3] = swing * np.clip(-np.sin(phase), 0, None) * gain
             pose[:, 18 * 3 + 1] = -0.5 * swing * (1 - np.cos(phase))  # elbows
             pose[:, 19 * 3 + 1] = 0.5 * swing * (1 - np.cos(phase))
         jp = smpl_fk(pose, t)  # what 3DPW's jointPositions are: SMPL's joints of the poses
@@ -183,7 +185,13 @@ def write_fixture(
 
 
 def write_standing(
-    root: Path, frames: int, width: int, swing: float = 0.5, split: str = "train", name: str = "standing"
+    root: Path,
+    frames: int,
+    width: int,
+    swing: float = 0.5,
+    split: str = "train",
+    name: str = "standing",
+    knee: float | None = None,
 ) -> None:
     """The standing scene as a 3DPW-format root: both people in view throughout, 1.8 m apart
     (T-posed arms span 1.7 m), the camera following their 2 cm a frame drift (the tests'
@@ -196,6 +204,7 @@ def write_standing(
         subjects=2,
         focal=180.0 * width / 480,
         swing=swing,
+        knee=knee,
         name=name,
         split=split,
         spacing=1.8,
