@@ -23,14 +23,17 @@ import collections
 import os
 import threading
 import time
+import types
 
 import numpy as np
 import warp as wp
 
 from blanketgen.config import BlanketGenConfig
+from blanketgen.mesh.inside import inside
 from blanketgen.newton import cloth as newton_cloth
 from blanketgen.newton.cloth import NewtonCloth
 from blanketgen.newton.settings import base_steps
+from blanketgen.newton.worlds import Worlds
 from cloth_settings import knee_job
 
 LEVERS = {
@@ -55,6 +58,124 @@ def run(cfg: BlanketGenConfig, frames: int, settle: int) -> tuple[float, np.ndar
     t = time.perf_counter()
     out = NewtonCloth().simulate(job)
     return (time.perf_counter() - t) / (frames + settle), out[:, 0], job
+
+
+# newton's other cloth solvers on the same model (blanket, bodies, bed, steps): XPBD sees the
+# blanket as springs along every triangle edge plus dihedral bending (it has no triangle element);
+# Style3D as anisotropic triangle membranes (weft, warp, shear) plus bending, solved by
+# projective dynamics with PCG. Both take particle-shape contacts from the collision pipeline
+# (the moving body meshes carry their vertex velocities). Stiffnesses are VBD's scaled: for a
+# uniaxial strain VBD's StVK membrane (mu = lambda = ke) is 3x as stiff as Style3D's weft term.
+OTHER_SOLVERS: dict[str, tuple[str, dict]] = {
+    "XPBD, 1 iteration": ("xpbd", {"iterations": 1, "spring_scale": 0.03}),
+    "XPBD, 4 iterations": ("xpbd", {"iterations": 4, "spring_scale": 0.03}),
+    "Style3D, 1 x 10 PCG": ("style3d", {"iterations": 1, "linear_iterations": 10, "stretch_scale": 3.0}),
+    "Style3D, 2 x 10 PCG": ("style3d", {"iterations": 2, "linear_iterations": 10, "stretch_scale": 3.0}),
+}
+
+
+def _panel(rest: np.ndarray, tris: np.ndarray) -> np.ndarray:
+    """The flat blanket's vertices in its own plane (V, 2), the triangles counter-clockwise:
+    Style3D's rest shape ("panel"; it drops triangles of negative panel area)."""
+    c = rest - rest.mean(axis=0)
+    uv = c @ np.linalg.svd(c, full_matrices=False)[2][:2].T
+    a, b, d = uv[tris[:, 0]], uv[tris[:, 1]], uv[tris[:, 2]]
+    area = (b - a)[:, 0] * (d - a)[:, 1] - (b - a)[:, 1] * (d - a)[:, 0]
+    return uv * np.array([1.0, 1.0 if area.sum() > 0 else -1.0])
+
+
+def other_solver(cfg: BlanketGenConfig, frames: int, settle: int, kind: str, p: dict):
+    """``run`` with newton.worlds' model built for, and stepped by, SolverXPBD or SolverStyle3D
+    instead of SolverVBD (the same blanket, bodies, bed, masses and steps)."""
+    import newton
+    from newton.solvers import style3d
+
+    class Builder(newton.ModelBuilder):  # type: ignore[misc, valid-type]
+        def __init__(self, *a, **k):
+            super().__init__(*a, **k)
+            if kind == "style3d":
+                newton.solvers.SolverStyle3D.register_custom_attributes(self)
+
+        def add_cloth_mesh(self, *, vertices, indices, tri_ke, edge_ke, particle_radius, **k):
+            if kind == "xpbd":
+                ke = p["spring_scale"] * tri_ke
+                return super().add_cloth_mesh(
+                    **k,
+                    vertices=vertices,
+                    indices=indices,
+                    tri_ke=tri_ke,
+                    edge_ke=p.get("bend_scale", 1.0) * edge_ke,
+                    particle_radius=particle_radius,
+                    add_springs=True,
+                    spring_ke=ke,
+                    spring_kd=0.0,
+                )
+            ke = p["stretch_scale"] * tri_ke
+            return style3d.add_cloth_mesh(
+                self,
+                pos=k["pos"],
+                rot=k["rot"],
+                vel=k["vel"],
+                vertices=vertices,
+                indices=indices,
+                density=1.0,  # newton.worlds sets the masses after finalize()
+                panel_verts=_panel(np.array([list(v) for v in vertices]), np.reshape(indices, (-1, 3))).tolist(),
+                tri_aniso_ke=newton_vec3(ke, ke, tri_ke),
+                edge_aniso_ke=newton_vec3(edge_ke, edge_ke, edge_ke),
+                particle_radius=particle_radius,
+            )
+
+    def newton_vec3(*x: float):
+        return wp.vec3(*map(float, x))
+
+    class Swapped:
+        """SolverVBD's place in newton.worlds: the collision pipeline run before every step."""
+
+        def __init__(self, model, *, iterations, collision_pipeline, **_):
+            self.model, self.pipeline = model, collision_pipeline
+            self.contacts = collision_pipeline.contacts()
+            if kind == "xpbd":
+                self.inner = newton.solvers.SolverXPBD(model, iterations=p["iterations"])
+                model.particle_grid = None  # no particle-particle contact (see step)
+            else:
+                config = newton.solvers.SolverStyle3D.Config(
+                    iterations=p["iterations"], linear_iterations=p["linear_iterations"]
+                )
+                self.inner = newton.solvers.SolverStyle3D(model, config=config)
+
+        def step(self, state, nxt, control, _contacts, dt):
+            self.pipeline.collide(state, self.contacts)
+            r = self.model.particle_max_radius
+            if kind == "xpbd":  # XPBD's particle-particle contact would push the grid's own neighbours apart
+                self.model.particle_max_radius = 0.0
+            try:
+                self.inner.step(state, nxt, control, self.contacts, dt)
+            finally:
+                self.model.particle_max_radius = r
+
+    proxy = types.SimpleNamespace(
+        ModelBuilder=Builder,
+        Mesh=newton.Mesh,
+        CollisionPipeline=newton.CollisionPipeline,
+        solvers=types.SimpleNamespace(SolverVBD=Swapped),
+    )
+    plain = newton_cloth.Worlds
+    newton_cloth.Worlds = lambda wp_, _newton, jobs: Worlds(wp_, proxy, jobs)  # type: ignore[assignment, misc]
+    try:
+        return run(cfg, frames, settle)
+    finally:
+        newton_cloth.Worlds = plain
+
+
+def inside_share(job, v: np.ndarray) -> tuple[float, float]:
+    """The share of blanket vertices inside the body (winding number, mesh.inside) at the last
+    written frame, and the most in any written frame."""
+    body = job.colliders[0]
+    shares = [
+        float(inside(v[k], body.vertices[k * job.substeps + job.substeps - 1], np.asarray(body.faces)).mean())
+        for k in range(len(v))
+    ]
+    return shares[-1], max(shares)
 
 
 def tiled(cfg: BlanketGenConfig, frames: int, settle: int):
@@ -177,25 +298,39 @@ def main() -> int:
     ap.add_argument("--frames", type=int, default=10)
     ap.add_argument("--settle", type=int, default=6)
     ap.add_argument("--skip-levers", action="store_true", help="only the settling lever, the profile and the speeds")
+    ap.add_argument("--solvers-only", action="store_true", help="only the baseline and newton's other solvers")
     a = ap.parse_args()
     base = BlanketGenConfig().with_overrides(**{"cloth.backend": "newton"})
     NewtonCloth().simulate(knee_job(base, 2, 0))  # warp's kernels compiled and loaded once
     if not a.skip_levers:
         first = run(base, a.frames, a.settle)
-        results = {name: run(base.with_overrides(**o), a.frames, a.settle) for name, o in LEVERS.items()}
-        results["tiled particle solve"] = tiled(base, a.frames, a.settle)
+        results: dict[str, tuple | str] = {}
+        if not a.solvers_only:
+            results.update({name: run(base.with_overrides(**o), a.frames, a.settle) for name, o in LEVERS.items()})
+            results["tiled particle solve"] = tiled(base, a.frames, a.settle)
+        for name, (kind, p) in OTHER_SOLVERS.items():
+            other_solver(base, 1, 0, kind, p)  # its kernels compiled once, outside the timing
+            results[name] = other_solver(base, a.frames, a.settle, kind, p)
         last = run(base, a.frames, a.settle)
         b = min(first, last, key=lambda r: r[0])
         print(
-            f"{'lever':24s} {'s/frame':>8s} {'ratio':>6s} {'from baseline mean / p99 mm':>28s} {'stretch p99 / max':>18s}"
+            f"{'lever':24s} {'s/frame':>8s} {'ratio':>6s} {'from baseline mean / p99 mm':>28s}"
+            f" {'stretch p99 / max':>18s} {'inside body end / most':>23s}"
         )
-        for name, (s, v, job) in {"baseline (today)": b, **results}.items():
+        for name, r in {"baseline (today)": b, **results}.items():
+            if isinstance(r, str):
+                print(f"{name:24s} {r}")
+                continue
+            s, v, job = r
             d = np.linalg.norm(v - b[1], axis=-1) * 1000
             st = stretch(job, v)
+            end, most = inside_share(job, v)
             print(
                 f"{name:24s} {s:8.3f} {s / b[0]:6.2f} {d.mean():13.1f} / {np.percentile(d, 99):6.1f}"
-                f" {np.percentile(st, 99):10.3f} / {st.max():.3f}"
+                f" {np.percentile(st, 99):10.3f} / {st.max():.3f} {100 * end:12.2f}% / {100 * most:.2f}%"
             )
+        if a.solvers_only:
+            return 0
     now, before, d = settle_lever(a.frames)
     print(
         f"\nsettling a 2x-steps segment (24 settling frames, {a.frames} moving): {now:.3f} s per simulated frame at"
