@@ -13,7 +13,9 @@ frames (is it at rest before the motion starts?).
 Levers: fewer solver steps a frame (cloth.newton.steps_per_frame), steps traded for
 iterations, one thread instead of every core (cloth.newton.cpu_threads), newton's tiled particle solve, settling at the base steps rather than at a fast
 segment's multiple, and two threads launching one colour's kernels (warp's CPU launches: do
-they release the GIL?).
+they release the GIL?). Then newton's other cloth solvers, XPBD and Style3D, on the same model
+(OTHER_SOLVERS; ``--solvers-only``: only those, and VBD on one thread as they run, against the baseline), with the share of blanket
+vertices inside the body (winding number) at the last written frame and at the worst.
 """
 
 from __future__ import annotations
@@ -60,17 +62,22 @@ def run(cfg: BlanketGenConfig, frames: int, settle: int) -> tuple[float, np.ndar
     return (time.perf_counter() - t) / (frames + settle), out[:, 0], job
 
 
-# newton's other cloth solvers on the same model (blanket, bodies, bed, steps): XPBD sees the
-# blanket as springs along every triangle edge plus dihedral bending (it has no triangle element);
-# Style3D as anisotropic triangle membranes (weft, warp, shear) plus bending, solved by
+# newton's other cloth solvers on the same model (blanket, bodies, bed, masses, steps): XPBD sees
+# the blanket as springs along every triangle edge plus dihedral bending (it has no triangle
+# element); Style3D as anisotropic triangle membranes (weft, warp, shear) plus bending, solved by
 # projective dynamics with PCG. Both take particle-shape contacts from the collision pipeline
-# (the moving body meshes carry their vertex velocities). Stiffnesses are VBD's scaled: for a
-# uniaxial strain VBD's StVK membrane (mu = lambda = ke) is 3x as stiff as Style3D's weft term.
+# (the moving body meshes carry their vertex velocities). XPBD's solve is Jacobi: springs as stiff
+# as VBD's membrane diverge, so its springs are the stiffest that hold at the steps given.
+# Style3D's weft/warp are VBD's stiffness scaled (for a uniaxial strain VBD's StVK membrane,
+# mu = lambda = ke, is 3x as stiff as Style3D's weft term at the same ke), its shear VBD's.
 OTHER_SOLVERS: dict[str, tuple[str, dict]] = {
-    "XPBD, 1 iteration": ("xpbd", {"iterations": 1, "spring_scale": 0.03}),
-    "XPBD, 4 iterations": ("xpbd", {"iterations": 4, "spring_scale": 0.03}),
-    "Style3D, 1 x 10 PCG": ("style3d", {"iterations": 1, "linear_iterations": 10, "stretch_scale": 3.0}),
-    "Style3D, 2 x 10 PCG": ("style3d", {"iterations": 2, "linear_iterations": 10, "stretch_scale": 3.0}),
+    "XPBD, springs 0.03 ke": ("xpbd", {"iterations": 1, "spring_scale": 0.03, "plain_extremities": True}),
+    "XPBD 2x steps, 0.1 ke": (
+        "xpbd",
+        {"iterations": 1, "spring_scale": 0.1, "steps_per_frame": 48, "plain_extremities": True},
+    ),
+    "Style3D, 1 x 10 PCG": ("style3d", {"iterations": 1, "linear_iterations": 10, "stretch_scale": 0.5}),
+    "Style3D, 3 x 20 PCG": ("style3d", {"iterations": 3, "linear_iterations": 20, "stretch_scale": 0.5}),
 }
 
 
@@ -90,6 +97,9 @@ def other_solver(cfg: BlanketGenConfig, frames: int, settle: int, kind: str, p: 
     import newton
     from newton.solvers import style3d
 
+    if "steps_per_frame" in p:
+        cfg = cfg.with_overrides(**{"cloth.newton.steps_per_frame": p["steps_per_frame"]})
+
     class Builder(newton.ModelBuilder):  # type: ignore[misc, valid-type]
         def __init__(self, *a, **k):
             super().__init__(*a, **k)
@@ -104,7 +114,7 @@ def other_solver(cfg: BlanketGenConfig, frames: int, settle: int, kind: str, p: 
                     vertices=vertices,
                     indices=indices,
                     tri_ke=tri_ke,
-                    edge_ke=p.get("bend_scale", 1.0) * edge_ke,
+                    edge_ke=edge_ke,
                     particle_radius=particle_radius,
                     add_springs=True,
                     spring_ke=ke,
@@ -137,6 +147,10 @@ def other_solver(cfg: BlanketGenConfig, frames: int, settle: int, kind: str, p: 
             if kind == "xpbd":
                 self.inner = newton.solvers.SolverXPBD(model, iterations=p["iterations"])
                 model.particle_grid = None  # no particle-particle contact (see step)
+                if p.get("plain_extremities"):  # XPBD ignores a shape's margin: the inflated hands and
+                    flags = model.shape_flags.numpy()  # feet are a second copy of their surface
+                    flags[model.shape_margin.numpy() > 0.0] &= ~int(newton.ShapeFlags.COLLIDE_PARTICLES)
+                    model.shape_flags.assign(flags)
             else:
                 config = newton.solvers.SolverStyle3D.Config(
                     iterations=p["iterations"], linear_iterations=p["linear_iterations"]
@@ -305,8 +319,9 @@ def main() -> int:
     if not a.skip_levers:
         first = run(base, a.frames, a.settle)
         results: dict[str, tuple | str] = {}
+        levers = {"one thread": LEVERS["one thread"]} if a.solvers_only else LEVERS  # the others run one thread
+        results.update({name: run(base.with_overrides(**o), a.frames, a.settle) for name, o in levers.items()})
         if not a.solvers_only:
-            results.update({name: run(base.with_overrides(**o), a.frames, a.settle) for name, o in LEVERS.items()})
             results["tiled particle solve"] = tiled(base, a.frames, a.settle)
         for name, (kind, p) in OTHER_SOLVERS.items():
             other_solver(base, 1, 0, kind, p)  # its kernels compiled once, outside the timing
