@@ -318,7 +318,7 @@ def main() -> int:
     NewtonCloth().simulate(knee_job(base, 2, 0))  # warp's kernels compiled and loaded once
     if not a.skip_levers:
         first = run(base, a.frames, a.settle)
-        results: dict[str, tuple | str] = {}
+        results: dict[str, tuple] = {}
         levers = {"one thread": LEVERS["one thread"]} if a.solvers_only else LEVERS  # the others run one thread
         results.update({name: run(base.with_overrides(**o), a.frames, a.settle) for name, o in levers.items()})
         if not a.solvers_only:
@@ -332,11 +332,7 @@ def main() -> int:
             f"{'lever':24s} {'s/frame':>8s} {'ratio':>6s} {'from baseline mean / p99 mm':>28s}"
             f" {'stretch p99 / max':>18s} {'inside body end / most':>23s}"
         )
-        for name, r in {"baseline (today)": b, **results}.items():
-            if isinstance(r, str):
-                print(f"{name:24s} {r}")
-                continue
-            s, v, job = r
+        for name, (s, v, job) in {"baseline (today)": b, **results}.items():
             d = np.linalg.norm(v - b[1], axis=-1) * 1000
             st = stretch(job, v)
             end, most = inside_share(job, v)
