@@ -201,8 +201,9 @@ def test_bad_input_is_one_line_naming_the_file_or_the_port(bed, tmp_path, capsys
     assert f"port {port}" in err and "in use" in err and len(err.splitlines()) == 1
 
 
-def _start(ann: Path) -> tuple[subprocess.Popen, str]:
-    """`blanketgen annotate serve ANN --port 0` in a process of its own -> it, and the URL it says."""
+def _start(ann: Path, sigint=signal.SIG_DFL) -> tuple[subprocess.Popen, str]:
+    """`blanketgen annotate serve ANN --port 0` in a process of its own, SIGINT as ``sigint``
+    at its start -> it, and the URL it says."""
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent.parent / "src")}
     proc = subprocess.Popen(
         [sys.executable, "-m", "blanketgen.cli", "annotate", "serve", str(ann), "--port", "0"],
@@ -210,6 +211,7 @@ def _start(ann: Path) -> tuple[subprocess.Popen, str]:
         stderr=subprocess.PIPE,
         text=True,
         env=env,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, sigint),  # noqa: PLW1509 - one call, no lock taken
     )
     line = proc.stdout.readline()
     url = re.search(r"http://127\.0\.0\.1:\d+/", line)
@@ -219,9 +221,12 @@ def _start(ann: Path) -> tuple[subprocess.Popen, str]:
     return proc, url.group(0)
 
 
-def test_ctrl_c_stops_the_server_and_says_what_is_saved(bed, tmp_path):
+@pytest.mark.parametrize("sigint", [signal.SIG_DFL, signal.SIG_IGN], ids=["terminal", "started-in-background"])
+def test_ctrl_c_stops_the_server_and_says_what_is_saved(bed, tmp_path, sigint):
+    """Ctrl-C in a terminal, or SIGINT to a server a script started with `&` (which inherits
+    SIGINT ignored)."""
     folder, truth = bed
-    proc, url = _start(make_annotation(tmp_path / "a.sqlite", folder, truth))
+    proc, url = _start(make_annotation(tmp_path / "a.sqlite", folder, truth), sigint)
     assert _request(url + "api/show", {"frame": 3})[0] == 200
     assert _request(url + "api/move", {"frame": 3, "joint": 0, "x": 50.0, "y": 60.0})[0] == 200
     proc.send_signal(signal.SIGINT)

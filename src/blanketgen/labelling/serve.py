@@ -12,6 +12,8 @@ import errno
 import json
 import logging
 import re
+import signal
+import threading
 from collections.abc import Callable
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -87,9 +89,15 @@ def serve(
     threshold: float = LOW_CONFIDENCE,
     started: Callable[[str], None] = print,
 ) -> dict[str, int]:
-    """Serve the correction page of ``ann`` until interrupted (Ctrl-C); ``started`` gets the URL.
-    -> the progress then (AnnotationStore.progress)."""
+    """Serve the correction page of ``ann`` until interrupted (Ctrl-C, SIGINT); ``started`` gets
+    the URL. -> the progress then (AnnotationStore.progress).
+
+    SIGINT stops it however it was started: a process launched in the background by a
+    non-interactive shell inherits SIGINT ignored, and Python then raises no KeyboardInterrupt
+    (augment's runner handles SIGINT itself for the same reason)."""
     store = AnnotationStore.open(ann)
+    main = threading.current_thread() is threading.main_thread()  # only there can a handler be set
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler) if main else None
     try:
         with open_recording(store, recording) as rec:
             server = CorrectionServer(Correction(store, rec, threshold), port)
@@ -101,6 +109,8 @@ def serve(
                     pass
             return store.progress()
     finally:
+        if main:
+            signal.signal(signal.SIGINT, previous)
         store.close()
 
 
