@@ -11,9 +11,10 @@ The winding number is the number of times the surface wraps around a point: 1 in
 oriented mesh it equals the signed count of surface crossings along any ray from the
 point (+1 where the ray leaves through a face, -1 where it enters), which is what
 ``winding_number`` computes, exactly, along the mesh's thinnest axis (x, y or z: the ray
-meets the fewest triangles) with the triangles binned by their extent across it. ``solid_angle_winding_number`` is the textbook definition (the solid angle every
-triangle subtends, summed; Jacobson et al. 2013), O(points x triangles), kept as the
-reference the fast one is tested against.
+meets the fewest triangles) with the triangles binned by their extent across it.
+``solid_angle_winding_number`` is the textbook definition (the solid angle every triangle
+subtends, summed; Jacobson et al. 2013), O(points x triangles), kept as the reference the
+fast one is tested against.
 """
 
 from __future__ import annotations

@@ -20,12 +20,13 @@ def resolve_penetration(
     points within the mesh's bounding box are searched: a closed mesh encloses nothing
     outside it, and most of a blanket hangs there.
     """
-    out = np.array(points, dtype=np.float32, copy=True)
+    pts = np.asarray(points)
+    out = np.array(pts, dtype=np.float32, copy=True)
     v = np.asarray(vertices)
-    near = np.where(((out >= v.min(axis=0)) & (out <= v.max(axis=0))).all(axis=1))[0]
+    near = np.where(((pts >= v.min(axis=0)) & (pts <= v.max(axis=0))).all(axis=1))[0]
     if not len(near):
         return out, 0.0, 0
-    sd, closest, normal = closest_points(out[near], vertices, faces)
+    sd, closest, normal = closest_points(pts[near], vertices, faces)
     inside = sd < 0
     out[near[inside]] = (closest[inside] + offset * normal[inside]).astype(np.float32)
     return out, float(max(0.0, -sd.min())), int(inside.sum())
