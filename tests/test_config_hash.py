@@ -118,7 +118,7 @@ def test_speed_only_fields_are_real_fields_and_do_not_change_the_hash():
 def test_the_hash_is_of_the_recorded_form_and_covers_the_output_version(monkeypatch):
     cfg = BlanketGenConfig()
     canonical = cfg.canonical()
-    assert canonical["output_version"] == config.OUTPUT_VERSION == 5
+    assert canonical["output_version"] == config.OUTPUT_VERSION == 6
     assert canonical["cloth"]["newton"]["steps_per_frame"] == 24 and "device" not in canonical
     assert "chunk_frames" not in canonical["schedule"] and "threads" not in canonical["render"]
 
@@ -129,7 +129,7 @@ def test_the_hash_is_of_the_recorded_form_and_covers_the_output_version(monkeypa
     assert leaves(canonical) == (set(_leaf_fields()) - set(UNHASHED)) | {"output_version"}
     assert hashlib.sha256(json.dumps(canonical, sort_keys=True).encode()).hexdigest() == cfg.config_hash()
     before = cfg.config_hash()
-    monkeypatch.setattr(config, "OUTPUT_VERSION", 6)
+    monkeypatch.setattr(config, "OUTPUT_VERSION", config.OUTPUT_VERSION + 1)
     assert cfg.config_hash() != before
 
 

@@ -229,3 +229,21 @@ def test_coverage_is_not_judged_on_a_person_out_of_the_picture():
     )
     assert seen.coverage(0, beside) == 0.0
     assert seen.check(0, beside) is None and seen.reason == "blanket_not_over_subject"
+
+
+def test_closest_points_sign_a_big_mesh_s_far_vertices_right():
+    """int32 faces of a mesh of 100,000 vertices: edge (0, 1) and edge (42949, 67297) must
+    not share one pseudonormal (their keys, low x V + high, overflow 32 bits): the same two
+    boxes numbered compactly give the same distances and normals."""
+    from blanketgen.mesh.closest import closest_points
+
+    v, f = _box([0, 0, 0], [1, 1, 1])
+    mirrored = v * [-1, -1, 1] + [4.0, 1.0, 0.0]  # turned about z: its edge (0, 1) faces +x and +y
+    far = np.array([42949, 67297, 42950, 42951, 42952, 42953, 42954, 42955])
+    big = np.full((100_000, 3), 50.0)
+    big[:8], big[far] = v, mirrored
+    p = np.array([[-0.01, -0.01, 0.5], [4.01, 1.01, 0.5], [0.5, 0.4, 0.3], [3.5, 0.6, 0.7], [1.2, 0.5, 0.5]])
+    got = closest_points(p, big, np.concatenate([f, far[f]]).astype(np.int32))
+    want = closest_points(p, np.concatenate([v, mirrored]), np.concatenate([f, f + 8]).astype(np.int32))
+    assert np.allclose(got[0], want[0]) and np.allclose(got[2], want[2])
+    assert np.array_equal(np.sign(got[0]), [1, 1, -1, -1, 1])

@@ -46,7 +46,7 @@ UNHASHED: tuple[str, ...] = (
 )
 # Enters the hash. Bump it in every change that alters the output for the same config, and
 # say so in CHANGELOG.md: a folder begun under another version is then refused, not mixed.
-OUTPUT_VERSION: int = 5
+OUTPUT_VERSION: int = 6
 
 
 class BlanketGenConfig(_Strict):

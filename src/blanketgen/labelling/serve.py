@@ -93,25 +93,36 @@ def serve(
     the URL. -> the progress then (AnnotationStore.progress).
 
     SIGINT stops it however it was started: a process launched in the background by a
-    non-interactive shell inherits SIGINT ignored, and Python then raises no KeyboardInterrupt
-    (augment's runner handles SIGINT itself for the same reason)."""
+    non-interactive shell inherits SIGINT ignored, and Python then raises no KeyboardInterrupt;
+    while it serves, Python's own handler is set (and the one before restored after)."""
     store = AnnotationStore.open(ann)
-    main = threading.current_thread() is threading.main_thread()  # only there can a handler be set
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler) if main else None
     try:
         with open_recording(store, recording) as rec:
             server = CorrectionServer(Correction(store, rec, threshold), port)
             with server:
                 started(server.url)
+                previous = _interruptible()
                 try:
                     server.serve_forever()
                 except KeyboardInterrupt:
                     pass
+                finally:
+                    if previous is not None:
+                        signal.signal(signal.SIGINT, previous)
             return store.progress()
     finally:
-        if main:
-            signal.signal(signal.SIGINT, previous)
         store.close()
+
+
+def _interruptible() -> Any:
+    """Set Python's SIGINT handler (KeyboardInterrupt) -> the handler before it, or None where
+    none can be set or restored (off the main thread; a handler installed outside Python)."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    if previous is None:  # not set from Python: it cannot be put back, so leave Python's
+        return None
+    return previous
 
 
 _FRAME_IMAGE = re.compile(r"^/image/(\d+)\.jpg$")

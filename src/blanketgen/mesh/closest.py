@@ -23,9 +23,9 @@ def _pseudonormals(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray
     a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
     fn = _unit(np.cross(b - a, c - a))
     edges = np.stack([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]], axis=1)  # (F, 3, 2)
-    key = np.sort(edges, axis=-1).reshape(-1, 2)
+    key = np.sort(edges, axis=-1).reshape(-1, 2).astype(np.int64)  # int32 faces would overflow below
     # One integer per undirected edge, ordered as its (low, high) row: np.unique in 1-D.
-    _, inverse = np.unique(key[:, 0] * np.int64(len(v)) + key[:, 1], return_inverse=True)
+    _, inverse = np.unique(key[:, 0] * len(v) + key[:, 1], return_inverse=True)
     esum = np.zeros((inverse.max() + 1, 3))
     np.add.at(esum, inverse.ravel(), np.repeat(fn, 3, axis=0))
     en = _unit(esum)[inverse.ravel()].reshape(len(f), 3, 3)

@@ -10,8 +10,9 @@ The winding number is the number of times the surface wraps around a point: 1 in
 (2 where two parts overlap), 0 outside, whatever the self-intersections. For a closed
 oriented mesh it equals the signed count of surface crossings along any ray from the
 point (+1 where the ray leaves through a face, -1 where it enters), which is what
-``winding_number`` computes, exactly, along the mesh's thinnest axis (x, y or z: the ray
-meets the fewest triangles) with the triangles binned by their extent across it.
+``winding_number`` computes, for points off the surface whose ray misses every edge and
+corner (all but a set of measure zero), along the mesh's thinnest axis (x, y or z: a lying
+body is crossed front to back) with the triangles binned by their extent across it.
 ``solid_angle_winding_number`` is the textbook definition (the solid angle every triangle
 subtends, summed; Jacobson et al. 2013), O(points x triangles), kept as the reference the
 fast one is tested against.
@@ -73,7 +74,8 @@ def winding_number(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, 
     pi, ti = pi[ahead], ti[ahead]
     a0, b0, c0 = tri[ti, 0], tri[ti, 1], tri[ti, 2]
     q = p[pi]
-    # Point in the triangle's projection (edge functions, half-open rule: no double count).
+    # Point strictly inside the triangle's projection (edge functions): a ray exactly through an
+    # edge or a corner, or a point exactly on a face across it, is measure zero on a posed body.
     e0 = _edge(a0, b0, q)
     e1 = _edge(b0, c0, q)
     e2 = _edge(c0, a0, q)

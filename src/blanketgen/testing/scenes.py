@@ -117,6 +117,8 @@ def write_fixture(
     by ``pan_deg`` and steps sideways by ``walk_m`` per frame from ``cam_x0`` (the x of its
     world-to-camera translation).
     """
+    if knee is not None and not swing:
+        raise ValueError("knee sets the walking knees' bend: give swing too")
     rng = np.random.default_rng(0)
     W, H = size
     K = np.array([[focal, 0, W / 2 - 0.3], [0, focal, H / 2 + 0.7], [0, 0, 1]])
