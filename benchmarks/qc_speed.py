@@ -1,7 +1,7 @@
 """Seconds per frame of quality control's geometry, this tree against a git revision, in one
 process, with the outputs compared.
 
-    .venv/bin/python benchmarks/qc_speed.py [--baseline REV] [--frames 4] [--repeats 3]
+    .venv/bin/python benchmarks/qc_speed.py --baseline REV [--frames 4] [--repeats 3]
 
 Quality control checks every simulated frame a video keeps (simulate.qc.FrameQC.check):
 winding numbers for the raw contact and for what projection leaves inside, closest points
@@ -19,14 +19,13 @@ compare the ratios.
 from __future__ import annotations
 
 import argparse
-import subprocess
 import sys
 import time
 import types
-from pathlib import Path
 
 import numpy as np
 
+from at_revision import module_at
 from blanketgen.config import BlanketGenConfig
 from blanketgen.mesh import inside
 from blanketgen.mesh.subdivision import grid_size, subdivide_grid
@@ -35,26 +34,13 @@ from blanketgen.simulate import quality
 from blanketgen.simulate.qc import RENDER_SURFACE_WITHIN_M, FrameQC
 from cloth_settings import knee_job
 
-ROOT = Path(__file__).resolve().parents[1]
-
 
 def modules_at(rev: str) -> tuple[types.ModuleType, types.ModuleType]:
     """mesh.inside and simulate.quality as ``rev`` has them, quality's closest points from
     ``rev``'s mesh/closest.py too."""
-
-    def load(path: str, **names) -> types.ModuleType:
-        source = subprocess.run(
-            ["git", "show", f"{rev}:src/blanketgen/{path}"], cwd=ROOT, capture_output=True, text=True, check=True
-        ).stdout
-        module = types.ModuleType(f"baseline_{Path(path).stem}")
-        exec(compile(source, f"{rev}:{path}", "exec"), module.__dict__)  # noqa: S102 - our own history
-        vars(module).update(names)
-        return module
-
-    old_closest = load("mesh/closest.py")
-    old_quality = load("simulate/quality.py")
-    old_quality.closest_points = old_closest.closest_points
-    return load("mesh/inside.py"), old_quality
+    old_quality = module_at(rev, "simulate/quality.py")
+    old_quality.closest_points = module_at(rev, "mesh/closest.py").closest_points
+    return module_at(rev, "mesh/inside.py"), old_quality
 
 
 def best_of(repeats: int, fn, *args) -> tuple[float, object]:
@@ -75,7 +61,7 @@ def same(a, b) -> bool:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--baseline", default="77de018", help="git revision to compare with")
+    ap.add_argument("--baseline", required=True, help="git revision to compare with")
     ap.add_argument("--frames", type=int, default=4)
     ap.add_argument("--repeats", type=int, default=3)
     a = ap.parse_args()

@@ -17,36 +17,24 @@ noisy: compare the ratio, not the seconds.
 from __future__ import annotations
 
 import argparse
-import subprocess
 import time
 import types
 from dataclasses import replace
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from at_revision import module_at
 from blanketgen.blender.cycles import CyclesRenderer
 from blanketgen.raster.renderer import RasterRenderer
 from render_backends import demo_scene, gate_figures
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def renderer_at(rev: str) -> type:
     """RasterRenderer as git revision ``rev`` has it: its renderer module, with the names it
     takes from its shaders and subdivision modules taken from that revision too."""
-
-    def load(path: str) -> types.ModuleType:
-        source = subprocess.run(
-            ["git", "show", f"{rev}:src/blanketgen/{path}"], cwd=ROOT, capture_output=True, text=True, check=True
-        ).stdout
-        module = types.ModuleType(f"baseline_{Path(path).stem}")
-        exec(compile(source, f"{rev}:{path}", "exec"), module.__dict__)  # noqa: S102 - our own history
-        return module
-
-    renderer = load("raster/renderer.py")
-    for helper in (load("raster/shaders.py"), load("mesh/subdivision.py")):
+    renderer = module_at(rev, "raster/renderer.py")
+    for helper in (module_at(rev, "raster/shaders.py"), module_at(rev, "mesh/subdivision.py")):
         for name, value in vars(helper).items():
             if not name.startswith("_") and name in vars(renderer) and not isinstance(value, types.ModuleType):
                 setattr(renderer, name, value)

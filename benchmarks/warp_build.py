@@ -5,7 +5,7 @@ in one process.
 
 warp compiles every kernel module with clang at -O2 for the host CPU (-march=native, fused
 multiply-add on, the grid-stride launch); a module option changes that and rebuilds the module
-(about 40 s each, cached under ~/.cache/warp afterwards). The variants: -O3, -O3 with
+(once: warp caches each build under ~/.cache/warp). The variants: -O3, -O3 with
 -ffast-math, the lean launch (no grid-stride loop) and no FMA fusion, set on every newton module.
 Each simulates the knee bend of cloth_levers.py (75 x 75, 60 Hz samples); printed: the best
 seconds per simulated frame of --repeats runs (the variants interleaved, forward then backward),
